@@ -1,0 +1,2 @@
+# PyBullet Franka Panda backend. Parameters come with the plugin.
+name: panda

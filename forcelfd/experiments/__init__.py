@@ -1,0 +1,7 @@
+"""Built-in experiments (plugins of kind ``experiment``).
+
+Each module registers one experiment; it gets its sensors, learners and robots
+by name through the registry, never by importing a plugin package.
+"""
+
+from forcelfd.experiments import check  # noqa: F401  (registers)

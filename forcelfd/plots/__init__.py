@@ -1,0 +1,1 @@
+"""Figures of the papers, drawn from a run's own data (matplotlib, Agg backend)."""

@@ -1,0 +1,127 @@
+"""The robot protocol: what experiments and learners see of a robot backend.
+
+A backend (``robots/``) implements :class:`Robot`: ``reset`` for a task, ``step``
+with a :class:`RobotCommand`, a :class:`RobotObservation` out. Nobody outside the
+backend touches the physics engine, so a second backend (another simulator, a
+real arm) can implement the same protocol.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+
+import numpy as np
+
+from forcelfd.errors import DataError
+from forcelfd.task import TaskConfig
+from forcelfd.types import ContactState, as_array
+
+__all__ = ["RobotCommand", "RobotObservation", "Robot"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotCommand:
+    """One control command.
+
+    Attributes
+    ----------
+    pose : ndarray, shape (6,)
+        Desired gripper pose: position (m), roll-pitch-yaw (rad), world frame.
+    grip_force_n : float
+        Desired normal force per finger (N), >= 0; used when ``open_width_m`` is None.
+    open_width_m : float or None
+        If set, the fingers are position-controlled to this opening (m) instead of force-controlled.
+    force_selection : ndarray, shape (6,)
+        Hybrid-control selection in the gripper frame: 1 = force-controlled direction,
+        0 = position-controlled. The grip itself is always the 1-D finger force loop.
+    wrench_n : ndarray, shape (6,)
+        Desired force/torque (N, N·m) along the force-controlled directions.
+    """
+
+    pose: np.ndarray
+    grip_force_n: float = 0.0
+    open_width_m: float | None = None
+    force_selection: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    wrench_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "pose", as_array("RobotCommand.pose (non-finite commands are rejected)", self.pose, (6,)))
+        g = float(self.grip_force_n)
+        if not np.isfinite(g) or g < 0:
+            raise DataError(f"RobotCommand.grip_force_n: expected a finite force >= 0 N, got {self.grip_force_n!r}")
+        set_(self, "grip_force_n", g)
+        if self.open_width_m is not None:
+            w = float(self.open_width_m)
+            if not np.isfinite(w) or w < 0:
+                raise DataError(f"RobotCommand.open_width_m: expected a finite width >= 0 m, got {w!r}")
+            set_(self, "open_width_m", w)
+        sel = as_array("RobotCommand.force_selection", self.force_selection, (6,))
+        if not np.all((sel == 0) | (sel == 1)):
+            raise DataError(f"RobotCommand.force_selection: expected 0/1 entries, got {sel.tolist()}")
+        set_(self, "force_selection", sel)
+        set_(self, "wrench_n", as_array("RobotCommand.wrench_n", self.wrench_n, (6,)))
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotObservation:
+    """What the robot reports after a control tick.
+
+    Attributes
+    ----------
+    t_s : float
+        Simulated (or wall) time since reset (s).
+    contacts : tuple of ContactState
+        One per fingertip.
+    ee_pose, object_pose : ndarray, shape (6,)
+        Gripper and object poses (m, rad), world frame.
+    object_velocity_m_s : ndarray, shape (3,)
+        Object linear velocity (m/s).
+    grip_force_cmd_n : float
+        Grip force actually commanded after the force limit (N).
+    force_limited : bool
+        True when the requested grip force was clamped to the limit this tick.
+    """
+
+    t_s: float
+    contacts: tuple[ContactState, ...]
+    ee_pose: np.ndarray
+    object_pose: np.ndarray
+    object_velocity_m_s: np.ndarray
+    grip_force_cmd_n: float
+    force_limited: bool = False
+
+    @property
+    def grip_force_n(self) -> float:
+        """Measured grip force: mean normal force over the fingertips (N)."""
+        return float(np.mean([c.normal_force_n for c in self.contacts])) if self.contacts else 0.0
+
+    @property
+    def slip_velocity_m_s(self) -> float:
+        """Largest slip speed over the fingertips (m/s)."""
+        return max((c.slip_velocity_m_s for c in self.contacts), default=0.0)
+
+
+class Robot(abc.ABC):
+    """A robot backend. Use as a context manager so its resources are released on error."""
+
+    control_dt_s: float = 0.01
+
+    @abc.abstractmethod
+    def reset(self, task: TaskConfig, seed: int) -> RobotObservation:
+        """Build the scene for ``task`` and return the first observation."""
+
+    @abc.abstractmethod
+    def step(self, command: RobotCommand) -> RobotObservation:
+        """Apply ``command`` for one control tick (``control_dt_s``) and observe."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the backend's resources; safe to call twice."""
+
+    def __enter__(self) -> Robot:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,4 @@
+"""Learners (forcelfd plugins of kind ``learner``).
+
+Importing this package registers the built-in learners.
+"""

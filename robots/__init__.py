@@ -1,0 +1,4 @@
+"""Robot backends (forcelfd plugins of kind ``robot``).
+
+Importing this package registers the built-in backends.
+"""

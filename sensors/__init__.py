@@ -1,0 +1,4 @@
+"""Force sources and other sensors (forcelfd plugins of kind ``sensor``).
+
+Importing this package registers the built-in sensors.
+"""
