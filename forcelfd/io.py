@@ -88,9 +88,10 @@ def load_arrays(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarra
     if not path.is_file():
         raise FileFormatError(f"{path}: no such file")
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            if not isinstance(npz, np.lib.npyio.NpzFile):
-                raise FileFormatError(f"{path}: not a forcelfd file (a bare .npy array, not an .npz archive)")
+        npz = np.load(path, allow_pickle=False)
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise FileFormatError(f"{path}: not a forcelfd file (a bare .npy array, not an .npz archive)")
+        with npz:
             data = {k: npz[k] for k in npz.files}
     except FileFormatError:
         raise

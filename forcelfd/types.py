@@ -35,7 +35,7 @@ def as_array(name: str, value: Any, shape: tuple[int | None, ...], *, finite: bo
         raise DataError(f"{name}: expected shape {want}, got {arr.shape}")
     if finite and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise DataError(f"{name}: non-finite value {arr[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
+        raise DataError(f"{name}: non-finite value {float(arr[tuple(bad)])!r} at index {tuple(int(i) for i in bad)}")
     return arr
 
 
