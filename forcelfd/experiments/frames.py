@@ -1,0 +1,57 @@
+"""Mapping a learned trajectory from the demonstrator's frame to the robot's (Lin et al. II-D).
+
+The demonstration is recorded relative to the cup (table top z = 0, cup axis at the
+origin); the robot executes it relative to where its cup stands. The fingertip
+midpoint becomes the gripper's tool centre point, the demonstrated hand yaw is
+applied about the vertical on top of the gripper's nominal orientation, and the
+thumb/index normal force becomes the grip force per finger.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from forcelfd.types import Trajectory, as_array
+
+__all__ = ["rot_z", "demo_to_robot"]
+
+
+def rot_z(yaw_rad: float) -> np.ndarray:
+    """Rotation matrix (3, 3) about +z."""
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_rad: float = 0.0) -> Trajectory:
+    """``traj`` (demonstrator frame, relative to the cup's base) in the robot's world frame.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        Desired fingertip-midpoint pose and finger force in the demonstrator's frame.
+    cup_base_m : array (3,)
+        Centre of the cup's base on the robot's table, world frame (m).
+    gripper_rpy_rad : array (3,)
+        Nominal gripper orientation for a side grasp of an upright cup (rad).
+    frame_yaw_rad : float
+        Rotation of the demonstrator's frame about the vertical in the robot's world (rad).
+
+    Returns
+    -------
+    Trajectory
+        Gripper pose (TCP) and grip force per finger (N) in the robot's world frame, with the
+        covariances rotated accordingly.
+    """
+    base = as_array("cup_base_m", cup_base_m, (3,))
+    rpy0 = as_array("gripper_rpy_rad", gripper_rpy_rad, (3,))
+    R = rot_z(frame_yaw_rad)
+    pose = np.empty_like(traj.pose)
+    pose[:, :3] = traj.pose[:, :3] @ R.T + base
+    pose[:, 3:] = rpy0
+    pose[:, 5] += traj.pose[:, 5] - traj.pose[0, 5] + frame_yaw_rad
+    # position covariance rotates with the frame; orientation covariance keeps its yaw variance
+    Rp = np.eye(6)
+    Rp[:3, :3] = R
+    pose_cov = Rp @ traj.pose_cov @ Rp.T
+    return Trajectory(traj.t_s, pose, traj.force_n, pose_cov, traj.force_cov,
+                      meta={**traj.meta, "frame": "robot_world"})
