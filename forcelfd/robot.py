@@ -82,6 +82,18 @@ class RobotObservation:
         Grip force actually commanded after the force limit (N).
     force_limited : bool
         True when the requested grip force was clamped to the limit this tick.
+    finger_width_m : float
+        Opening between the fingertips (m); 0 if the backend does not report it.
+    object_mass_kg : float
+        Current object mass including poured water (kg, simulation ground truth); 0 if unknown.
+    object_lifted : bool
+        The object is off its support (risen above its resting height).
+    force_limit_hits : int
+        Ticks since reset in which the grip force was clamped to the limit.
+    force_samples_t_s : ndarray, shape (M,)
+        Times of high-rate fingertip force samples taken during this tick (s); empty if none.
+    force_samples_n : ndarray, shape (M, n_fingertips, 3)
+        Those samples (N): normal, shear x, shear y per fingertip, noise included.
     """
 
     t_s: float
@@ -91,6 +103,12 @@ class RobotObservation:
     object_velocity_m_s: np.ndarray
     grip_force_cmd_n: float
     force_limited: bool = False
+    finger_width_m: float = 0.0
+    object_mass_kg: float = 0.0
+    object_lifted: bool = False
+    force_limit_hits: int = 0
+    force_samples_t_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    force_samples_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0, 3)))
 
     @property
     def grip_force_n(self) -> float:
