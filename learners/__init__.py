@@ -3,3 +3,4 @@
 Importing this package registers the built-in learners.
 """
 from learners.gmr import GMMRegressor  # noqa: F401
+from learners import hebbian  # noqa: F401

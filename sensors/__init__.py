@@ -2,3 +2,4 @@
 
 Importing this package registers the built-in sensors.
 """
+from sensors import soft_fingertip, vision  # noqa: F401

@@ -1,0 +1,273 @@
+"""Hebbian sensor and motor networks of Tada, Hosoda & Asada (section III, eqs. 1-7).
+
+Sensor network, from the strain-gauge nodes ``s_n`` (-1...1), the PVDF nodes ``p_k`` (0/1) and the
+vision node ``v`` (+1 success, 0 hand stopped, -1 failure)::
+
+    S^p = sum_k p_k w^p_k + v                      (1)  PVDF-vision node
+    S^s = sum_n s_n w^s_n + S^p                    (2)  strain-vision node
+    S^a = sum_n s^a_n w^s_n                        (3)  s^a: strain nodes at the instant of picking up
+    dw^p_k = alpha p_k v                           (4)
+    dw^s_n = beta s_n S^p (1 - S^a)                (5)
+
+Motor network, with the desired value ``d = 1`` and the motor command ``m`` (+1 increase, -1 decrease
+the grip; given while learning only)::
+
+    S^m = (d - S^s) w^v + m                        (6)
+    dw^v = gamma S^s m                             (7)
+
+All weights start at zero. Each tick the outputs are computed from the current weights, then every
+weight is updated from those same values. The grip force moves by one fixed increment in the
+direction of the sign of ``S^m``.
+
+Learning (section IV-B): the robot lifts with a grip force that increases regardless of ``S^m``;
+after each trial :meth:`HebbianGraspLearner.partial_fit` replays it tick by tick with its vision
+signal and ``m = +1``, using as ``s^a`` the strain nodes at the first tick the camera reported success.
+After learning (section IV-C): :meth:`HebbianGraspLearner.step` with ``v = 0`` and ``m = 0`` gives the
+grip command from the tactile receptors alone, while eqs. 4 and 5 keep updating the weights.
+
+Receptors are chosen before learning by :meth:`HebbianGraspLearner.select_receptors`: ``designer``
+is the paper's rule (the strain gauges whose maximum output exceeds 1.5 V; the PVDF film that
+responds most while the camera sees the fingers slide), ``auto`` lets the robot choose from its
+learning trial by correlation with the vision signal (the paper's future work). ``receptors`` keeps
+both kinds or ablates to strain gauges only or PVDF films only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+
+from forcelfd.errors import DataError
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.types import as_array
+
+__all__ = ["HebbianGraspLearner", "DESIRED"]
+
+DESIRED = 1.0
+"""The desired value ``d`` of the motor network (eq. 6): the strain-vision node at a successful pick-up."""
+
+
+@register("learner", "hebbian")
+@dataclasses.dataclass
+class HebbianGraspLearner:
+    """Hebbian sensor and motor networks (Tada et al. eqs. 1-7): minimum grip force from vision and touch."""
+
+    alpha: float = param(0.002, ge=0.0, le=10.0, doc="learning rate of the PVDF-vision weights w^p (eq. 4)")
+    beta: float = param(0.005, ge=0.0, le=10.0, doc="learning rate of the strain-vision weights w^s (eq. 5)")
+    gamma: float = param(0.01, ge=0.0, le=10.0, doc="learning rate of the motor weight w^v (eq. 7)")
+    selection: Literal["designer", "auto"] = param("designer", doc="receptor choice: the paper's designer "
+                                                   "rule or by correlation with vision")
+    receptors: Literal["both", "strain", "pvdf"] = param("both", doc="ablation: both kinds, strain gauges "
+                                                         "only or PVDF films only")
+    strain_threshold_v: float = param(1.5, gt=0.0, le=50.0, unit="V", doc="designer: keep strain gauges "
+                                      "whose maximum output exceeds this (paper: 1.5 V)")
+    n_strain: int = param(4, ge=1, le=96, doc="auto: number of strain gauges kept")
+    n_pvdf: int = param(1, ge=1, le=96, doc="PVDF films kept (paper: 1, film #3)")
+    grip_step_n: float = param(0.02, gt=0.0, le=5.0, unit="N", doc="grip-force increment per tick by sign(S^m)")
+    converge_tol: float = param(0.05, gt=0.0, lt=1.0, doc="converged when a trial changes w^s by less than "
+                                "this fraction of its norm")
+
+    def __post_init__(self) -> None:
+        self.strain_idx_: np.ndarray | None = None
+        self.pvdf_idx_: np.ndarray | None = None
+        self.n_receptors_: int | None = None
+        self.reset_weights()
+
+    # --- receptors ------------------------------------------------------------------------------
+
+    def select_receptors(self, volts: np.ndarray, is_strain: np.ndarray, vision: np.ndarray
+                         ) -> HebbianGraspLearner:
+        """Choose the receptors the networks use, from one recorded lift.
+
+        Parameters
+        ----------
+        volts : ndarray, shape (T, R)
+            Receptor outputs with their no-contact baseline removed (V).
+        is_strain : ndarray of bool, shape (R,)
+            True for strain gauges, False for PVDF films.
+        vision : ndarray, shape (T,)
+            The vision node over the lift (+1, 0, -1).
+        """
+        is_strain = np.asarray(is_strain, dtype=bool)
+        volts = as_array("hebbian.select_receptors volts", volts, (None, is_strain.size))
+        v = _check_states("hebbian.select_receptors vision", vision, volts.shape[0])
+        mag = np.abs(volts)
+        strain_ch, pvdf_ch = np.flatnonzero(is_strain), np.flatnonzero(~is_strain)
+        if self.selection == "designer":
+            strain = strain_ch[mag[:, strain_ch].max(axis=0) > self.strain_threshold_v]
+            if strain.size == 0 and self.receptors != "pvdf":
+                raise DataError(f"hebbian: no strain gauge's maximum output exceeds strain_threshold_v = "
+                                f"{self.strain_threshold_v} V (the largest is "
+                                f"{mag[:, strain_ch].max():.3g} V); lower learner.strain_threshold_v")
+            pvdf = pvdf_ch[_top(_mean_where(mag[:, pvdf_ch], v == -1), self.n_pvdf)]
+        else:
+            strain = strain_ch[_top_positive(_correlation(mag[:, strain_ch], v), self.n_strain)]
+            pvdf = pvdf_ch[_top_positive(_correlation(mag[:, pvdf_ch], (v == -1).astype(float)), self.n_pvdf)]
+            if (strain.size == 0 and self.receptors != "pvdf") or (pvdf.size == 0 and self.receptors != "strain"):
+                raise DataError("hebbian: auto selection found no receptor correlated with the vision "
+                                "signal (strain with success, PVDF with failure); was the lift recorded?")
+        self.strain_idx_ = strain if self.receptors != "pvdf" else strain[:0]
+        self.pvdf_idx_ = pvdf if self.receptors != "strain" else pvdf[:0]
+        self.n_receptors_ = is_strain.size
+        self.reset_weights()
+        return self
+
+    def reset_weights(self) -> None:
+        """All weights to zero (the paper's initial values); history and convergence forgotten."""
+        n_s = 0 if self.strain_idx_ is None else self.strain_idx_.size
+        n_p = 0 if self.pvdf_idx_ is None else self.pvdf_idx_.size
+        self.w_s_ = np.zeros(n_s)
+        self.w_p_ = np.zeros(n_p)
+        self.w_v_ = 0.0
+        self.s_a_ = np.zeros(n_s)
+        self.n_trials_ = 0
+        self.converged_ = False
+        self.trials_to_converge_: int | None = None
+        self.weight_change_: list[float] = []
+        self.history_: list[dict[str, np.ndarray]] = []
+        self._latched = False
+
+    # --- the networks ---------------------------------------------------------------------------
+
+    def forward(self, s: np.ndarray, p: np.ndarray, v: float = 0.0, m: float = 0.0
+                ) -> tuple[float, float, float, float]:
+        """``(S^p, S^s, S^a, S^m)`` of eqs. 1, 2, 3, 6 for selected nodes ``s`` (N,) and ``p`` (K,)."""
+        s_p = float(p @ self.w_p_) + v
+        s_s = float(s @ self.w_s_) + s_p
+        s_a = float(self.s_a_ @ self.w_s_)
+        s_m = (DESIRED - s_s) * self.w_v_ + m
+        return s_p, s_s, s_a, s_m
+
+    def _update(self, s: np.ndarray, p: np.ndarray, v: float, m: float) -> tuple[float, float, float, float]:
+        """One tick of eqs. 1-7 on selected nodes: outputs from the current weights, then all updates."""
+        s_p, s_s, s_a, s_m = self.forward(s, p, v, m)
+        self.w_p_ = self.w_p_ + self.alpha * p * v
+        self.w_s_ = self.w_s_ + self.beta * s * s_p * (1.0 - s_a)
+        self.w_v_ = self.w_v_ + self.gamma * s_s * m
+        return s_p, s_s, s_a, s_m
+
+    def partial_fit(self, s: np.ndarray, p: np.ndarray, v: np.ndarray, m: np.ndarray | float = 1.0
+                    ) -> HebbianGraspLearner:
+        """Learn from one recorded lift, tick by tick (eqs. 1-7).
+
+        Parameters
+        ----------
+        s, p : ndarray, shape (T, R)
+            Strain-gauge and PVDF nodes of all R receptors (the selected ones are used).
+        v : ndarray, shape (T,)
+            Vision node per tick (+1, 0, -1).
+        m : float or ndarray, shape (T,)
+            Motor command per tick (+1 while the grip force is increased, the paper's learning phase).
+        """
+        s_sel, p_sel = self._selected(s, p)
+        T = s_sel.shape[0]
+        v = _check_states("hebbian.partial_fit v", v, T)
+        m = _check_states("hebbian.partial_fit m", np.broadcast_to(np.asarray(m, dtype=float), (T,)), T)
+        picked = np.flatnonzero(v == 1)
+        if picked.size:
+            self.s_a_ = s_sel[picked[0]].copy()
+        w_before = self.w_s_.copy()
+        rec = {k: np.empty(T) for k in ("S_p", "S_s", "S_a", "S_m", "w_v")}
+        rec["w_s"] = np.empty((T, self.w_s_.size))
+        rec["w_p"] = np.empty((T, self.w_p_.size))
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below, as an error
+            for i in range(T):  # a recurrence: each tick's weights depend on the previous tick's
+                rec["S_p"][i], rec["S_s"][i], rec["S_a"][i], rec["S_m"][i] = self._update(s_sel[i], p_sel[i], v[i],
+                                                                                            m[i])
+                rec["w_s"][i], rec["w_p"][i], rec["w_v"][i] = self.w_s_, self.w_p_, self.w_v_
+        rec["pickup_tick"] = np.array(picked[0] if picked.size else -1)
+        self._check_finite()
+        self.history_.append(rec)
+        self.n_trials_ += 1
+        change = float(np.linalg.norm(self.w_s_ - w_before) / max(np.linalg.norm(self.w_s_), 1e-12))
+        self.weight_change_.append(change if self.w_s_.size else 0.0)
+        self.converged_ = self.n_trials_ >= 2 and self.weight_change_[-1] < self.converge_tol
+        if self.converged_ and self.trials_to_converge_ is None:
+            self.trials_to_converge_ = self.n_trials_
+        self._check_finite()
+        return self
+
+    def fit(self, trials: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> HebbianGraspLearner:
+        """Weights from zero, then :meth:`partial_fit` on each ``(s, p, v)`` trial in order."""
+        self.reset_weights()
+        for s, p, v in trials:
+            self.partial_fit(s, p, v)
+        return self
+
+    def begin_trial(self) -> None:
+        """Online use: the next tick with ``v = +1`` latches ``s^a`` (the instant of picking up)."""
+        self._latched = False
+
+    def step(self, s: np.ndarray, p: np.ndarray, v: float = 0.0, m: float = 0.0) -> float:
+        """One tick online (eqs. 1-7); returns the motor output ``S^m``.
+
+        After learning (section IV-C) call it with ``v = 0`` and ``m = 0``: the grip is then driven by
+        the tactile receptors alone, and eqs. 4-5 keep updating the weights. ``s`` and ``p`` are the
+        nodes of all R receptors, shape (R,).
+        """
+        s_sel, p_sel = self._selected(np.asarray(s, dtype=float)[None], np.asarray(p, dtype=float)[None])
+        v_i = float(_check_states("hebbian.step v", [v], 1)[0])
+        m_i = float(_check_states("hebbian.step m", [m], 1)[0])
+        if v_i == 1 and not self._latched:
+            self.s_a_, self._latched = s_sel[0].copy(), True
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.last_ = dict(zip(("S_p", "S_s", "S_a", "S_m"), self._update(s_sel[0], p_sel[0], v_i, m_i)))
+        self._check_finite()
+        return self.last_["S_m"]
+
+    def grip_force(self, current_n: float, s_m: float) -> float:
+        """The next grip-force command (N): one increment in the direction of ``sign(S^m)``, never below 0."""
+        return max(0.0, float(current_n) + self.grip_step_n * float(np.sign(s_m)))
+
+    # --- helpers --------------------------------------------------------------------------------
+
+    def _selected(self, s: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.strain_idx_ is None:
+            raise DataError("hebbian: call select_receptors() on a recorded lift before learning")
+        R = self.n_receptors_
+        s = as_array("hebbian strain nodes s", s, (None, R))
+        p = as_array("hebbian PVDF nodes p", p, (s.shape[0], R))
+        bad = ~np.isin(p[:, self.pvdf_idx_], (0.0, 1.0))
+        if bad.any():
+            raise DataError(f"hebbian PVDF nodes p: expected 0 or 1, got {float(p[:, self.pvdf_idx_][bad][0])!r}")
+        return s[:, self.strain_idx_], p[:, self.pvdf_idx_]
+
+    def _check_finite(self) -> None:
+        if not (np.all(np.isfinite(self.w_s_)) and np.all(np.isfinite(self.w_p_)) and np.isfinite(self.w_v_)):
+            raise DataError(f"hebbian: the weights diverged (w^s={self.w_s_}, w^p={self.w_p_}, w^v={self.w_v_}); "
+                            f"lower the learning rates alpha, beta, gamma")
+
+
+def _check_states(name: str, values, T: int) -> np.ndarray:
+    """``values`` as floats in {-1, 0, 1} of length ``T``."""
+    arr = as_array(name, values, (T,))
+    bad = ~np.isin(arr, (-1.0, 0.0, 1.0))
+    if bad.any():
+        raise DataError(f"{name}: expected -1, 0 or +1 per tick, got {float(arr[bad][0])!r}")
+    return arr
+
+
+def _mean_where(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    if not mask.any():
+        raise DataError("hebbian: the recorded lift has no tick where the camera saw the fingers slide (v = -1)")
+    return x[mask].mean(axis=0)
+
+
+def _correlation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pearson correlation of each column of ``x`` (T, C) with ``y`` (T,); 0 where either is constant."""
+    xc, yc = x - x.mean(axis=0), y - y.mean()
+    denom = np.sqrt((xc**2).sum(axis=0) * (yc**2).sum())
+    return np.divide(xc.T @ yc, denom, out=np.zeros(x.shape[1]), where=denom > 0)
+
+
+def _top(score: np.ndarray, n: int) -> np.ndarray:
+    return np.sort(np.argsort(-score, kind="stable")[:n])
+
+
+def _top_positive(score: np.ndarray, n: int) -> np.ndarray:
+    top = _top(score, n)
+    return top[score[top] > 0]

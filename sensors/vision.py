@@ -1,0 +1,102 @@
+"""Slip-state camera of Tada, Hosoda & Asada (section III): +1 picking-up success, 0 hand stopped, -1 failure.
+
+A camera watching the hand and the cup tracks both positions at its frame rate, with Gaussian
+position noise. From the frames it estimates, over a short window, the hand's speed and how much of
+the hand's motion the cup follows:
+
+- the hand moves slower than ``hand_moving_m_s``: **0** (hand stopped);
+- the cup's velocity along the hand's motion is at least ``follow_ratio`` of the hand's speed:
+  **+1** (picking-up success, the cup moves with the hand);
+- otherwise **-1** (picking-up failure: the fingers slide along the cup).
+
+The state a reading returns was computed ``delay_s`` earlier (image processing and transport), and it
+changes only at frame times.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+
+import numpy as np
+
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.robot import RobotObservation
+
+__all__ = ["SlipCamera", "slip_state"]
+
+
+def slip_state(hand_velocity_m_s: np.ndarray, object_velocity_m_s: np.ndarray, hand_moving_m_s: float,
+               follow_ratio: float) -> int:
+    """The paper's vision state from hand and object velocities (m/s), shape (3,).
+
+    Returns +1 (object follows the hand), 0 (hand stopped) or -1 (hand moves, object stays behind).
+    """
+    speed = float(np.linalg.norm(hand_velocity_m_s))
+    if speed < hand_moving_m_s:
+        return 0
+    along = float(np.dot(object_velocity_m_s, hand_velocity_m_s)) / speed
+    return 1 if along >= follow_ratio * speed else -1
+
+
+@register("sensor", "vision")
+@dataclasses.dataclass
+class SlipCamera:
+    """Slip-state camera: +1 lift success, 0 hand stopped, -1 failure, from hand and cup motion."""
+
+    frame_rate_hz: float = param(30.0, gt=0.0, le=1000.0, unit="Hz", doc="camera frame rate")
+    delay_s: float = param(0.02, ge=0.0, le=1.0, unit="s", doc="processing delay of a frame's state")
+    position_noise_m: float = param(0.00005, ge=0.0, le=0.01, unit="m", doc="tracking noise per frame and axis")
+    window_s: float = param(0.067, gt=0.0, le=1.0, unit="s", doc="span of frames a velocity is estimated over")
+    hand_moving_m_s: float = param(0.005, gt=0.0, unit="m/s", doc="below this hand speed the state is 0")
+    follow_ratio: float = param(0.5, gt=0.0, lt=1.0, doc="fraction of the hand's speed the cup must follow for +1")
+
+    def __post_init__(self) -> None:
+        if self.window_s < 1.0 / self.frame_rate_hz:
+            raise ConfigError(f"sensor.window_s: got {self.window_s} s, expected at least one frame period "
+                              f"1/frame_rate_hz = {1.0 / self.frame_rate_hz:.4g} s")
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        """Start an episode: new noise stream, frames forgotten."""
+        self._rng = np.random.default_rng([int(seed), 0x7151])
+        self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._t0: float | None = None
+        self._last_frame = -1
+        self._t_prev: float | None = None
+
+    def read(self, observation: RobotObservation) -> int:
+        """The state (+1, 0, -1) the camera reports at ``observation.t_s``."""
+        t = float(observation.t_s)
+        if self._t_prev is not None and t <= self._t_prev:
+            raise DataError(f"vision.read: time must increase between ticks; got t_s={t} after "
+                            f"{self._t_prev} (call reset() for a new episode)")
+        self._t_prev = t
+        if self._t0 is None:
+            self._t0 = t
+        frame = int(np.floor((t - self._t0) * self.frame_rate_hz + 1e-9))
+        if frame > self._last_frame:
+            self._last_frame = frame
+            self._capture(t, observation)
+        return self._state_at(t - self.delay_s)
+
+    def _capture(self, t: float, obs: RobotObservation) -> None:
+        noise = self.position_noise_m * self._rng.standard_normal((2, 3))
+        hand = np.asarray(obs.ee_pose, dtype=np.float64)[:3] + noise[0]
+        cup = np.asarray(obs.object_pose, dtype=np.float64)[:3] + noise[1]
+        self._frames.append((t, hand, cup))
+        keep = self.window_s + self.delay_s + 2.0 / self.frame_rate_hz
+        while self._frames and self._frames[0][0] < t - keep:
+            self._frames.popleft()
+
+    def _state_at(self, t: float) -> int:
+        """State from the newest frame at or before ``t`` and the frame about ``window_s`` before it."""
+        ready = [f for f in self._frames if f[0] <= t + 1e-9]
+        if len(ready) < 2:
+            return 0
+        t1, hand1, cup1 = ready[-1]
+        t0, hand0, cup0 = min(ready[:-1], key=lambda f: abs((t1 - f[0]) - self.window_s))
+        span = t1 - t0
+        return slip_state((hand1 - hand0) / span, (cup1 - cup0) / span, self.hand_moving_m_s, self.follow_ratio)
