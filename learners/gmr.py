@@ -416,8 +416,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
             self.bic_candidates_, self.bic_ = ks, bic
         else:
             gm = self._em(Z, int(self.n_components))
-        self._set_mixture(gm.weights_, center + gm.means_ * scale,
-                          gm.covariances_ * np.outer(scale, scale), X.shape[1], Y.shape[1], y_1d)
+        cov = gm.covariances_ * np.outer(scale, scale)
+        self._set_mixture(gm.weights_, center + gm.means_ * scale, 0.5 * (cov + np.swapaxes(cov, 1, 2)),
+                          X.shape[1], Y.shape[1], y_1d)
         self.converged_ = bool(gm.converged_)
         self.n_iter_ = int(gm.n_iter_)
         return self
@@ -492,8 +493,10 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
             raise DataError("from_mixture: weights, means and covariances must be finite")
         if np.any(w <= 0) or not math.isclose(w.sum(), 1.0, rel_tol=1e-9):
             raise DataError(f"from_mixture: weights must be positive and sum to 1, got {w.tolist()}")
-        if not np.allclose(cov, np.swapaxes(cov, 1, 2), rtol=1e-10, atol=0):
+        diag = np.sqrt(np.abs(np.diagonal(cov, axis1=1, axis2=2)))
+        if np.any(np.abs(cov - np.swapaxes(cov, 1, 2)) > 1e-10 * diag[:, :, None] * diag[:, None, :]):
             raise DataError("from_mixture: covariances must be symmetric")
+        cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
         try:
             np.linalg.cholesky(cov)
         except np.linalg.LinAlgError:
@@ -665,40 +668,49 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     # ---------------------------------------------------------------------------- save/load
 
-    def save(self, path: str | os.PathLike):
-        """Save the fitted mixture to a forcelfd file (kind ``"gmm_regressor"``, no pickle)."""
+    def to_arrays(self) -> tuple[dict[str, np.ndarray], dict]:
+        """The fitted mixture as ``(arrays, meta)`` for :func:`forcelfd.io.save_arrays`."""
         check_is_fitted(self)
         params = self.get_params()
         rs = params["random_state"]
         params["random_state"] = rs if rs is None or isinstance(rs, numbers.Integral) else None
-        params["bic_range"] = list(params["bic_range"])
+        params["bic_range"] = [int(v) for v in params["bic_range"]]
         arrays = {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_}
         if hasattr(self, "bic_"):
             arrays.update(bic_candidates=self.bic_candidates_, bic=self.bic_)
         meta = {"params": params, "n_features_in": self.n_features_in_, "y_1d": self._y_1d,
                 "converged": self.converged_, "n_iter": self.n_iter_}
-        return save_arrays(path, FILE_KIND, arrays, meta)
+        return arrays, meta
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], meta: dict) -> GMMRegressor:
+        """Inverse of :meth:`to_arrays`; raises ``KeyError``/``TypeError``/``ValueError`` if damaged."""
+        params = dict(meta["params"])
+        if isinstance(params.get("bic_range"), list):
+            params["bic_range"] = tuple(params["bic_range"])
+        n_components = params.pop("n_components")
+        est = cls.from_mixture(arrays["weights"], arrays["means"], arrays["covariances"],
+                               int(meta["n_features_in"]), **params)
+        est.set_params(n_components=n_components)
+        est._y_1d = bool(meta["y_1d"])
+        est.converged_ = bool(meta["converged"])
+        est.n_iter_ = int(meta["n_iter"])
+        if "bic" in arrays:
+            est.bic_candidates_, est.bic_ = arrays["bic_candidates"], arrays["bic"]
+        return est
+
+    def save(self, path: str | os.PathLike):
+        """Save the fitted mixture to a forcelfd file (kind ``"gmm_regressor"``, no pickle)."""
+        return save_arrays(path, FILE_KIND, *self.to_arrays())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GMMRegressor:
         """Load a regressor saved by :meth:`save`."""
         arrays, meta = load_arrays(path, FILE_KIND)
         try:
-            params = dict(meta["params"])
-            if isinstance(params.get("bic_range"), list):
-                params["bic_range"] = tuple(params["bic_range"])
-            est = cls.from_mixture(arrays["weights"], arrays["means"], arrays["covariances"],
-                                   int(meta["n_features_in"]), **{k: v for k, v in params.items()
-                                                                  if k != "n_components"})
-            est.set_params(n_components=params["n_components"])
-            est._y_1d = bool(meta["y_1d"])
-            est.converged_ = bool(meta["converged"])
-            est.n_iter_ = int(meta["n_iter"])
-            if "bic" in arrays:
-                est.bic_candidates_, est.bic_ = arrays["bic_candidates"], arrays["bic"]
+            return cls.from_arrays(arrays, meta)
         except (KeyError, TypeError, ValueError) as exc:
             raise FileFormatError(f"{path}: damaged gmm_regressor file ({type(exc).__name__}: {exc})") from None
-        return est
 
 
 def _time_init(Z: np.ndarray, k: int, reg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,141 @@
+"""Figures of the GMM/GMR learner (Lin et al. figures 9-11).
+
+- :func:`gmm_figure`: the demonstrations with the mixture's components drawn as 1-sigma and
+  2-sigma ellipses in ``(t, dimension)`` planes (Lin et al. fig. 9/10: the demonstrated
+  normal force and height, and the 4-component model of grasp, lift, place, release).
+- :func:`gmr_figure`: the GMR mean with a +/-2-sigma band over the demonstrations (fig. 11).
+
+Both take plain arrays and core types (no learner import): demonstrations as a list of
+``(t_s (T,), y (T, 9))`` trials whose columns are ``[pose (6), force (3)]``, the mixture over
+the joint space ``[t, y]``, and the GMR output as a :class:`forcelfd.types.Trajectory`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import Ellipse  # noqa: E402
+
+from forcelfd.errors import DataError  # noqa: E402
+from forcelfd.types import Trajectory  # noqa: E402
+
+__all__ = ["gmm_figure", "gmr_figure", "OUTPUT_LABELS", "DEFAULT_DIMS"]
+
+OUTPUT_LABELS = ("x (m)", "y (m)", "height z (m)", "roll (rad)", "pitch (rad)", "yaw (rad)",
+                 "normal force (N)", "shear force x (N)", "shear force y (N)")
+DEFAULT_DIMS = (2, 6)  # height and normal force, the pair Lin et al. show
+_DEMO_STYLE = dict(color="0.55", lw=0.8, alpha=0.8)
+
+
+def _check_trials(trials: Sequence[tuple[np.ndarray, np.ndarray]], dims: Sequence[int]) -> None:
+    if not trials:
+        raise DataError("plot: expected at least one demonstration trial (t_s, y)")
+    for i, (t, y) in enumerate(trials):
+        t, y = np.asarray(t), np.asarray(y)
+        if t.ndim != 1 or y.ndim != 2 or y.shape[0] != t.size:
+            raise DataError(f"plot: trial {i} must be (t_s (T,), y (T, d)); got shapes {t.shape}, {y.shape}")
+        if max(dims) >= y.shape[1] or min(dims) < 0:
+            raise DataError(f"plot: dims {list(dims)} out of range for {y.shape[1]} output columns")
+
+
+def _axes(n: int, title: str) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(7.0, 2.6 * n))  # not registered with pyplot: nothing to close
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)
+    fig.suptitle(title)
+    return fig, axes[:, 0]
+
+
+def _label(dim: int, labels: Sequence[str] | None) -> str:
+    names = OUTPUT_LABELS if labels is None else labels
+    return names[dim] if dim < len(names) else f"y[{dim}]"
+
+
+def _ellipse(ax, mean: np.ndarray, cov: np.ndarray, n_sigma: float, color, alpha: float) -> Ellipse:
+    """An ``n_sigma`` ellipse of a 2-D Gaussian, added to ``ax``."""
+    vals, vecs = np.linalg.eigh(cov)
+    vals = np.maximum(vals, 0.0)
+    angle = np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1]))
+    e = Ellipse(tuple(mean), 2 * n_sigma * np.sqrt(vals[1]), 2 * n_sigma * np.sqrt(vals[0]), angle=angle,
+                facecolor=color, edgecolor=color, alpha=alpha, lw=1.0)
+    ax.add_patch(e)
+    return e
+
+
+def gmm_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], weights: np.ndarray, means: np.ndarray,
+             covariances: np.ndarray, *, dims: Sequence[int] = DEFAULT_DIMS,
+             labels: Sequence[str] | None = None, title: str = "Demonstrations and GMM components") -> Figure:
+    """Demonstrations with the mixture's components as 1-sigma / 2-sigma ellipses (fig. 9/10).
+
+    Parameters
+    ----------
+    trials : list of (t_s (T,), y (T, d))
+        The demonstrations as fitted (time from each trial's start, s).
+    weights, means, covariances : ndarray
+        The mixture over ``[t, y]``: ``(K,)``, ``(K, 1 + d)``, ``(K, 1 + d, 1 + d)``.
+    dims : sequence of int
+        Output columns to show, one panel each (default height z and normal force).
+    labels : sequence of str, optional
+        Axis labels of the output columns (default pose then force names with units).
+    """
+    _check_trials(trials, dims)
+    means, covariances = np.asarray(means, dtype=float), np.asarray(covariances, dtype=float)
+    K = means.shape[0]
+    colors = matplotlib.colormaps["tab10"](np.arange(K) % 10)
+    fig, axes = _axes(len(dims), title)
+    for ax, d in zip(axes, dims):
+        for t, y in trials:
+            ax.plot(t, np.asarray(y)[:, d], **_DEMO_STYLE)
+        j = np.array([0, 1 + d])
+        for k in range(K):
+            m, c = means[k, j], covariances[k][np.ix_(j, j)]
+            _ellipse(ax, m, c, 2.0, colors[k], 0.15)
+            _ellipse(ax, m, c, 1.0, colors[k], 0.35)
+            ax.plot(*m, "+", color=colors[k], ms=8, label=f"k={k + 1} (w={weights[k]:.2f})")
+        ax.set_ylabel(_label(d, labels))
+        ax.autoscale_view()
+    axes[0].legend(loc="best", fontsize="small", ncols=min(K, 4))
+    axes[-1].set_xlabel("time t (s)")
+    fig.tight_layout()
+    return fig
+
+
+def gmr_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], trajectory: Trajectory, *,
+             dims: Sequence[int] = DEFAULT_DIMS, labels: Sequence[str] | None = None,
+             title: str = "GMR trajectory (mean, +/-2 sigma) over the demonstrations") -> Figure:
+    """The GMR mean with a +/-2-sigma band over the demonstrations (fig. 11).
+
+    Parameters
+    ----------
+    trials : list of (t_s (T,), y (T, 9))
+        The demonstrations, columns ``[pose (6), force (3)]``.
+    trajectory : Trajectory
+        GMR output: mean pose and force with their covariances.
+    dims, labels
+        As in :func:`gmm_figure`; columns index ``[pose (6), force (3)]``.
+    """
+    _check_trials(trials, dims)
+    if not isinstance(trajectory, Trajectory):
+        raise DataError(f"gmr_figure: expected a forcelfd.types.Trajectory, got {type(trajectory).__name__}")
+    mean = np.hstack([trajectory.pose, trajectory.force_n])
+    var = np.hstack([np.diagonal(trajectory.pose_cov, axis1=1, axis2=2),
+                     np.diagonal(trajectory.force_cov, axis1=1, axis2=2)])
+    sd = np.sqrt(np.maximum(var, 0.0))
+    fig, axes = _axes(len(dims), title)
+    for ax, d in zip(axes, dims):
+        for i, (t, y) in enumerate(trials):
+            ax.plot(t, np.asarray(y)[:, d], **_DEMO_STYLE, label="demonstrations" if i == 0 else None)
+        t = trajectory.t_s
+        ax.fill_between(t, mean[:, d] - 2 * sd[:, d], mean[:, d] + 2 * sd[:, d], color="C0", alpha=0.25,
+                        lw=0, label="GMR ±2σ")
+        ax.plot(t, mean[:, d], color="C0", lw=2.0, label="GMR mean")
+        ax.set_ylabel(_label(d, labels))
+    axes[0].legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("time t (s)")
+    fig.tight_layout()
+    return fig
