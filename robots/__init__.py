@@ -2,3 +2,4 @@
 
 Importing this package registers the built-in backends.
 """
+from robots import panda  # noqa: F401

@@ -1,2 +1,36 @@
-# PyBullet Franka Panda backend. Parameters come with the plugin.
+# PyBullet Franka Panda + two-finger hand, a cup on a table, water poured into it (robots/panda.py).
+# One step() is one arm tick (1/arm_hz); physics runs physics_hz/arm_hz substeps inside it.
 name: panda
+gui: false                    # open the PyBullet GUI instead of running headless (DIRECT)
+# --- rates (Lin et al. III-C: hand loop 50 Hz, arm loop 100 Hz)
+physics_hz: 300.0             # Hz, >= 240; a multiple of arm_hz moves the arm smoothest (300 = 3 substeps)
+arm_hz: 100.0                 # Hz, arm control / step() rate
+hand_hz: 50.0                 # Hz, grip force loop rate; arm_hz / hand_hz must be a whole number
+solver_iterations: 10         # Bullet constraint solver iterations per physics step
+# --- hand: grip force loop and finger actuators
+grip_force_limit_n: 20.0      # N per finger, never exceeded (clamped and reported); URDF effort 20 N
+actuator_lag_s: 0.025         # s, first-order time constant of the finger actuators
+force_noise_n: 0.1            # N, fingertip force sensor noise (std per axis)
+sensor_1khz: false            # also sample fingertip forces at 1 kHz (needs physics_hz a multiple of 1000)
+force_kp: 0.2                 # N/N, proportional gain on the force error (against the loop's reference model)
+force_ki: 4.0                 # 1/s, integral gain on the force error
+closing_speed_m_s: 0.05       # m/s, finger closing speed in free space (velocity-limited drive)
+finger_clearance_m: 0.008     # m, gap between each open fingertip and the cup at start="around"
+# --- arm: hybrid motion/force control
+arm_position_gain: 0.02       # Bullet position-servo gain per physics step (motion comes from velocity feed-forward)
+ik_iterations: 5              # inverse-kinematics iterations per tick (warm-started at the current state)
+max_joint_speed_rad_s: 2.0    # rad/s, arm joint speed limit
+arm_force_gain: 0.0005        # m/(N*s), admittance along force-controlled translations
+arm_torque_gain: 0.005        # rad/(N*m*s), admittance along force-controlled rotations
+gravity_compensation: true    # feed the arm's gravity torques forward (removes the servo's sag)
+# --- scene (table top z = 0, robot base at the origin)
+table_friction: 0.5           # Coulomb coefficient cup-table
+cup_xy_m: [0.5, 0.0]          # m, cup position on the table
+cup_xy_jitter_m: 0.0          # m, seeded uniform jitter of the cup position
+grasp_depth_m: 0.025          # m, grasp point (fingertip pad centre) below the cup's rim
+approach_height_m: 0.1        # m, pre-grasp height above the grasp pose
+start: above                  # reset pose: "above" (hand open above the cup) or "around" (fingers open around it)
+liftoff_height_m: 0.002       # m, cup rise that marks lift-off and starts the hold (water) clock
+# --- water (amount and timing come from task.water)
+water_splash_s: 0.2           # s, decay of the pour's first impact to the steady stream force
+water_jitter: 0.3             # relative fluctuation of the pour's impact force

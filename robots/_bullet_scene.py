@@ -1,0 +1,261 @@
+"""PyBullet scene of the ``panda`` backend: Franka Panda + hand, a table and a cylindrical cup; sensing.
+
+Frames and numbers (world frame, metres):
+
+- The table top is the plane z = 0; the Panda's base stands on it at the origin.
+- The cup is a solid cylinder standing on the table at ``cup_xy`` (its centre at z = height/2).
+- The end effector is the Panda's ``panda_grasptarget`` link (between the fingertip pads). With
+  roll-pitch-yaw (π, 0, 0) the gripper points down and the fingers close along world y.
+
+Friction: Bullet combines two bodies' lateral frictions by **multiplying** them. The task's
+finger-cup coefficient μ is therefore set on the finger links and 1.0 on the cup, so the finger-cup
+contact has exactly μ; the table's coefficient is then also the cup-table coefficient.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+from forcelfd.errors import ConfigError
+
+ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
+FINGER_JOINTS = (9, 10)
+FINGER_NAMES = ("left", "right")
+HAND_LINKS = (8, 9, 10, 11)
+EE_LINK = 11
+ARM_EFFORT_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+ARM_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+ARM_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+READY_Q = (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785)
+FINGER_MAX_M = 0.04
+"""Travel of each finger (m): the hand opens to 0.08 m."""
+FINGERTIP_BELOW_EE_M = 0.0075
+"""The fingertips reach this far past the end-effector point (m)."""
+HAND_ABOVE_EE_M = 0.039
+"""The hand's palm ends this far above the end-effector point (m)."""
+DOWN_RPY = (math.pi, 0.0, 0.0)
+
+
+@dataclasses.dataclass
+class Scene:
+    """Handles of one built scene."""
+
+    client: BulletClient
+    cid: int
+    robot: int
+    table: int
+    cup: int
+    cup_rest_z_m: float
+    cup_inertia_per_kg: tuple[float, float, float]
+
+
+def connect(gui: bool) -> BulletClient:
+    """A new physics client of its own (never the global default connection)."""
+    return BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+
+
+def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: int, task,
+                cup_xy_m: np.ndarray, table_friction: float) -> Scene:
+    """Reset ``client``'s world and build table, robot and cup for ``task`` (a TaskConfig)."""
+    cid = client._client
+    client.resetSimulation()
+    client.setAdditionalSearchPath(pybullet_data.getDataPath())
+    client.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, numSubSteps=1,
+                                     numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)
+    client.setGravity(0.0, 0.0, -9.81)
+    if client.getConnectionInfo()["connectionMethod"] == p.GUI:
+        client.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)
+        client.resetDebugVisualizerCamera(0.8, 50, -30, [float(cup_xy_m[0]), float(cup_xy_m[1]), 0.05])
+
+    half = [0.6, 0.6, 0.02]
+    table = client.createMultiBody(
+        0, client.createCollisionShape(p.GEOM_BOX, halfExtents=half),
+        client.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.55, 0.4, 0.3, 1]),
+        basePosition=[0.4, 0.0, -half[2]])
+    client.changeDynamics(table, -1, lateralFriction=table_friction)
+
+    robot = client.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True,
+                            flags=p.URDF_USE_INERTIA_FROM_FILE)
+    mu = task.object.lateral_friction
+    for j in FINGER_JOINTS:
+        client.changeDynamics(robot, j, lateralFriction=mu)
+        # the URDF's default joint motors would fight the torque-controlled fingers
+        client.setJointMotorControl2(robot, j, p.VELOCITY_CONTROL, force=0.0)
+
+    obj = task.object
+    r, h = obj.radius_m, obj.height_m
+    cup = client.createMultiBody(
+        obj.mass_kg, client.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h),
+        client.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=[0.2, 0.5, 0.9, 1]),
+        basePosition=[float(cup_xy_m[0]), float(cup_xy_m[1]), h / 2])
+    client.changeDynamics(cup, -1, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
+                          restitution=0.0)
+    ixx = (3 * r * r + h * h) / 12.0
+    return Scene(client, cid, robot, table, cup, h / 2, (ixx, ixx, r * r / 2.0))
+
+
+def solve_ik(scene: Scene, pos: np.ndarray, quat, iterations: int = 200) -> np.ndarray:
+    """Joint angles (7,) placing the end effector at ``pos``/``quat``, set on the robot (rad)."""
+    c, rob = scene.client, scene.robot
+    for j, v in zip(ARM_JOINTS, READY_Q):
+        c.resetJointState(rob, j, v)
+    q = np.array(READY_Q)
+    for _ in range(4):  # IK starts from the current state: re-seed until it settles
+        q = np.array(c.calculateInverseKinematics(rob, EE_LINK, list(pos), list(quat), maxNumIterations=iterations,
+                                                  residualThreshold=1e-7)[:7])
+        for j, v in zip(ARM_JOINTS, q):
+            c.resetJointState(rob, j, float(v))
+    got = np.array(c.getLinkState(rob, EE_LINK, computeForwardKinematics=1)[4])
+    if np.linalg.norm(got - pos) > 2e-3 or np.any(q < ARM_LOWER - 1e-3) or np.any(q > ARM_UPPER + 1e-3):
+        raise ConfigError(f"robot: the pose {np.round(pos, 3).tolist()} m is out of the Panda's reach "
+                          f"(inverse kinematics ends {np.linalg.norm(got - pos) * 1e3:.1f} mm away or past a "
+                          f"joint limit); move robot.cup_xy_m closer to (0.5, 0)")
+    return q
+
+
+def quat_to_matrix(quat) -> np.ndarray:
+    """Rotation matrix (3, 3) of an (x, y, z, w) quaternion."""
+    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+def matrix_to_quat(R: np.ndarray) -> list[float]:
+    """(x, y, z, w) quaternion of a rotation matrix."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s]
+    else:
+        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-12))
+        q = [0.0, 0.0, 0.0, (R[k, j] - R[j, k]) / s]
+        q[i] = 0.25 * s
+        q[j] = (R[j, i] + R[i, j]) / s
+        q[k] = (R[k, i] + R[i, k]) / s
+    return q
+
+
+@dataclasses.dataclass
+class FingerSense:
+    """Ground truth of one sensing pass, both fingertips (index 0 = left, 1 = right).
+
+    Attributes
+    ----------
+    force_n : ndarray, shape (2, 3)
+        Force each fingertip applies to the cup in its sensor axes (N): normal (along the
+        finger's closing direction), shear x (hand x axis), shear y (hand z axis, towards the tip).
+    n_points : tuple of int, length 2
+        Contact points with the cup.
+    point_m : ndarray, shape (2, 3)
+        Mean contact point in each fingertip's link frame (m); zeros without contact.
+    slip_m_s : tuple of float, length 2
+        Speed of the cup relative to each fingertip in the contact plane at the contact point (m/s);
+        zero without contact.
+    width_m : float
+        Finger opening (m).
+    cos_normal : tuple of float, length 2
+        Cosine between each finger's closing axis and its mean contact normal (1 without contact).
+    """
+
+    force_n: np.ndarray
+    n_points: tuple[int, int]
+    point_m: np.ndarray
+    slip_m_s: tuple[float, float]
+    width_m: float
+    cos_normal: tuple[float, float]
+
+    @property
+    def both_touch(self) -> bool:
+        return self.n_points[0] > 0 and self.n_points[1] > 0
+
+
+def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, substeps: int) -> FingerSense:
+    """Fingertip forces, contact points and slip from the contact points of the last physics step.
+
+    ``R_ee`` is the end effector's rotation matrix as PyBullet's row-major 9-tuple. PyBullet
+    reports a contact force as the last substep's impulse divided by the whole ``stepSimulation``
+    time step, so forces are scaled back by ``substeps``. Plain-float arithmetic written out: this
+    runs every control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
+    """
+    cid, rob = scene.cid, scene.robot
+    exx, exy, exz = R_ee[0], R_ee[3], R_ee[6]
+    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]
+    ezx, ezy, ezz = R_ee[2], R_ee[5], R_ee[8]
+    # per finger: force on the cup (3), contact point sum (3), normal sum (3), point count
+    acc = [[0.0] * 10, [0.0] * 10]
+    first = FINGER_JOINTS[0]
+    for cp in p.getContactPoints(rob, scene.cup, physicsClientId=cid):
+        i = cp[3] - first
+        if i != 0 and i != 1:
+            continue  # the palm or another link
+        a = acc[i]
+        nb, n, f1, d1, f2, d2, pa = cp[7], cp[9], cp[10], cp[11], cp[12], cp[13], cp[5]
+        # the fingertip (body A) gets n·nb + friction; the cup the opposite
+        a[0] -= n * nb[0] + f1 * d1[0] + f2 * d2[0]
+        a[1] -= n * nb[1] + f1 * d1[1] + f2 * d2[1]
+        a[2] -= n * nb[2] + f1 * d1[2] + f2 * d2[2]
+        a[3] += pa[0]
+        a[4] += pa[1]
+        a[5] += pa[2]
+        a[6] += nb[0]
+        a[7] += nb[1]
+        a[8] += nb[2]
+        a[9] += 1.0
+    links = p.getLinkStates(rob, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=cid)
+    force = np.empty((2, 3))
+    point_local = np.zeros((2, 3))
+    slip = [0.0, 0.0]
+    cos_normal = [1.0, 1.0]
+    for i in (0, 1):
+        a = acc[i]
+        sign = -1.0 if i == 0 else 1.0  # left finger closes along -y of the hand, right along +y
+        ax, ay, az = sign * eyx, sign * eyy, sign * eyz
+        fx, fy, fz = a[0] * substeps, a[1] * substeps, a[2] * substeps
+        force[i] = (fx * ax + fy * ay + fz * az, fx * exx + fy * exy + fz * exz, fx * ezx + fy * ezy + fz * ezz)
+        if a[9] == 0.0:
+            continue
+        inv = 1.0 / a[9]
+        cx, cy, cz = a[3] * inv, a[4] * inv, a[5] * inv
+        com, origin, orn, v_f, w_f = links[i][0], links[i][4], links[i][5], links[i][6], links[i][7]
+        # velocity of the cup minus that of the fingertip, at the contact point
+        rx, ry, rz = cx - cup_pos[0], cy - cup_pos[1], cz - cup_pos[2]
+        sx, sy, sz = cx - com[0], cy - com[1], cz - com[2]
+        wx, wy, wz = cup_omega
+        ux, uy, uz = w_f
+        vx = cup_vel[0] + wy * rz - wz * ry - v_f[0] - (uy * sz - uz * sy)
+        vy = cup_vel[1] + wz * rx - wx * rz - v_f[1] - (uz * sx - ux * sz)
+        vz = cup_vel[2] + wx * ry - wy * rx - v_f[2] - (ux * sy - uy * sx)
+        along = vx * ax + vy * ay + vz * az
+        slip[i] = math.sqrt((vx - along * ax) ** 2 + (vy - along * ay) ** 2 + (vz - along * az) ** 2)
+        Rf = p.getMatrixFromQuaternion(orn)
+        dx, dy, dz = cx - origin[0], cy - origin[1], cz - origin[2]
+        point_local[i] = (Rf[0] * dx + Rf[3] * dy + Rf[6] * dz, Rf[1] * dx + Rf[4] * dy + Rf[7] * dz,
+                          Rf[2] * dx + Rf[5] * dy + Rf[8] * dz)
+        norm = math.sqrt(a[6] ** 2 + a[7] ** 2 + a[8] ** 2)
+        cos_normal[i] = abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12)
+    o0, o1 = links[0][4], links[1][4]
+    width = abs((o0[0] - o1[0]) * eyx + (o0[1] - o1[1]) * eyy + (o0[2] - o1[2]) * eyz)
+    return FingerSense(force, (int(acc[0][9]), int(acc[1][9])), point_local, (slip[0], slip[1]), width,
+                       (cos_normal[0], cos_normal[1]))
+
+
+def gripper_wrench(scene: Scene, p_ee: np.ndarray, R_ee: np.ndarray, substeps: int) -> np.ndarray:
+    """Wrench the gripper applies to everything it touches, in the gripper frame (N, N·m) about the EE point.
+
+    ``substeps``: physics steps of the last ``stepSimulation`` call (see :func:`sense_fingers`).
+    """
+    f_tot = np.zeros(3)
+    t_tot = np.zeros(3)
+    for cp in p.getContactPoints(bodyA=scene.robot, physicsClientId=scene.cid):
+        if cp[3] not in HAND_LINKS:
+            continue
+        f = -(cp[9] * np.asarray(cp[7]) + cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13]))
+        f_tot += f
+        t_tot += np.cross(np.asarray(cp[5]) - p_ee, f)
+    return np.concatenate([R_ee.T @ f_tot, R_ee.T @ t_tot]) * substeps

@@ -1,0 +1,171 @@
+"""Scripted grasp-and-lift on any :class:`forcelfd.robot.Robot` with ``grasp_pose()``, tick by tick.
+
+The script only calls ``reset`` and ``step``: what it does, an experiment can do itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from forcelfd.errors import DataError
+from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.task import TaskConfig
+from robots._bullet_control import min_jerk
+
+__all__ = ["LiftLog", "run_grasp_and_lift", "PHASES"]
+
+PHASES = ("approach", "close", "lift", "hold")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LiftLog:
+    """Per-tick record of a grasp-and-lift (all arrays of length T, one row per control tick).
+
+    Attributes
+    ----------
+    t_s : time since reset (s).
+    phase : index into :data:`PHASES` ("approach", "close", "lift", "hold").
+    grip_force_des_n, grip_force_cmd_n : desired and commanded (after the limit) grip force per finger (N).
+    normal_n, tangential_n : (T, 2) measured fingertip forces, left and right (N), noise included.
+    normal_true_n : (T, 2) fingertip normal forces without sensor noise (N).
+    slip_velocity_m_s : largest fingertip slip speed (m/s).
+    ee_z_m, cup_z_m : gripper and cup heights (m).
+    object_mass_kg : cup mass including water (kg).
+    in_contact : (T, 2) bool.
+    grasp_index : tick at the end of the close phase (the reference for slip).
+    liftoff_t_s : lift-off time (s), None if the cup never left the table.
+    """
+
+    t_s: np.ndarray
+    phase: np.ndarray
+    grip_force_des_n: np.ndarray
+    grip_force_cmd_n: np.ndarray
+    normal_n: np.ndarray
+    tangential_n: np.ndarray
+    normal_true_n: np.ndarray
+    slip_velocity_m_s: np.ndarray
+    ee_z_m: np.ndarray
+    cup_z_m: np.ndarray
+    object_mass_kg: np.ndarray
+    in_contact: np.ndarray
+    grasp_index: int
+    liftoff_t_s: float | None
+
+    @property
+    def relative_drop_mm(self) -> np.ndarray:
+        """How far the cup has slid down relative to the gripper since the grasp (mm), per tick."""
+        gap = self.ee_z_m - self.cup_z_m
+        return (gap - gap[self.grasp_index]) * 1e3
+
+    def _index_at(self, t_s: float) -> int:
+        return int(np.searchsorted(self.t_s, t_s))
+
+    @property
+    def lifted(self) -> bool:
+        """The cup ended off the table, between the fingers."""
+        return bool(self.liftoff_t_s is not None and self.cup_z_m[-1] - self.cup_z_m[0] > 0.002
+                    and self.in_contact[-1].all())
+
+    @property
+    def dropped(self) -> bool:
+        """The cup was lifted and then lost."""
+        return self.liftoff_t_s is not None and not self.lifted
+
+    @property
+    def slip_before_liftoff_mm(self) -> float:
+        """Relative slide from the grasp to lift-off (mm); the whole lift's slide if it never lifted."""
+        i = len(self.t_s) - 1 if self.liftoff_t_s is None else self._index_at(self.liftoff_t_s)
+        return float(self.relative_drop_mm[i])
+
+    @property
+    def slip_after_liftoff_mm(self) -> float:
+        """Relative slide from lift-off to the end (mm); NaN if the cup never lifted."""
+        if self.liftoff_t_s is None:
+            return float("nan")
+        d = self.relative_drop_mm
+        return float(d[-1] - d[self._index_at(self.liftoff_t_s)])
+
+    def slip_between_mm(self, t0_s: float, t1_s: float) -> float:
+        """Relative slide between two times (mm)."""
+        d = self.relative_drop_mm
+        return float(d[min(self._index_at(t1_s), len(d) - 1)] - d[min(self._index_at(t0_s), len(d) - 1)])
+
+
+def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
+                       grip_force_n: float | Callable[[RobotObservation], float], *, lift_height_m: float = 0.05,
+                       lift_s: float = 1.0, settle_s: float = 0.5, hold_s: float | None = None,
+                       approach_s: float = 1.0, max_close_s: float = 3.0) -> LiftLog:
+    """Reset, descend to the grasp pose (if starting above), close, lift and hold the cup.
+
+    Parameters
+    ----------
+    robot : Robot with ``grasp_pose()`` and ``true_contacts``
+        The backend (``panda``).
+    grip_force_n : float or callable(observation) -> float
+        Desired grip force per finger (N) from the close phase on: a constant, or a schedule / feedback
+        law evaluated each tick on the last observation (e.g. ``lambda obs: 1.0 + 0.5 * obs.t_s``).
+    lift_height_m, lift_s : float
+        The lift: height (m) along a minimum-jerk profile of duration (s).
+    settle_s : float
+        Time both fingertips must touch the cup before the lift starts (s).
+    hold_s : float, optional
+        Hold at the top (s); defaults to ``task.duration_s``.
+    approach_s : float
+        Descent from the pre-grasp pose, fingers open (s), when the robot starts above the cup.
+    max_close_s : float
+        The lift starts after this long even without contact on both fingers (s).
+    """
+    schedule = grip_force_n if callable(grip_force_n) else (lambda _obs, f=float(grip_force_n): f)
+    hold_s = task.duration_s if hold_s is None else float(hold_s)
+    dt = robot.control_dt_s
+    obs = robot.reset(task, seed)
+    grasp = robot.grasp_pose()
+    rows: list[tuple] = []
+
+    def record(o: RobotObservation, phase: int, des: float) -> None:
+        true = robot.true_contacts
+        rows.append((o.t_s, phase, des, o.grip_force_cmd_n, [c.normal_force_n for c in o.contacts],
+                     [c.tangential_force_n for c in o.contacts], [c.normal_force_n for c in true],
+                     o.slip_velocity_m_s, o.ee_pose[2], o.object_pose[2], o.object_mass_kg,
+                     [c.in_contact for c in o.contacts]))
+
+    if np.linalg.norm(obs.ee_pose[:3] - grasp[:3]) > 1e-3:
+        width = obs.finger_width_m
+        for pos in min_jerk(obs.ee_pose[:3], grasp[:3], max(1, int(round(approach_s / dt)))):
+            obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), open_width_m=width))
+            record(obs, 0, 0.0)
+    touching_s, closing_s = 0.0, 0.0
+    while touching_s < settle_s and closing_s < max_close_s:
+        des = _desired(schedule, obs)
+        obs = robot.step(RobotCommand(pose=grasp, grip_force_n=des))
+        record(obs, 1, des)
+        touching_s = touching_s + dt if all(c.in_contact for c in obs.contacts) else 0.0
+        closing_s += dt
+    grasp_index = len(rows) - 1
+    top = grasp.copy()
+    top[2] += lift_height_m
+    for pos in min_jerk(grasp[:3], top[:3], max(1, int(round(lift_s / dt)))):
+        des = _desired(schedule, obs)
+        obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), grip_force_n=des))
+        record(obs, 2, des)
+    for _ in range(int(round(hold_s / dt))):
+        des = _desired(schedule, obs)
+        obs = robot.step(RobotCommand(pose=top, grip_force_n=des))
+        record(obs, 3, des)
+    cols = list(zip(*rows))
+    return LiftLog(
+        t_s=np.array(cols[0]), phase=np.array(cols[1], dtype=np.int64), grip_force_des_n=np.array(cols[2]),
+        grip_force_cmd_n=np.array(cols[3]), normal_n=np.array(cols[4]), tangential_n=np.array(cols[5]),
+        normal_true_n=np.array(cols[6]), slip_velocity_m_s=np.array(cols[7]), ee_z_m=np.array(cols[8]),
+        cup_z_m=np.array(cols[9]), object_mass_kg=np.array(cols[10]), in_contact=np.array(cols[11], dtype=bool),
+        grasp_index=grasp_index, liftoff_t_s=robot.liftoff_t_s)
+
+
+def _desired(schedule: Callable[[RobotObservation], float], obs: RobotObservation) -> float:
+    f = float(schedule(obs))
+    if not np.isfinite(f) or f < 0:
+        raise DataError(f"grasp_and_lift: the grip force schedule returned {f!r}; expected a finite force >= 0 N")
+    return f

@@ -1,0 +1,562 @@
+"""``panda``: PyBullet Franka Panda with a two-finger hand, a cup on a table and water poured into it.
+
+Control, as on the robots of Lin et al. (§III-C: hand loop at 50 Hz, arm loop at 100 Hz) and
+Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm lifts a cup):
+
+- **Physics** at ``physics_hz`` (≥ 240 Hz). One control tick (``1 / arm_hz`` = 0.01 s) is one
+  ``stepSimulation`` call with ``numSubSteps`` physics steps (2 or 3 at 240 Hz: tick ``k`` ends at
+  physics step ``round((k + 1) · physics_hz / arm_hz)``), so joint torques hold over the tick and
+  Python costs nothing per physics step.
+- **Arm** (every tick): hybrid motion/force control. The pose error is taken in the gripper frame;
+  along position-controlled directions (``force_selection == 0``) the target is the commanded
+  pose, along force-controlled ones the target moves from the current pose by an admittance step
+  ``gain · dt · (wrench_des − wrench_measured)``. Inverse kinematics of that combined target gives the
+  joint angles of both subspaces at once (kinematically consistent, Fisher & Mujtaba 1991, not the
+  naive ``J⁻¹S`` form), sent to the joints' position servos (PyBullet ``POSITION_CONTROL``, which
+  also holds the arm against gravity and the cup's load without steady-state error).
+- **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
+  normal force (feedforward + PI, :class:`robots._bullet_control.GripForceLoop`). Its output passes
+  a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort through the
+  Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its contact
+  normal). A finger in contact is driven by ``TORQUE_CONTROL`` (its default motor switched off); a
+  finger in free space closes at ``closing_speed_m_s`` with at most that force (a velocity-limited
+  drive, so it does not hit the cup). PyBullet does not enforce the URDF mimic joint: both fingers are
+  driven independently with the same force. ``RobotCommand.open_width_m`` switches the fingers to
+  position control of the opening instead.
+- **Grip-force limit** ``grip_force_limit_n`` per finger: a desired force above it, or a loop output
+  that would exceed it, is clamped; ``force_limited`` reports it each tick and ``force_limit_hits``
+  counts the ticks since reset.
+- **Sensing** (every tick, like the Nano17 F/T sensors in the paper's fingertips): per fingertip
+  the force it applies to the cup in its sensor axes (normal along the closing direction, shear x
+  along the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points,
+  plus Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip
+  in the contact plane at the contact point; contact or not. With ``sensor_1khz`` the forces are
+  also sampled every millisecond (``force_samples_n``), which needs ``physics_hz`` a multiple of 1000;
+  the hand loop then averages the samples of its period.
+
+Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``cup_xy_m``, gripper pointing down
+with roll-pitch-yaw (π, 0, 0), fingers closing along world y). Friction: Bullet multiplies the two
+bodies' lateral frictions, so the task's μ is set on the fingers and 1.0 on the cup.
+
+Water (``task.water``): the hold clock starts at lift-off (the cup risen ``liftoff_height_m`` above
+its resting height); ``task.water.start_s`` after that the cup's mass rises linearly by
+``task.water.mass_kg`` over ``task.water.duration_s`` while the falling stream pushes the cup down
+(peak ``task.water.impact_n`` at first impact, then half of it with seeded fluctuations). A cup
+never lifted gets no water.
+
+Start (``reset``): with ``start="above"`` the gripper is fully open, pointing down,
+``approach_height_m`` above :meth:`PandaRobot.grasp_pose`; with ``start="around"`` it is at the grasp
+pose with the fingers open ``finger_clearance_m`` away from each side of the cup. Either way the cup
+stands untouched at :attr:`PandaRobot.cup_pose0`.
+
+Usage::
+
+    robot = registry.build("robot", cfg.robot)
+    with robot:
+        obs = robot.reset(task, seed)
+        grasp = robot.grasp_pose()
+        obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))
+        log = robot.grasp_and_lift(task, seed, grip_force_n=3.0)   # scripted, for tests and sweeps
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+import pybullet as p
+
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.task import TaskConfig
+from forcelfd.types import ContactState
+from robots import _bullet_scene as bs
+from robots._bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
+from robots._bullet_script import LiftLog, run_grasp_and_lift
+
+__all__ = ["PandaRobot", "LiftLog"]
+
+_NOISE_BLOCK = 512
+_MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
+"""How far the force loop's reference pose may lead the arm (m, rad)."""
+_NO_SAMPLES = np.zeros((0, 2, 3))
+_NO_SAMPLES.flags.writeable = False
+_NO_TIMES = np.zeros(0)
+_NO_TIMES.flags.writeable = False
+_HOLD_TOL_M2 = (5e-5) ** 2
+"""Squared position error (m²) under which an unchanged pose target needs no new IK."""
+
+
+_CONTACT_FIELDS = tuple(f.name for f in dataclasses.fields(ContactState))
+
+
+def _contact_state(t_s: float, normal_n: float, tangential_n: float, slip_m_s: float, in_contact: bool,
+                   finger: str, point_m: np.ndarray) -> ContactState:
+    """A ContactState from values already checked here (finite, >= 0, float; point (3,) float64).
+
+    Skips the per-field validation of ``ContactState.__post_init__``, which would cost about a fifth
+    of a control tick; ``tests/robots/test_panda.py`` checks the result equals the validated one.
+    """
+    cs = object.__new__(ContactState)
+    for name, value in zip(_CONTACT_FIELDS, (t_s, normal_n, tangential_n, slip_m_s, in_contact, finger, point_m)):
+        object.__setattr__(cs, name, value)
+    return cs
+
+
+@register("robot", "panda")
+@dataclasses.dataclass
+class PandaRobot(Robot):
+    """PyBullet Franka Panda: cup and water scene, hybrid motion/force control, fingertip force and slip."""
+
+    gui: bool = param(False, doc="open the PyBullet GUI instead of running headless (DIRECT)")
+    physics_hz: float = param(300.0, ge=240.0, le=10000.0, unit="Hz", doc="physics rate (substeps per tick)")
+    arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
+    hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
+    solver_iterations: int = param(10, ge=1, le=500, doc="Bullet constraint solver iterations per physics step")
+    grip_force_limit_n: float = param(20.0, gt=0.0, le=100.0, unit="N",
+                                      doc="grip force limit per finger (URDF effort 20 N)")
+    actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
+    force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
+    sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
+    force_kp: float = param(0.2, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
+    force_ki: float = param(4.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
+    closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
+    finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
+                                      doc="gap fingertip-cup per side at the 'around' start")
+    arm_position_gain: float = param(0.02, gt=0.0, le=1.0, doc="Bullet position-servo gain of the arm joints")
+    ik_iterations: int = param(5, ge=1, le=200, doc="inverse-kinematics iterations per tick")
+    max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
+    arm_force_gain: float = param(5e-4, ge=0.0, le=0.05, unit="m/(N*s)",
+                                  doc="admittance along force-controlled translations")
+    arm_torque_gain: float = param(5e-3, ge=0.0, le=0.5, unit="rad/(N*m*s)",
+                                   doc="admittance along force-controlled rotations")
+    gravity_compensation: bool = param(True, doc="feed the arm's gravity torques forward to the joints")
+    table_friction: float = param(0.5, gt=0.0, le=2.0, doc="cup-table Coulomb coefficient")
+    cup_xy_m: list[float] = param([0.5, 0.0], ge=-1.0, le=1.0, unit="m", doc="cup position on the table")
+    cup_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m", doc="seeded uniform jitter of the cup position")
+    grasp_depth_m: float = param(0.025, ge=0.0, le=0.2, unit="m", doc="grasp point below the cup's rim")
+    approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
+    start: Literal["above", "around"] = param("above", doc="reset pose: above the cup or fingers around it")
+    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks lift-off")
+    water_splash_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="decay of the pour's first impact")
+    water_jitter: float = param(0.3, ge=0.0, le=1.0, doc="relative fluctuation of the pour's impact")
+
+    def __post_init__(self) -> None:
+        ratio = self.arm_hz / self.hand_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(f"robot.hand_hz: got {self.hand_hz:g} Hz; arm_hz / hand_hz must be a whole number "
+                              f">= 1 (arm_hz = {self.arm_hz:g} Hz)")
+        if self.sensor_1khz and abs(self.physics_hz / 1000.0 - round(self.physics_hz / 1000.0)) > 1e-9:
+            raise ConfigError(f"robot.physics_hz: got {self.physics_hz:g} Hz; sensor_1khz needs a multiple of "
+                              f"1000 Hz so that each millisecond ends on a physics step")
+        if len(self.cup_xy_m) != 2:
+            raise ConfigError(f"robot.cup_xy_m: expected [x, y] in m, got {self.cup_xy_m!r}")
+        self.control_dt_s = 1.0 / self.arm_hz
+        self._hand_every = int(round(ratio))
+        self._client = None
+        self._scene: bs.Scene | None = None
+        self._task: TaskConfig | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        """Disconnect the physics client; safe to call twice."""
+        client, self._client, self._scene = self._client, None, None
+        if client is not None and client._client >= 0:
+            try:
+                client.disconnect()
+            except p.error:  # already gone
+                pass
+
+    @property
+    def connected(self) -> bool:
+        """Whether this robot holds a live physics client."""
+        return self._client is not None and p.getConnectionInfo(self._client._client)["isConnected"] == 1
+
+    def reset(self, task: TaskConfig, seed: int) -> RobotObservation:
+        """Build the scene for ``task`` (cup on the table, gripper at the start pose) and observe.
+
+        The whole world is rebuilt, so the same ``task`` and ``seed`` give identical runs.
+        """
+        if not isinstance(task, TaskConfig):
+            raise DataError(f"reset: expected a forcelfd.task.TaskConfig, got {type(task).__name__}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise DataError(f"reset: expected an int seed, got {seed!r}")
+        try:
+            if self._client is None:
+                self._client = bs.connect(self.gui)
+            return self._build(task, int(seed))
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, task: TaskConfig, seed: int) -> RobotObservation:
+        r = task.object.radius_m
+        clearance = min(self.finger_clearance_m, bs.FINGER_MAX_M - r)
+        if clearance < 0.002:
+            raise ConfigError(f"task.object.radius_m: got {r:g} m; the Panda hand opens to "
+                              f"{2 * bs.FINGER_MAX_M:g} m, so the cup radius must be at most "
+                              f"{bs.FINGER_MAX_M - 0.002:g} m to pass between the fingers")
+        rng_cup = np.random.default_rng([seed, 3])
+        cup_xy = np.asarray(self.cup_xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
+        self._task = task
+        self._seed = seed
+        self._noise_rng = np.random.default_rng([seed, 1])
+        self._water_rng = np.random.default_rng([seed, 2])
+        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+        self._noise_i = 0
+        sc = self._scene = bs.build_scene(self._client, physics_hz=self.physics_hz,
+                                          solver_iterations=self.solver_iterations, task=task, cup_xy_m=cup_xy,
+                                          table_friction=self.table_friction)
+        self._cid = sc.cid
+        self.cup_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, 0.0])
+        grasp = self.grasp_pose()
+        if self.start == "around":
+            start, width = grasp, 2 * (r + clearance)
+        else:
+            start, width = self.pregrasp_pose(), 2 * bs.FINGER_MAX_M
+        q = bs.solve_ik(sc, start[:3], p.getQuaternionFromEuler(start[3:]))
+        for j in bs.FINGER_JOINTS:
+            sc.client.resetJointState(sc.robot, j, width / 2)
+        # controller state
+        self._q_cmd = q
+        self._last_pose: bytes | None = None
+        self._hybrid_ref = None
+        self._hybrid_sel = None
+        self._last_clipped = False
+        self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
+        hand_dt = self._hand_every * self.control_dt_s
+        self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
+                                   model_tau_s=self.actuator_lag_s + hand_dt / 2)
+        self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
+        self._finger_mode: tuple[str, str] | None = None
+        self._width_cmd = width
+        self._hand_meas: list[float] = []
+        self._tick = 0
+        self._steps = 0
+        self._substeps = 1
+        self._force_limit_hits = 0
+        self.liftoff_t_s: float | None = None
+        """Time of lift-off since reset (s), None before; the water's hold clock starts here."""
+        self._pour = WaterPour(task.water.mass_kg, task.water.start_s, task.water.duration_s, task.water.impact_n,
+                               self.water_splash_s, self.water_jitter)
+        self._water_kg = 0.0
+        self._mass_kg = task.object.mass_kg
+        self._set_arm_targets(q, None)
+        self._drive_fingers_width(width)
+        self._last_sense: bs.FingerSense | None = None
+        self._true = None
+        self._ee_pos = start[:3]
+        # let the cup settle on the table and the servos engage before t = 0
+        for _ in range(5):
+            self._advance(1)
+        self._steps = 0
+        self._tick = 0
+        self._grip_cmd = 0.0
+        self._limited = False
+        return self._observe(samples=None)
+
+    # ------------------------------------------------------------------ poses
+    def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
+        """Gripper pose (6,) that puts the fingertip pads around the cup, ``grasp_depth_m`` below its rim.
+
+        Without ``task``, for the cup of the last reset (its actual, possibly jittered, position);
+        with ``task``, for that task's cup at the nominal ``cup_xy_m``.
+        """
+        if task is None:
+            if self._task is None:
+                raise DataError("grasp_pose: call reset(task, seed) first or pass the task")
+            task, xy = self._task, self.cup_pose0[:2]
+        else:
+            xy = np.asarray(self.cup_xy_m, float)
+        z = max(task.object.height_m - self.grasp_depth_m, bs.FINGERTIP_BELOW_EE_M + 0.004)
+        return np.array([xy[0], xy[1], z, *bs.DOWN_RPY])
+
+    def pregrasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
+        """The grasp pose raised by ``approach_height_m`` (6,): where ``start="above"`` resets to."""
+        pose = self.grasp_pose(task)
+        pose[2] += self.approach_height_m
+        return pose
+
+    def open_width_m(self, task: TaskConfig | None = None) -> float:
+        """Finger opening (m) that clears the cup by ``finger_clearance_m`` per side (or the hand's maximum)."""
+        task = task or self._task
+        if task is None:
+            raise DataError("open_width_m: call reset(task, seed) first or pass the task")
+        return min(2 * (task.object.radius_m + self.finger_clearance_m), 2 * bs.FINGER_MAX_M)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, command: RobotCommand) -> RobotObservation:
+        """Apply ``command`` for one control tick (``control_dt_s``) and observe.
+
+        Raises
+        ------
+        DataError
+            If ``command`` is not a RobotCommand or holds a non-finite value (nothing is sent to a joint).
+        """
+        sc = self._scene
+        if sc is None:
+            raise DataError("step: the robot is not reset (call reset(task, seed) first) or was closed")
+        self._check(command)
+        self._arm(command)
+        if self.gravity_compensation:
+            p.setJointMotorControlArray(sc.robot, bs.ARM_JOINTS, p.TORQUE_CONTROL, forces=self._tau_g,
+                                        physicsClientId=self._cid)
+        if self._tick % self._hand_every == 0:
+            self._hand_loop(command)
+        self._hand_drive(command)
+        self._water()
+        n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
+        samples = self._advance(n)
+        self._tick += 1
+        return self._observe(samples)
+
+    @staticmethod
+    def _check(command: RobotCommand) -> None:
+        if not isinstance(command, RobotCommand):
+            raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
+        # a frozen dataclass can still hold an array changed after validation: re-check before any joint
+        # (one sum: any NaN or inf makes it non-finite)
+        total = (float(command.pose.sum()) + float(command.wrench_n.sum()) + float(command.force_selection.sum())
+                 + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
+        if not math.isfinite(total):
+            raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
+                            f"grip_force_n={command.grip_force_n}, open_width_m={command.open_width_m}, "
+                            f"wrench_n={command.wrench_n.tolist()}")
+
+    def _arm(self, cmd: RobotCommand) -> None:
+        """Hybrid motion/force tick of the arm: combined pose target → IK → joint position servos.
+
+        The servos get the new joint angles and, as velocity feed-forward, the change since the last
+        tick over the tick, so the arm moves smoothly within a tick instead of in 100 Hz jerks.
+        """
+        sc, cid = self._scene, self._cid
+        hybrid = bool(cmd.force_selection.any())
+        if not hybrid:
+            self._hybrid_ref = None
+        pose = cmd.pose
+        key = pose.tobytes()
+        if not hybrid and not self._last_clipped and key == self._last_pose:
+            e = self._ee_pos
+            if (e[0] - pose[0]) ** 2 + (e[1] - pose[1]) ** 2 + (e[2] - pose[2]) ** 2 < _HOLD_TOL_M2:
+                if self._moving:  # target reached and unchanged: hold it, no feed-forward
+                    self._set_arm_targets(self._q_cmd, None)
+                return
+        self._last_pose = key
+        if hybrid:
+            ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=cid)
+            p_ee, R_ee = np.asarray(ls[4]), bs.quat_to_matrix(ls[5])
+            sel = cmd.force_selection
+            if self._hybrid_ref is None or not np.array_equal(sel, self._hybrid_sel):
+                self._hybrid_ref, self._hybrid_sel = (p_ee, R_ee), sel.copy()  # start from where the arm is
+            w_err = cmd.wrench_n - bs.gripper_wrench(sc, p_ee, R_ee, self._substeps)
+            gains = np.array([self.arm_force_gain] * 3 + [self.arm_torque_gain] * 3)
+            self._hybrid_ref = admittance_step(*self._hybrid_ref, p_ee, R_ee, w_err, gains, self.control_dt_s, sel,
+                                               (_MAX_LEAD_M, _MAX_LEAD_RAD))
+            R_des = bs.quat_to_matrix(p.getQuaternionFromEuler(pose[3:]))
+            p_cmd, R_cmd = hybrid_target(p_ee, R_ee, pose[:3], R_des, *self._hybrid_ref, sel)
+            quat = bs.matrix_to_quat(R_cmd)
+            self._last_pose = None  # the force directions change every tick
+        else:
+            p_cmd, quat = pose[:3], p.getQuaternionFromEuler(pose[3:])
+        q_ik = np.asarray(p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(p_cmd), quat,
+                                                       maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
+                                                       physicsClientId=cid)[:7])
+        q_prev = self._q_cmd
+        q = np.clip(q_ik, q_prev - self._max_step, q_prev + self._max_step)
+        self._last_clipped = bool(np.any(np.abs(q - q_ik) > 1e-9))
+        q = np.clip(q, bs.ARM_LOWER, bs.ARM_UPPER)
+        self._set_arm_targets(q, (q - q_prev) / self.control_dt_s)
+
+    def _set_arm_targets(self, q: np.ndarray, velocity: np.ndarray | None) -> None:
+        self._q_cmd = q
+        self._moving = velocity is not None
+        if self.gravity_compensation:
+            self._tau_g = p.calculateInverseDynamics(self._scene.robot, [*q, 0.0, 0.0], [0.0] * 9, [0.0] * 9,
+                                                     physicsClientId=self._cid)[:7]
+        p.setJointMotorControlArray(self._scene.robot, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(q),
+                                    targetVelocities=[0.0] * 7 if velocity is None else list(velocity),
+                                    forces=bs.ARM_EFFORT_NM, positionGains=[self.arm_position_gain] * 7,
+                                    velocityGains=[1.0] * 7, physicsClientId=self._cid)
+
+    def _hand_loop(self, cmd: RobotCommand) -> None:
+        """The 50 Hz grip force loop: desired and measured force → commanded finger force (N)."""
+        if cmd.open_width_m is not None:
+            self._grip.reset()
+            self._grip_cmd, self._limited = 0.0, False
+            return
+        s = self._last_sense
+        both = s is not None and s.both_touch
+        meas = sum(self._hand_meas) / len(self._hand_meas) if self._hand_meas else 0.0
+        self._hand_meas = []
+        self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both)
+        self._limited = self._grip.limited
+
+    def _hand_drive(self, cmd: RobotCommand) -> None:
+        """Finger actuators for this tick: width servo, or the lagged force as torque / velocity-limited drive."""
+        sc, cid = self._scene, self._cid
+        if cmd.open_width_m is not None:
+            self._lag.value = 0.0
+            self._drive_fingers_width(min(cmd.open_width_m, 2 * bs.FINGER_MAX_M))
+            return
+        if cmd.grip_force_n > self.grip_force_limit_n:  # reported even between hand-loop periods
+            self._limited = True
+        u = self._lag.update(self._grip_cmd)
+        s = self._last_sense
+        touching = (False, False) if s is None else (s.n_points[0] > 0, s.n_points[1] > 0)
+        mode = tuple("torque" if t else "velocity" for t in touching)
+        if mode != self._finger_mode:  # switch the joint motors off where the torque drive takes over
+            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
+                                        targetVelocities=[-self.closing_speed_m_s] * 2,
+                                        forces=[0.0 if m == "torque" else u for m in mode], physicsClientId=cid)
+            self._finger_mode = mode
+        elif "velocity" in mode:
+            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
+                                        targetVelocities=[-self.closing_speed_m_s] * 2,
+                                        forces=[0.0 if m == "torque" else u for m in mode], physicsClientId=cid)
+        if "torque" in mode:
+            cos = s.cos_normal
+            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.TORQUE_CONTROL,
+                                        forces=[-u * cos[i] if mode[i] == "torque" else 0.0 for i in (0, 1)],
+                                        physicsClientId=cid)
+
+    def _drive_fingers_width(self, width: float) -> None:
+        self._width_cmd = width
+        self._finger_mode = ("width", "width")
+        p.setJointMotorControlArray(self._scene.robot, bs.FINGER_JOINTS, p.POSITION_CONTROL,
+                                    targetPositions=[width / 2] * 2, forces=[self.grip_force_limit_n] * 2,
+                                    positionGains=[0.05] * 2, physicsClientId=self._cid)
+
+    def _water(self) -> None:
+        """Cup mass and the stream's impact for this tick (after lift-off only)."""
+        if self.liftoff_t_s is None or self._pour.mass_kg <= 0:
+            return
+        t_hold = self._steps / self.physics_hz - self.liftoff_t_s
+        water = self._pour.mass_at(t_hold)
+        sc, cid = self._scene, self._cid
+        if water != self._water_kg:
+            self._water_kg = water
+            m = self._task.object.mass_kg + water
+            self._mass_kg = m
+            p.changeDynamics(sc.cup, -1, mass=m, localInertiaDiagonal=[m * i for i in sc.cup_inertia_per_kg],
+                             physicsClientId=cid)
+        f = self._pour.impact_at(t_hold, float(self._water_rng.standard_normal()))
+        if f > 0:
+            pos = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)[0]
+            top = [pos[0], pos[1], pos[2] + self._task.object.height_m / 2]
+            p.applyExternalForce(sc.cup, -1, [0.0, 0.0, -f], top, p.WORLD_FRAME, physicsClientId=cid)
+
+    def _advance(self, n: int) -> list[np.ndarray] | None:
+        """Run ``n`` physics steps; with the 1 kHz sensor, return the force samples (2, 3) taken each ms."""
+        cid = self._cid
+        if not self.sensor_1khz:
+            if n != self._substeps:
+                p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=cid)
+                self._substeps = n
+            p.stepSimulation(physicsClientId=cid)
+            self._steps += n
+            return None
+        return self._advance_sampled(n)
+
+    def _advance_sampled(self, n: int) -> list[np.ndarray]:
+        """Physics one step at a time, re-applying the held torques, sampling fingertip forces each ms."""
+        sc, cid = self._scene, self._cid
+        per_ms = int(round(self.physics_hz / 1000.0))
+        torques = None
+        if self._finger_mode and "torque" in self._finger_mode:
+            u, cos = self._lag.value, self._last_sense.cos_normal
+            torques = [-u * cos[i] if self._finger_mode[i] == "torque" else 0.0 for i in (0, 1)]
+        samples = []
+        for k in range(n):
+            if k > 0 and torques is not None:
+                p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.TORQUE_CONTROL, forces=torques,
+                                            physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+            self._steps += 1
+            if self._steps % per_ms == 0:
+                samples.append(self._sense()[0].force_n)
+        return samples
+
+    # ------------------------------------------------------------------ sensing
+    def _sense(self) -> tuple[bs.FingerSense, tuple, tuple, tuple]:
+        sc, cid = self._scene, self._cid
+        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=cid)
+        cup = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
+        cup_v, cup_w = p.getBaseVelocity(sc.cup, physicsClientId=cid)
+        sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps)
+        return sense, ls, cup, cup_v
+
+    def _noise_draw(self) -> np.ndarray:
+        """Sensor noise (2, 3) for one sample (N), drawn in seeded blocks."""
+        if self._noise_i == _NOISE_BLOCK:
+            self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+            self._noise_i = 0
+        self._noise_i += 1
+        return self._noise[self._noise_i - 1]
+
+    def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
+        sense, ls, (cup_pos, cup_orn), cup_v = self._sense()
+        self._last_sense = sense
+        self._ee_pos = ls[4]
+        t = self._steps / self.physics_hz
+        # lift-off starts the hold clock (and the water's schedule)
+        lifted = cup_pos[2] - self._scene.cup_rest_z_m > self.liftoff_height_m
+        if lifted and self.liftoff_t_s is None and sense.both_touch:
+            self.liftoff_t_s = t
+        measured = sense.force_n + self._noise_draw()
+        if samples:
+            s_meas = np.asarray(samples) + np.stack([self._noise_draw() for _ in samples])
+            self._hand_meas.extend(np.clip(s_meas[:, :, 0], 0, None).mean(axis=1).tolist())
+            t_samples = t - (len(samples) - 1 - np.arange(len(samples))) * 1e-3
+        else:
+            s_meas, t_samples = _NO_SAMPLES, _NO_TIMES
+            self._hand_meas.append(0.5 * (max(measured[0, 0], 0.0) + max(measured[1, 0], 0.0)))
+        if self._limited:
+            self._force_limit_hits += 1
+        self._true = (t, sense)
+        return RobotObservation(
+            t_s=t, contacts=self._contacts(t, sense, measured),
+            ee_pose=np.array([*ls[4], *p.getEulerFromQuaternion(ls[5])]),
+            object_pose=np.array([*cup_pos, *p.getEulerFromQuaternion(cup_orn)]),
+            object_velocity_m_s=np.array(cup_v), grip_force_cmd_n=self._grip_cmd, force_limited=self._limited,
+            finger_width_m=sense.width_m, object_mass_kg=self._mass_kg, object_lifted=bool(lifted),
+            force_limit_hits=self._force_limit_hits, force_samples_t_s=t_samples, force_samples_n=s_meas)
+
+    @staticmethod
+    def _contacts(t: float, sense: bs.FingerSense, force: np.ndarray) -> tuple[ContactState, ...]:
+        f = force.tolist()
+        check = f[0][0] + f[0][1] + f[0][2] + f[1][0] + f[1][1] + f[1][2] + sense.slip_m_s[0] + sense.slip_m_s[1]
+        if not math.isfinite(check + float(sense.point_m.sum())):
+            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {f}, slip "
+                            f"{sense.slip_m_s}); the physics diverged")
+        return tuple(
+            _contact_state(t, max(f[i][0], 0.0), math.hypot(f[i][1], f[i][2]), sense.slip_m_s[i],
+                           sense.n_points[i] > 0, bs.FINGER_NAMES[i], sense.point_m[i])
+            for i in (0, 1))
+
+    @property
+    def true_contacts(self) -> tuple[ContactState, ...]:
+        """The last tick's contact states without sensor noise (simulation ground truth, for tests and plots)."""
+        if self._true is None:
+            return ()
+        t, sense = self._true
+        return self._contacts(t, sense, sense.force_n)
+
+    @property
+    def water_mass_kg(self) -> float:
+        """Water in the cup now (kg)."""
+        return self._water_kg
+
+    # ------------------------------------------------------------------ scripted primitive
+    def grasp_and_lift(self, task: TaskConfig, seed: int,
+                       grip_force_n: float | Callable[[RobotObservation], float], *, lift_height_m: float = 0.05,
+                       lift_s: float = 1.0, settle_s: float = 0.5, hold_s: float | None = None,
+                       approach_s: float = 1.0) -> LiftLog:
+        """Reset, grasp the cup, lift it and hold it, all through :meth:`step`; see
+        :func:`robots._bullet_script.run_grasp_and_lift`."""
+        return run_grasp_and_lift(self, task, seed, grip_force_n, lift_height_m=lift_height_m, lift_s=lift_s,
+                                  settle_s=settle_s, hold_s=hold_s, approach_s=approach_s)
