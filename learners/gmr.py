@@ -38,6 +38,7 @@ INITS = ("time", "kmeans", "random")
 FILE_KIND = "gmm_regressor"
 _CHUNK = 8192  # queries per block: keeps the (K, chunk) temporaries in cache
 _SCALAR_FAR = 1e100  # |x - x_mean| beyond which a single query takes the guarded batch path
+_DENSITY_FLOOR = 1e-280  # below it, responsibilities are normalised by log-sum-exp (no denormals)
 _INIT_REG_FLOOR = 1e-6  # added to the initial segment covariances even when reg_covar = 0
 
 
@@ -123,28 +124,47 @@ def _conditioner(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray
                         theta, **extra)
 
 
+def _log_likelihoods(cond: _Conditioner, xc: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``log(w_k N(x; mu_k, S_k))`` of centred queries ``xc`` ``(n, d_in)``, into ``out`` ``(K, n)``."""
+    K = cond.n_components
+    if cond.w_half is not None:
+        np.multiply(cond.w_half[:, None], xc[:, 0], out=out)
+        out -= cond.v_half[:, None]
+        out *= out
+        return np.subtract(cond.log_norm[:, None], out, out=out)
+    d_in = cond.c.shape[1]
+    z = (cond.W.reshape(K * d_in, d_in) @ xc.T).reshape(K, d_in, -1)
+    z -= cond.c[:, :, None]
+    z *= z
+    np.sum(z, axis=1, out=out)
+    out *= -0.5
+    return np.add(out, cond.log_norm[:, None], out=out)
+
+
 def _responsibilities(cond: _Conditioner, xc: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Posterior component weights ``(K, n)`` of centred queries ``xc`` ``(n, d_in)`` (log-sum-exp).
+    """Posterior component weights ``(K, n)`` of centred queries ``xc`` ``(n, d_in)``.
 
     Component-major layout: every step is a pass over contiguous rows or a reduction across
-    the K rows, which keeps the batch path memory-friendly. A query so far away that every
-    log-likelihood overflows goes to the nearest component (:func:`_nearest_one_hot`).
+    the K rows, which keeps the batch path memory-friendly. Where the densities are neither
+    tiny nor huge (sum in [1e-280, inf): near the data, nearly always) they are normalised
+    directly; the other queries take :func:`_responsibilities_lse`.
     """
-    K = cond.n_components
-    ll = np.empty((K, xc.shape[0])) if out is None else out
-    if cond.w_half is not None:
-        np.multiply(cond.w_half[:, None], xc[:, 0], out=ll)
-        ll -= cond.v_half[:, None]
-        ll *= ll
-        np.subtract(cond.log_norm[:, None], ll, out=ll)
-    else:
-        d_in = cond.c.shape[1]
-        z = (cond.W.reshape(K * d_in, d_in) @ xc.T).reshape(K, d_in, -1)
-        z -= cond.c[:, :, None]
-        z *= z
-        np.sum(z, axis=1, out=ll)
-        ll *= -0.5
-        ll += cond.log_norm[:, None]
+    e = np.empty((cond.n_components, xc.shape[0])) if out is None else out
+    np.exp(_log_likelihoods(cond, xc, e), out=e)
+    total = e.sum(axis=0)
+    if not (total.min() >= _DENSITY_FLOOR and total.max() < math.inf):
+        bad = ~((total >= _DENSITY_FLOOR) & (total < math.inf))
+        e[:, bad] = _responsibilities_lse(cond, xc[bad])
+        total[bad] = 1.0
+    np.divide(1.0, total, out=total)
+    e *= total
+    return e
+
+
+def _responsibilities_lse(cond: _Conditioner, xc: np.ndarray) -> np.ndarray:
+    """Responsibilities ``(K, n)`` by log-sum-exp; a query so far away that every log-likelihood
+    overflows goes to the nearest component (:func:`_nearest_one_hot`)."""
+    ll = _log_likelihoods(cond, xc, np.empty((cond.n_components, xc.shape[0])))
     top = ll.max(axis=0)
     ll -= top
     np.exp(ll, out=ll)

@@ -116,6 +116,7 @@ def test_matches_reference_gmr_on_random_mixtures(seed, inputs):
     est = GMMRegressor.from_mixture(w, mu, cov, n_features_in=1)
     rng = np.random.default_rng(100 + seed)
     X = mu[rng.integers(len(w), size=60)][:, inputs] + rng.normal(scale=1.5, size=(60, len(inputs)))
+    X[-6:] *= 80.0  # densities below 1e-280: the log-sum-exp path
     want_m, want_c = reference_gmr(w, mu, cov, inputs, X)
     got_m, got_c, h = est.condition(inputs, X, return_cov=True, return_responsibilities=True)
     np.testing.assert_allclose(got_m, want_m, rtol=1e-10, atol=1e-10)
