@@ -11,8 +11,12 @@ Conditioning a mixture on an input split is done once per split and cached: per 
 whitening from the Cholesky factor of the input block, no inverse of the block itself), the
 conditional mean is affine in the input (slope ``A_k`` and intercept ``b_k`` from Cholesky
 solves) and the conditional covariance is constant. A batch of queries then costs a few
-small matrix products: whitening, log-sum-exp responsibilities and one product of the
-responsibility features ``[h_k x, h_k]`` with the stacked slopes and intercepts.
+passes over ``(K, n)`` arrays and one small matrix product: whitening, responsibilities
+(normalised densities; log-sum-exp where they under- or overflow), and the features
+``[h_k x, h_k]`` times the stacked slopes and intercepts. The GMR covariance adds to
+``sum_k h_k cov_k`` the spread of the component means written by pairs,
+``sum_{k<j} h_k h_j (mu_k - mu_j)(mu_k - mu_j)^T``: positive semi-definite terms only, so
+nothing cancels, even far from the data (for a 1-D input it is one more matrix product).
 """
 
 from __future__ import annotations
@@ -343,10 +347,11 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         of samples).
     reg_covar : float, default=1e-4
         Added to the diagonal of each covariance of the *standardised* data (every column of
-        ``[X, Y]`` is scaled to zero mean and unit variance before EM; constant columns keep
-        their scale). In the original units that is ``reg_covar * var_j`` for column ``j``:
+        ``[X, Y]`` is scaled to zero mean and unit variance before EM; constant columns are
+        only centred). In the original units that is ``reg_covar * var_j`` for column ``j``:
         the regularisation follows each column's unit (m, rad, N) and spread, a noise floor
-        of 1 % of the column's standard deviation by default.
+        of 1 % of the column's standard deviation by default (``reg_covar`` in the column's
+        unit squared for a constant column).
     max_iter : int, default=200
         EM iterations per initialisation.
     tol : float, default=1e-4
@@ -382,10 +387,12 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     are returned as (transposed) views of query-last buffers, so they need not be
     C-contiguous.
 
-    Queries far outside the data never give NaN: responsibilities are computed by
+    Queries far outside the data never give NaN or inf: where the component densities
+    underflow (below 1e-280 in total) or overflow, responsibilities are computed by
     log-sum-exp, so far queries fall back to the component most likely there (the nearest
-    in Mahalanobis distance); a query so far out that the mean overflows float64 raises a
-    :class:`~forcelfd.errors.DataError`.
+    in Mahalanobis distance), and the covariance is assembled from positive semi-definite
+    terms only. A query so far out that the conditional mean itself overflows float64
+    raises a :class:`~forcelfd.errors.DataError`.
     """
 
     def __init__(self, n_components=4, *, init="time", bic_range=(1, 10), reg_covar=1e-4, max_iter=200,

@@ -107,7 +107,7 @@ def gmm_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], weights: np.ndar
 
 def gmr_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], trajectory: Trajectory, *,
              dims: Sequence[int] = DEFAULT_DIMS, labels: Sequence[str] | None = None,
-             title: str = "GMR trajectory (mean, +/-2 sigma) over the demonstrations") -> Figure:
+             title: str = "GMR trajectory (mean ±2σ) over the demonstrations") -> Figure:
     """The GMR mean with a +/-2-sigma band over the demonstrations (fig. 11).
 
     Parameters
