@@ -86,13 +86,12 @@ class GripForceLoop:
         """One loop period: returns the commanded finger force (N), within ``[0, limit_n]``."""
         want = min(desired_n, self.limit_n)
         limited = desired_n > self.limit_n
-        if not in_contact:  # nothing to feed back yet: the model starts from what is measured
+        # the model runs in free space too: at first contact it holds what the actuator pushes with
+        ref = self.reference_n = self._model.update(want)
+        if not in_contact:  # nothing to feed back yet
             self.integral_n = 0.0
-            self._model.value = measured_n
-            self.reference_n = measured_n
             out = want
         else:
-            ref = self.reference_n = self._model.update(want)
             err = ref - measured_n
             trial = self.integral_n + self.ki * err * self.dt_s
             raw = want + self.kp * err + trial

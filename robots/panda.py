@@ -123,17 +123,17 @@ class PandaRobot(Robot):
     actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
     force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
-    force_kp: float = param(0.2, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
-    force_ki: float = param(4.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
+    force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
+    force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
     closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
     finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
                                       doc="gap fingertip-cup per side at the 'around' start")
     arm_position_gain: float = param(0.02, gt=0.0, le=1.0, doc="Bullet position-servo gain of the arm joints")
     ik_iterations: int = param(5, ge=1, le=200, doc="inverse-kinematics iterations per tick")
     max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
-    arm_force_gain: float = param(5e-4, ge=0.0, le=0.05, unit="m/(N*s)",
+    arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
                                   doc="admittance along force-controlled translations")
-    arm_torque_gain: float = param(5e-3, ge=0.0, le=0.5, unit="rad/(N*m*s)",
+    arm_torque_gain: float = param(1e-2, ge=0.0, le=0.5, unit="rad/(N*m*s)",
                                    doc="admittance along force-controlled rotations")
     gravity_compensation: bool = param(True, doc="feed the arm's gravity torques forward to the joints")
     table_friction: float = param(0.5, gt=0.0, le=2.0, doc="cup-table Coulomb coefficient")

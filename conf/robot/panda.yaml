@@ -12,16 +12,16 @@ grip_force_limit_n: 20.0      # N per finger, never exceeded (clamped and report
 actuator_lag_s: 0.025         # s, first-order time constant of the finger actuators
 force_noise_n: 0.1            # N, fingertip force sensor noise (std per axis)
 sensor_1khz: false            # also sample fingertip forces at 1 kHz (needs physics_hz a multiple of 1000)
-force_kp: 0.2                 # N/N, proportional gain on the force error (against the loop's reference model)
-force_ki: 4.0                 # 1/s, integral gain on the force error
+force_kp: 0.1                 # N/N, proportional gain on the force error (against the loop's reference model)
+force_ki: 2.0                 # 1/s, integral gain on the force error
 closing_speed_m_s: 0.05       # m/s, finger closing speed in free space (velocity-limited drive)
 finger_clearance_m: 0.008     # m, gap between each open fingertip and the cup at start="around"
 # --- arm: hybrid motion/force control
 arm_position_gain: 0.02       # Bullet position-servo gain per physics step (motion comes from velocity feed-forward)
 ik_iterations: 5              # inverse-kinematics iterations per tick (warm-started at the current state)
 max_joint_speed_rad_s: 2.0    # rad/s, arm joint speed limit
-arm_force_gain: 0.0005        # m/(N*s), admittance along force-controlled translations
-arm_torque_gain: 0.005        # rad/(N*m*s), admittance along force-controlled rotations
+arm_force_gain: 0.001         # m/(N*s), admittance along force-controlled translations
+arm_torque_gain: 0.01         # rad/(N*m*s), admittance along force-controlled rotations
 gravity_compensation: true    # feed the arm's gravity torques forward (removes the servo's sag)
 # --- scene (table top z = 0, robot base at the origin)
 table_friction: 0.5           # Coulomb coefficient cup-table

@@ -1,0 +1,325 @@
+"""The ``panda`` PyBullet backend: the protocol, and the physics the experiments rely on.
+
+Numbers reproduced: a cup held by two fingers with Coulomb friction slips below m·g/(2μ)
+(Tada et al. §IV: "the fingertip slips on the surface of the object because of the insufficient
+grasping force"; water poured at 12-14 s makes the held cup slip until the force is raised);
+the hand's force loop settles within 0.25 s like the paper's calibration actuator (Lin et al.).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pytest
+import yaml
+
+from forcelfd import registry
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.robot import Robot, RobotCommand
+from forcelfd.task import G_M_S2, ObjectConfig, TaskConfig, WaterConfig, min_grip_force_n
+from forcelfd.types import ContactState
+
+CONF = Path(__file__).resolve().parents[2] / "conf" / "robot" / "panda.yaml"
+
+
+def make(**params):
+    return registry.build("robot", {"name": "panda", **params})
+
+
+def cup_task(mass_kg=0.2, mu=0.7, water=None):
+    return TaskConfig(duration_s=6.0, object=ObjectConfig(mass_kg=mass_kg, lateral_friction=mu),
+                      water=WaterConfig(**(water or {})))
+
+
+# ---------------------------------------------------------------------------------------- protocol
+def test_config_file_lists_every_parameter_with_its_default():
+    node = yaml.safe_load(CONF.read_text())
+    robot = registry.build("robot", node)
+    assert isinstance(robot, Robot)
+    defaults = {i.name: i.default for i in registry.get("robot", "panda").parameters()}
+    node.pop("name")
+    assert node == defaults
+    assert not robot.connected  # building is cheap: the physics client starts at reset
+
+
+@pytest.mark.parametrize("bad, key", [({"hand_hz": 30.0}, "hand_hz"), ({"sensor_1khz": True}, "physics_hz"),
+                                      ({"physics_hz": 100.0}, "physics_hz"), ({"cup_xy_m": [0.5]}, "cup_xy_m")])
+def test_bad_parameters_fail_naming_the_key(bad, key):
+    with pytest.raises(ConfigError, match=key):
+        make(**bad)
+
+
+def test_reset_puts_the_cup_on_the_table_and_the_open_hand_above_or_around_it():
+    task = cup_task()
+    for start in ("above", "around"):
+        with make(start=start) as robot:
+            obs = robot.reset(task, seed=0)
+            want = robot.pregrasp_pose() if start == "above" else robot.grasp_pose()
+            np.testing.assert_allclose(obs.ee_pose[:3], want[:3], atol=1e-3)
+            np.testing.assert_allclose(obs.object_pose[:3], robot.cup_pose0[:3], atol=1e-3)
+            assert robot.cup_pose0[2] == pytest.approx(task.object.height_m / 2)
+            assert not any(c.in_contact for c in obs.contacts) and not obs.object_lifted
+            assert obs.finger_width_m > 2 * task.object.radius_m
+            assert obs.t_s == 0.0 and obs.object_mass_kg == task.object.mass_kg
+    # the grasp pose puts the pads below the rim, gripper pointing down
+    g = make().grasp_pose(task)
+    assert g[2] == pytest.approx(task.object.height_m - 0.025)
+    np.testing.assert_allclose(g[3:], [np.pi, 0, 0])
+
+
+def test_reset_rejects_a_cup_the_hand_cannot_open_around():
+    with make() as robot, pytest.raises(ConfigError, match="radius"):
+        robot.reset(TaskConfig(object=ObjectConfig(radius_m=0.04)), seed=0)
+
+
+def test_step_before_reset_and_non_finite_commands_are_rejected():
+    robot = make(start="around")
+    task = cup_task()
+    with pytest.raises(DataError, match="reset"):
+        robot.step(RobotCommand(pose=np.zeros(6)))
+    with pytest.raises(DataError, match="non-finite"):
+        RobotCommand(pose=[0.5, 0, np.nan, 0, 0, 0])
+    with pytest.raises(DataError):
+        RobotCommand(pose=np.zeros(6), grip_force_n=np.inf)
+    with robot:
+        robot.reset(task, seed=0)
+        grasp = robot.grasp_pose()
+        obs0 = robot.step(RobotCommand(pose=grasp, open_width_m=0.07))
+        q_before = robot._q_cmd.copy()
+        cmd = RobotCommand(pose=grasp.copy(), grip_force_n=2.0)
+        cmd.pose[2] = np.nan  # an array changed after validation still never reaches a joint
+        with pytest.raises(DataError, match="non-finite"):
+            robot.step(cmd)
+        with pytest.raises(DataError):
+            robot.step("close the hand")
+        np.testing.assert_array_equal(robot._q_cmd, q_before)
+        obs1 = robot.step(RobotCommand(pose=grasp, open_width_m=0.07))
+        assert obs1.t_s > obs0.t_s and np.isfinite(obs1.ee_pose).all()
+
+
+def test_physics_client_is_closed_on_exit_and_on_error():
+    robot = make()
+    with robot:
+        robot.reset(cup_task(), seed=0)
+        cid = robot._client._client
+        assert robot.connected
+    assert not robot.connected and p.getConnectionInfo(cid)["isConnected"] == 0
+    with pytest.raises(RuntimeError, match="boom"):
+        with robot:
+            robot.reset(cup_task(), seed=0)
+            cid = robot._client._client
+            raise RuntimeError("boom")
+    assert p.getConnectionInfo(cid)["isConnected"] == 0
+    robot.close()  # twice is fine
+    # a failing reset leaves nothing connected either
+    with pytest.raises(ConfigError):
+        robot.reset(TaskConfig(object=ObjectConfig(radius_m=0.04)), seed=0)
+    assert not robot.connected
+
+
+def test_fast_contact_state_equals_the_validated_one():
+    from robots.panda import _contact_state
+
+    args = (0.5, 2.0, 0.3, 0.01, True, "left", np.array([0.0, 0.001, 0.05]))
+    fast, slow = _contact_state(*args), ContactState(*args)
+    for f in dataclasses.fields(ContactState):
+        np.testing.assert_array_equal(getattr(fast, f.name), getattr(slow, f.name))
+
+
+def test_same_seed_same_trajectories_other_seed_other_noise():
+    task = cup_task()
+
+    def run(seed):
+        with make(start="around", cup_xy_jitter_m=0.005) as robot:
+            return robot.grasp_and_lift(task, seed, grip_force_n=3.0, lift_s=0.4, settle_s=0.2, hold_s=0.3)
+
+    a, b, c = run(3), run(3), run(4)
+    for f in dataclasses.fields(a):
+        np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
+    assert not np.array_equal(a.normal_n, c.normal_n)
+    assert not np.array_equal(a.cup_z_m, c.cup_z_m)  # other cup jitter, other physics
+
+
+# ---------------------------------------------------------------------------------------- physics
+GRID = [(0.1, 0.4), (0.1, 1.0), (0.4, 0.4), (0.4, 1.0), (0.25, 0.7)]  # 3x3 corners and centre
+
+
+@pytest.mark.parametrize("mass_kg, mu", GRID)
+def test_slip_threshold_is_the_coulomb_limit_within_5_percent(mass_kg, mu):
+    """Held at 1.05·m·g/(2μ) the cup lifts without slipping; at 0.95· it stays on the table."""
+    task = cup_task(mass_kg, mu)
+    limit = min_grip_force_n(mass_kg, mu)
+    with make(start="around") as robot:
+        hold = robot.grasp_and_lift(task, 0, grip_force_n=1.05 * limit, lift_height_m=0.03, lift_s=1.0,
+                                    settle_s=0.3, hold_s=0.5)
+        drop = robot.grasp_and_lift(task, 0, grip_force_n=0.95 * limit, lift_height_m=0.03, lift_s=1.0,
+                                    settle_s=0.3, hold_s=0.5)
+    assert hold.lifted and hold.liftoff_t_s is not None
+    assert abs(hold.slip_before_liftoff_mm) < 1.0  # reported apart from the hold
+    assert abs(hold.slip_after_liftoff_mm) < 1.0
+    assert np.mean(hold.normal_true_n[-20:]) == pytest.approx(1.05 * limit, rel=0.02)
+    assert not drop.lifted and drop.liftoff_t_s is None
+    assert drop.cup_z_m.max() - drop.cup_z_m[0] < 0.002
+    assert drop.relative_drop_mm[-1] > 20.0  # the fingers slid up the cup
+
+
+def test_water_makes_the_held_cup_slip_at_the_predicted_mass():
+    """Constant grip F: the cup slips once (m0 + water)·g/(2μ) passes F, within 5 % of that water mass."""
+    m0, mu, grip = 0.2, 0.7, 2.5
+    task = cup_task(m0, mu, dict(mass_kg=0.3, start_s=0.5, duration_s=2.0, impact_n=0.0))
+    with make(start="around") as robot:
+        log = robot.grasp_and_lift(task, 0, grip_force_n=grip, lift_s=0.5, settle_s=0.3, hold_s=3.0)
+    pour_start = log.liftoff_t_s + 0.5
+    after = log.t_s > pour_start
+    onset = np.flatnonzero(after & (log.slip_velocity_m_s > 5e-4))[0]
+    assert log.relative_drop_mm[onset - 1] - log.relative_drop_mm[np.flatnonzero(after)[0]] < 0.1
+    held_n = log.normal_true_n[onset - 5:onset].mean()
+    predicted_water_kg = 2 * mu * held_n / G_M_S2 - m0
+    water_kg = log.object_mass_kg[onset] - m0
+    assert water_kg == pytest.approx(predicted_water_kg, rel=0.05)
+    assert log.dropped
+
+
+def test_raising_the_grip_in_time_stops_the_slip():
+    m0, mu = 0.2, 0.7
+    task = cup_task(m0, mu, dict(mass_kg=0.3, start_s=0.5, duration_s=2.0, impact_n=0.3))
+    state = {"grip": 2.5, "since_s": None}
+
+    def reflex(obs):  # raise the grip by 30 % 80 ms after slip is felt (humans: 74 ± 9 ms)
+        if obs.slip_velocity_m_s > 1e-3 and state["since_s"] is None:
+            state["since_s"] = obs.t_s
+        if state["since_s"] is not None and obs.t_s - state["since_s"] >= 0.08:
+            state["grip"] *= 1.3
+            state["since_s"] = None
+        return state["grip"]
+
+    with make(start="around") as robot:
+        log = robot.grasp_and_lift(task, 0, grip_force_n=reflex, lift_s=0.5, settle_s=0.3, hold_s=3.0)
+    assert log.lifted and not log.dropped
+    assert 0.0 < log.slip_after_liftoff_mm < 10.0
+    final_water = log.object_mass_kg[-1] - m0
+    assert final_water == pytest.approx(0.3)
+    assert log.normal_true_n[-1].mean() > min_grip_force_n(m0 + final_water, mu)
+
+
+def test_pour_impact_pushes_the_cup_down():
+    task = cup_task(0.2, 0.7, dict(mass_kg=0.05, start_s=0.3, duration_s=0.5, impact_n=1.0))
+    with make(start="around", water_jitter=0.0) as robot:
+        log = robot.grasp_and_lift(task, 0, grip_force_n=6.0, lift_s=0.4, settle_s=0.2, hold_s=1.2)
+    t_hold = log.t_s - log.liftoff_t_s
+    before = log.tangential_n[(t_hold > 0.15) & (t_hold < 0.28)].sum(axis=1).mean()
+    at_impact = log.tangential_n[(t_hold > 0.31) & (t_hold < 0.36)].sum(axis=1).mean()
+    # the friction carries the cup's weight plus the stream's push (about 1 N at first impact)
+    assert at_impact - before == pytest.approx(1.0, abs=0.35)
+
+
+def test_grip_force_step_settles_fast_without_overshoot():
+    """2 N -> 6 N with actuator lag, sensor noise and the 50 Hz loop (defaults): within 5 % in 0.25 s."""
+    task = cup_task()
+    with make(start="around") as robot:
+        robot.reset(task, seed=0)
+        grasp = robot.grasp_pose()
+        for _ in range(80):
+            robot.step(RobotCommand(pose=grasp, grip_force_n=2.0))
+        assert np.mean([c.normal_force_n for c in robot.true_contacts]) == pytest.approx(2.0, abs=0.05)
+        true, measured = [], []
+        for _ in range(100):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=6.0))
+            true.append(np.mean([c.normal_force_n for c in robot.true_contacts]))
+            measured.append(obs.grip_force_n)
+    true, t = np.array(true), 0.01 * np.arange(1, 101)
+    outside = np.abs(true - 6.0) > 0.05 * 4.0
+    settle_s = t[np.flatnonzero(outside)[-1]] if outside.any() else 0.0
+    assert settle_s <= 0.25
+    assert (true.max() - 6.0) / 4.0 <= 0.05
+    assert np.sqrt(np.mean((true[50:] - 6.0) ** 2)) <= 0.1
+    assert np.sqrt(np.mean((np.array(measured[50:]) - 6.0) ** 2)) <= 0.15  # what the sensor says, noise included
+
+
+def test_grip_force_limit_is_never_exceeded_and_is_reported():
+    with make(start="around", grip_force_limit_n=8.0) as robot:
+        robot.reset(cup_task(), seed=0)
+        grasp = robot.grasp_pose()
+        for _ in range(60):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=2.0))
+        assert not obs.force_limited and obs.force_limit_hits == 0
+        peak, cmds = 0.0, []
+        for _ in range(100):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=30.0))
+            peak = max(peak, *(c.normal_force_n for c in robot.true_contacts))
+            cmds.append(obs.grip_force_cmd_n)
+            assert obs.force_limited
+        assert max(cmds) <= 8.0 and peak <= 8.0 * 1.01
+        assert peak > 7.5 and obs.force_limit_hits == 100
+
+
+def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
+    """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
+    from robots import _bullet_scene as bs
+    from robots._bullet_control import min_jerk
+
+    with make(start="around") as robot:
+        obs = robot.reset(cup_task(), seed=0)
+        side = robot.grasp_pose()
+        side[1] += 0.15
+        side[2] = 0.0095  # closed fingertips 2 mm above the table
+        above = side + [0, 0, 0.1, 0, 0, 0]
+        for goal, width in ((above, obs.finger_width_m), (side, 0.0)):  # clear of the cup, then down, closed
+            for pos in min_jerk(obs.ee_pose[:3], goal[:3], 80):
+                obs = robot.step(RobotCommand(pose=np.r_[pos, side[3:]], open_width_m=width))
+        sel, wrench = np.array([0, 0, 1, 0, 0, 0.0]), np.array([0, 0, 5.0, 0, 0, 0])
+        for _ in range(250):
+            obs = robot.step(RobotCommand(pose=side, open_width_m=0.0, force_selection=sel, wrench_n=wrench))
+        sc = robot._scene
+        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=sc.cid)
+        measured = bs.gripper_wrench(sc, np.asarray(ls[4]), bs.quat_to_matrix(ls[5]), robot._substeps)
+    assert measured[2] == pytest.approx(5.0, rel=0.05)
+    assert np.linalg.norm(obs.ee_pose[:2] - side[:2]) < 5e-4
+    assert obs.ee_pose[2] < side[2]  # it moved down along the force-controlled direction
+
+
+def test_1khz_force_samples():
+    with make(start="around", physics_hz=1000.0, sensor_1khz=True) as robot:
+        robot.reset(cup_task(), seed=0)
+        grasp = robot.grasp_pose()
+        for _ in range(60):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))
+    assert obs.force_samples_n.shape == (10, 2, 3)
+    np.testing.assert_allclose(np.diff(obs.force_samples_t_s), 1e-3)
+    assert obs.force_samples_t_s[-1] == pytest.approx(obs.t_s)
+    assert obs.force_samples_n[:, :, 0].mean() == pytest.approx(3.0, abs=0.15)
+
+
+def test_pick_and_place_tick_by_tick():
+    """Lin et al.'s task through step() alone: reach, descend, grasp, lift, carry, place, release."""
+    from robots._bullet_control import min_jerk
+
+    task = cup_task(0.2, 0.7)
+    with make() as robot:
+        obs = robot.reset(task, seed=0)
+        grasp = robot.grasp_pose()
+        place = grasp + np.array([-0.1, 0.15, 0, 0, 0, 0])
+        width = obs.finger_width_m
+
+        def go(goal, seconds, **kw):
+            nonlocal obs
+            for pos in min_jerk(obs.ee_pose[:3], goal[:3], int(seconds * 100)):
+                obs = robot.step(RobotCommand(pose=np.r_[pos, goal[3:]], **kw))
+
+        go(grasp, 1.0, open_width_m=width)
+        for _ in range(50):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=4.0))
+        assert all(c.in_contact for c in obs.contacts)
+        go(grasp + [0, 0, 0.08, 0, 0, 0], 1.0, grip_force_n=4.0)
+        assert obs.object_lifted
+        go(place + [0, 0, 0.08, 0, 0, 0], 1.5, grip_force_n=4.0)
+        go(place, 1.0, grip_force_n=4.0)
+        for _ in range(50):
+            obs = robot.step(RobotCommand(pose=place, open_width_m=width))
+        go(place + [0, 0, 0.1, 0, 0, 0], 0.8, open_width_m=width)
+    np.testing.assert_allclose(obs.object_pose[:2], place[:2], atol=0.01)
+    assert obs.object_pose[2] == pytest.approx(task.object.height_m / 2, abs=0.003)
+    assert not any(c.in_contact for c in obs.contacts)
