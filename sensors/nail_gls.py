@@ -1,0 +1,497 @@
+"""The ``nail_gls`` force source: fingertip force from fingernail colour (Lin et al. II-B, III-A, IV-A).
+
+A demonstrator's finger is seen by a 30 fps camera (:mod:`sensors.nail_camera`), the frames go
+through the OpenCV pipeline (:mod:`sensors.nail_pipeline`) to colour vectors ``h``, and a GLS
+model per finger (:class:`sensors.GLSForceEstimator`, eq. 1) turns them into 3-D force.
+
+**Calibration station** (fig. 3, section III-A): a force controller (settling < 0.25 s, tracking
+error 0.02-0.04 N RMS in the paper) presses the restrained fingertip along a trajectory over the
+finger's force cone, 0-8 N normal with shears up to ``calib_friction`` times the normal force,
+as a staircase of 0.3 s steps; the force sensor samples at 1 kHz and the camera at 30 fps. Each
+frame's force label is the sensor's mean over the frame's exposure (the two clocks are
+synchronised by the frame time stamps). Three sets are recorded; the GLS model is fitted on two
+and validated on the held-out one (the paper: 0.3012 N RMS, "usually ... around 8 %").
+
+**Demonstration station** (section III-B): the same camera model under other light (gain,
+offset, colour temperature), with more pose jitter and occasional occlusions; the pipeline's white
+balance and HSV are what carry the calibration across.
+
+Usage::
+
+    src = registry.build("sensor", cfg.sensor)
+    report = src.calibrate(fingers=("index", "thumb"), seed=0)
+    m = src.measure("index", t_s, force_n, seed=1)      # -> ForceMeasurement at 30 fps
+    src.save(run_dir / "data")                          # per-finger gls_estimator files
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from forcelfd.errors import ConfigError, DataError, FileFormatError, ForcelfdError
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.sources import ForceMeasurement
+from forcelfd.types import as_array
+from sensors.gls import GLSForceEstimator
+from sensors.nail_camera import (FingerModel, Illumination, SensorModel, asymmetric_lag, exposure_average,
+                                 finger_seed, frame_times, make_finger, pose_track, render_frames)
+from sensors.nail_pipeline import NailPipeline
+
+__all__ = ["NailGLSSource", "NotCalibratedError", "calibration_trajectory", "force_metrics"]
+
+AXES = ("normal", "shear_x", "shear_y")
+
+
+class NotCalibratedError(ForcelfdError, RuntimeError):
+    """A finger is measured before it was calibrated (or its model loaded)."""
+
+
+# --- calibration station ---------------------------------------------------------------------------
+
+def calibration_trajectory(duration_s: float, rate_hz: float, rng: np.random.Generator, *,
+                           max_normal_n: float = 8.0, friction: float = 0.4, sweeps: float = 1.0,
+                           turns: float = 1.5, step_s: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Commanded calibration force ``(t_s (T,), force_n (T, 3))`` over the finger's force cone.
+
+    The normal force sweeps ``0 -> max_normal_n -> 0`` ``sweeps`` times (a raised cosine), so
+    every set spans the range; the shear stays inside the cone ``|shear| <= friction * normal``,
+    its direction turning ``turns`` times round (random start, random sense) and its share of the
+    cone varying smoothly (random phase). The command is a staircase of ``step_s`` steps (the
+    paper's station tracks trajectories "with an interval of 0.3 seconds").
+    """
+    t = np.arange(int(round(duration_s * rate_hz))) / rate_hz
+    held = np.floor(t / step_s) * step_s if step_s > 0 else t
+    phase = held / duration_s
+    normal = 0.5 * max_normal_n * (1 - np.cos(2 * np.pi * sweeps * phase))
+    direction = rng.uniform(-np.pi, np.pi) + rng.choice([-1, 1]) * 2 * np.pi * turns * phase
+    share = 0.55 + 0.45 * np.sin(2 * np.pi * rng.uniform(1.5, 2.5) * phase + rng.uniform(-np.pi, np.pi))
+    shear = friction * normal * share
+    return t, np.stack([normal, shear * np.cos(direction), shear * np.sin(direction)], axis=1)
+
+
+def _force_controller(t_s: np.ndarray, command_n: np.ndarray, tau_s: float, error_n: float,
+                      rng: np.random.Generator) -> np.ndarray:
+    """Force actually applied: the command through a first-order loop plus a slow tracking error."""
+    from scipy.signal import lfilter
+
+    dt = float(t_s[1] - t_s[0])
+    out = command_n.copy()
+    if tau_s > 0:
+        a = np.exp(-dt / tau_s)
+        out = lfilter([1 - a], [1, -a], command_n, axis=0, zi=command_n[:1] * a)[0]
+    if error_n > 0:
+        a = np.exp(-dt / 0.05)
+        err = lfilter([1.0], [1, -a], rng.standard_normal(command_n.shape), axis=0)
+        out = out + error_n * err / np.sqrt(1.0 / (1 - a ** 2))
+    out[:, 0] = np.maximum(out[:, 0], 0.0)
+    return out
+
+
+def force_metrics(true_n: np.ndarray, est_n: np.ndarray, valid: np.ndarray | None = None) -> dict:
+    """RMS error (N), error as % of each axis' range, per axis and overall, over valid frames."""
+    true_n, est_n = np.asarray(true_n, float), np.asarray(est_n, float)
+    ok = np.all(np.isfinite(est_n), axis=1) if valid is None else np.asarray(valid, bool)
+    if not np.any(ok):
+        return {"rms_n": None, "n_frames": 0}
+    err = est_n[ok] - true_n[ok]
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    span = np.ptp(true_n[ok], axis=0)
+    out = {"rms_n": float(np.sqrt(np.mean(err ** 2))), "n_frames": int(ok.sum()),
+           "n_invalid": int((~ok).sum())}
+    for j, ax in enumerate(AXES):
+        out[f"rms_{ax}_n"] = float(rms[j])
+        out[f"range_{ax}_n"] = float(span[j])
+        out[f"rms_{ax}_pct_range"] = float(100 * rms[j] / span[j]) if span[j] > 0 else None
+    out["rms_pct_range"] = float(100 * out["rms_n"] / max(span[0], 1e-12))
+    return out
+
+
+# --- the plugin ------------------------------------------------------------------------------------
+
+@register("sensor", "nail_gls")
+@dataclasses.dataclass
+class NailGLSSource:
+    """Fingertip force from fingernail colour: nail camera, OpenCV pipeline, per-finger GLS (Lin et al.)."""
+
+    # camera and finger
+    image_size_px: int = param(64, ge=32, le=512, unit="px", doc="camera image side (even)")
+    fps: float = param(30.0, gt=0, le=1000, unit="Hz", doc="camera frame rate")
+    exposure_s: float = param(0.01, ge=0, unit="s", doc="exposure time per frame")
+    finger_width_frac: float = param(0.40, gt=0.1, lt=0.7, doc="finger width / image side")
+    n_response_fields: int = param(10, ge=3, le=64, doc="random colour-response fields per finger")
+    response_amplitude_dn: float = param(45.0, gt=0, unit="DN", doc="colour change per unit field response")
+    response_nonlinearity: float = param(0.6, ge=0, doc="saturation of the colour response (0 = linear)")
+    read_noise_dn: float = param(1.5, ge=0, unit="DN", doc="read noise per photosite")
+    shot_noise: float = param(0.04, ge=0, unit="DN^2/DN", doc="shot-noise variance per DN of signal")
+    jpeg_quality: int = param(90, ge=0, le=100, doc="JPEG quality of the camera stream (0 = raw)")
+    flicker: float = param(0.005, ge=0, doc="per-frame relative light fluctuation (std)")
+    vignetting: float = param(0.12, ge=0, lt=1, doc="relative light fall-off at the image corners")
+    tau_load_s: float = param(0.15, ge=0, unit="s", doc="coloration time constant while loading")
+    tau_unload_s: float = param(0.25, ge=0, unit="s", doc="coloration time constant while unloading")
+    # stations: light and pose
+    calib_gain: float = param(1.0, gt=0, doc="calibration-station light gain")
+    calib_offset_dn: float = param(0.0, unit="DN", doc="calibration-station light offset")
+    calib_colour_temp: float = param(0.0, gt=-0.5, lt=0.5, doc="calibration-station colour temperature (+ warmer)")
+    demo_gain: float = param(0.85, gt=0, doc="demonstration-station light gain")
+    demo_offset_dn: float = param(1.0, unit="DN", doc="demonstration-station light offset")
+    demo_colour_temp: float = param(0.05, gt=-0.5, lt=0.5, doc="demonstration-station colour temperature")
+    calib_jitter_px: float = param(1.0, ge=0, unit="px", doc="calibration pose jitter, translation (std)")
+    calib_jitter_deg: float = param(2.0, ge=0, unit="deg", doc="calibration pose jitter, rotation (std)")
+    calib_jitter_scale: float = param(0.02, ge=0, doc="calibration pose jitter, relative scale (std)")
+    demo_jitter_px: float = param(3.0, ge=0, unit="px", doc="demonstration pose jitter, translation (std)")
+    demo_jitter_deg: float = param(6.0, ge=0, unit="deg", doc="demonstration pose jitter, rotation (std)")
+    demo_jitter_scale: float = param(0.05, ge=0, doc="demonstration pose jitter, relative scale (std)")
+    jitter_corr_s: float = param(0.3, ge=0, unit="s", doc="correlation time of the pose jitter")
+    demo_dropout_rate_hz: float = param(0.2, ge=0, unit="1/s", doc="occlusions per second at the demonstration")
+    demo_dropout_s: float = param(0.2, ge=0, unit="s", doc="duration of one occlusion")
+    # calibration station
+    calib_n_sets: int = param(3, ge=2, doc="calibration sets per finger: fit on all but the last")
+    calib_duration_s: float = param(20.0, gt=0, unit="s", doc="duration of one calibration set")
+    calib_max_normal_n: float = param(8.0, gt=0, unit="N", doc="largest normal force applied")
+    calib_friction: float = param(0.4, ge=0, le=1.5, doc="shear limit / normal force (force cone)")
+    calib_sweeps: float = param(1.0, gt=0, doc="normal-force sweeps 0 -> max -> 0 per calibration set")
+    calib_turns: float = param(1.5, ge=0, doc="turns of the shear direction round the cone per set")
+    calib_step_s: float = param(0.3, ge=0, unit="s", doc="staircase interval of the force controller")
+    force_rate_hz: float = param(1000.0, gt=0, unit="Hz", doc="force-sensor sampling rate")
+    force_noise_n: float = param(0.005, ge=0, unit="N", doc="force-sensor noise (std, per sample)")
+    control_error_n: float = param(0.03, ge=0, unit="N", doc="force-controller tracking error (RMS)")
+    control_tau_s: float = param(0.06, ge=0, unit="s", doc="force-controller time constant")
+    # pipeline
+    norm_size_px: int = param(48, ge=16, le=512, unit="px", doc="side of the normalised fingertip image")
+    region_grid: int = param(12, ge=2, le=128, doc="grid x grid cells; those inside the finger are the regions")
+    region_fill: float = param(0.30, gt=0.05, lt=0.8, doc="fraction of the normalised image the finger fills")
+    white_balance: bool = param(True, doc="white-balance every frame on the grey backdrop")
+    min_iou: float = param(0.90, ge=0, le=1, doc="least mask overlap with the reference (else bad registration)")
+    max_saturated_frac: float = param(0.02, ge=0, le=1, doc="largest fraction of clipped fingertip pixels")
+    hsv_of: Literal["regions", "pixels"] = param("regions", doc="HSV of region mean colours, or mean of pixel HSV")
+    # estimator
+    sigma: Literal["diag", "full"] = param("full", doc="GLS residual covariance: 'diag' or 'full'")
+    shrinkage: float | Literal["auto"] = param("auto", ge=0, le=1,
+                                               doc="shrinkage of a full Sigma ('auto' = Ledoit-Wolf)")
+    lag_compensation: bool = param(True, doc="invert the coloration lag (tau = mean of load/unload): fit on "
+                                   "the lagged force, add tau df/dt to estimates")
+    lag_window_s: float = param(0.3, gt=0, unit="s", doc="window of the slope estimate for lag compensation")
+    oracle: bool = param(True, doc="also report an oracle GLS given the simulator's true linear model")
+
+    def __post_init__(self) -> None:
+        if self.image_size_px % 2:
+            raise ConfigError(f"sensor.image_size_px: got {self.image_size_px}, expected an even number "
+                              f"(the camera has a 2x2 Bayer mosaic)")
+        if self.norm_size_px % self.region_grid:
+            raise ConfigError(f"sensor.region_grid: got {self.region_grid}, expected a divisor of norm_size_px "
+                              f"({self.norm_size_px})")
+        if self.exposure_s * self.fps > 1:
+            raise ConfigError(f"sensor.exposure_s: got {self.exposure_s} s, longer than a frame at {self.fps} fps")
+        self.fingers_: dict[str, FingerModel] = {}
+        self.pipelines_: dict[str, NailPipeline] = {}
+        self.estimators_: dict[str, GLSForceEstimator] = {}
+        self.calibration_: dict[str, dict[str, Any]] = {}
+        self.report_: dict[str, Any] = {}
+        self.subject_seed_: int | None = None
+
+    # --- parts -------------------------------------------------------------------------------
+
+    def _finger(self, name: str, seed: int) -> FingerModel:
+        return make_finger(name, seed, self.image_size_px, n_fields=self.n_response_fields,
+                           nonlinearity=self.response_nonlinearity, amplitude_dn=self.response_amplitude_dn,
+                           width_frac=self.finger_width_frac)
+
+    def _pipeline(self) -> NailPipeline:
+        return NailPipeline(norm_size_px=self.norm_size_px, grid=self.region_grid, fill=self.region_fill,
+                            white_balance=self.white_balance, min_iou=self.min_iou,
+                            max_saturated_frac=self.max_saturated_frac, hsv_of=self.hsv_of)
+
+    def _estimator(self) -> GLSForceEstimator:
+        tau = 0.5 * (self.tau_load_s + self.tau_unload_s) if self.lag_compensation else 0.0
+        return GLSForceEstimator(sigma=self.sigma, shrinkage=self.shrinkage, lag_tau_s=tau,
+                                 lag_window_s=self.lag_window_s)
+
+    def _sensor(self) -> SensorModel:
+        return SensorModel(read_noise_dn=self.read_noise_dn, shot_noise=self.shot_noise,
+                           jpeg_quality=self.jpeg_quality)
+
+    def illumination(self, station: Literal["calib", "demo"]) -> Illumination:
+        """The light of the calibration (``"calib"``) or demonstration (``"demo"``) station."""
+        if station == "calib":
+            return Illumination(self.calib_gain, self.calib_offset_dn, self.calib_colour_temp, self.flicker,
+                                self.vignetting)
+        return Illumination(self.demo_gain, self.demo_offset_dn, self.demo_colour_temp, self.flicker,
+                            self.vignetting)
+
+    def _jitter(self, station: str) -> dict:
+        if station == "calib":
+            return {"shift_px": self.calib_jitter_px, "rot_deg": self.calib_jitter_deg,
+                    "scale": self.calib_jitter_scale, "corr_s": self.jitter_corr_s}
+        return {"shift_px": self.demo_jitter_px, "rot_deg": self.demo_jitter_deg,
+                "scale": self.demo_jitter_scale, "corr_s": self.jitter_corr_s}
+
+    def _camera(self, finger: FingerModel, t_s: np.ndarray, force_n: np.ndarray, rng: np.random.Generator,
+                station: str, *, occlusions: bool = False) -> dict[str, np.ndarray]:
+        """Frames of ``finger`` while the true force is ``force_n`` (T, 3) at ``t_s``: the camera's view."""
+        effective = asymmetric_lag(t_s, force_n, self.tau_load_s, self.tau_unload_s)
+        tf = frame_times(t_s, self.fps, self.exposure_s)
+        if tf.size == 0:
+            raise DataError(f"the force trace lasts {t_s[-1] - t_s[0]:.4g} s, shorter than one camera exposure "
+                            f"({self.exposure_s} s)")
+        f_frame = exposure_average(t_s, effective, tf, self.exposure_s)
+        poses = pose_track(tf.size, self.fps, rng, **self._jitter(station))
+        occ = self._occlusions(tf, rng) if occlusions else None
+        frames = render_frames(finger, f_frame, poses, self.illumination(station), self._sensor(), rng,
+                               occlusion=occ)
+        return {"t_s": tf, "frames": frames, "effective_n": f_frame, "poses": poses}
+
+    def _occlusions(self, tf: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        """Occluder rectangles (N, 4) px, NaN for none: an object edge across part of the fingertip."""
+        occ = np.full((tf.size, 4), np.nan)
+        span = tf[-1] - tf[0] + 1.0 / self.fps
+        n_events = rng.poisson(self.demo_dropout_rate_hz * span)
+        if n_events == 0 or self.demo_dropout_s <= 0:
+            return occ
+        S = self.image_size_px
+        starts = np.sort(tf[0] + rng.uniform(0, span, n_events))
+        side = rng.integers(0, 4, n_events)
+        depth = rng.uniform(0.45, 0.8, n_events) * S
+        rects = np.tile([0.0, 0.0, S, S], (n_events, 1))
+        rects[side == 0, 2] = depth[side == 0]          # from the left
+        rects[side == 1, 0] = S - depth[side == 1]      # from the right
+        rects[side == 2, 3] = depth[side == 2]          # from the top
+        rects[side == 3, 1] = S - depth[side == 3]      # from the bottom
+        last = np.searchsorted(starts, tf, side="right") - 1     # latest occlusion begun by each frame
+        inside = (last >= 0) & (tf - starts[np.maximum(last, 0)] < self.demo_dropout_s)
+        occ[inside] = rects[last[inside]]
+        return occ
+
+    # --- calibration -------------------------------------------------------------------------
+
+    def calibration_set(self, finger: FingerModel, seed: int, index: int) -> dict[str, np.ndarray]:
+        """Record one calibration set of ``finger``: frames, synchronised force labels, truth."""
+        rng = np.random.default_rng(finger_seed(seed, finger.name, f"calib{index}"))
+        t, command = calibration_trajectory(self.calib_duration_s, self.force_rate_hz, rng,
+                                            max_normal_n=self.calib_max_normal_n, friction=self.calib_friction,
+                                            sweeps=self.calib_sweeps, turns=self.calib_turns,
+                                            step_s=self.calib_step_s)
+        applied = _force_controller(t, command, self.control_tau_s, self.control_error_n, rng)
+        reading = applied + self.force_noise_n * rng.standard_normal(applied.shape)
+        cam = self._camera(finger, t, applied, rng, "calib")
+        cam["label_n"] = exposure_average(t, reading, cam["t_s"], self.exposure_s)
+        cam["true_n"] = exposure_average(t, applied, cam["t_s"], self.exposure_s)
+        if self.lag_compensation:   # the force the colour follows, by the model to be inverted
+            tau = self._estimator().lag_tau_s
+            cam["fit_n"] = exposure_average(t, asymmetric_lag(t, reading, tau, tau), cam["t_s"], self.exposure_s)
+        else:
+            cam["fit_n"] = cam["label_n"]
+        return cam
+
+    def calibrate(self, fingers: Sequence[str] = ("index", "thumb"), seed: int = 0) -> dict:
+        """Calibrate each finger at the calibration station; returns a JSON-safe report.
+
+        Per finger: ``calib_n_sets`` sets are recorded, the pipeline's reference and the GLS model
+        are fitted on all but the last, and the last (held out) validates. The report holds per
+        finger and overall ``rms_n`` (N, all axes), ``rms_normal_n``, per-axis RMS and % of range,
+        frame counts and, with ``oracle``, ``oracle_rms_n`` (the better of the two oracles of
+        :meth:`_oracle`, ``oracle_noise_rms_n`` and ``oracle_total_rms_n``) and ``rms_over_oracle``. Validation
+        traces are kept in ``calibration_[finger]`` (``t_s``, ``true_n``, ``estimated_n``,
+        ``valid``, ``frame``) for the figures.
+        """
+        fingers = self._check_fingers(fingers)
+        seed = int(seed)
+        per_finger: dict[str, dict] = {}
+        for name in fingers:
+            finger = self._finger(name, seed)
+            sets = [self.calibration_set(finger, seed, k) for k in range(self.calib_n_sets)]
+            train, held = sets[:-1], sets[-1]
+            pipe = self._pipeline()
+            fitted = pipe.fit_transform(np.concatenate([s["frames"] for s in train]))
+            bounds = np.cumsum([0] + [s["t_s"].size for s in train])
+            for k, s in enumerate(train):
+                part = slice(bounds[k], bounds[k + 1])
+                s["h"], s["valid"] = fitted.h[part], fitted.valid[part]
+            res = pipe.transform(held["frames"])
+            held["h"], held["valid"] = res.h, res.valid
+            H = np.concatenate([s["h"][s["valid"]] for s in train])
+            F = np.concatenate([s["fit_n"][s["valid"]] for s in train])
+            if H.shape[0] == 0:
+                raise DataError(f"calibration of {name!r}: no valid frame in the training sets")
+            est = self._estimator().fit(H, F)
+            est_val = est.predict(held["h"], t_s=held["t_s"])
+            m = force_metrics(held["label_n"], est_val, held["valid"])
+            m["n_train_frames"] = int(H.shape[0])
+            m["n_features"] = int(H.shape[1])
+            m["rms_vs_applied_n"] = force_metrics(held["true_n"], est_val, held["valid"])["rms_n"]
+            if self.oracle:
+                for kind, oracle in self._oracle(finger, pipe, train).items():
+                    rms = force_metrics(held["label_n"], oracle.predict(held["h"]), held["valid"])["rms_n"]
+                    m[f"oracle_{kind}_rms_n"] = rms
+                m["oracle_rms_n"] = min(m["oracle_noise_rms_n"], m["oracle_total_rms_n"])
+                m["rms_over_oracle"] = m["rms_n"] / m["oracle_rms_n"] if m["oracle_rms_n"] else None
+            per_finger[name] = m
+            self.fingers_[name], self.pipelines_[name], self.estimators_[name] = finger, pipe, est
+            self.calibration_[name] = {"t_s": held["t_s"], "true_n": held["label_n"], "estimated_n": est_val,
+                                       "valid": held["valid"], "frame": held["frames"][len(held["t_s"]) // 2]}
+        self.subject_seed_ = seed
+        self.report_ = self._summarise(per_finger)
+        return self.report_
+
+    def _oracle(self, finger: FingerModel, pipe: NailPipeline, train: list[dict],
+                stride: int = 2) -> dict[str, GLSForceEstimator]:
+        """GLS estimators given the simulator's true linearised model (Lin et al. eq. 1 at its best).
+
+        The noise-free colour vectors of the training frames (the same camera, demosaicing and
+        JPEG, but no sensor noise, flicker or pose jitter), regressed on the effective force the
+        tissue felt, give the true linearised model ``a*``, ``B*``; the recorded minus the
+        noise-free colour vectors are the noise (its mean joins ``a*``). Two oracles use it:
+        ``"noise"`` weights by the full noise covariance, ``"total"`` by the full covariance of
+        everything the linear model leaves (noise, nonlinearity, lag), the best weighting a GLS
+        with this model can have. Every ``stride``-th training frame is used.
+        """
+        clean_light = dataclasses.replace(self.illumination("calib"), flicker=0.0)
+        clean_sensor = dataclasses.replace(self._sensor(), read_noise_dn=0.0, shot_noise=0.0)
+        H_clean, H_noisy, F_eff = [], [], []
+        for s in train:
+            pick = slice(None, None, stride)
+            eff = s["effective_n"][pick]
+            res = pipe.transform(render_frames(finger, eff, np.zeros((eff.shape[0], 4)), clean_light, clean_sensor,
+                                               None))
+            ok = res.valid & s["valid"][pick]
+            H_clean.append(res.h[ok])
+            H_noisy.append(s["h"][pick][ok])
+            F_eff.append(eff[ok])
+        H_clean, H_noisy, F_eff = map(np.concatenate, (H_clean, H_noisy, F_eff))
+        X = np.hstack([np.ones((F_eff.shape[0], 1)), F_eff])
+        coef, *_ = np.linalg.lstsq(X, H_clean, rcond=None)
+        noise = H_noisy - H_clean
+        a, B = coef[0] + noise.mean(axis=0), coef[1:].T
+        ridge = 1e-9 * np.eye(noise.shape[1])
+        total = H_noisy - a - F_eff @ B.T
+        return {"noise": GLSForceEstimator.from_model(a, B, np.cov(noise, rowvar=False) + ridge),
+                "total": GLSForceEstimator.from_model(a, B, total.T @ total / total.shape[0] + ridge)}
+
+    @staticmethod
+    def _summarise(per_finger: dict[str, dict]) -> dict:
+        def pooled(key):
+            vals = [(m[key], m["n_frames"]) for m in per_finger.values() if m.get(key) is not None]
+            if not vals:
+                return None
+            return float(np.sqrt(sum(v * v * n for v, n in vals) / sum(n for _, n in vals)))
+
+        out: dict[str, Any] = {"fingers": per_finger}
+        for key in ("rms_n", "rms_normal_n", "rms_shear_x_n", "rms_shear_y_n", "oracle_rms_n",
+                    "oracle_noise_rms_n", "oracle_total_rms_n"):
+            out[key] = pooled(key)
+        pct = [m["rms_normal_pct_range"] for m in per_finger.values() if m.get("rms_normal_pct_range")]
+        out["rms_normal_pct_range"] = float(np.mean(pct)) if pct else None
+        if out.get("oracle_rms_n"):
+            out["rms_over_oracle"] = out["rms_n"] / out["oracle_rms_n"]
+        return out
+
+    @staticmethod
+    def _check_fingers(fingers: Sequence[str]) -> tuple[str, ...]:
+        if isinstance(fingers, str):
+            fingers = (fingers,)
+        names = tuple(str(f) for f in fingers)
+        if not names or len(set(names)) != len(names) or not all(names):
+            raise DataError(f"fingers: expected distinct, non-empty finger names, got {fingers!r}")
+        return names
+
+    # --- measurement -------------------------------------------------------------------------
+
+    def measure(self, finger: str, t_s: np.ndarray, force_n: np.ndarray, seed: int) -> ForceMeasurement:
+        """What the nail camera at the demonstration station reports for the true force ``force_n``.
+
+        Parameters
+        ----------
+        finger : str
+            A calibrated finger.
+        t_s : ndarray (T,)
+            Sample times (s) of the true force, strictly increasing (e.g. 1 kHz).
+        force_n : ndarray (T, 3)
+            True fingertip force (N): normal, shear x, shear y.
+        seed : int
+            Seeds the camera noise, pose jitter and occlusions of this recording.
+
+        Returns
+        -------
+        ForceMeasurement
+            At the camera's frame times (``fps``): GLS estimate (NaN where the frame is invalid),
+            validity, reasons and the GLS covariance ``(B' Sigma^-1 B)^-1``.
+        """
+        if finger not in self.estimators_:
+            known = ", ".join(sorted(self.estimators_)) or "none"
+            raise NotCalibratedError(f"finger {finger!r} is not calibrated (calibrated: {known}); call "
+                                     f"calibrate(fingers=[...], seed=...) or load(folder) first")
+        t = as_array("measure: t_s", t_s, (None,))
+        if t.size < 2 or np.any(np.diff(t) <= 0):
+            raise DataError(f"measure: t_s must hold at least 2 strictly increasing times, got {t.size} samples")
+        f = as_array("measure: force_n", force_n, (t.size, 3))
+        rng = np.random.default_rng(finger_seed(seed, finger, "demo"))
+        cam = self._camera(self.fingers_[finger], t, f, rng, "demo", occlusions=True)
+        res = self.pipelines_[finger].transform(cam["frames"])
+        est, cov = self.estimators_[finger].predict(res.h, return_cov=True, t_s=cam["t_s"])
+        est[~res.valid] = np.nan
+        cov[~res.valid] = np.nan
+        return ForceMeasurement(t_s=cam["t_s"], force_n=est, valid=res.valid, reason=res.reason, force_cov=cov)
+
+    def segmentation_steps(self, finger: str, frame: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Pipeline steps on one frame (default: a held-out calibration frame), for figure 5."""
+        if finger not in self.pipelines_:
+            raise NotCalibratedError(f"finger {finger!r} is not calibrated")
+        if frame is None:
+            if "frame" not in self.calibration_.get(finger, {}):
+                raise DataError(f"no calibration frame of {finger!r} is kept; pass a frame")
+            frame = self.calibration_[finger]["frame"]
+        return self.pipelines_[finger].steps(frame)
+
+    # --- files -------------------------------------------------------------------------------
+
+    def _fingerprint(self) -> dict:
+        """The parameters a saved model depends on (a file made with others is refused)."""
+        keys = ("image_size_px", "finger_width_frac", "n_response_fields", "response_amplitude_dn",
+                "response_nonlinearity", "norm_size_px", "region_grid", "region_fill", "white_balance", "hsv_of")
+        return {k: getattr(self, k) for k in keys}
+
+    def save(self, folder: str | os.PathLike) -> list[Path]:
+        """Save every calibrated finger as ``<folder>/gls_<finger>.npz`` (kind ``gls_estimator``)."""
+        if not self.estimators_:
+            raise NotCalibratedError("nothing to save: no finger is calibrated")
+        paths = []
+        for name, est in self.estimators_.items():
+            extras = {f"pipeline.{k}": v for k, v in self.pipelines_[name].state().items()}
+            cal = self.calibration_.get(name, {})
+            extras.update({f"validation.{k}": v for k, v in cal.items()})
+            meta = {"finger": name, "subject_seed": self.subject_seed_, "source": "nail_gls",
+                    "config": self._fingerprint(), "report": self.report_.get("fingers", {}).get(name, {})}
+            paths.append(est.save(Path(folder) / f"gls_{name}.npz", extras=extras, meta=meta))
+        return paths
+
+    def load(self, folder: str | os.PathLike, fingers: Sequence[str] = ("index", "thumb")) -> dict:
+        """Load the fingers saved by :meth:`save`; returns their calibration report."""
+        per_finger = {}
+        for name in self._check_fingers(fingers):
+            path = Path(folder) / f"gls_{name}.npz"
+            est, extras, meta = GLSForceEstimator.load_with_extras(path)
+            if meta.get("source") != "nail_gls" or meta.get("finger") != name:
+                raise FileFormatError(f"{path}: not a nail_gls model of finger {name!r}")
+            if meta.get("config") != self._fingerprint():
+                raise FileFormatError(f"{path}: saved with other camera/pipeline parameters "
+                                      f"({meta.get('config')}); recalibrate")
+            seed = int(meta["subject_seed"])
+            pipe = self._pipeline().set_state({k[9:]: v for k, v in extras.items() if k.startswith("pipeline.")})
+            if pipe.n_features != est.n_features_in_:
+                raise FileFormatError(f"{path}: pipeline regions and GLS model disagree in size")
+            est.set_params(**{k: v for k, v in self._estimator().get_params().items() if k.startswith("lag")})
+            self.fingers_[name], self.pipelines_[name], self.estimators_[name] = self._finger(name, seed), pipe, est
+            self.calibration_[name] = {k[11:]: v for k, v in extras.items() if k.startswith("validation.")}
+            if self.subject_seed_ not in (None, seed):
+                raise FileFormatError(f"{path}: finger of subject seed {seed}, others loaded are of "
+                                      f"{self.subject_seed_}")
+            self.subject_seed_ = seed
+            per_finger[name] = meta.get("report", {})
+        self.report_ = self._summarise(per_finger) if all(per_finger.values()) else {"fingers": per_finger}
+        return self.report_
