@@ -29,6 +29,8 @@ FINGER_JOINTS = (9, 10)
 FINGER_NAMES = ("left", "right")
 HAND_LINKS = (8, 9, 10, 11)
 EE_LINK = 11
+SENSED_LINKS = (9, 10, 11)
+"""Links whose states one sensing pass reads: both fingers, then the end effector."""
 ARM_EFFORT_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 ARM_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 ARM_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
@@ -175,12 +177,13 @@ class FingerSense:
         return self.n_points[0] > 0 and self.n_points[1] > 0
 
 
-def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, substeps: int) -> FingerSense:
+def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, substeps: int, links=None) -> FingerSense:
     """Fingertip forces, contact points and slip from the contact points of the last physics step.
 
     ``R_ee`` is the end effector's rotation matrix as PyBullet's row-major 9-tuple. PyBullet
     reports a contact force as the last substep's impulse divided by the whole ``stepSimulation``
-    time step, so forces are scaled back by ``substeps``. Plain-float arithmetic written out: this
+    time step, so forces are scaled back by ``substeps``. ``links``: the fingers' link states with
+    velocities (``getLinkStates(..., SENSED_LINKS, computeLinkVelocity=1)``), read here if not given. Plain-float arithmetic written out: this
     runs every control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
     """
     cid, rob = scene.cid, scene.robot
@@ -207,9 +210,10 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
         a[7] += nb[1]
         a[8] += nb[2]
         a[9] += 1.0
-    links = p.getLinkStates(rob, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=cid)
-    force = np.empty((2, 3))
-    point_local = np.zeros((2, 3))
+    if links is None:
+        links = p.getLinkStates(rob, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=cid)
+    force = [None, None]
+    point_local = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
     slip = [0.0, 0.0]
     cos_normal = [1.0, 1.0]
     for i in (0, 1):
@@ -241,8 +245,8 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
         cos_normal[i] = abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12)
     o0, o1 = links[0][4], links[1][4]
     width = abs((o0[0] - o1[0]) * eyx + (o0[1] - o1[1]) * eyy + (o0[2] - o1[2]) * eyz)
-    return FingerSense(force, (int(acc[0][9]), int(acc[1][9])), point_local, (slip[0], slip[1]), width,
-                       (cos_normal[0], cos_normal[1]))
+    return FingerSense(np.array(force), (int(acc[0][9]), int(acc[1][9])), np.array(point_local), (slip[0], slip[1]),
+                       width, (cos_normal[0], cos_normal[1]))
 
 
 def gripper_wrench(scene: Scene, p_ee: np.ndarray, R_ee: np.ndarray, substeps: int) -> np.ndarray:

@@ -82,6 +82,8 @@ from robots._bullet_script import LiftLog, run_grasp_and_lift
 __all__ = ["PandaRobot", "LiftLog"]
 
 _NOISE_BLOCK = 512
+_TORQUE_JOINTS = (*bs.ARM_JOINTS, *bs.FINGER_JOINTS)
+_ZERO7 = (0.0,) * 7
 _MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
 """How far the force loop's reference pose may lead the arm (m, rad)."""
 _NO_SAMPLES = np.zeros((0, 2, 3))
@@ -103,8 +105,7 @@ def _contact_state(t_s: float, normal_n: float, tangential_n: float, slip_m_s: f
     of a control tick; ``tests/robots/test_panda.py`` checks the result equals the validated one.
     """
     cs = object.__new__(ContactState)
-    for name, value in zip(_CONTACT_FIELDS, (t_s, normal_n, tangential_n, slip_m_s, in_contact, finger, point_m)):
-        object.__setattr__(cs, name, value)
+    cs.__dict__.update(zip(_CONTACT_FIELDS, (t_s, normal_n, tangential_n, slip_m_s, in_contact, finger, point_m)))
     return cs
 
 
@@ -251,8 +252,11 @@ class PandaRobot(Robot):
         self._last_sense: bs.FingerSense | None = None
         self._true = None
         self._ee_pos = start[:3]
+        self._torques = None
+        self._impact = None
         # let the cup settle on the table and the servos engage before t = 0
         for _ in range(5):
+            self._apply_torques(None)
             self._advance(1)
         self._steps = 0
         self._tick = 0
@@ -303,12 +307,9 @@ class PandaRobot(Robot):
             raise DataError("step: the robot is not reset (call reset(task, seed) first) or was closed")
         self._check(command)
         self._arm(command)
-        if self.gravity_compensation:
-            p.setJointMotorControlArray(sc.robot, bs.ARM_JOINTS, p.TORQUE_CONTROL, forces=self._tau_g,
-                                        physicsClientId=self._cid)
         if self._tick % self._hand_every == 0:
             self._hand_loop(command)
-        self._hand_drive(command)
+        self._apply_torques(self._hand_drive(command))
         self._water()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
         samples = self._advance(n)
@@ -321,7 +322,7 @@ class PandaRobot(Robot):
             raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
         # a frozen dataclass can still hold an array changed after validation: re-check before any joint
         # (one sum: any NaN or inf makes it non-finite)
-        total = (float(command.pose.sum()) + float(command.wrench_n.sum()) + float(command.force_selection.sum())
+        total = (sum(command.pose.tolist()) + sum(command.wrench_n.tolist()) + sum(command.force_selection.tolist())
                  + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
         if not math.isfinite(total):
             raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
@@ -335,7 +336,7 @@ class PandaRobot(Robot):
         tick over the tick, so the arm moves smoothly within a tick instead of in 100 Hz jerks.
         """
         sc, cid = self._scene, self._cid
-        hybrid = bool(cmd.force_selection.any())
+        hybrid = 1.0 in cmd.force_selection.tolist()
         if not hybrid:
             self._hybrid_ref = None
         pose = cmd.pose
@@ -372,6 +373,19 @@ class PandaRobot(Robot):
         q = np.clip(q, bs.ARM_LOWER, bs.ARM_UPPER)
         self._set_arm_targets(q, (q - q_prev) / self.control_dt_s)
 
+    def _apply_torques(self, fingers: tuple[float, float] | None) -> None:
+        """This tick's joint torques in one call: the arm's gravity compensation and torque-driven fingers."""
+        # (a finger under its position or velocity motor must not get a TORQUE_CONTROL call, even of 0 N)
+        self._torques = None
+        if fingers is not None:
+            self._torque_joints = _TORQUE_JOINTS
+            self._torques = [*(self._tau_g if self.gravity_compensation else _ZERO7), *fingers]
+        elif self.gravity_compensation:
+            self._torque_joints, self._torques = bs.ARM_JOINTS, self._tau_g
+        if self._torques is not None:
+            p.setJointMotorControlArray(self._scene.robot, self._torque_joints, p.TORQUE_CONTROL,
+                                        forces=self._torques, physicsClientId=self._cid)
+
     def _set_arm_targets(self, q: np.ndarray, velocity: np.ndarray | None) -> None:
         self._q_cmd = q
         self._moving = velocity is not None
@@ -396,13 +410,16 @@ class PandaRobot(Robot):
         self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both)
         self._limited = self._grip.limited
 
-    def _hand_drive(self, cmd: RobotCommand) -> None:
-        """Finger actuators for this tick: width servo, or the lagged force as torque / velocity-limited drive."""
+    def _hand_drive(self, cmd: RobotCommand) -> tuple[float, float] | None:
+        """Finger actuators for this tick: width servo, or the lagged force as torque / velocity-limited drive.
+
+        Returns the finger joint torques (N) to apply this tick, None if no finger is torque-driven.
+        """
         sc, cid = self._scene, self._cid
         if cmd.open_width_m is not None:
             self._lag.value = 0.0
             self._drive_fingers_width(min(cmd.open_width_m, 2 * bs.FINGER_MAX_M))
-            return
+            return None
         if cmd.grip_force_n > self.grip_force_limit_n:  # reported even between hand-loop periods
             self._limited = True
         u = self._lag.update(self._grip_cmd)
@@ -418,11 +435,10 @@ class PandaRobot(Robot):
             p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
                                         targetVelocities=[-self.closing_speed_m_s] * 2,
                                         forces=[0.0 if m == "torque" else u for m in mode], physicsClientId=cid)
-        if "torque" in mode:
-            cos = s.cos_normal
-            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.TORQUE_CONTROL,
-                                        forces=[-u * cos[i] if mode[i] == "torque" else 0.0 for i in (0, 1)],
-                                        physicsClientId=cid)
+        if "torque" not in mode:
+            return None
+        cos = s.cos_normal  # effort = Jᵀ f: the contact-normal force u through the closing axis
+        return (-u * cos[0] if mode[0] == "torque" else 0.0, -u * cos[1] if mode[1] == "torque" else 0.0)
 
     def _drive_fingers_width(self, width: float) -> None:
         self._width_cmd = width
@@ -433,6 +449,7 @@ class PandaRobot(Robot):
 
     def _water(self) -> None:
         """Cup mass and the stream's impact for this tick (after lift-off only)."""
+        self._impact = None
         if self.liftoff_t_s is None or self._pour.mass_kg <= 0:
             return
         t_hold = self._steps / self.physics_hz - self.liftoff_t_s
@@ -448,6 +465,7 @@ class PandaRobot(Robot):
         if f > 0:
             pos = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)[0]
             top = [pos[0], pos[1], pos[2] + self._task.object.height_m / 2]
+            self._impact = ([0.0, 0.0, -f], top)
             p.applyExternalForce(sc.cup, -1, [0.0, 0.0, -f], top, p.WORLD_FRAME, physicsClientId=cid)
 
     def _advance(self, n: int) -> list[np.ndarray] | None:
@@ -466,15 +484,13 @@ class PandaRobot(Robot):
         """Physics one step at a time, re-applying the held torques, sampling fingertip forces each ms."""
         sc, cid = self._scene, self._cid
         per_ms = int(round(self.physics_hz / 1000.0))
-        torques = None
-        if self._finger_mode and "torque" in self._finger_mode:
-            u, cos = self._lag.value, self._last_sense.cos_normal
-            torques = [-u * cos[i] if self._finger_mode[i] == "torque" else 0.0 for i in (0, 1)]
         samples = []
         for k in range(n):
-            if k > 0 and torques is not None:
-                p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.TORQUE_CONTROL, forces=torques,
+            if k > 0 and self._torques is not None:  # torques and forces last one stepSimulation call
+                p.setJointMotorControlArray(sc.robot, self._torque_joints, p.TORQUE_CONTROL, forces=self._torques,
                                             physicsClientId=cid)
+                if self._impact is not None:
+                    p.applyExternalForce(sc.cup, -1, *self._impact, p.WORLD_FRAME, physicsClientId=cid)
             p.stepSimulation(physicsClientId=cid)
             self._steps += 1
             if self._steps % per_ms == 0:
@@ -484,10 +500,11 @@ class PandaRobot(Robot):
     # ------------------------------------------------------------------ sensing
     def _sense(self) -> tuple[bs.FingerSense, tuple, tuple, tuple]:
         sc, cid = self._scene, self._cid
-        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=cid)
+        links = p.getLinkStates(sc.robot, bs.SENSED_LINKS, computeLinkVelocity=1, physicsClientId=cid)
+        ls = links[2]
         cup = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
         cup_v, cup_w = p.getBaseVelocity(sc.cup, physicsClientId=cid)
-        sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps)
+        sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps, links)
         return sense, ls, cup, cup_v
 
     def _noise_draw(self) -> np.ndarray:
@@ -530,7 +547,7 @@ class PandaRobot(Robot):
     def _contacts(t: float, sense: bs.FingerSense, force: np.ndarray) -> tuple[ContactState, ...]:
         f = force.tolist()
         check = f[0][0] + f[0][1] + f[0][2] + f[1][0] + f[1][1] + f[1][2] + sense.slip_m_s[0] + sense.slip_m_s[1]
-        if not math.isfinite(check + float(sense.point_m.sum())):
+        if not math.isfinite(check + sum(sense.point_m.ravel().tolist())):
             raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {f}, slip "
                             f"{sense.slip_m_s}); the physics diverged")
         return tuple(

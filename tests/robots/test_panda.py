@@ -266,8 +266,9 @@ def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
         side = robot.grasp_pose()
         side[1] += 0.15
         side[2] = 0.0095  # closed fingertips 2 mm above the table
-        above = side + [0, 0, 0.1, 0, 0, 0]
-        for goal, width in ((above, obs.finger_width_m), (side, 0.0)):  # clear of the cup, then down, closed
+        up, above = obs.ee_pose + [0, 0, 0.1, 0, 0, 0], side + [0, 0, 0.1, 0, 0, 0]
+        open_ = obs.finger_width_m  # up clear of the cup, across, then down with the fingers closed
+        for goal, width in ((up, open_), (above, open_), (side, 0.0)):
             for pos in min_jerk(obs.ee_pose[:3], goal[:3], 80):
                 obs = robot.step(RobotCommand(pose=np.r_[pos, side[3:]], open_width_m=width))
         sel, wrench = np.array([0, 0, 1, 0, 0, 0.0]), np.array([0, 0, 5.0, 0, 0, 0])

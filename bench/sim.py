@@ -1,0 +1,154 @@
+"""Benchmark: the ``panda`` backend's control and sensing against bare ``stepSimulation``.
+
+Scene: the Panda holding a 0.3 kg cup lifted off the table (two fingertip contacts, the arm's
+servos and gravity compensation active). From the same saved state each peer advances the same
+simulated time with the same engine settings (physics rate, substeps, solver iterations):
+
+- ``control, hold``: ``robot.step()`` with a fixed pose target (grip loop, sensing, observation);
+- ``control, move``: ``robot.step()`` with a new pose each tick (inverse kinematics every tick);
+- ``bare``: ``stepSimulation()`` alone, one call per control tick with the same substeps, the
+  fingers held by their joint motors so the cup stays in the hand;
+- ``bare, 1 call/step``: ``stepSimulation()`` once per physics step (no substeps).
+
+Peers run interleaved, best of ``--repeats``, single-threaded. Also reported: the cost per
+control tick of the inverse kinematics call and of the contact sensing pass.
+
+Usage::
+
+    python bench/sim.py [--physics-hz 240 300] [--seconds 2] [--repeats 5] [--solver-iterations 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import platform  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pybullet as p  # noqa: E402
+
+from forcelfd import registry  # noqa: E402
+from forcelfd.robot import RobotCommand  # noqa: E402
+from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
+from robots import _bullet_scene as bs  # noqa: E402
+
+
+def held_robot(physics_hz: float, solver_iterations: int):
+    """A robot holding the cup 5 cm above the table, and the saved physics state."""
+    robot = registry.build("robot", {"name": "panda", "start": "around", "physics_hz": physics_hz,
+                                     "solver_iterations": solver_iterations})
+    task = TaskConfig(object=ObjectConfig(mass_kg=0.3, lateral_friction=0.7))
+    log = robot.grasp_and_lift(task, 0, grip_force_n=4.0, lift_height_m=0.05, lift_s=0.5, settle_s=0.3, hold_s=0.3)
+    if not log.lifted:
+        raise RuntimeError("bench/sim.py: the cup was not lifted; the scene to measure is wrong")
+    return robot, p.saveState(physicsClientId=robot._cid)
+
+
+def timed(fn: Callable[[], None]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: int) -> tuple[list, dict]:
+    robot, state = held_robot(physics_hz, solver_iterations)
+    cid, sc = robot._cid, robot._scene
+    n_ticks = int(round(seconds * robot.arm_hz))
+    top = robot.grasp_pose() + np.array([0, 0, 0.05, 0, 0, 0])
+    hold_cmds = [RobotCommand(pose=top, grip_force_n=4.0)] * n_ticks
+    wave = 0.03 * np.sin(2 * np.pi * np.arange(n_ticks) / n_ticks)
+    move_cmds = [RobotCommand(pose=top + np.array([0, w, 0, 0, 0, 0]), grip_force_n=4.0) for w in wave]
+    substeps = int(round(physics_hz / robot.arm_hz)) if abs(physics_hz / robot.arm_hz % 1) < 1e-9 else None
+    n_steps = int(round(seconds * physics_hz))
+
+    def restore() -> None:
+        p.restoreState(state, physicsClientId=cid)
+
+    def control(cmds):
+        def run():
+            for c in cmds:
+                robot.step(c)
+        return run
+
+    def bare(per_tick: bool):
+        def run():
+            if per_tick and substeps:
+                p.setPhysicsEngineParameter(fixedTimeStep=substeps / physics_hz, numSubSteps=substeps,
+                                            physicsClientId=cid)
+                calls = n_ticks
+            else:
+                p.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, numSubSteps=1, physicsClientId=cid)
+                calls = n_steps
+            # the fingers hold the cup with their joint motors: no Python per step
+            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL, targetVelocities=[-0.05] * 2,
+                                        forces=[4.0, 4.0], physicsClientId=cid)
+            step = p.stepSimulation
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                step(physicsClientId=cid)
+            run.elapsed = time.perf_counter() - t0
+        return run
+
+    peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds)}
+    if substeps:
+        peers["bare"] = bare(True)
+    peers["bare, 1 call/step"] = bare(False)
+    best = {name: np.inf for name in peers}
+    for _ in range(repeats):
+        for name, fn in peers.items():
+            restore()
+            robot._substeps = 0  # the next step() sets the engine's substeps again
+            robot._finger_mode = None
+            wall = timed(fn)
+            best[name] = min(best[name], getattr(fn, "elapsed", wall))
+    # per-tick costs of the pieces, in the held state
+    restore()
+    robot._substeps = 0
+    for c in hold_cmds[:5]:
+        robot.step(c)
+    quat = p.getQuaternionFromEuler(top[3:])
+    n = 2000
+    ik = min(timed(lambda: [p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(top[:3]), quat,
+                                                         maxNumIterations=robot.ik_iterations, physicsClientId=cid)
+                            for _ in range(n)]) for _ in range(repeats)) / n
+    sense = min(timed(lambda: [robot._sense() for _ in range(n)]) for _ in range(repeats)) / n
+    observe = min(timed(lambda: [robot._observe(None) for _ in range(n)]) for _ in range(repeats)) / n
+    robot.close()
+    rows = []
+    ref = best.get("bare", best["bare, 1 call/step"])
+    for name, wall in best.items():
+        rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref / wall))
+    return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--physics-hz", type=float, nargs="+", default=[240.0, 300.0])
+    ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per measurement")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--solver-iterations", type=int, default=10)
+    args = ap.parse_args()
+    print(f"# python {platform.python_version()}, pybullet {p.getAPIVersion()}, {platform.machine()}, "
+          f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
+          f"{args.seconds:g} s simulated per run, control tick 0.01 s")
+    print(f"{'physics Hz':>10}  {'peer':<20} {'x real time':>11} {'us/tick':>8} {'vs bare':>8}")
+    costs = []
+    for hz in args.physics_hz:
+        rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
+        costs.append((hz, cost))
+        for r in rows:
+            print(f"{r[0]:>10}  {r[1]:<20} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f}")
+    print()
+    print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (us per control tick)")
+    for hz, c in costs:
+        print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['observe_us']:>8.1f}")
+
+
+if __name__ == "__main__":
+    main()
