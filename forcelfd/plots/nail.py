@@ -1,0 +1,167 @@
+"""Figures of Lin et al.'s force imaging, from a run's own data.
+
+- :func:`segmentation_figure` (their fig. 5): one frame through the pipeline: the camera frame
+  with the fingertip's outline and axis, the segmentation, the normalised fingertip with its fixed
+  regions, and its hue, saturation and value.
+- :func:`gls_validation_figure` (fig. 6): GLS estimate against the force sensor over time on the
+  held-out calibration set, per finger.
+- :func:`nail_vs_flexiforce_figure` (figs. 7-8): during a demonstration, the nail-imaging estimate
+  (with its 2-sigma band and its invalid frames) and the FlexiForce reading against the true force.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from forcelfd.sources import ForceMeasurement  # noqa: E402
+
+__all__ = ["segmentation_figure", "gls_validation_figure", "nail_vs_flexiforce_figure"]
+
+AXIS_NAMES = ("normal", "shear x", "shear y")
+
+
+def _rgb(bgr: np.ndarray) -> np.ndarray:
+    return np.asarray(bgr)[..., ::-1]
+
+
+def segmentation_figure(steps: Mapping[str, np.ndarray], title: str = "") -> Figure:
+    """Segmentation and normalisation of one frame (fig. 5).
+
+    Parameters
+    ----------
+    steps : mapping
+        ``original`` (S, S, 3) BGR uint8, ``skin`` (S, S) brightness, ``mask`` (S, S) 0/1,
+        ``aligned`` (n, n, 3) BGR uint8, ``hsv`` (n, n, 3) (H deg, S %, V %), ``regions`` (n, n)
+        region index (-1 outside) and ``affine`` (2, 3) camera -> normalised, as returned by
+        ``NailPipeline.steps``.
+    """
+    orig, mask, aligned = steps["original"], np.asarray(steps["mask"]), steps["aligned"]
+    hsv, regions = np.asarray(steps["hsv"]), np.asarray(steps["regions"])
+    fig, axes = plt.subplots(2, 3, figsize=(9, 6.2))
+    ax = axes[0, 0]
+    ax.imshow(_rgb(orig))
+    ax.contour(mask, levels=[0.5], colors="yellow", linewidths=0.8)
+    A = np.asarray(steps["affine"], float)
+    if np.all(np.isfinite(A)):
+        inv = np.linalg.inv(np.vstack([A, [0, 0, 1]]))[:2]
+        n = aligned.shape[0]
+        c = (n - 1) / 2
+        ends = inv @ np.array([[c, c], [c - 0.4 * n, c + 0.4 * n], [1, 1]])   # the finger axis, tip up
+        ax.plot(ends[0], ends[1], "c-", lw=1)
+        ax.plot(*(inv @ [c, c, 1]), "c+", ms=8)
+    ax.set_title("(A) camera frame, outline and axis", fontsize=9)
+    axes[0, 1].imshow(steps["skin"], cmap="gray")
+    axes[0, 1].contour(mask, levels=[0.5], colors="r", linewidths=0.8)
+    axes[0, 1].set_title("(B) brightness, Otsu segmentation", fontsize=9)
+    ax = axes[0, 2]
+    ax.imshow(_rgb(aligned))
+    inside = regions >= 0
+    ax.contour(inside.astype(float), levels=[0.5], colors="w", linewidths=0.8)
+    edges = np.abs(np.diff(regions, axis=0, prepend=regions[:1])) + np.abs(np.diff(regions, axis=1,
+                                                                                  prepend=regions[:, :1]))
+    ax.imshow(np.ma.masked_where(~((edges > 0) & inside), edges), cmap="autumn", alpha=0.5)
+    ax.set_title(f"(C) normalised, {int(regions.max()) + 1} regions", fontsize=9)
+    for k, (name, cmap) in enumerate((("hue (deg, rotated)", "twilight"), ("saturation (%)", "magma"),
+                                      ("value (%)", "gray"))):
+        ax = axes[1, k]
+        im = ax.imshow(np.ma.masked_where(~inside, hsv[..., k]), cmap=cmap)
+        fig.colorbar(im, ax=ax, fraction=0.046)
+        ax.set_title(f"({'DEF'[k]}) {name}", fontsize=9)
+    for ax in axes.ravel():
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(title or "Fingertip segmentation and normalisation")
+    fig.tight_layout()
+    return fig
+
+
+def _rms(err: np.ndarray) -> float:
+    err = err[np.isfinite(err)]
+    return float(np.sqrt(np.mean(err ** 2))) if err.size else float("nan")
+
+
+def gls_validation_figure(validation: Mapping[str, Mapping[str, np.ndarray]], title: str = "") -> Figure:
+    """GLS estimate against the measured force on the held-out calibration set (fig. 6).
+
+    Parameters
+    ----------
+    validation : mapping finger -> mapping
+        ``t_s`` (M,) s, ``true_n`` (M, 3) N (the force sensor), ``estimated_n`` (M, 3) N (NaN where
+        invalid) and optionally ``valid`` (M,), e.g. ``NailGLSSource.calibration_``.
+    """
+    fingers = list(validation)
+    fig, axes = plt.subplots(3, len(fingers), figsize=(5.2 * len(fingers), 6.5), sharex="col", squeeze=False,
+                             gridspec_kw={"height_ratios": [2, 1, 1]})
+    for j, finger in enumerate(fingers):
+        v = validation[finger]
+        t = np.asarray(v["t_s"]) - v["t_s"][0]
+        true, est = np.asarray(v["true_n"]), np.asarray(v["estimated_n"], float)
+        if "valid" in v:
+            est = np.where(np.asarray(v["valid"], bool)[:, None], est, np.nan)
+        for k in range(3):
+            ax = axes[k, j]
+            ax.plot(t, true[:, k], "k-", lw=1.0, label="force sensor")
+            ax.plot(t, est[:, k], "-", color="tab:red", lw=0.8, alpha=0.85, label="GLS estimate")
+            ax.set_ylabel(f"{AXIS_NAMES[k]} (N)")
+            ax.text(0.01, 0.95, f"RMS {_rms(est[:, k] - true[:, k]):.3f} N", transform=ax.transAxes, va="top",
+                    fontsize=8)
+        axes[0, j].set_title(f"({'ABCDEFGH'[j]}) {finger}: RMS {_rms(est - true):.3f} N over all axes", fontsize=9)
+        axes[0, j].legend(fontsize=8, loc="upper right")
+        axes[-1, j].set_xlabel("time (s)")
+    fig.suptitle(title or "GLS model on a held-out calibration set")
+    fig.tight_layout()
+    return fig
+
+
+def nail_vs_flexiforce_figure(truth: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                              nail: Mapping[str, ForceMeasurement],
+                              flexiforce: Mapping[str, ForceMeasurement] | None = None, title: str = "") -> Figure:
+    """Normal force during a demonstration: nail imaging vs FlexiForce vs truth (figs. 7-8).
+
+    Parameters
+    ----------
+    truth : mapping finger -> (t_s (T,), force_n (T, 3))
+        The true fingertip force (N).
+    nail : mapping finger -> ForceMeasurement
+        The nail-imaging estimate; its covariance, when given, draws a 2-sigma band, and invalid
+        frames are marked at the bottom.
+    flexiforce : mapping finger -> ForceMeasurement, optional
+        The thin-film sensor's reading.
+    """
+    fingers = list(nail)
+    fig, axes = plt.subplots(len(fingers), 1, figsize=(8, 2.8 * len(fingers)), sharex=True, squeeze=False)
+    for i, finger in enumerate(fingers):
+        ax = axes[i, 0]
+        t_true, f_true = truth[finger]
+        t0 = float(t_true[0])
+        ax.plot(np.asarray(t_true) - t0, np.asarray(f_true)[:, 0], "k-", lw=1.2, label="true")
+        m = nail[finger]
+        ax.plot(m.t_s - t0, m.force_n[:, 0], "-", color="tab:red", lw=1.0, label="nail imaging (GLS)")
+        if m.force_cov is not None:
+            sd = np.sqrt(np.maximum(m.force_cov[:, 0, 0], 0))
+            ax.fill_between(m.t_s - t0, m.force_n[:, 0] - 2 * sd, m.force_n[:, 0] + 2 * sd, color="tab:red",
+                            alpha=0.2, lw=0, label="nail 2σ")
+        bad = ~m.valid
+        if np.any(bad):
+            ax.plot(m.t_s[bad] - t0, np.zeros(bad.sum()), "x", color="tab:red", ms=4, label="invalid frame")
+        if flexiforce is not None and finger in flexiforce:
+            ff = flexiforce[finger]
+            ax.plot(ff.t_s - t0, ff.force_n[:, 0], "-", color="tab:blue", lw=0.7, alpha=0.8, label="FlexiForce")
+        ax.set_ylabel(f"{finger}: normal (N)")
+        ax.set_title(f"({'ABCDEFGH'[i]}) {finger}: {int(bad.sum())} of {bad.size} frames invalid", fontsize=9)
+    handles = {}
+    for ax in axes[:, 0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=len(handles), fontsize=8)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title or "Fingertip normal force during a demonstration")
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return fig
