@@ -3,26 +3,32 @@
 Control, as on the robots of Lin et al. (§III-C: hand loop at 50 Hz, arm loop at 100 Hz) and
 Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm lifts a cup):
 
-- **Physics** at ``physics_hz`` (≥ 240 Hz). One control tick (``1 / arm_hz`` = 0.01 s) is one
-  ``stepSimulation`` call with ``numSubSteps`` physics steps (2 or 3 at 240 Hz: tick ``k`` ends at
-  physics step ``round((k + 1) · physics_hz / arm_hz)``), so joint torques hold over the tick and
-  Python costs nothing per physics step.
+- **Physics** at ``physics_hz`` (≥ 240 Hz, default 300). One control tick (``1 / arm_hz`` = 0.01 s)
+  is one ``stepSimulation`` call with ``numSubSteps`` physics steps: tick ``k`` ends at physics step
+  ``round((k + 1) · physics_hz / arm_hz)``, so joint torques and external forces hold over the tick
+  and Python costs nothing per physics step. A rate that is a multiple of ``arm_hz`` (300 Hz: 3
+  substeps) gives ticks of equal length; at 240 Hz they alternate between 2 and 3 substeps (8.3 and
+  12.5 ms), which makes a commanded trajectory jerk slightly (about 1.3 mm of slip at lift-off at
+  1.05× the slip limit, against 0.2 mm at 300 Hz).
 - **Arm** (every tick): hybrid motion/force control. The pose error is taken in the gripper frame;
-  along position-controlled directions (``force_selection == 0``) the target is the commanded
-  pose, along force-controlled ones the target moves from the current pose by an admittance step
-  ``gain · dt · (wrench_des − wrench_measured)``. Inverse kinematics of that combined target gives the
-  joint angles of both subspaces at once (kinematically consistent, Fisher & Mujtaba 1991, not the
-  naive ``J⁻¹S`` form), sent to the joints' position servos (PyBullet ``POSITION_CONTROL``, which
-  also holds the arm against gravity and the cup's load without steady-state error).
+  along position-controlled directions (``force_selection == 0``) the target is the commanded pose,
+  along force-controlled ones a reference pose that integrates ``gain · (wrench_des − wrench_measured)``
+  (admittance with integral action: exact force at rest). Inverse kinematics of that combined target
+  gives the joint angles of both subspaces at once (kinematically consistent, Fisher & Mujtaba 1991,
+  not the naive ``J⁻¹S`` form). The joints' position servos (PyBullet ``POSITION_CONTROL``) get the
+  angles with their change over the tick as velocity feed-forward and a low position gain, so the arm
+  moves smoothly within a tick; the arm's gravity torques are fed forward (``gravity_compensation``),
+  which removes the servos' sag (0.6 mm without, 0.04 mm with).
 - **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
-  normal force (feedforward + PI, :class:`robots._bullet_control.GripForceLoop`). Its output passes
-  a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort through the
-  Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its contact
-  normal). A finger in contact is driven by ``TORQUE_CONTROL`` (its default motor switched off); a
-  finger in free space closes at ``closing_speed_m_s`` with at most that force (a velocity-limited
-  drive, so it does not hit the cup). PyBullet does not enforce the URDF mimic joint: both fingers are
-  driven independently with the same force. ``RobotCommand.open_width_m`` switches the fingers to
-  position control of the opening instead.
+  normal force: feedforward of the desired force plus PI on the error against a reference model of
+  the loop's own lag (:class:`robots._bullet_control.GripForceLoop`), so steps do not overshoot. Its
+  output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort
+  through the Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its
+  contact normal). A finger in contact is driven by ``TORQUE_CONTROL`` (its default motor switched
+  off); a finger in free space closes at ``closing_speed_m_s`` with at most that force (a
+  velocity-limited drive, so it does not hit the cup). PyBullet does not enforce the URDF mimic
+  joint: both fingers are driven independently with the same force. ``RobotCommand.open_width_m``
+  switches the fingers to position control of the opening instead (``grip_force_cmd_n`` is then 0).
 - **Grip-force limit** ``grip_force_limit_n`` per finger: a desired force above it, or a loop output
   that would exceed it, is clamped; ``force_limited`` reports it each tick and ``force_limit_hits``
   counts the ticks since reset.
@@ -30,19 +36,21 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   the force it applies to the cup in its sensor axes (normal along the closing direction, shear x
   along the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points,
   plus Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip
-  in the contact plane at the contact point; contact or not. With ``sensor_1khz`` the forces are
-  also sampled every millisecond (``force_samples_n``), which needs ``physics_hz`` a multiple of 1000;
-  the hand loop then averages the samples of its period.
+  in the contact plane at the contact point (0 without contact); contact or not. PyBullet divides a
+  contact's impulse by the whole ``stepSimulation`` step, so forces are scaled by the substeps. With
+  ``sensor_1khz`` the forces are also sampled every millisecond (``force_samples_n``), which needs
+  ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
+  :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
 
 Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``cup_xy_m``, gripper pointing down
 with roll-pitch-yaw (π, 0, 0), fingers closing along world y). Friction: Bullet multiplies the two
 bodies' lateral frictions, so the task's μ is set on the fingers and 1.0 on the cup.
 
 Water (``task.water``): the hold clock starts at lift-off (the cup risen ``liftoff_height_m`` above
-its resting height); ``task.water.start_s`` after that the cup's mass rises linearly by
-``task.water.mass_kg`` over ``task.water.duration_s`` while the falling stream pushes the cup down
-(peak ``task.water.impact_n`` at first impact, then half of it with seeded fluctuations). A cup
-never lifted gets no water.
+its resting height with both fingertips on it, :attr:`PandaRobot.liftoff_t_s`); ``task.water.start_s``
+after that the cup's mass rises linearly by ``task.water.mass_kg`` over ``task.water.duration_s``
+while the falling stream pushes the cup down (peak ``task.water.impact_n`` at first impact, then half
+of it with seeded fluctuations). A cup never lifted gets no water.
 
 Start (``reset``): with ``start="above"`` the gripper is fully open, pointing down,
 ``approach_height_m`` above :meth:`PandaRobot.grasp_pose`; with ``start="around"`` it is at the grasp
@@ -54,9 +62,10 @@ Usage::
     robot = registry.build("robot", cfg.robot)
     with robot:
         obs = robot.reset(task, seed)
-        grasp = robot.grasp_pose()
-        obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))
-        log = robot.grasp_and_lift(task, seed, grip_force_n=3.0)   # scripted, for tests and sweeps
+        grasp = robot.grasp_pose()                     # (6,) pads around the cup, below its rim
+        obs = robot.step(RobotCommand(pose=grasp, open_width_m=obs.finger_width_m))   # descend open
+        obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))                  # squeeze
+        log = robot.grasp_and_lift(task, seed, grip_force_n=3.0)   # scripted, on top of step()
 """
 
 from __future__ import annotations
@@ -205,7 +214,6 @@ class PandaRobot(Robot):
         rng_cup = np.random.default_rng([seed, 3])
         cup_xy = np.asarray(self.cup_xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
         self._task = task
-        self._seed = seed
         self._noise_rng = np.random.default_rng([seed, 1])
         self._water_rng = np.random.default_rng([seed, 2])
         self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
@@ -235,7 +243,6 @@ class PandaRobot(Robot):
                                    model_tau_s=self.actuator_lag_s + hand_dt / 2)
         self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
         self._finger_mode: tuple[str, str] | None = None
-        self._width_cmd = width
         self._hand_meas: list[float] = []
         self._tick = 0
         self._steps = 0
@@ -441,7 +448,6 @@ class PandaRobot(Robot):
         return (-u * cos[0] if mode[0] == "torque" else 0.0, -u * cos[1] if mode[1] == "torque" else 0.0)
 
     def _drive_fingers_width(self, width: float) -> None:
-        self._width_cmd = width
         self._finger_mode = ("width", "width")
         p.setJointMotorControlArray(self._scene.robot, bs.FINGER_JOINTS, p.POSITION_CONTROL,
                                     targetPositions=[width / 2] * 2, forces=[self.grip_force_limit_n] * 2,
