@@ -10,8 +10,11 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
   fingers held by their joint motors so the cup stays in the hand;
 - ``bare, 1 call/step``: ``stepSimulation()`` once per physics step (no substeps).
 
-Peers run interleaved, best of ``--repeats``, single-threaded. Also reported: the cost per
-control tick of the inverse kinematics call and of the contact sensing pass.
+Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
+second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
+against ``bare``. ``in-loop`` is the share of a control tick spent in ``stepSimulation``, timed tick
+by tick inside the control loop itself: the ratio to bare stepping without drift between runs. Also reported: the CPU cost per control tick of the inverse kinematics call and of
+the contact sensing pass.
 
 Usage::
 
@@ -50,10 +53,10 @@ def held_robot(physics_hz: float, solver_iterations: int):
     return robot, p.saveState(physicsClientId=robot._cid)
 
 
-def timed(fn: Callable[[], None]) -> float:
-    t0 = time.perf_counter()
+def timed(fn: Callable[[], None], clock: Callable[[], float] = time.perf_counter) -> float:
+    t0 = clock()
     fn()
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: int) -> tuple[list, dict]:
@@ -70,10 +73,25 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     def restore() -> None:
         p.restoreState(state, physicsClientId=cid)
 
+    advance = robot._advance
+    physics_s = [0.0]
+
+    def timed_advance(n):  # the physics part of a tick, timed inside the same loop
+        t0 = time.perf_counter()
+        out = advance(n)
+        physics_s[0] += time.perf_counter() - t0
+        return out
+
     def control(cmds):
         def run():
+            physics_s[0] = 0.0
+            robot._advance = timed_advance
+            t0 = time.perf_counter()
             for c in cmds:
                 robot.step(c)
+            total = time.perf_counter() - t0
+            robot._advance = advance
+            run.share = physics_s[0] / total
         return run
 
     def bare(per_tick: bool):
@@ -89,24 +107,28 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL, targetVelocities=[-0.05] * 2,
                                         forces=[4.0, 4.0], physicsClientId=cid)
             step = p.stepSimulation
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for _ in range(calls):
                 step(physicsClientId=cid)
-            run.elapsed = time.perf_counter() - t0
+            run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
     peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds)}
     if substeps:
         peers["bare"] = bare(True)
     peers["bare, 1 call/step"] = bare(False)
-    best = {name: np.inf for name in peers}
+    best = {name: np.array([np.inf, np.inf]) for name in peers}  # (wall s, cpu s)
+    share = {name: 0.0 for name in peers}
     for _ in range(repeats):
         for name, fn in peers.items():
             restore()
             robot._substeps = 0  # the next step() sets the engine's substeps again
             robot._finger_mode = None
-            wall = timed(fn)
-            best[name] = min(best[name], getattr(fn, "elapsed", wall))
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            got = getattr(fn, "elapsed", (time.perf_counter() - t0, time.process_time() - c0))
+            best[name] = np.minimum(best[name], got)
+            share[name] = max(share[name], getattr(fn, "share", 1.0))
     # per-tick costs of the pieces, in the held state
     restore()
     robot._substeps = 0
@@ -114,16 +136,18 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         robot.step(c)
     quat = p.getQuaternionFromEuler(top[3:])
     n = 2000
+    cpu = time.process_time
     ik = min(timed(lambda: [p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(top[:3]), quat,
                                                          maxNumIterations=robot.ik_iterations, physicsClientId=cid)
-                            for _ in range(n)]) for _ in range(repeats)) / n
-    sense = min(timed(lambda: [robot._sense() for _ in range(n)]) for _ in range(repeats)) / n
-    observe = min(timed(lambda: [robot._observe(None) for _ in range(n)]) for _ in range(repeats)) / n
+                            for _ in range(n)], cpu) for _ in range(repeats)) / n
+    sense = min(timed(lambda: [robot._sense() for _ in range(n)], cpu) for _ in range(repeats)) / n
+    observe = min(timed(lambda: [robot._observe(None) for _ in range(n)], cpu) for _ in range(repeats)) / n
     robot.close()
     rows = []
     ref = best.get("bare", best["bare, 1 call/step"])
-    for name, wall in best.items():
-        rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref / wall))
+    for name, (wall, cpu) in best.items():
+        rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref[0] / wall,
+                     cpu / n_ticks * 1e6, ref[1] / cpu, share[name]))
     return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
 
 
@@ -137,15 +161,17 @@ def main() -> None:
     print(f"# python {platform.python_version()}, pybullet {p.getAPIVersion()}, {platform.machine()}, "
           f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
           f"{args.seconds:g} s simulated per run, control tick 0.01 s")
-    print(f"{'physics Hz':>10}  {'peer':<20} {'x real time':>11} {'us/tick':>8} {'vs bare':>8}")
+    print(f"{'physics Hz':>10}  {'peer':<20} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
+          f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8}")
     costs = []
     for hz in args.physics_hz:
         rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
         costs.append((hz, cost))
         for r in rows:
-            print(f"{r[0]:>10}  {r[1]:<20} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f}")
+            print(f"{r[0]:>10}  {r[1]:<20} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} {r[7]:>8.2f}")
     print()
-    print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (us per control tick)")
+    print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (cpu us per control tick; "
+          f"observe = sensing + noise + the observation)")
     for hz, c in costs:
         print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['observe_us']:>8.1f}")
 
