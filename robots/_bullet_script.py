@@ -100,6 +100,9 @@ def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
                        approach_s: float = 1.0, max_close_s: float = 3.0) -> LiftLog:
     """Reset, descend to the grasp pose (if starting above), close, lift and hold the cup.
 
+    The lift follows a minimum-jerk profile, so it starts with zero acceleration and the cup's
+    weight passes from the table to the fingers gradually rather than at once.
+
     Parameters
     ----------
     robot : Robot with ``grasp_pose()`` and ``true_contacts``

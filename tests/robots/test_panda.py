@@ -46,7 +46,8 @@ def test_config_file_lists_every_parameter_with_its_default():
 
 
 @pytest.mark.parametrize("bad, key", [({"hand_hz": 30.0}, "hand_hz"), ({"sensor_1khz": True}, "physics_hz"),
-                                      ({"physics_hz": 100.0}, "physics_hz"), ({"cup_xy_m": [0.5]}, "cup_xy_m")])
+                                      ({"physics_hz": 100.0}, "physics_hz"), ({"cup_xy_m": [0.5]}, "cup_xy_m"),
+                                      ({"start": "beside"}, "start"), ({"grip_force_limit_n": -1.0}, "grip_force")])
 def test_bad_parameters_fail_naming_the_key(bad, key):
     with pytest.raises(ConfigError, match=key):
         make(**bad)
