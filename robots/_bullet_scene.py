@@ -39,8 +39,6 @@ FINGER_MAX_M = 0.04
 """Travel of each finger (m): the hand opens to 0.08 m."""
 FINGERTIP_BELOW_EE_M = 0.0075
 """The fingertips reach this far past the end-effector point (m)."""
-HAND_ABOVE_EE_M = 0.039
-"""The hand's palm ends this far above the end-effector point (m)."""
 DOWN_RPY = (math.pi, 0.0, 0.0)
 
 
