@@ -65,11 +65,14 @@ class RunContext:
         """An int seed for a named stream (for APIs that take ints, like a backend's ``reset``)."""
         return int(self.rng(stream).integers(2**31 - 1))
 
-    def build(self, kind: str, node: Any = None) -> Any:
-        """Build the configured plugin of ``kind`` (from ``cfg[kind]`` unless ``node`` is given)."""
+    def build(self, kind: str, node: Any = None, *, path: str | None = None) -> Any:
+        """Build the configured plugin of ``kind`` (from ``cfg[kind]`` unless ``node`` is given).
+
+        ``path`` is the config path errors name (default ``kind``).
+        """
         node = self.cfg[kind] if node is None else node
-        log.info("Instantiating %s %s", kind, to_plain(node).get("name"))
-        return registry.build(kind, node, path=kind)
+        log.info("Instantiating %s %s", kind, (to_plain(node) or {}).get("name"))
+        return registry.build(kind, node, path=path or kind)
 
     def task(self) -> TaskConfig:
         """The validated ``task`` config."""

@@ -5,3 +5,4 @@ by name through the registry, never by importing a plugin package.
 """
 
 from forcelfd.experiments import check  # noqa: F401  (registers)
+from forcelfd.experiments import pickplace  # noqa: F401  (registers)

@@ -36,7 +36,7 @@ class DemonstratorConfig:
     reach_s: float = param(1.0, gt=0.0, unit="s", doc="reach from the start pose to the pre-grasp pose")
     grasp_s: float = param(1.2, gt=0.0, unit="s", doc="close the fingers and load the grip before lift-off")
     lift_s: float = param(1.4, gt=0.0, unit="s", doc="lift the cup")
-    transport_s: float = param(1.6, gt=0.0, unit="s", doc="carry the cup sideways")
+    transport_s: float = param(0.5, gt=0.0, unit="s", doc="carry the lifted cup on, at the top of its arc")
     place_s: float = param(1.4, gt=0.0, unit="s", doc="lower the cup onto the table")
     release_s: float = param(1.2, gt=0.0, unit="s", doc="unload the grip and open the fingers")
     lift_height_m: float = param(0.10, gt=0.0, le=0.3, unit="m", doc="height of the carry")
@@ -51,6 +51,9 @@ class DemonstratorConfig:
     timing_sd: float = param(0.06, ge=0.0, le=0.3, doc="relative spread of phase durations between trials")
     position_sd_m: float = param(0.004, ge=0.0, le=0.05, unit="m", doc="spread of waypoints between trials")
     tremor_n: float = param(0.02, ge=0.0, unit="N", doc="physiological tremor of the grip (8-12 Hz)")
+    record_reach: bool = param(False, doc="record the reach too; by default the cameras, set on the object, "
+                                          "see the hand from its arrival at the cup (the grasping process)")
+    record_lead_s: float = param(0.2, ge=0.0, le=2.0, unit="s", doc="recording starts this long before arrival")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -92,9 +95,10 @@ def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator)
     r = task.object.radius_m
     jitter = rng.normal(0.0, cfg.position_sd_m, (7, 3))
     zg, lift, dx = cfg.grasp_height_m, cfg.lift_height_m, cfg.transport_m
-    # hand midpoint waypoints: start, pre-grasp, (close), lifted, carried, placed, (open), retreat
-    mid = np.array([[-0.15, 0.0, zg + 0.08], [0.0, 0.0, zg], [0.0, 0.0, zg], [0.0, 0.0, zg + lift],
-                    [dx, 0.0, zg + lift], [dx, 0.0, zg], [dx, 0.0, zg], [dx, 0.0, zg + 0.03]])
+    # hand midpoint waypoints: start, pre-grasp, (close), lifted (half-way across), carried, placed,
+    # (open), retreat: the carry is an arc, so the task has the paper's four stages
+    mid = np.array([[-0.15, 0.0, zg + 0.08], [0.0, 0.0, zg], [0.0, 0.0, zg], [0.45 * dx, 0.0, zg + lift],
+                    [0.55 * dx, 0.0, zg + lift], [dx, 0.0, zg], [dx, 0.0, zg], [dx, 0.0, zg + 0.03]])
     mid[[0, 3, 4, 6, 7]] += jitter[:5]
     mid[[2, 5]] += jitter[5:7] * [0.3, 0.3, 0.0]  # contact points hug the cup
     knots = np.array([0.0, edges[1], edges[2], edges[3], edges[4], edges[5], edges[6], edges[6] + 0.5])
@@ -137,7 +141,10 @@ def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator)
         force[i, :, 0] = np.maximum(grip * (1.0 + asym[i]) + tremor * contact, 0.0)
         force[i, :, 1] = load * (1.0 + asym[i])
         force[i, :, 2] = 0.05 * load * np.sin(yaw * 4.0)  # humans keep horizontal shear small
-    return TrueDemonstration(t, pose, force, phase, load, slip_limit, margin)
+    keep = slice(None) if cfg.record_reach else t >= edges[1] - cfg.record_lead_s
+    t0 = 0.0 if cfg.record_reach else t[keep][0]
+    return TrueDemonstration(t[keep] - t0, pose[:, keep], force[:, keep], phase[keep], load[keep], slip_limit[keep],
+                             margin)
 
 
 def track_poses(t_s: np.ndarray, true: TrueDemonstration, rng: np.random.Generator, *, n_cameras: int = 2,

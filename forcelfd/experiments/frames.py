@@ -22,7 +22,8 @@ def rot_z(yaw_rad: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_rad: float = 0.0) -> Trajectory:
+def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_rad: float = 0.0,
+                  z_min_m: float | None = None) -> Trajectory:
     """``traj`` (demonstrator frame, relative to the cup's base) in the robot's world frame.
 
     Parameters
@@ -35,6 +36,10 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
         Nominal gripper orientation for a side grasp of an upright cup (rad).
     frame_yaw_rad : float
         Rotation of the demonstrator's frame about the vertical in the robot's world (rad).
+    z_min_m : float, optional
+        Lowest gripper height (m): the table is a hard constraint of the robot's world, so a
+        regression that dips below the grasp height (GMR blends components) would push the cup
+        into the table; such samples are raised to it.
 
     Returns
     -------
@@ -49,6 +54,8 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
     pose[:, :3] = traj.pose[:, :3] @ R.T + base
     pose[:, 3:] = rpy0
     pose[:, 5] += traj.pose[:, 5] - traj.pose[0, 5] + frame_yaw_rad
+    if z_min_m is not None:
+        pose[:, 2] = np.maximum(pose[:, 2], z_min_m)
     # position covariance rotates with the frame; orientation covariance keeps its yaw variance
     Rp = np.eye(6)
     Rp[:3, :3] = R

@@ -1,0 +1,344 @@
+"""The ``pickplace`` experiment: Lin et al. end to end, from nail images to a robot placing the cup.
+
+Stages (figure 1 of the paper):
+
+1. **Calibrate** the demonstrator's index finger and thumb at the calibration station with the
+   configured force source (``sensor``; ``nail_gls``: three sets, fit on two, validate on one).
+2. **Demonstrate**: a simulated human (:mod:`forcelfd.experiments.demonstrator`) picks and places
+   the cup ``n_demos`` times; two cameras track the fingertips at 30 fps and the force source
+   estimates the fingertip forces from what it sees at the demonstration station. The learner
+   never sees the true force; the FlexiForce sensors on the cup are read alongside.
+3. **Learn**: the learner (``gmm_gmr``) fits ``[t, pose, force]`` and generates the desired
+   motion + force trajectory with its covariances.
+4. **Execute**: the trajectory, mapped into the robot's frame (:mod:`forcelfd.experiments.frames`),
+   runs on the robot (``panda``) with hybrid motion/force control: position control of the
+   gripper, a 1-D force loop on the grip whenever the desired force asks for contact.
+5. **Report**: metrics, the paper's figures 5-12 and the data files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Any
+
+import numpy as np
+
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
+from forcelfd.experiments.frames import demo_to_robot
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.io import write_json
+from forcelfd.runner import RunContext, json_safe
+from forcelfd.sources import ForceMeasurement, ForceSource
+from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
+
+log = logging.getLogger("forcelfd")
+
+__all__ = ["PickPlaceExperiment", "build_demonstration", "ExecutionLog"]
+
+
+@dataclasses.dataclass
+class ExecutionLog:
+    """What the robot did, tick by tick (arrays of equal length)."""
+
+    t_s: np.ndarray
+    desired_pose: np.ndarray       # (T, 6)
+    ee_pose: np.ndarray            # (T, 6)
+    cup_pose: np.ndarray           # (T, 6)
+    desired_grip_n: np.ndarray     # (T,) per finger
+    measured_grip_n: np.ndarray    # (T,) mean fingertip normal force, sensor noise included
+    true_grip_n: np.ndarray        # (T,) mean fingertip normal force, simulation ground truth
+    both_contact: np.ndarray       # (T,) bool
+    force_mode: np.ndarray         # (T,) bool: grip force-controlled (else fingers position-controlled)
+    force_limited: np.ndarray      # (T,) bool
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def build_demonstration(t_frames: np.ndarray, poses: np.ndarray, measured: list[ForceMeasurement],
+                        meta: dict, extras: dict[str, np.ndarray]) -> Demonstration:
+    """A :class:`Demonstration` of the frames where every finger's force estimate is valid.
+
+    Invalid frames (finger not found, saturated, badly registered) are dropped, never turned into a
+    force of zero; the count is kept in ``meta["dropped_frames"]``.
+    """
+    valid = np.logical_and.reduce([m.valid for m in measured])
+    if valid.sum() < 10:
+        reasons = sorted({r for m in measured for r in m.reason if r})
+        raise DataError(f"demonstration {meta.get('trial')}: only {int(valid.sum())} of {valid.size} frames have a "
+                        f"valid force estimate for every finger (reasons: {', '.join(reasons) or 'none'})")
+    force = np.stack([m.force_n[valid] for m in measured])
+    return Demonstration(t_frames[valid], poses[:, valid], force, fingers=FINGERS,
+                         meta={**meta, "dropped_frames": int((~valid).sum())},
+                         extras={k: v[valid] for k, v in extras.items()})
+
+
+def _resample(t_to: np.ndarray, t_from: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``values`` (T, d) from ``t_from`` onto ``t_to``."""
+    return np.stack([np.interp(t_to, t_from, values[:, j]) for j in range(values.shape[1])], axis=1)
+
+
+@register("experiment", "pickplace")
+@dataclasses.dataclass
+class PickPlaceExperiment:
+    """Lin et al. end to end: nail-camera calibration, demonstrations, GMM/GMR, robot pick-and-place."""
+
+    n_demos: int = param(3, ge=1, le=50, doc="demonstrated trials (the paper: 3)")
+    camera_position_sd_m: float = param(0.001, ge=0.0, le=0.02, unit="m", doc="fingertip tracking noise per camera")
+    camera_angle_sd_rad: float = param(0.01, ge=0.0, le=0.5, unit="rad", doc="orientation tracking noise per camera")
+    n_cameras: int = param(2, ge=1, le=8, doc="cameras tracking the fingertips (averaged)")
+    demonstrator: DemonstratorConfig = dataclasses.field(default_factory=DemonstratorConfig)
+    flexiforce: dict = param({"name": "flexiforce"}, doc="thin-film sensor on the cup (a sensor node); {} = none")
+    tare_s: float = param(0.3, ge=0.0, le=2.0, unit="s",
+                          doc="each recording starts with the fingers free: the mean estimate over this window "
+                              "is the force source's zero at this station, subtracted (0 = no tare)")
+    approach_s: float = param(1.5, gt=0.0, le=10.0, unit="s", doc="move from the robot's start to the first pose")
+    contact_force_n: float = param(0.25, gt=0.0, unit="N", doc="desired grip above which the grip is force-controlled")
+    settle_s: float = param(0.5, ge=0.0, le=5.0, unit="s", doc="time after the trajectory before judging the place")
+    frame_yaw_rad: float = param(0.0, ge=-3.1416, le=3.1416, unit="rad", doc="demonstrator frame yaw in the robot's")
+    lift_fraction: float = param(0.5, gt=0.0, le=1.0, doc="'lifted' once the cup rose this share of the demo's lift")
+    place_tolerance_m: float = param(0.02, gt=0.0, unit="m", doc="'placed' within this distance of the target")
+    figures: bool = param(True, doc="draw the figures")
+
+    # ------------------------------------------------------------------ stages
+    def run(self, ctx: RunContext) -> dict:
+        task = ctx.task()
+        source = ctx.build("sensor")
+        if not isinstance(source, ForceSource):
+            raise ConfigError(f"sensor: {ctx.cfg.sensor.name!r} is not a force source (it needs calibrate() and "
+                              f"measure()); pickplace needs one, e.g. sensor=nail_gls")
+        flex = ctx.build("sensor", self.flexiforce, path="experiment.flexiforce") if self.flexiforce else None
+        metrics: dict[str, Any] = {}
+        stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
+        for stage in stages:
+            getattr(stages, "set_postfix_str", lambda s: None)(stage)
+            if stage == "calibrate":
+                report = self._calibrate(ctx, source, flex)
+                metrics["gls_rms_n"] = report.get("rms_n")
+                metrics["gls_rms_normal_n"] = report.get("rms_normal_n")
+                metrics["gls_rms_normal_pct_range"] = report.get("rms_normal_pct_range")
+                if report.get("rms_over_oracle") is not None:
+                    metrics["gls_rms_over_oracle"] = report["rms_over_oracle"]
+            elif stage == "demonstrate":
+                demos, views = self._demonstrate(ctx, task, source, flex)
+                metrics.update(self._demo_metrics(demos))
+            elif stage == "learn":
+                learner = ctx.build("learner")
+                learner.fit(demos)
+                traj = learner.generate()
+                ctx.save("trajectory_demo_frame", traj)
+                if hasattr(learner, "save"):
+                    learner.save(ctx.path("data", "learner.npz"))
+                metrics["gmr_force_rms_n"] = _gmr_force_rms(traj, demos, "force_n")
+                metrics["gmr_force_rms_vs_true_n"] = _gmr_force_rms(traj, demos, "true")
+                metrics["n_components"] = (traj.meta or {}).get("n_components")
+            else:
+                run_log, judged = self._execute(ctx, task, traj)
+                metrics.update(judged)
+        metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
+                                  and not metrics.get("force_limit_hits"))
+        if self.figures:
+            self._figures(ctx, source, views, demos, learner, traj, run_log)
+        return metrics
+
+    def _calibrate(self, ctx: RunContext, source: Any, flex: Any) -> dict:
+        seed = ctx.stream_seed("calibration")
+        report = source.calibrate(fingers=FINGERS, seed=seed)
+        if hasattr(source, "save"):  # cache the fitted per-finger models in the run folder
+            source.save(ctx.path("data", "calibration", "models").parent)
+        if flex is not None:
+            flex.calibrate(fingers=FINGERS, seed=seed)
+        write_json(ctx.path("data", "calibration_report.json"), json_safe(report))
+        return report
+
+    def _demonstrate(self, ctx: RunContext, task, source: Any, flex: Any) -> tuple[DemonstrationSet, list[dict]]:
+        rng = ctx.rng("demonstrator")
+        trials, views = [], []
+        for i in ctx.progress(range(self.n_demos), desc="demonstrations", total=self.n_demos):
+            true = perform(task, self.demonstrator, rng)
+            seed = ctx.stream_seed(f"demo{i}")
+            nail = [source.measure(f, true.t_s, true.force_n[k], seed + k) for k, f in enumerate(FINGERS)]
+            t_frames = nail[0].t_s
+            poses = track_poses(t_frames, true, ctx.rng(f"tracking{i}"), n_cameras=self.n_cameras,
+                                position_sd_m=self.camera_position_sd_m, angle_sd_rad=self.camera_angle_sd_rad)
+            measured = [_tared(m, self.tare_s) for m in [nail[0]] + [_on_frames(m, t_frames) for m in nail[1:]]]
+            extras = {"true_force_n": np.stack([_resample(t_frames, true.t_s, true.force_n[k])
+                                                for k in range(len(FINGERS))], axis=1)}
+            flex_m = None
+            if flex is not None:
+                flex_m = [flex.measure(f, true.t_s, true.force_n[k], seed + 100 + k) for k, f in enumerate(FINGERS)]
+                extras["flexiforce_n"] = np.stack([_resample(t_frames, m.t_s, np.nan_to_num(m.force_n))
+                                                   for m in flex_m], axis=1)
+            meta = {"object": task.object.name, "demonstrator": "simulated", "seed": int(ctx.seed), "trial": i,
+                    "margin": true.margin}
+            trials.append(build_demonstration(t_frames, poses, measured, meta, extras))
+            views.append({"true": true, "nail": nail, "flex": flex_m})
+        demos = DemonstrationSet(tuple(trials), meta={"task": "pickplace", "object": task.object.name})
+        ctx.save("demonstrations", demos)
+        return demos, views
+
+    @staticmethod
+    def _demo_metrics(demos: DemonstrationSet) -> dict:
+        est = np.concatenate([d.force_n[:, :, 0].ravel() for d in demos])
+        true = np.concatenate([d.extras["true_force_n"][:, :, 0].T.ravel() for d in demos])
+        out = {"demo_force_rms_n": float(np.sqrt(np.mean((est - true) ** 2))),
+               "demo_dropped_frames": int(sum(d.meta["dropped_frames"] for d in demos))}
+        if "flexiforce_n" in demos[0].extras:
+            flex = np.concatenate([d.extras["flexiforce_n"][:, :, 0].T.ravel() for d in demos])
+            out["flexiforce_rms_n"] = float(np.sqrt(np.mean((flex - true) ** 2)))
+        return out
+
+    # ------------------------------------------------------------------ robot
+    def _execute(self, ctx: RunContext, task, traj: Trajectory) -> tuple[ExecutionLog, dict]:
+        robot = ctx.build("robot")
+        with robot:
+            obs = robot.reset(task, ctx.stream_seed("robot"))
+            grasp = robot.grasp_pose()
+            anchor = grasp[:3] - np.array([0.0, 0.0, self.demonstrator.grasp_height_m])
+            rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
+                                  z_min_m=grasp[2])
+            ctx.save("trajectory_robot_frame", rtraj)
+            open_w = robot.open_width_m()
+            cup0 = np.asarray(obs.object_pose, float)
+            rows: list[tuple] = []
+            dt = robot.control_dt_s
+            # approach: minimum-jerk from the start pose to the trajectory's first pose, fingers open
+            n_app = max(1, int(round(self.approach_s / dt)))
+            start = np.asarray(obs.ee_pose, float)
+            for k in range(n_app):
+                s = (k + 1) / n_app
+                b = s**3 * (10 - 15 * s + 6 * s**2)
+                pose = start + (rtraj.pose[0] - start) * b
+                pose[3:] = rtraj.pose[0, 3:]
+                obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
+                rows.append(_row(obs, robot, pose, 0.0, False))
+            t_exec = np.arange(0.0, rtraj.t_s[-1] + self.settle_s, dt)
+            poses, forces = rtraj.at(t_exec)
+            grip = np.maximum(forces[:, 0], 0.0)
+            force_mode = False
+            for k in ctx.progress(range(t_exec.size), desc="robot", total=t_exec.size):
+                # selection of the grip subspace, with hysteresis: force control while the desired
+                # grip asks for contact, position control of the opening otherwise
+                if force_mode:
+                    force_mode = grip[k] >= 0.5 * self.contact_force_n
+                else:
+                    force_mode = grip[k] >= self.contact_force_n
+                if force_mode:
+                    cmd = RobotCommand(pose=poses[k], grip_force_n=float(grip[k]))
+                else:
+                    cmd = RobotCommand(pose=poses[k], open_width_m=open_w)
+                obs = robot.step(cmd)
+                rows.append(_row(obs, robot, poses[k], float(grip[k]) if force_mode else 0.0, force_mode))
+        log_ = _log(rows, n_app)
+        return log_, self._judge(log_, cup0, rtraj)
+
+    def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory) -> dict:
+        """Lifted, placed and force-tracking metrics of one execution."""
+        rise = run.cup_pose[:, 2] - cup0[2]
+        lifted = bool(rise.max() >= self.lift_fraction * self.demonstrator.lift_height_m)
+        last = run.cup_pose[-1]
+        place_err = float(np.linalg.norm(last[:2] - (cup0[:2] + _carry_xy(rtraj))))
+        upright = bool(np.hypot(last[3], last[4]) < 0.2)
+        on_table = bool(abs(last[2] - cup0[2]) < 0.01)
+        released = bool(not run.both_contact[-1])
+        placed = bool(lifted and place_err <= self.place_tolerance_m and upright and on_table and released)
+        held = run.both_contact & run.force_mode
+        err_true = run.true_grip_n[held] - run.desired_grip_n[held]
+        err_meas = run.measured_grip_n[held] - run.desired_grip_n[held]
+        peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
+        rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
+        return {
+            "lifted": lifted, "placed": placed, "place_error_m": place_err, "cup_rise_max_m": float(rise.max()),
+            "tracking_force_rms_n": rms,
+            "tracking_force_rms_sensor_n": float(np.sqrt(np.mean(err_meas**2))) if err_meas.size else None,
+            "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
+            "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
+            "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
+        }
+
+    # ------------------------------------------------------------------ figures
+    def _figures(self, ctx: RunContext, source: Any, views: list[dict], demos: DemonstrationSet, learner: Any,
+                 traj: Trajectory, run: ExecutionLog) -> None:
+        from forcelfd.plots import gmm as gplots
+        from forcelfd.plots import nail as nplots
+        from forcelfd.plots import pickplace as pplots
+
+        if hasattr(source, "segmentation_steps"):
+            ctx.save_figure(nplots.segmentation_figure(source.segmentation_steps(FINGERS[0]),
+                                                       title=f"{FINGERS[0]} finger"), "fig05_segmentation")
+        if getattr(source, "calibration_", None):
+            ctx.save_figure(nplots.gls_validation_figure(source.calibration_), "fig06_gls_validation")
+        v = views[0]
+        truth = {f: (v["true"].t_s, v["true"].force_n[k]) for k, f in enumerate(FINGERS)}
+        nail = dict(zip(FINGERS, v["nail"]))
+        flex = dict(zip(FINGERS, v["flex"])) if v["flex"] else None
+        ctx.save_figure(nplots.nail_vs_flexiforce_figure(truth, nail, flex), "fig07_nail_vs_flexiforce")
+        reg = getattr(learner, "regressor_", None)
+        trials = getattr(learner, "trials_", None)
+        if reg is not None and trials is not None:
+            ctx.save_figure(gplots.gmm_figure(trials, reg.weights_, reg.means_, reg.covariances_), "fig09_10_gmm")
+            ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
+        ctx.save_figure(pplots.execution_figure(run), "fig12_robot_execution")
+
+
+def _carry_xy(rtraj: Trajectory) -> np.ndarray:
+    """Horizontal displacement (m) of the gripper between grasp (first force peak half-rise) and release."""
+    f = rtraj.force_n[:, 0]
+    on = np.flatnonzero(f >= 0.5 * f.max())
+    if on.size == 0:
+        return np.zeros(2)
+    return rtraj.pose[on[-1], :2] - rtraj.pose[on[0], :2]
+
+
+def _on_frames(m: ForceMeasurement, t_frames: np.ndarray) -> ForceMeasurement:
+    """``m`` on the frame times of the first finger's camera (same clock: usually identical)."""
+    if m.t_s.shape == t_frames.shape and np.allclose(m.t_s, t_frames):
+        return m
+    idx = np.clip(np.searchsorted(m.t_s, t_frames), 0, m.t_s.size - 1)
+    return ForceMeasurement(t_frames, m.force_n[idx], m.valid[idx], tuple(m.reason[i] for i in idx),
+                            None if m.force_cov is None else m.force_cov[idx])
+
+
+def _tared(m: ForceMeasurement, tare_s: float) -> ForceMeasurement:
+    """``m`` with its mean over the first ``tare_s`` seconds (fingers free: true force 0) subtracted."""
+    window = m.valid & (m.t_s - m.t_s[0] < tare_s)
+    if tare_s <= 0 or not window.any():
+        return m
+    zero = m.force_n[window].mean(axis=0)
+    return dataclasses.replace(m, force_n=m.force_n - zero)
+
+
+def _row(obs: RobotObservation, robot: Any, desired_pose: np.ndarray, desired_grip: float, force_mode: bool) -> tuple:
+    true = getattr(robot, "true_contacts", None)
+    contacts = true if true is not None else obs.contacts
+    true_grip = float(np.mean([c.normal_force_n for c in contacts])) if contacts else 0.0
+    both = bool(contacts) and all(c.in_contact for c in contacts)
+    return (obs.t_s, desired_pose, obs.ee_pose, obs.object_pose, desired_grip, obs.grip_force_n, true_grip, both,
+            force_mode, obs.force_limited)
+
+
+def _log(rows: list[tuple], n_approach: int) -> ExecutionLog:
+    cols = list(zip(*rows))
+    arr = [np.asarray(c) for c in cols]
+    return ExecutionLog(arr[0], np.stack(arr[1]), np.stack(arr[2]), np.stack(arr[3]), arr[4].astype(float),
+                        arr[5].astype(float), arr[6].astype(float), arr[7].astype(bool), arr[8].astype(bool),
+                        arr[9].astype(bool))
+
+
+def _gmr_force_rms(traj: Trajectory, demos: DemonstrationSet, which: str) -> float:
+    """RMS (N) of the GMR mean normal force against the mean over trials of the demonstrated one.
+
+    ``which="force_n"``: the force the learner saw (estimated, mean of the fingers); ``"true"``: the
+    true force. Each trial is taken from its own start and resampled onto the GMR's time stamps.
+    """
+    curves = []
+    for d in demos:
+        t = d.t_s - d.t_s[0]
+        f = d.force_n[:, :, 0].mean(0) if which == "force_n" else d.extras["true_force_n"][:, :, 0].mean(1)
+        curves.append(np.interp(traj.t_s, t, f))
+    mean = np.mean(curves, axis=0)
+    return float(np.sqrt(np.mean((traj.force_n[:, 0] - mean) ** 2)))
