@@ -9,14 +9,16 @@ sensor and a linear model of colour against force is only an approximation.
 Image formation, per frame (all vectorised over a batch of frames):
 
 1. *Coloration dynamics*: the tissue follows an effective force that lags the true force with a
-   first-order time constant, ``tau_load_s`` while a force component grows in magnitude and
-   ``tau_unload_s`` while it shrinks (the paper: "time constants were different ... (loading and
+   first-order time constant, ``tau_load_s`` while a force component is larger in magnitude than
+   its lagged value (the tissue is being squeezed) and ``tau_unload_s`` otherwise (the paper: "time constants were different ... (loading and
    unloading) and the typical time constant is around 0.2 second").
 2. *Exposure*: the camera (30 fps) integrates the effective force over its exposure window; the
    1 kHz force samples are averaged over the same window.
-3. *Canonical fingertip*: ``base + tanh(k * (W f)) @ fields``: ``M`` random spatial fields (sums of
+3. *Canonical fingertip*: ``base + r(f) @ fields``: ``M`` random spatial fields (sums of
    Gaussian blobs on the nail and the skin), each with a colour direction (blanching towards
-   white, pooling towards dark red) and a saturating response to a random direction in force.
+   white, pooling towards dark red) and a saturating response ``r = sat(w_n f_n) + sat(w_x f_x +
+   w_y f_y)``, ``sat(z) = tanh(g z) / g``, to random weights (shear weights follow the field's
+   place on the fingertip and balance out over the fields: shear moves blood, it does not remove it).
 4. *Pose*: translation, rotation and scale jitter (a smooth random walk) maps the canonical
    fingertip into the camera image over a neutral grey backdrop.
 5. *Illumination*: per station gain, offset and colour temperature, per-frame flicker and
@@ -73,7 +75,7 @@ class FingerModel:
     weights : ndarray (M, 3)
         Direction in normalised force space each field responds to.
     gains : ndarray (M,)
-        Nonlinearity of each field: response ``tanh(g z) / g`` with ``z = weights @ f_norm`` (0: linear).
+        Nonlinearity of each field (0: linear), see :meth:`response`.
     nail : ndarray (size, size) float32
         Nail mask (for figures and tests).
     """
@@ -92,15 +94,20 @@ class FingerModel:
         return int(self.gains.size)
 
     def response(self, force_n: np.ndarray) -> np.ndarray:
-        """Field responses ``(N, M)`` to forces ``(N, 3)`` (N): ``tanh(g z) / g`` with ``z = W f_norm``.
+        """Field responses ``(N, M)`` to forces ``(N, 3)`` (N).
 
+        ``sat(w_n f_n) + sat(w_x f_x + w_y f_y)`` on normalised forces, ``sat(z) = tanh(g z) / g``:
+        pressing saturates as the nail bed empties, shear shifts blood and saturates on its own.
         The slope at zero force is 1 whatever the gain ``g``; ``g`` only sets how soon it saturates.
         """
         f = np.asarray(force_n, dtype=np.float64) / np.array([NORMAL_SCALE_N, SHEAR_SCALE_N, SHEAR_SCALE_N])
-        z = f @ self.weights.T
         g = self.gains
         safe = np.where(g > 1e-9, g, 1.0)
-        return np.where(g > 1e-9, np.tanh(safe * z) / safe, z)
+
+        def sat(z):
+            return np.where(g > 1e-9, np.tanh(safe * z) / safe, z)
+
+        return sat(f[:, :1] * self.weights[:, 0]) + sat(f[:, 1:] @ self.weights[:, 1:].T)
 
     @property
     def box(self) -> tuple[int, int, int, int]:
@@ -221,6 +228,8 @@ def make_finger(name: str, seed: int, size: int, *, n_fields: int = 10, nonlinea
         weights.append(w)
     gains = nonlinearity * rng.uniform(0.5, 1.5, n_fields)
     weights = np.array(weights)
+    # shear moves blood rather than removing it: over the fingertip its effects balance out
+    weights[:, 1:] -= weights[:, 1:].mean(axis=0)
     return FingerModel(name=name, size=size, alpha=alpha.astype(np.float32), base=base.astype(np.float32),
                        fields=np.array(fields, dtype=np.float32), weights=weights, gains=gains,
                        nail=nail.astype(np.float32))

@@ -327,7 +327,8 @@ class NailGLSSource:
             m["rms_vs_applied_n"] = force_metrics(held["true_n"], est_val, held["valid"])["rms_n"]
             if self.oracle:
                 for kind, oracle in self._oracle(finger, pipe, train).items():
-                    rms = force_metrics(held["label_n"], oracle.predict(held["h"]), held["valid"])["rms_n"]
+                    pred = oracle.predict(held["h"], t_s=held["t_s"])
+                    rms = force_metrics(held["label_n"], pred, held["valid"])["rms_n"]
                     m[f"oracle_{kind}_rms_n"] = rms
                 m["oracle_rms_n"] = min(m["oracle_noise_rms_n"], m["oracle_total_rms_n"])
                 m["rms_over_oracle"] = m["rms_n"] / m["oracle_rms_n"] if m["oracle_rms_n"] else None
@@ -349,7 +350,8 @@ class NailGLSSource:
         noise-free colour vectors are the noise (its mean joins ``a*``). Two oracles use it:
         ``"noise"`` weights by the full noise covariance, ``"total"`` by the full covariance of
         everything the linear model leaves (noise, nonlinearity, lag), the best weighting a GLS
-        with this model can have. Every ``stride``-th training frame is used.
+        with this model can have. Both invert the coloration lag as the fitted model does.
+        Every ``stride``-th training frame is used.
         """
         clean_light = dataclasses.replace(self.illumination("calib"), flicker=0.0)
         clean_sensor = dataclasses.replace(self._sensor(), read_noise_dn=0.0, shot_noise=0.0)
@@ -370,8 +372,9 @@ class NailGLSSource:
         a, B = coef[0] + noise.mean(axis=0), coef[1:].T
         ridge = 1e-9 * np.eye(noise.shape[1])
         total = H_noisy - a - F_eff @ B.T
-        return {"noise": GLSForceEstimator.from_model(a, B, np.cov(noise, rowvar=False) + ridge),
-                "total": GLSForceEstimator.from_model(a, B, total.T @ total / total.shape[0] + ridge)}
+        lag = {k: v for k, v in self._estimator().get_params().items() if k.startswith("lag")}
+        return {"noise": GLSForceEstimator.from_model(a, B, np.cov(noise, rowvar=False) + ridge, **lag),
+                "total": GLSForceEstimator.from_model(a, B, total.T @ total / total.shape[0] + ridge, **lag)}
 
     @staticmethod
     def _summarise(per_finger: dict[str, dict]) -> dict:

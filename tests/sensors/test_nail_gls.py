@@ -61,7 +61,9 @@ def test_calibration_report(source):
         assert 0 < m["rms_n"] < 1.0 and m["n_frames"] > 200
         assert m["range_normal_n"] > 7.0                                          # held-out set spans 0-8 N
         assert {"rms_normal_pct_range", "rms_shear_x_n", "oracle_rms_n", "rms_over_oracle"} <= set(m)
-    assert rep["rms_n"] == pytest.approx(np.sqrt(np.mean([m["rms_n"] ** 2 for m in rep["fingers"].values()])))
+    ms = list(rep["fingers"].values())
+    pooled = np.sqrt(sum(m["rms_n"] ** 2 * m["n_frames"] for m in ms) / sum(m["n_frames"] for m in ms))
+    assert rep["rms_n"] == pytest.approx(pooled)                               # pooled over valid frames
     cal = source.calibration_["thumb"]
     assert cal["estimated_n"].shape == cal["true_n"].shape == (cal["t_s"].size, 3)
 
