@@ -21,9 +21,18 @@ direction of the sign of ``S^m``.
 
 Learning (section IV-B): the robot lifts with a grip force that increases regardless of ``S^m``;
 after each trial :meth:`HebbianGraspLearner.partial_fit` replays it tick by tick with its vision
-signal and ``m = +1``, using as ``s^a`` the strain nodes at the first tick the camera reported success.
-After learning (section IV-C): :meth:`HebbianGraspLearner.step` with ``v = 0`` and ``m = 0`` gives the
-grip command from the tactile receptors alone, while eqs. 4 and 5 keep updating the weights.
+signal and ``m = +1``. ``s^a`` holds the strain nodes of the latest instant of picking up (the first
+tick a trial's camera reports success): until a trial's pick-up it is the previous trial's, so once
+``S^a`` is near 1 the failing part of a lift barely moves ``w^s`` (the paper's argument for
+convergence), and it is zero before the first pick-up ever.
+After learning (section IV-C, :meth:`HebbianGraspLearner.start_hold`): :meth:`HebbianGraspLearner.step`
+with ``v = 0`` and ``m = 0`` gives the grip command from the tactile receptors alone, while eqs. 4 and
+5 keep updating the weights. The paper does not say what ``s^a`` is then, when no camera reports a
+pick-up; ``hold_pickup = "unseen"`` (default) takes the ``s^a`` nodes as silent (``S^a = 0``), so a
+slip (``S^p < 0``) lowers ``w^s`` along the current strain nodes and the force at which ``S^s = d``
+rises: the slip raises the held grip for good, as in the paper's fig. 9. ``"learned"`` keeps the last
+learning trial's ``s^a``; after convergence ``1 - S^a`` is then about 0 and the hold only reacts to a
+slip while it lasts, chattering at the slip limit.
 
 Receptors are chosen before learning by :meth:`HebbianGraspLearner.select_receptors`: ``designer``
 is the paper's rule (the strain gauges whose maximum output exceeds 1.5 V; the PVDF film that
@@ -56,8 +65,8 @@ DESIRED = 1.0
 class HebbianGraspLearner:
     """Hebbian sensor and motor networks (Tada et al. eqs. 1-7): minimum grip force from vision and touch."""
 
-    alpha: float = param(0.002, ge=0.0, le=10.0, doc="learning rate of the PVDF-vision weights w^p (eq. 4)")
-    beta: float = param(0.005, ge=0.0, le=10.0, doc="learning rate of the strain-vision weights w^s (eq. 5)")
+    alpha: float = param(0.005, ge=0.0, le=10.0, doc="learning rate of the PVDF-vision weights w^p (eq. 4)")
+    beta: float = param(0.003, ge=0.0, le=10.0, doc="learning rate of the strain-vision weights w^s (eq. 5)")
     gamma: float = param(0.01, ge=0.0, le=10.0, doc="learning rate of the motor weight w^v (eq. 7)")
     selection: Literal["designer", "auto"] = param("designer", doc="receptor choice: the paper's designer "
                                                    "rule or by correlation with vision")
@@ -67,9 +76,11 @@ class HebbianGraspLearner:
                                       "whose maximum output exceeds this (paper: 1.5 V)")
     n_strain: int = param(4, ge=1, le=96, doc="auto: number of strain gauges kept")
     n_pvdf: int = param(1, ge=1, le=96, doc="PVDF films kept (paper: 1, film #3)")
-    grip_step_n: float = param(0.02, gt=0.0, le=5.0, unit="N", doc="grip-force increment per tick by sign(S^m)")
+    grip_step_n: float = param(0.04, gt=0.0, le=5.0, unit="N", doc="grip-force increment per tick by sign(S^m)")
     converge_tol: float = param(0.05, gt=0.0, lt=1.0, doc="converged when a trial changes w^s by less than "
                                 "this fraction of its norm")
+    hold_pickup: Literal["unseen", "learned"] = param("unseen", doc="after learning (v = 0) the instant of "
+                                                      "picking up is unseen, s^a = 0; or keep the learned s^a")
 
     def __post_init__(self) -> None:
         self.strain_idx_: np.ndarray | None = None
@@ -79,8 +90,8 @@ class HebbianGraspLearner:
 
     # --- receptors ------------------------------------------------------------------------------
 
-    def select_receptors(self, volts: np.ndarray, is_strain: np.ndarray, vision: np.ndarray
-                         ) -> HebbianGraspLearner:
+    def select_receptors(self, volts: np.ndarray, is_strain: np.ndarray, vision: np.ndarray,
+                         exclude: np.ndarray | None = None) -> HebbianGraspLearner:
         """Choose the receptors the networks use, from one recorded lift.
 
         Parameters
@@ -91,12 +102,18 @@ class HebbianGraspLearner:
             True for strain gauges, False for PVDF films.
         vision : ndarray, shape (T,)
             The vision node over the lift (+1, 0, -1).
+        exclude : ndarray of bool, shape (R,), optional
+            Receptors never to select, e.g. those that hit the amplifier's rails during the lift (a
+            designer does not pick a saturated gauge: its node stops following the force).
         """
         is_strain = np.asarray(is_strain, dtype=bool)
         volts = as_array("hebbian.select_receptors volts", volts, (None, is_strain.size))
         v = _check_states("hebbian.select_receptors vision", vision, volts.shape[0])
         mag = np.abs(volts)
         strain_ch, pvdf_ch = np.flatnonzero(is_strain), np.flatnonzero(~is_strain)
+        if exclude is not None:
+            keep = ~np.asarray(exclude, dtype=bool).reshape(is_strain.shape)
+            strain_ch, pvdf_ch = strain_ch[keep[strain_ch]], pvdf_ch[keep[pvdf_ch]]
         if self.selection == "designer":
             strain = strain_ch[mag[:, strain_ch].max(axis=0) > self.strain_threshold_v]
             if strain.size == 0 and self.receptors != "pvdf":
@@ -129,6 +146,7 @@ class HebbianGraspLearner:
         self.trials_to_converge_: int | None = None
         self.weight_change_: list[float] = []
         self.history_: list[dict[str, np.ndarray]] = []
+        self.holding_ = False
         self._latched = False
 
     # --- the networks ---------------------------------------------------------------------------
@@ -138,7 +156,7 @@ class HebbianGraspLearner:
         """``(S^p, S^s, S^a, S^m)`` of eqs. 1, 2, 3, 6 for selected nodes ``s`` (N,) and ``p`` (K,)."""
         s_p = float(p @ self.w_p_) + v
         s_s = float(s @ self.w_s_) + s_p
-        s_a = float(self.s_a_ @ self.w_s_)
+        s_a = 0.0 if self.holding_ and self.hold_pickup == "unseen" else float(self.s_a_ @ self.w_s_)
         s_m = (DESIRED - s_s) * self.w_v_ + m
         return s_p, s_s, s_a, s_m
 
@@ -168,14 +186,14 @@ class HebbianGraspLearner:
         v = _check_states("hebbian.partial_fit v", v, T)
         m = _check_states("hebbian.partial_fit m", np.broadcast_to(np.asarray(m, dtype=float), (T,)), T)
         picked = np.flatnonzero(v == 1)
-        if picked.size:
-            self.s_a_ = s_sel[picked[0]].copy()
         w_before = self.w_s_.copy()
         rec = {k: np.empty(T) for k in ("S_p", "S_s", "S_a", "S_m", "w_v")}
         rec["w_s"] = np.empty((T, self.w_s_.size))
         rec["w_p"] = np.empty((T, self.w_p_.size))
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is reported below, as an error
             for i in range(T):  # a recurrence: each tick's weights depend on the previous tick's
+                if picked.size and i == picked[0]:
+                    self.s_a_ = s_sel[i].copy()  # the instant of picking up (eq. 3), as it happens
                 rec["S_p"][i], rec["S_s"][i], rec["S_a"][i], rec["S_m"][i] = self._update(s_sel[i], p_sel[i], v[i],
                                                                                             m[i])
                 rec["w_s"][i], rec["w_p"][i], rec["w_v"][i] = self.w_s_, self.w_p_, self.w_v_
@@ -199,19 +217,34 @@ class HebbianGraspLearner:
         return self
 
     def begin_trial(self) -> None:
-        """Online use: the next tick with ``v = +1`` latches ``s^a`` (the instant of picking up)."""
+        """Online learning: the next tick with ``v = +1`` latches ``s^a`` (the instant of picking up)."""
+        self.holding_ = False
         self._latched = False
+
+    def start_hold(self) -> None:
+        """Enter the after-learning mode (section IV-C): :meth:`step` takes ``v = 0`` and ``m = 0`` only.
+
+        The camera no longer tells when the object is picked up, so with ``hold_pickup = "unseen"`` the
+        ``s^a`` nodes are silent and ``S^a = 0`` in eq. 5: a slip (``S^p < 0``) then lowers the
+        strain-vision weights along the current strain nodes, and the grip force that satisfies
+        ``S^s = d`` rises. With ``"learned"`` the last learning trial's ``s^a`` is kept; ``S^a`` is then
+        close to 1 after convergence and eq. 5 barely changes the weights.
+        """
+        self.holding_ = True
 
     def step(self, s: np.ndarray, p: np.ndarray, v: float = 0.0, m: float = 0.0) -> float:
         """One tick online (eqs. 1-7); returns the motor output ``S^m``.
 
-        After learning (section IV-C) call it with ``v = 0`` and ``m = 0``: the grip is then driven by
-        the tactile receptors alone, and eqs. 4-5 keep updating the weights. ``s`` and ``p`` are the
-        nodes of all R receptors, shape (R,).
+        After learning (:meth:`start_hold`, section IV-C) ``v = 0`` and ``m = 0``: the grip is driven
+        by the tactile receptors alone, and eqs. 4-5 keep updating the weights. ``s`` and ``p`` are
+        the nodes of all R receptors, shape (R,).
         """
         s_sel, p_sel = self._selected(np.asarray(s, dtype=float)[None], np.asarray(p, dtype=float)[None])
         v_i = float(_check_states("hebbian.step v", [v], 1)[0])
         m_i = float(_check_states("hebbian.step m", [m], 1)[0])
+        if self.holding_ and (v_i != 0 or m_i != 0):
+            raise DataError(f"hebbian.step: after learning v and m are 0 (Tada et al. IV-C); got v={v_i:g}, "
+                            f"m={m_i:g} (call begin_trial() to learn online again)")
         if v_i == 1 and not self._latched:
             self.s_a_, self._latched = s_sel[0].copy(), True
         with np.errstate(over="ignore", invalid="ignore"):

@@ -100,7 +100,7 @@ class SoftFingertip:
     contact_radius_m: float = param(0.004, gt=0.0, le=0.05, unit="m", doc="radius of the contact patch on the "
                                     "soft skin")
     outer_hardness_ratio: float = param(2.0, ge=1.0, le=20.0, doc="Young's modulus outer / inner (outer harder)")
-    strain_gain_v_per_n: float = param(1.0, gt=0.0, unit="V/N", doc="nominal strain-gauge sensitivity")
+    strain_gain_v_per_n: float = param(8.0, gt=0.0, unit="V/N", doc="nominal strain-gauge sensitivity")
     pvdf_gain_v_s_per_n: float = param(0.04, gt=0.0, unit="V·s/N", doc="nominal PVDF sensitivity to load rate")
     stick_slip_gain_v_per_n: float = param(4.0, ge=0.0, unit="V/N", doc="PVDF stick-slip response per N of "
                                            "tangential force at full slip")
@@ -111,7 +111,7 @@ class SoftFingertip:
     offset_v: float = param(0.05, ge=0.0, unit="V", doc="standard deviation of the amplifier offsets")
     tau_surface_s: float = param(0.002, gt=0.0, unit="s", doc="rubber low-pass time constant at the surface")
     tau_deep_s: float = param(0.015, gt=0.0, unit="s", doc="rubber low-pass time constant at the rod")
-    rail_v: float = param(5.0, gt=0.0, le=50.0, unit="V", doc="amplifier clips at +/- rail_v")
+    rail_v: float = param(10.0, gt=0.0, le=50.0, unit="V", doc="amplifier clips at +/- rail_v")
     adc_bits: int = param(12, ge=4, le=24, doc="ADC resolution over +/- rail_v")
     noise_v: float = param(0.005, ge=0.0, unit="V", doc="white noise standard deviation at the ADC")
     pvdf_threshold: float = param(0.3, gt=0.0, lt=1.0, doc="PVDF node threshold on the normalised magnitude")
@@ -217,6 +217,12 @@ class SoftFingertip:
         lsb = 2 * self.rail_v / (2**self.adc_bits - 1)
         scale = np.maximum(np.abs(v - base).max(axis=0), lsb)
         return ReceptorNodes(base, scale, self.is_strain.copy(), self.pvdf_threshold)
+
+    def saturated(self, volts: np.ndarray) -> np.ndarray:
+        """Bool per output: did the record ``volts`` (T, R) reach the amplifier's rails?"""
+        v = as_array("soft_fingertip.saturated volts", volts, (None, self.n_receptors))
+        lsb = 2 * self.rail_v / (2**self.adc_bits - 1)
+        return np.abs(v).max(axis=0) >= self.rail_v - lsb
 
     # --- model ----------------------------------------------------------------------------------
 

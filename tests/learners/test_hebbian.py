@@ -131,6 +131,50 @@ def test_learning_converges_to_the_pickup_strain_with_finite_weights():
     assert motor(1.2 * f_learned, True) > 0
 
 
+def test_pickup_instant_is_latched_as_it_happens():
+    learner, _ = fitted(n_trials=1, beta=0.01)
+    first = learner.history_[0]
+    pick = int(first["pickup_tick"])
+    assert pick > 0 and np.all(first["S_a"][:pick] == 0.0)  # no pick-up seen yet: s^a = 0
+    assert first["S_a"][-1] > 0.5
+
+
+def test_after_learning_slip_raises_the_learned_grip():
+    learner, scale = fitted(beta=0.01)
+    volts, vision, force = synthetic_lift(7)
+    s, p = nodes(volts, scale)
+    i = int(np.flatnonzero(vision == 1)[0]) + 20
+    learner.start_hold()
+    with pytest.raises(DataError, match="after learning v and m are 0"):
+        learner.step(s[i], p[i], v=1)
+    quiet = np.zeros(7)
+    w0 = learner.w_s_.copy()
+    learner.step(s[i], quiet)
+    np.testing.assert_array_equal(learner.w_s_, w0)  # holding without slip: no change
+    gain0 = s[i, learner.strain_idx_] @ learner.w_s_
+    slipping = quiet.copy()
+    slipping[4] = 1.0
+    for _ in range(30):
+        assert learner.step(s[i], slipping) > 0  # S^p < 0 drives the grip up
+    gain = s[i, learner.strain_idx_] @ learner.w_s_
+    assert gain < 0.95 * gain0  # the strain-vision node now needs more force to reach d = 1
+    kept = fitted(beta=0.01, hold_pickup="learned")[0]
+    kept.start_hold()
+    before = s[i, kept.strain_idx_] @ kept.w_s_
+    for _ in range(30):
+        kept.step(s[i], slipping)
+    # with the learned s^a, S^a is ~1 and eq. 5 barely moves the weights
+    assert abs(s[i, kept.strain_idx_] @ kept.w_s_ - before) < 0.2 * abs(gain - gain0)
+
+
+def test_excluded_receptors_are_never_selected():
+    volts, vision, _ = synthetic_lift()
+    exclude = np.zeros(7, bool)
+    exclude[[0, 4]] = True
+    learner = HebbianGraspLearner().select_receptors(volts, IS_STRAIN, vision, exclude=exclude)
+    assert 0 not in learner.strain_idx_ and 4 not in learner.pvdf_idx_
+
+
 def test_fit_restarts_from_zero_and_is_deterministic():
     a, scale = fitted()
     trials = []

@@ -65,8 +65,8 @@ def test_placement_is_seeded_and_noise_follows_reset_seed():
 
 
 def test_strain_gauges_follow_static_force_pvdf_films_its_rate(sensor):
-    # rest, a step to 2 N held, then a slow ramp to 4 N
-    fn = np.r_[np.zeros(20), np.full(60, 2.0), np.linspace(2.0, 4.0, 100)]
+    # rest, a step to 0.5 N held, then a slow ramp to 1 N (below the rails)
+    fn = np.r_[np.zeros(20), np.full(60, 0.5), np.linspace(0.5, 1.0, 100)]
     v = record(sensor, fn)
     v = v - v[0]
     sg, pv = v[:, sensor.is_strain], v[:, ~sensor.is_strain]
@@ -122,6 +122,9 @@ def test_amplifier_clips_and_adc_quantises():
     assert np.abs(v).max() <= 2.0 + 1e-12 and np.isclose(np.abs(v).max(), 2.0)
     lsb = 4.0 / 255
     np.testing.assert_allclose((v + 2.0) / lsb, np.round((v + 2.0) / lsb), atol=1e-9)
+    hit = s.saturated(v)
+    assert hit.any() and np.array_equal(hit, np.abs(v).max(axis=0) >= 2.0 - lsb)
+    assert not s.saturated(record(s, np.r_[0.0, np.full(30, 0.01)])).any()
 
 
 def test_node_transform_normalises_strain_and_thresholds_pvdf(sensor):
