@@ -5,4 +5,5 @@ by name through the registry, never by importing a plugin package.
 """
 
 from forcelfd.experiments import check  # noqa: F401  (registers)
+from forcelfd.experiments import cup_water  # noqa: F401  (registers)
 from forcelfd.experiments import pickplace  # noqa: F401  (registers)

@@ -1,0 +1,41 @@
+# @package _global_
+# Tada, Hosoda & Asada end to end: learn the minimum grip force from vision and touch, then hold the cup
+# while water is poured in (the paper pours at 12-14 s).
+#   python -m forcelfd +experiment=cup_water
+#   python -m forcelfd +experiment=cup_water task.water.mass_kg=0.2 task.object.lateral_friction=0.4
+defaults:
+  - override /sensor: soft_fingertip
+  - override /learner: hebbian
+
+robot:
+  grasp_depth_m: 0.032    # m below the rim: low on the cup, room for the fingers to slide up while learning
+
+task:
+  water:
+    mass_kg: 0.1          # kg poured into the held cup
+    start_s: 12.0         # s after lift-off (the paper: 12-14 s)
+    duration_s: 2.0       # s
+
+experiment:
+  name: cup_water
+  vision:                 # the camera, a second sensor plugin (conf/sensor/vision.yaml lists its parameters)
+    name: vision
+  max_trials: 8           # learning trials at most; stops once the strain-vision weights converge
+  start_force_n: 0.3      # N, light grip the fingers close with
+  ramp_tau_s: 1.0         # s, learning: grip force = start_force_n * exp(t / ramp_tau_s)
+  force_cap_n: 10.0       # N, learning: the ramp never exceeds this
+  lift_speed_m_s: 0.01    # m/s, learning: arm speed while lifting
+  ramp_after_pickup_per_s: 0.1  # 1/s, learning: after the pick-up the force rises by this fraction per second
+  lift_after_pickup_s: 3.0  # s, learning: the lift goes on this long after the pick-up
+  learn_max_s: 6.0        # s, learning: a lift ends after this long even without a pick-up
+  touch_settle_s: 0.2     # s, both fingers touching this long before the lift / before the network takes over
+  max_close_s: 3.0        # s, give up closing after this long
+  hold_settle_s: 4.0      # s, hold: the arm lifts once the network stops raising the grip, or after this long
+  hold_lift_m: 0.05       # m, hold: lift height
+  hold_lift_s: 1.0        # s, hold: lift duration (minimum jerk)
+  approach_s: 1.0         # s, descent to the grasp pose if the robot starts above it
+  force_window_s: 2.0     # s, averaging window of the hold forces
+  slip_onset_m_s: 0.002   # m/s, slip speed that marks a slip onset
+  reaction_band_s: 0.2    # s, window before a slip onset the force rise is measured against
+  drop_m: 0.02            # m, a slide this large relative to the hand counts as a drop
+  figures: true           # draw figs. 7, 8, 9

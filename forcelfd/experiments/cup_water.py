@@ -1,0 +1,434 @@
+"""The ``cup_water`` experiment: Tada, Hosoda & Asada end to end.
+
+1. **Learning** (section IV-B). Each trial starts with the hand low on the cup, fingers not
+   touching. The fingers close with a light force; once both touch, the grip force rises regardless
+   of the motor network (``m = +1``) while the arm lifts at constant speed: exponentially (the same
+   relative rate for any cup) until the camera sees the pick-up, then slowly, for longer than the
+   fingers slid (the paper: more ticks of success than of failure, so ``w^v`` comes out positive).
+   The fingers slide up the cup until the force is enough, then the cup rises with the hand.
+   The soft fingertip and the camera are recorded; after the trial the learner
+   replays it tick by tick (eqs. 1-7, ``m = +1`` while the force is raised). After the first trial the
+   receptors are selected (designer rule or automatic) and the node transform is fitted. Trials
+   repeat until the strain-vision weights converge.
+2. **Hold after learning** (section IV-C), on the task with its water. The fingertips touch the cup
+   at the beginning (the networks take over once both touch); from then on the grip force moves one
+   increment per tick by the sign of the motor output, with ``v = 0`` and ``m = 0`` (the camera is
+   recorded only), while eqs. 4-5 keep updating the weights. The arm lifts the cup once the network
+   stops raising the grip and holds it for ``task.duration_s`` after lift-off; the robot pours the
+   water ``task.water.start_s`` after lift-off.
+
+Plugins come from the registry: ``ctx.build("robot")``, ``ctx.build("sensor")`` (the tactile
+sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor) and
+``ctx.build("learner")``. A backend may offer ``grasp_pose()`` (else the grasp is at the object's
+centre) and ``true_contacts`` (the physical contact state without its force-sensor noise, which is
+what the soft fingertip feels; else the observation's contacts are used).
+
+Metrics (DESIGN section 6): ``trials_to_converge``, ``hold_force_n`` (mean grip force over
+``force_window_s`` before the pour), ``min_hold_force_n`` (m·g/(2μ)), ``hold_force_after_water_n``
+(the last ``force_window_s`` of the hold), ``min_hold_force_after_water_n``, ``slip_mm`` (largest
+slide of the cup relative to the hand after lift-off), ``dropped``; ``slip_reaction_ms``: from the
+first slip onset after the pour starts (true slip speed above ``slip_onset_m_s``) to the first grip
+command raised because the PVDF-vision node reported the slip; ``slip_force_rise_ms``: from that
+onset to the true grip force rising above its maximum of the preceding ``reaction_band_s``. Both are
+null when nothing slips.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from forcelfd.errors import ConfigError
+from forcelfd.io import save_arrays
+from forcelfd.params import param, to_plain
+from forcelfd.registry import register
+from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.runner import RunContext
+from forcelfd.sources import TactileSensor, VisionSensor
+from forcelfd.task import G_M_S2, TaskConfig
+
+__all__ = ["CupWaterExperiment", "TrialRecord"]
+
+log = logging.getLogger("forcelfd")
+
+DOWN_RPY = (math.pi, 0.0, 0.0)
+_LEARNER_API = ("select_receptors", "partial_fit", "start_hold", "step", "grip_force")
+_TACTILE_API = ("fit_nodes", "is_strain")
+
+
+@dataclasses.dataclass
+class TrialRecord:
+    """One trial, tick by tick (arrays of length T unless noted).
+
+    Attributes: ``t_s`` (s since reset), ``volts`` (T, R) receptor outputs (V), ``vision`` (+1/0/-1),
+    ``motor`` (m: +1 while the force is raised in learning, else 0), ``grip_cmd_n`` (desired grip
+    force sent, N), ``grip_n`` (true mean normal force, N), ``slip_m_s`` (largest true slip speed),
+    ``ee_z_m``, ``cup_z_m`` (heights, m), ``lifted`` (bool), ``phase`` (0 close, 1 lift, 2 hold),
+    ``mass_kg`` (object mass incl. water if reported, else 0), and for the hold the network outputs
+    ``S_p``, ``S_s``, ``S_m`` and weights ``w_s`` (T, N), ``w_p`` (T, K).
+    """
+
+    arrays: dict[str, np.ndarray]
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.arrays[key]
+
+    @property
+    def liftoff_index(self) -> int | None:
+        """First tick the object is off the table, None if never."""
+        idx = np.flatnonzero(self.arrays["lifted"])
+        return int(idx[0]) if idx.size else None
+
+
+@register("experiment", "cup_water")
+@dataclasses.dataclass
+class CupWaterExperiment:
+    """Tada et al. end to end: learn the minimum grip force from vision and touch, then hold while water is poured."""
+
+    vision: dict = param({"name": "vision"}, doc="config node of the camera (a second sensor plugin)")
+    max_trials: int = param(8, ge=2, le=50, doc="learning trials at most, stopping once the weights converge")
+    start_force_n: float = param(0.3, gt=0.0, le=10.0, unit="N", doc="light grip the fingers close with")
+    ramp_tau_s: float = param(1.0, gt=0.05, le=20.0, unit="s", doc="learning: the grip force grows as "
+                              "start_force_n * exp(t / ramp_tau_s)")
+    force_cap_n: float = param(10.0, gt=0.0, le=100.0, unit="N", doc="learning: the ramp never exceeds this")
+    lift_speed_m_s: float = param(0.01, gt=0.0, le=0.2, unit="m/s", doc="learning: arm speed while lifting")
+    ramp_after_pickup_per_s: float = param(0.1, ge=0.0, le=10.0, unit="1/s", doc="learning: after the camera "
+                                           "saw the pick-up the force rises linearly by this fraction per second")
+    lift_after_pickup_s: float = param(3.0, gt=0.0, le=20.0, unit="s", doc="learning: the lift goes on this "
+                                       "long after the pick-up")
+    learn_max_s: float = param(6.0, gt=0.1, le=60.0, unit="s", doc="learning: a lift ends after this long "
+                               "even without a pick-up")
+    touch_settle_s: float = param(0.2, ge=0.0, le=5.0, unit="s", doc="both fingers touching this long before "
+                                  "the lift (learning) or before the network takes over (hold)")
+    max_close_s: float = param(3.0, gt=0.0, le=20.0, unit="s", doc="give up closing after this long")
+    hold_settle_s: float = param(4.0, ge=0.0, le=30.0, unit="s", doc="hold: the arm lifts once the network "
+                                 "stops raising the grip (S^m <= 0), or after this long at most")
+    hold_lift_m: float = param(0.05, gt=0.0, le=0.3, unit="m", doc="hold: lift height")
+    hold_lift_s: float = param(1.0, gt=0.0, le=10.0, unit="s", doc="hold: lift duration (minimum jerk)")
+    approach_s: float = param(1.0, gt=0.0, le=10.0, unit="s", doc="descent to the grasp pose, if needed")
+    force_window_s: float = param(2.0, gt=0.0, le=60.0, unit="s", doc="averaging window of the hold forces")
+    slip_onset_m_s: float = param(0.002, gt=0.0, le=1.0, unit="m/s", doc="slip speed that marks a slip onset")
+    reaction_band_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="window before a slip onset the force "
+                                   "rise is measured against")
+    drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand is a drop")
+    figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
+
+    def run(self, ctx: RunContext) -> dict[str, Any]:
+        task = ctx.task()
+        learn_task = dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0))
+        robot = ctx.build("robot")
+        tactile = ctx.build("sensor")
+        camera = _build_camera(ctx, self.vision)
+        learner = ctx.build("learner")
+        _check_plugins(tactile, camera, learner)
+        with robot:
+            trials, nodes = self._learn(ctx, robot, tactile, camera, learner, learn_task)
+            hold = self._hold(ctx, robot, tactile, camera, learner, nodes, task)
+        metrics = self._metrics(task, learner, trials, hold)
+        self._save(ctx, tactile, learner, trials, hold, metrics)
+        if self.figures:
+            self._figures(ctx, tactile, learner, nodes, trials, hold, task)
+        return metrics
+
+    # --- learning -------------------------------------------------------------------------------
+
+    def _learn(self, ctx, robot, tactile, camera, learner, task: TaskConfig):
+        trials: list[TrialRecord] = []
+        nodes = None
+        base_seed = ctx.stream_seed("learning")
+        for k in ctx.progress(range(self.max_trials), desc="learning trials", total=self.max_trials):
+            rec = self._trial(robot, tactile, camera, task, base_seed + k, learner=None)
+            if nodes is None:
+                nodes = tactile.fit_nodes(rec["volts"])
+                saturated = tactile.saturated(rec["volts"]) if hasattr(tactile, "saturated") else None
+                learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
+                                         exclude=saturated)
+            learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
+            trials.append(rec)
+            log.info("learning trial %d: pick-up at %.3f N, weight change %.3g", k + 1,
+                     _pickup_force(rec), learner.weight_change_[-1])
+            if learner.converged_:
+                break
+        return trials, nodes
+
+    # --- one trial: learning lift or hold after learning ----------------------------------------
+
+    def _trial(self, robot, tactile, camera, task: TaskConfig, seed: int, learner=None, nodes=None) -> TrialRecord:
+        """A learning lift (``learner`` None) or the hold after learning, tick by tick."""
+        obs = robot.reset(task, int(seed))
+        grasp = _grasp_pose(robot, obs)
+        obs = self._approach(robot, obs, grasp)
+        tactile.reset(int(seed))
+        camera.reset(int(seed))
+        rows: list[dict[str, Any]] = []
+        dt = float(robot.control_dt_s)
+        state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
+        hold_end = None
+        top = grasp.copy()
+        top[2] += self.hold_lift_m
+        while True:
+            pose, motor = self._plan(state, grasp, top, obs, learner is not None, dt)
+            if pose is None:
+                break
+            obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
+            contacts = _sensed_contacts(robot, obs)
+            volts = tactile.read(contacts)
+            v = _read_vision(camera, obs)
+            if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
+                state["t_pick"] = obs.t_s
+            row = _row(obs, contacts, volts, v, motor, state)
+            if learner is not None and state["phase"] >= 1:
+                s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
+                row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
+                           w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
+                state["grip"] = learner.grip_force(state["grip"], s_m)
+                if s_m <= 0 and state.get("t_ready") is None:
+                    state["t_ready"] = obs.t_s
+            elif learner is not None:
+                row.update(S_p=0.0, S_s=0.0, S_m=0.0, w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
+            rows.append(row)
+            if learner is not None and hold_end is None and obs.object_lifted and state["phase"] >= 1:
+                hold_end = obs.t_s + task.duration_s
+            if hold_end is not None and obs.t_s >= hold_end - 1e-9:
+                break
+            if learner is not None and state["t_lift"] is not None and \
+                    obs.t_s - state["t_lift"] > self.hold_lift_s + task.duration_s + 5.0:
+                break  # never lifted off: stop after as long as a hold would have taken
+        return TrialRecord({k: np.array([r[k] for r in rows]) for k in rows[0]})
+
+    def _plan(self, state: dict, grasp: np.ndarray, top: np.ndarray, obs: RobotObservation, hold: bool,
+              dt: float) -> tuple[np.ndarray | None, float]:
+        """Pose and motor command of the next tick; updates ``state`` (phase, timers, learning ramp)."""
+        both = bool(obs.contacts) and all(c.in_contact for c in obs.contacts)
+        if state["phase"] == 0:  # close with a light force until both fingertips settle on the cup
+            state["touch_s"] = state["touch_s"] + dt if both else 0.0
+            state["close_s"] += dt
+            if state["touch_s"] >= self.touch_settle_s or state["close_s"] >= self.max_close_s:
+                state["phase"], state["t_phase"] = 1, obs.t_s
+            return grasp, 0.0
+        elapsed = obs.t_s - state["t_phase"]
+        if not hold:  # learning: exponential ramp regardless of the network, constant-speed lift
+            picked = state.get("t_pick")
+            if elapsed >= self.learn_max_s or (picked is not None and obs.t_s - picked >= self.lift_after_pickup_s):
+                return None, 0.0
+            pose = grasp.copy()
+            pose[2] += self.lift_speed_m_s * elapsed
+            if picked is None:
+                state["grip"] = min(self.force_cap_n, self.start_force_n * math.exp(elapsed / self.ramp_tau_s))
+                state["grip_pick"] = state["grip"]
+            else:
+                slow = state["grip_pick"] * (1.0 + self.ramp_after_pickup_per_s * (obs.t_s - picked))
+                state["grip"] = min(self.force_cap_n, slow)
+            return pose, 1.0
+        ready = state.get("t_ready")
+        if state["t_lift"] is None and elapsed < self.hold_settle_s and (ready is None or obs.t_s - ready < 0.1):
+            return grasp, 0.0
+        if state["t_lift"] is None:
+            state["t_lift"] = obs.t_s
+        s = min((obs.t_s - state["t_lift"]) / self.hold_lift_s, 1.0)
+        state["phase"] = 1 if s < 1.0 else 2
+        w = 10 * s**3 - 15 * s**4 + 6 * s**5
+        return grasp + w * (top - grasp), 0.0
+
+    def _approach(self, robot, obs: RobotObservation, grasp: np.ndarray) -> RobotObservation:
+        """Move, fingers open, from the start pose to the grasp pose (minimum jerk) if not there yet."""
+        start = np.asarray(obs.ee_pose[:3], dtype=np.float64)
+        if np.linalg.norm(start - grasp[:3]) < 1e-3:
+            return obs
+        width = float(obs.finger_width_m) if obs.finger_width_m > 0 else 0.08
+        n = max(1, int(round(self.approach_s / robot.control_dt_s)))
+        for k in range(1, n + 1):
+            s = k / n
+            w = 10 * s**3 - 15 * s**4 + 6 * s**5
+            pos = start + w * (grasp[:3] - start)
+            obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), open_width_m=width))
+        for _ in range(20):  # let the arm come to rest
+            obs = robot.step(RobotCommand(pose=grasp, open_width_m=width))
+        return obs
+
+    # --- hold after learning --------------------------------------------------------------------
+
+    def _hold(self, ctx, robot, tactile, camera, learner, nodes, task: TaskConfig) -> TrialRecord:
+        learner.start_hold()
+        return self._trial(robot, tactile, camera, task, ctx.stream_seed("hold"), learner=learner, nodes=nodes)
+
+    # --- metrics --------------------------------------------------------------------------------
+
+    def _metrics(self, task: TaskConfig, learner, trials: list[TrialRecord], hold: TrialRecord) -> dict[str, Any]:
+        t, grip = hold["t_s"], hold["grip_n"]
+        i_lift = hold.liftoff_index
+        out: dict[str, Any] = {
+            "trials_to_converge": learner.trials_to_converge_,
+            "learning_trials": len(trials),
+            "pickup_force_n": [_pickup_force(r) for r in trials],
+            "selected_strain": [int(i) for i in learner.strain_idx_],
+            "selected_pvdf": [int(i) for i in learner.pvdf_idx_],
+            "min_hold_force_n": task.min_grip_force_n(with_water=False),
+            "min_hold_force_after_water_n": task.min_grip_force_n(with_water=True),
+        }
+        if i_lift is None:
+            out.update(hold_force_n=None, hold_force_after_water_n=None, slip_mm=None, dropped=False,
+                       lifted=False, slip_reaction_ms=None, success=False)
+            return out
+        t_hold = t - t[i_lift]
+        pour = task.water.start_s if task.water.mass_kg > 0 else t_hold[-1]
+        before = (t_hold >= pour - self.force_window_s) & (t_hold < pour)
+        after = t_hold >= t_hold[-1] - self.force_window_s
+        gap = hold["ee_z_m"] - hold["cup_z_m"]
+        slide = np.abs(gap[i_lift:] - gap[i_lift])
+        dropped = bool(slide.max() > self.drop_m or not hold["both_contact"][-1])
+        reaction, force_rise = self._slip_reaction_ms(hold, t_hold, task) if task.water.mass_kg > 0 else (None, None)
+        out.update(
+            lifted=True,
+            hold_force_n=float(grip[before].mean()) if before.any() else None,
+            hold_force_after_water_n=float(grip[after].mean()),
+            slip_mm=float(slide.max() * 1e3),
+            dropped=dropped,
+            slip_reaction_ms=reaction,
+            slip_force_rise_ms=force_rise,
+            slip_ticks_after_liftoff=int((hold["slip_m_s"][i_lift:] > self.slip_onset_m_s).sum()),
+        )
+        out["hold_force_ratio"] = _ratio(out["hold_force_n"], out["min_hold_force_n"])
+        out["hold_force_after_water_ratio"] = _ratio(out["hold_force_after_water_n"],
+                                                    out["min_hold_force_after_water_n"])
+        out["success"] = bool(
+            out["trials_to_converge"] is not None and not dropped
+            and all(r is None or 1.0 <= r <= 1.3
+                    for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
+            and out["slip_mm"] < 3.0 and (reaction is None or reaction < 60.0))
+        return out
+
+    def _slip_reaction_ms(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig
+                          ) -> tuple[float | None, float | None]:
+        """Reaction to the first slip after the pour starts (ms): ``(command, force)``.
+
+        ``command``: slip onset (true slip speed above ``slip_onset_m_s``) to the first tick whose grip
+        command is one increment up because the PVDF-vision node reported slip (``S^p < 0`` at the
+        tick that set it). ``force``: onset to the true grip force rising above its maximum over the
+        ``reaction_band_s`` before the onset. None when nothing slips (or nothing reacts).
+        """
+        onset = np.flatnonzero((t_hold >= task.water.start_s) & (hold["slip_m_s"] > self.slip_onset_m_s))
+        if onset.size == 0:
+            return None, None
+        i0 = int(onset[0])
+        t, cmd, grip = hold["t_s"], hold["grip_cmd_n"], hold["grip_n"]
+        # grip_cmd_n[i] is the command sent at tick i, set from the network output of tick i - 1
+        up = np.flatnonzero((np.diff(cmd) > 0) & (hold["S_p"][:-1] < 0)) + 1
+        up = up[up > i0]
+        command = float((t[up[0]] - t[i0]) * 1e3) if up.size else None
+        band = grip[(t >= t[i0] - self.reaction_band_s) & (t <= t[i0])].max()
+        rise = np.flatnonzero(grip[i0:] > band)
+        force = float((t[i0 + rise[0]] - t[i0]) * 1e3) if rise.size else None
+        return command, force
+
+    # --- files and figures ----------------------------------------------------------------------
+
+    def _save(self, ctx: RunContext, tactile, learner, trials, hold, metrics) -> None:
+        arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()}
+        for k, h in enumerate(learner.history_):
+            arrays.update({f"trial{k}.net.{key}": val for key, val in h.items()})
+        meta = {"receptors": list(tactile.receptor_names) if hasattr(tactile, "receptor_names") else [],
+                "selected_strain": metrics["selected_strain"], "selected_pvdf": metrics["selected_pvdf"]}
+        save_arrays(ctx.path("data", "learning.npz"), "cup_water_learning", arrays, meta)
+        save_arrays(ctx.path("data", "hold.npz"), "cup_water_hold", hold.arrays, meta)
+
+    def _figures(self, ctx: RunContext, tactile, learner, nodes, trials, hold, task: TaskConfig) -> None:
+        from forcelfd.plots import tactile as plots
+
+        first = trials[0]
+        ctx.save_figure(plots.receptor_outputs_figure(first["t_s"], first["volts"] - nodes.baseline_v,
+                                                      tactile.is_strain, first["vision"],
+                                                      learner.strain_idx_, learner.pvdf_idx_), "fig7_receptor_outputs")
+        ctx.save_figure(plots.learning_figure(
+            [r["t_s"] for r in trials], [r["vision"] for r in trials],
+            [nodes.strain(r["volts"])[:, learner.strain_idx_] for r in trials],
+            [nodes.pvdf(r["volts"])[:, learner.pvdf_idx_] for r in trials],
+            [h["w_s"] for h in learner.history_], [h["w_p"] for h in learner.history_]), "fig8_learning")
+        i_lift = hold.liftoff_index
+        t0 = hold["t_s"][i_lift] if i_lift is not None else 0.0
+        pour = (t0 + task.water.start_s, t0 + task.water.start_s + task.water.duration_s) \
+            if task.water.mass_kg > 0 and i_lift is not None else None
+        volts = hold["volts"]
+        ctx.save_figure(plots.after_learning_figure(
+            hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], _min_force_curve(hold, task),
+            nodes.strain(volts)[:, learner.strain_idx_], nodes.pvdf(volts)[:, learner.pvdf_idx_],
+            hold["w_s"], hold["vision"], pour), "fig9_after_learning")
+
+
+def _build_camera(ctx: RunContext, node: Any):
+    """The camera from the experiment's ``vision`` node, as a second sensor plugin."""
+    node = to_plain(node)
+    if not isinstance(node, dict) or "name" not in node:
+        raise ConfigError(f"experiment.vision: expected a sensor config node with a 'name', got {node!r}")
+    return ctx.build("sensor", node)
+
+
+def _check_plugins(tactile, camera, learner) -> None:
+    if not isinstance(tactile, TactileSensor) or not all(hasattr(tactile, a) for a in _TACTILE_API):
+        raise ConfigError(f"cup_water: sensor must be a tactile sensor with receptor nodes (e.g. sensor="
+                          f"soft_fingertip), got {type(tactile).__name__}")
+    if not isinstance(camera, VisionSensor):
+        raise ConfigError(f"cup_water: experiment.vision must be a vision sensor (e.g. name: vision), got "
+                          f"{type(camera).__name__}")
+    missing = [a for a in _LEARNER_API if not hasattr(learner, a)]
+    if missing:
+        raise ConfigError(f"cup_water: learner must be a Hebbian grasp learner (learner=hebbian); "
+                          f"{type(learner).__name__} lacks {', '.join(missing)}")
+
+
+def _read_vision(camera, obs: RobotObservation) -> int:
+    """The camera's state (+1, 0, -1); a plugin that cannot read an observation fails naming the node."""
+    try:
+        v = camera.read(obs)
+    except (TypeError, AttributeError) as exc:
+        raise ConfigError(f"experiment.vision: {type(camera).__name__} cannot read a robot observation "
+                          f"({exc}); experiment.vision must be a vision sensor (e.g. name: vision)") from exc
+    if isinstance(v, bool) or v not in (-1, 0, 1):
+        raise ConfigError(f"experiment.vision: {type(camera).__name__}.read returned {v!r}; a vision sensor "
+                          f"returns +1, 0 or -1")
+    return int(v)
+
+
+def _grasp_pose(robot, obs: RobotObservation) -> np.ndarray:
+    """The backend's grasp pose if it offers one, else the object's centre with the gripper pointing down."""
+    grasp = getattr(robot, "grasp_pose", None)
+    if callable(grasp):
+        return np.asarray(grasp(), dtype=np.float64)
+    return np.array([*obs.object_pose[:3], *DOWN_RPY])
+
+
+def _sensed_contacts(robot, obs: RobotObservation):
+    """The physical contact state (without the backend's force-sensor noise) when the backend has it."""
+    true = getattr(robot, "true_contacts", None)
+    return true if true else obs.contacts
+
+
+def _row(obs: RobotObservation, contacts, volts: np.ndarray, vision: int, motor: float, state: dict) -> dict:
+    return {
+        "t_s": obs.t_s, "volts": volts, "vision": float(vision), "motor": motor,
+        "grip_cmd_n": state["grip"], "grip_n": float(np.mean([c.normal_force_n for c in contacts])),
+        "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
+        "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
+        "lifted": bool(obs.object_lifted), "phase": state["phase"], "mass_kg": float(obs.object_mass_kg),
+        "both_contact": bool(contacts) and all(c.in_contact for c in contacts),
+    }
+
+
+def _pickup_force(rec: TrialRecord) -> float | None:
+    """True grip force at the first tick the camera reported success (N)."""
+    idx = np.flatnonzero(rec["vision"] == 1)
+    return float(rec["grip_n"][idx[0]]) if idx.size else None
+
+
+def _ratio(value: float | None, reference: float) -> float | None:
+    return None if value is None else float(value / reference)
+
+
+def _min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:
+    """Analytic minimum grip force over the hold from the reported mass (N), or the empty cup's."""
+    mass = np.where(hold["mass_kg"] > 0, hold["mass_kg"], task.object.mass_kg)
+    return mass * G_M_S2 / (2 * task.object.lateral_friction)
