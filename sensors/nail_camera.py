@@ -10,8 +10,9 @@ Image formation, per frame (all vectorised over a batch of frames):
 
 1. *Coloration dynamics*: the tissue follows an effective force that lags the true force with a
    first-order time constant, ``tau_load_s`` while a force component is larger in magnitude than
-   its lagged value (the tissue is being squeezed) and ``tau_unload_s`` otherwise (the paper: "time constants were different ... (loading and
-   unloading) and the typical time constant is around 0.2 second").
+   its lagged value (the tissue is being squeezed) and ``tau_unload_s`` otherwise (the paper:
+   "time constants were different ... (loading and unloading) and the typical time constant is
+   around 0.2 second").
 2. *Exposure*: the camera (30 fps) integrates the effective force over its exposure window; the
    1 kHz force samples are averaged over the same window.
 3. *Canonical fingertip*: ``base + r(f) @ fields``: ``M`` random spatial fields (sums of

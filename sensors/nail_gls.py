@@ -247,7 +247,7 @@ class NailGLSSource:
                                occlusion=occ)
         return {"t_s": tf, "frames": frames, "effective_n": f_frame, "poses": poses}
 
-    def _occlusions(self, tf: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+    def _occlusions(self, tf: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Occluder rectangles (N, 4) px, NaN for none: an object edge across part of the fingertip."""
         occ = np.full((tf.size, 4), np.nan)
         span = tf[-1] - tf[0] + 1.0 / self.fps
@@ -296,8 +296,8 @@ class NailGLSSource:
         are fitted on all but the last, and the last (held out) validates. The report holds per
         finger and overall ``rms_n`` (N, all axes), ``rms_normal_n``, per-axis RMS and % of range,
         frame counts and, with ``oracle``, ``oracle_rms_n`` (the better of the two oracles of
-        :meth:`_oracle`, ``oracle_noise_rms_n`` and ``oracle_total_rms_n``) and ``rms_over_oracle``. Validation
-        traces are kept in ``calibration_[finger]`` (``t_s``, ``true_n``, ``estimated_n``,
+        :meth:`_oracle`: ``oracle_noise_rms_n``, ``oracle_total_rms_n``) and ``rms_over_oracle``.
+        Validation traces are kept in ``calibration_[finger]`` (``t_s``, ``true_n``, ``estimated_n``,
         ``valid``, ``frame``) for the figures.
         """
         fingers = self._check_fingers(fingers)

@@ -104,3 +104,19 @@ def test_occluder_and_bad_poses():
     assert img[1, :, : S // 2 - 1].max() < 40 and img[0, :, : S // 2 - 1].max() > 100
     with pytest.raises(DataError, match="poses must have shape"):
         render_frames(finger, np.zeros((2, 3)), np.zeros((3, 4)), Illumination(), None, None)
+
+
+def test_time_varying_lag_matches_the_recursion():
+    from sensors.nail_camera import _ltv_lag
+
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.0005, 0.0015, 2000))
+    x = rng.normal(size=(t.size, 2))
+    tau = rng.choice([0.0004, 0.05], size=x.shape)      # fast samples force several chunks
+    s = _ltv_lag(t, x, tau, x[0])
+    ref = np.empty_like(x)
+    ref[0] = x[0]
+    for k in range(1, t.size):
+        a = np.exp(-(t[k] - t[k - 1]) / tau[k])
+        ref[k] = a * ref[k - 1] + (1 - a) * x[k]
+    assert np.allclose(s, ref, atol=1e-9)
