@@ -16,6 +16,8 @@ experiment:
     name: flexiforce
   approach_s: 1.5             # s, robot start -> first trajectory pose, fingers open
   contact_force_n: 0.25       # N, desired grip above which the grip is force-controlled
+  release_clearance_m: 0.02  # m, finger gap from the cup on release
+  tare_s: 0.3                 # s, fingers free at the start of each recording: that estimate is the zero
   settle_s: 0.5               # s, after the trajectory, before judging the place
   frame_yaw_rad: 0.0          # rad, demonstrator frame about the vertical in the robot's world
   lift_fraction: 0.5          # 'lifted' once the cup rose this share of the demonstrated lift

@@ -98,6 +98,8 @@ class PickPlaceExperiment:
                               "is the force source's zero at this station, subtracted (0 = no tare)")
     approach_s: float = param(1.5, gt=0.0, le=10.0, unit="s", doc="move from the robot's start to the first pose")
     contact_force_n: float = param(0.25, gt=0.0, unit="N", doc="desired grip above which the grip is force-controlled")
+    release_clearance_m: float = param(0.02, ge=0.0, le=0.1, unit="m",
+                                       doc="finger gap from the cup on release (wider than on approach)")
     settle_s: float = param(0.5, ge=0.0, le=5.0, unit="s", doc="time after the trajectory before judging the place")
     frame_yaw_rad: float = param(0.0, ge=-3.1416, le=3.1416, unit="rad", doc="demonstrator frame yaw in the robot's")
     lift_fraction: float = param(0.5, gt=0.0, le=1.0, doc="'lifted' once the cup rose this share of the demo's lift")
@@ -141,6 +143,9 @@ class PickPlaceExperiment:
                 metrics.update(judged)
         metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
                                   and not metrics.get("force_limit_hits"))
+        if not metrics["success"]:
+            metrics["message"] = _failure_message(metrics, task)
+            log.warning("pickplace: %s", metrics["message"])
         if self.figures:
             self._figures(ctx, source, views, demos, learner, traj, run_log)
         return metrics
@@ -203,6 +208,7 @@ class PickPlaceExperiment:
                                   z_min_m=grasp[2])
             ctx.save("trajectory_robot_frame", rtraj)
             open_w = robot.open_width_m()
+            self._limit = getattr(robot, "grip_force_limit_n", None)
             cup0 = np.asarray(obs.object_pose, float)
             rows: list[tuple] = []
             dt = robot.control_dt_s
@@ -219,7 +225,8 @@ class PickPlaceExperiment:
             t_exec = np.arange(0.0, rtraj.t_s[-1] + self.settle_s, dt)
             poses, forces = rtraj.at(t_exec)
             grip = np.maximum(forces[:, 0], 0.0)
-            force_mode = False
+            release_w = 2.0 * (task.object.radius_m + self.release_clearance_m)
+            force_mode = held = False
             for k in ctx.progress(range(t_exec.size), desc="robot", total=t_exec.size):
                 # selection of the grip subspace, with hysteresis: force control while the desired
                 # grip asks for contact, position control of the opening otherwise
@@ -227,10 +234,11 @@ class PickPlaceExperiment:
                     force_mode = grip[k] >= 0.5 * self.contact_force_n
                 else:
                     force_mode = grip[k] >= self.contact_force_n
+                held |= force_mode
                 if force_mode:
                     cmd = RobotCommand(pose=poses[k], grip_force_n=float(grip[k]))
                 else:
-                    cmd = RobotCommand(pose=poses[k], open_width_m=open_w)
+                    cmd = RobotCommand(pose=poses[k], open_width_m=release_w if held else open_w)
                 obs = robot.step(cmd)
                 rows.append(_row(obs, robot, poses[k], float(grip[k]) if force_mode else 0.0, force_mode))
         log_ = _log(rows, n_app)
@@ -258,6 +266,7 @@ class PickPlaceExperiment:
             "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
             "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
             "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
+            "grip_force_limit_n": self._limit,
         }
 
     # ------------------------------------------------------------------ figures
@@ -283,6 +292,21 @@ class PickPlaceExperiment:
             ctx.save_figure(gplots.gmm_figure(trials, reg.weights_, reg.means_, reg.covariances_), "fig09_10_gmm")
             ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
         ctx.save_figure(pplots.execution_figure(run), "fig12_robot_execution")
+
+
+def _failure_message(m: dict, task) -> str:
+    """Why a run did not succeed, in one sentence a user can act on."""
+    need = task.min_grip_force_n()
+    limit = m.get("grip_force_limit_n")
+    if m.get("force_limit_hits"):
+        return (f"the grip hit the robot's force limit of {limit:g} N per finger in {m['force_limit_hits']} ticks; "
+                f"this cup ({task.object.mass_kg:g} kg, friction {task.object.lateral_friction:g}) needs at least "
+                f"{need:.2f} N per finger to be held")
+    if not m.get("lifted"):
+        return (f"the cup was not lifted (rose {1000 * m.get('cup_rise_max_m', 0):.0f} mm); the learned grip peaked at "
+                f"{m.get('peak_desired_grip_n', 0):.2f} N per finger against the {need:.2f} N the cup needs")
+    return (f"the cup was lifted but not placed within {m.get('place_error_m', 0) * 1000:.0f} mm of the demonstrated "
+            f"place, upright and released")
 
 
 def _carry_xy(rtraj: Trajectory) -> np.ndarray:

@@ -1,0 +1,64 @@
+"""A reduced-size pickplace run end to end (Lin et al.): metrics, figures, data files, determinism."""
+
+import json
+
+import numpy as np
+import pytest
+
+from forcelfd import io
+from forcelfd.runner import run_experiment
+
+SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false",
+         "experiment.n_demos=2"]
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from forcelfd.app import config_dir
+
+    def run(overrides, name):
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            cfg = compose("config", overrides=SMALL + overrides)
+        out = tmp_path_factory.mktemp(name)
+        return run_experiment(cfg, out, progress=False), out
+
+    yield run
+    GlobalHydra.instance().clear()
+
+
+@pytest.mark.slow
+def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
+    metrics, out = small_run([], "pp")
+    for key in ("experiment", "seed", "success", "wall_s", "gls_rms_n", "gmr_force_rms_n", "tracking_force_rms_n",
+                "lifted", "placed"):
+        assert key in metrics, key
+    assert metrics["lifted"] and metrics["placed"] and metrics["success"]
+    assert metrics["force_limit_hits"] == 0
+    assert 0 < metrics["gls_rms_n"] < 0.6
+    assert json.loads((out / "metrics.json").read_text()) == metrics
+    figures = {p.stem for p in (out / "figures").glob("*.png")}
+    assert {"fig05_segmentation", "fig06_gls_validation", "fig07_nail_vs_flexiforce", "fig09_10_gmm", "fig11_gmr",
+            "fig12_robot_execution"} <= figures
+    demos = io.load(out / "data" / "demonstrations.npz", "demonstration_set")
+    assert len(demos) == 2 and demos.fingers == ("index", "thumb")
+    # the learner saw the estimated force, not the true one
+    d = demos[0]
+    assert not np.allclose(d.force_n[0, :, 0], d.extras["true_force_n"][:, 0, 0])
+    traj = io.load(out / "data" / "trajectory_robot_frame.npz", "trajectory")
+    assert traj.meta["frame"] == "robot_world" and traj.force_n[:, 0].max() > 1.0
+    assert sorted(p.name for p in (out / "data" / "calibration").glob("*.npz")) == ["gls_index.npz", "gls_thumb.npz"]
+
+
+@pytest.mark.slow
+def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
+    a, _ = small_run(["seed=3", "experiment.figures=false"], "a")
+    b, _ = small_run(["seed=3", "experiment.figures=false"], "b")
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b
+    # a cup the hand cannot hold within its force limit: success false, no crash
+    heavy, _ = small_run(["task.object.mass_kg=3.0", "robot.grip_force_limit_n=5", "experiment.figures=false"], "h")
+    assert heavy["success"] is False and not heavy["placed"]
