@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from typing import Any
 
 import numpy as np
@@ -118,6 +119,7 @@ class PickPlaceExperiment:
         stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
         for stage in stages:
             getattr(stages, "set_postfix_str", lambda s: None)(stage)
+            t0 = time.perf_counter()
             if stage == "calibrate":
                 report = self._calibrate(ctx, source, flex)
                 metrics["gls_rms_n"] = report.get("rms_n")
@@ -141,13 +143,16 @@ class PickPlaceExperiment:
             else:
                 run_log, judged = self._execute(ctx, task, traj)
                 metrics.update(judged)
+            metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
                                   and not metrics.get("force_limit_hits"))
         if not metrics["success"]:
             metrics["message"] = _failure_message(metrics, task)
             log.warning("pickplace: %s", metrics["message"])
         if self.figures:
+            t0 = time.perf_counter()
             self._figures(ctx, source, views, demos, learner, traj, run_log)
+            metrics["figures_wall_s"] = time.perf_counter() - t0
         return metrics
 
     def _calibrate(self, ctx: RunContext, source: Any, flex: Any) -> dict:
