@@ -30,7 +30,8 @@ slide of the cup relative to the hand after lift-off), ``dropped``; ``slip_react
 first slip onset after the pour starts (true slip speed above ``slip_onset_m_s``) to the first grip
 command raised because the PVDF-vision node reported the slip; ``slip_force_rise_ms``: from that
 onset to the true grip force rising above its maximum of the preceding ``reaction_band_s``. Both are
-null when nothing slips.
+null when nothing slips. ``success``: converged within 5 trials, hold force 1.0-1.3x the minimum
+before and after the water, no drop, ``slip_mm`` < 3 and ``slip_reaction_ms`` < 60.
 """
 
 from __future__ import annotations
@@ -295,8 +296,8 @@ class CupWaterExperiment:
         out["hold_force_ratio"] = _ratio(out["hold_force_n"], out["min_hold_force_n"])
         out["hold_force_after_water_ratio"] = _ratio(out["hold_force_after_water_n"],
                                                     out["min_hold_force_after_water_n"])
-        out["success"] = bool(
-            out["trials_to_converge"] is not None and not dropped
+        out["success"] = bool(  # the issue's targets; the paper converged in five trials
+            out["trials_to_converge"] is not None and out["trials_to_converge"] <= 5 and not dropped
             and all(r is None or 1.0 <= r <= 1.3
                     for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
             and out["slip_mm"] < 3.0 and (reaction is None or reaction < 60.0))
