@@ -57,8 +57,10 @@ def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
 def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
     a, _ = small_run(["seed=3", "experiment.figures=false"], "a")
     b, _ = small_run(["seed=3", "experiment.figures=false"], "b")
-    a.pop("wall_s"), b.pop("wall_s")
-    assert a == b
+    def timeless(m):
+        return {k: v for k, v in m.items() if not k.endswith("wall_s")}
+
+    assert timeless(a) == timeless(b)
     # a cup the hand cannot hold within its force limit: success false, no crash
     heavy, _ = small_run(["task.object.mass_kg=3.0", "robot.grip_force_limit_n=5", "experiment.figures=false"], "h")
     assert heavy["success"] is False and not heavy["placed"]
