@@ -1,0 +1,165 @@
+"""Reliability: a table of bad inputs across configs, files and API calls.
+
+Each must fail early with a forcelfd error whose message names what was wrong (the key, the
+value or the file), never a NaN sent on, a silent zero or a half-written file.
+"""
+
+import numpy as np
+import pytest
+
+from forcelfd import io, registry
+from forcelfd.errors import ConfigError, DataError, FileFormatError, ForcelfdError
+from forcelfd.robot import RobotCommand
+from forcelfd.task import task_from_config
+from forcelfd.types import Demonstration
+
+
+def _task(**over):
+    node = {"object": {"mass_kg": 0.2, "lateral_friction": 0.7}, "water": {"mass_kg": 0.1, "start_s": 12.0,
+                                                                           "duration_s": 2.0}}
+    for path, value in over.items():
+        group, key = path.split(".")
+        node[group][key] = value
+    return task_from_config(node)
+
+
+def _build(kind, **node):
+    return registry.build(kind, node, path=kind)
+
+
+def _demo(pose_shape=(2, 10, 6), nan=False):
+    force = np.zeros((2, 10, 3))
+    if nan:
+        force[1, 4, 2] = np.nan
+    return Demonstration(np.linspace(0, 1, 10), np.zeros(pose_shape), force)
+
+
+def _saved_demos(tmp_path):
+    from forcelfd.types import DemonstrationSet
+    return io.save(tmp_path / "d.npz", DemonstrationSet((_demo(),)))
+
+
+def _corrupt(tmp_path):
+    p = _saved_demos(tmp_path)
+    raw = bytearray(p.read_bytes())
+    raw[40:4000] = b"\xff" * len(raw[40:4000])
+    p.write_bytes(bytes(raw))
+    return io.load(p, "demonstration_set")
+
+
+def _truncated(tmp_path):
+    p = _saved_demos(tmp_path)
+    p.write_bytes(p.read_bytes()[:200])
+    return io.load(p, "demonstration_set")
+
+
+def _foreign(tmp_path):
+    p = tmp_path / "foreign.npz"
+    np.savez(p, weights=np.ones(3))
+    return io.load(p, "demonstration_set")
+
+
+def _newer(tmp_path):
+    p = tmp_path / "m.npz"
+    io.save_arrays(p, "gmm_regressor", {"x": np.ones(2)})
+    with np.load(p) as z:
+        arrays = dict(z)
+    arrays["__schema__"] = np.array(7)
+    np.savez(p, **arrays)
+    from learners import GMMRegressor
+    return GMMRegressor.load(p)
+
+
+def _wrong_kind_model(tmp_path):
+    from learners import GMMRegressor
+    return GMMRegressor.load(_saved_demos(tmp_path))
+
+
+def _predict_wrong_columns(tmp_path):
+    from learners import GMMRegressor
+    rng = np.random.default_rng(0)
+    X = np.linspace(0, 1, 200)[:, None]
+    model = GMMRegressor(n_components=2).fit(X, np.hstack([X, X**2]) + 0.01 * rng.normal(size=(200, 2)))
+    return model.predict(np.zeros((5, 2)))
+
+
+def _gmr_nan(tmp_path):
+    from learners import GMMRegressor
+    X = np.linspace(0, 1, 50)[:, None]
+    Y = X.copy()
+    Y[7] = np.nan
+    return GMMRegressor(n_components=2).fit(X, Y)
+
+
+def _gmr_k_too_large(tmp_path):
+    from learners import GMMRegressor
+    X = np.linspace(0, 1, 5)[:, None]
+    return GMMRegressor(n_components=8).fit(X, X)
+
+
+def _gls_empty(tmp_path):
+    from sensors import GLSForceEstimator
+    return GLSForceEstimator().fit(np.zeros((0, 30)), np.zeros((0, 3)))
+
+
+def _nail_uncalibrated(tmp_path):
+    src = _build("sensor", name="nail_gls")
+    return src.measure("index", np.linspace(0, 1, 100), np.zeros((100, 3)), seed=0)
+
+
+CASES = [
+    # --- configs ------------------------------------------------------------------------------
+    ("unknown plugin", lambda tp: _build("sensor", name="nail_gsl"), ConfigError, "Did you mean 'nail_gls'"),
+    ("unknown robot", lambda tp: _build("robot", name="ur5"), ConfigError, "Known robot plugins: panda"),
+    ("mistyped key", lambda tp: _build("sensor", name="nail_gls", image_size=64), ConfigError,
+     "sensor.image_size: unknown parameter. Did you mean 'image_size_px'"),
+    ("negative mass", lambda tp: _task(**{"object.mass_kg": -0.2}), ConfigError, "task.object.mass_kg: got -0.2 kg"),
+    ("zero friction", lambda tp: _task(**{"object.lateral_friction": 0.0}), ConfigError,
+     "task.object.lateral_friction: got 0.0"),
+    ("water past the end", lambda tp: _task(**{"water.start_s": 15.0}), ConfigError,
+     "the pour ends at start_s + duration_s = 17 s, past the end of the hold"),
+    ("negative water", lambda tp: _task(**{"water.mass_kg": -0.1}), ConfigError, "task.water.mass_kg: got -0.1 kg"),
+    ("K < 1", lambda tp: _build("learner", name="gmm_gmr", n_components=0), ConfigError,
+     "learner.n_components: got 0, expected a value in [1, inf)"),
+    ("K unknown word", lambda tp: _build("learner", name="gmm_gmr", n_components="aic"), ConfigError,
+     "learner.n_components: got 'aic'"),
+    ("negative learning rate", lambda tp: _build("learner", name="hebbian", alpha=-0.1), ConfigError,
+     "learner.alpha: got -0.1"),
+    ("string for a rate", lambda tp: _build("robot", name="panda", physics_hz="fast"), ConfigError,
+     "robot.physics_hz: got 'fast' (str), expected float"),
+    ("hand rate not dividing arm rate", lambda tp: _build("robot", name="panda", hand_hz=30.0), ConfigError,
+     "robot.hand_hz: got 30 Hz"),
+    ("bool for an int", lambda tp: _build("sensor", name="nail_gls", image_size_px=True), ConfigError,
+     "sensor.image_size_px: got True (bool)"),
+    # --- API calls ------------------------------------------------------------------------------
+    ("NaN in a demonstration", lambda tp: _demo(nan=True), DataError, "force_n: non-finite value nan at index (1, 4, 2)"),
+    ("wrong pose shape", lambda tp: _demo(pose_shape=(2, 10, 5)), DataError, "pose: expected shape (2, 10, 6)"),
+    ("NaN command", lambda tp: RobotCommand(pose=[0.5, 0, np.nan, 0, 0, 0]), DataError,
+     "non-finite commands are rejected"),
+    ("negative grip command", lambda tp: RobotCommand(pose=np.zeros(6), grip_force_n=-1.0), DataError,
+     "grip_force_n: expected a finite force >= 0 N, got -1.0"),
+    ("NaN in GMR training data", _gmr_nan, ValueError, "NaN"),
+    ("K larger than the samples", _gmr_k_too_large, ValueError, "n_components"),
+    ("wrong input columns at predict", _predict_wrong_columns, ValueError, "2 features"),
+    ("empty calibration set", _gls_empty, ValueError, "empty calibration set"),
+    ("uncalibrated finger", _nail_uncalibrated, ForcelfdError, "finger 'index' is not calibrated"),
+    # --- files ----------------------------------------------------------------------------------
+    ("corrupt file", _corrupt, FileFormatError, "d.npz: corrupt or truncated"),
+    ("truncated file", _truncated, FileFormatError, "d.npz: corrupt or truncated"),
+    ("foreign file", _foreign, FileFormatError, "foreign.npz: not a forcelfd file"),
+    ("newer schema", _newer, FileFormatError, "written with schema 7, newer than this forcelfd reads"),
+    ("model file of another kind", _wrong_kind_model, FileFormatError, "holds a 'demonstration_set'"),
+]
+
+
+@pytest.mark.parametrize("what, call, error, needle", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_fails_clearly(tmp_path, what, call, error, needle):
+    with pytest.raises(error) as info:
+        call(tmp_path)
+    message = str(info.value)
+    assert needle in message, f"{what}: message does not name the problem: {message!r}"
+    assert len(message) < 1200 and "Traceback" not in message
+
+
+def test_table_covers_at_least_twenty_cases():
+    assert len(CASES) >= 20
