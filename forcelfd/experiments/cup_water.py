@@ -52,7 +52,7 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import TactileSensor, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig
 
-__all__ = ["CupWaterExperiment", "TrialRecord"]
+__all__ = ["CupWaterExperiment", "TrialRecord", "learn_from_trial"]
 
 log = logging.getLogger("forcelfd")
 
@@ -143,12 +143,7 @@ class CupWaterExperiment:
         base_seed = ctx.stream_seed("learning")
         for k in ctx.progress(range(self.max_trials), desc="learning trials", total=self.max_trials):
             rec = self._trial(robot, tactile, camera, task, base_seed + k, learner=None)
-            if nodes is None:
-                nodes = tactile.fit_nodes(rec["volts"])
-                saturated = tactile.saturated(rec["volts"]) if hasattr(tactile, "saturated") else None
-                learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
-                                         exclude=saturated)
-            learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
+            nodes = learn_from_trial(tactile, learner, rec, nodes)
             trials.append(rec)
             log.info("learning trial %d: pick-up at %.3f N, weight change %.3g", k + 1,
                      _pickup_force(rec), learner.weight_change_[-1])
@@ -358,6 +353,22 @@ class CupWaterExperiment:
             hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], _min_force_curve(hold, task),
             nodes.strain(volts)[:, learner.strain_idx_], nodes.pvdf(volts)[:, learner.pvdf_idx_],
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
+
+
+def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
+    """Learn from one recorded learning lift (section IV-B); returns the receptor nodes.
+
+    On the first trial (``nodes`` None) the node transform is fitted on it and the receptors are
+    selected (saturated ones excluded); then the trial is replayed through the networks. Replaying
+    the recorded trials of a run in order gives the same learner as the run.
+    """
+    if nodes is None:
+        nodes = tactile.fit_nodes(rec["volts"])
+        saturated = tactile.saturated(rec["volts"]) if hasattr(tactile, "saturated") else None
+        learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
+                                 exclude=saturated)
+    learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
+    return nodes
 
 
 def _build_camera(ctx: RunContext, node: Any):
