@@ -2,4 +2,9 @@
 
 Importing this package registers the built-in backends.
 """
-from robots import panda  # noqa: F401
+from robots._quiet import c_output_silenced
+
+with c_output_silenced():  # pybullet prints its build time on import
+    import pybullet  # noqa: F401
+
+from robots import panda  # noqa: F401, E402

@@ -22,6 +22,8 @@ import pybullet as p
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from robots._quiet import c_output_silenced
+
 from forcelfd.errors import ConfigError
 
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
@@ -57,7 +59,8 @@ class Scene:
 
 def connect(gui: bool) -> BulletClient:
     """A new physics client of its own (never the global default connection)."""
-    return BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+    with c_output_silenced():  # the C library prints argv on connect
+        return BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
 
 
 def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: int, task,
