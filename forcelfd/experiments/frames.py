@@ -13,7 +13,7 @@ import numpy as np
 
 from forcelfd.types import Trajectory, as_array
 
-__all__ = ["rot_z", "demo_to_robot"]
+__all__ = ["rot_z", "demo_to_robot", "soft_floor"]
 
 
 def rot_z(yaw_rad: float) -> np.ndarray:
@@ -22,8 +22,20 @@ def rot_z(yaw_rad: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def soft_floor(z: np.ndarray, floor: float, band: float) -> np.ndarray:
+    """``z`` kept above ``floor``: unchanged above ``floor + band``, below it an exponential approach.
+
+    ``f(z) = floor + band * exp((z - floor - band) / band)`` there, which joins ``z`` with equal
+    value and slope at ``floor + band`` and never reaches ``floor``: a smooth, monotone landing.
+    """
+    if band <= 0:
+        return np.maximum(z, floor)
+    top = floor + band
+    return np.where(z >= top, z, floor + band * np.exp((np.minimum(z, top) - top) / band))
+
+
 def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_rad: float = 0.0,
-                  z_min_m: float | None = None) -> Trajectory:
+                  z_min_m: float | None = None, landing_m: float = 0.005) -> Trajectory:
     """``traj`` (demonstrator frame, relative to the cup's base) in the robot's world frame.
 
     Parameters
@@ -39,7 +51,10 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
     z_min_m : float, optional
         Lowest gripper height (m): the table is a hard constraint of the robot's world, so a
         regression that dips below the grasp height (GMR blends components) would push the cup
-        into the table; such samples are raised to it.
+        into the table. Heights within ``landing_m`` of it are bent smoothly onto it
+        (:func:`soft_floor`), so the cup sets down gently instead of hitting a clamp at speed.
+    landing_m : float
+        Width of that landing band (m).
 
     Returns
     -------
@@ -55,7 +70,7 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
     pose[:, 3:] = rpy0
     pose[:, 5] += traj.pose[:, 5] - traj.pose[0, 5] + frame_yaw_rad
     if z_min_m is not None:
-        pose[:, 2] = np.maximum(pose[:, 2], z_min_m)
+        pose[:, 2] = soft_floor(pose[:, 2], z_min_m, landing_m)
     # position covariance rotates with the frame; orientation covariance keeps its yaw variance
     Rp = np.eye(6)
     Rp[:3, :3] = R

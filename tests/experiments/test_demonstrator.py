@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from forcelfd.experiments.demonstrator import PHASES, DemonstratorConfig, min_jerk, perform, track_poses
-from forcelfd.experiments.frames import demo_to_robot, rot_z
+from forcelfd.experiments.frames import demo_to_robot, rot_z, soft_floor
 from forcelfd.task import ObjectConfig, TaskConfig
 from forcelfd.types import Trajectory
 
@@ -81,3 +81,13 @@ def test_frame_mapping_on_known_poses():
     np.testing.assert_array_equal(out.force_n, force)
     np.testing.assert_allclose(out.pose_cov[0, 1, 1], 1e-4)  # x variance became y variance
     np.testing.assert_allclose(rot_z(0.3) @ rot_z(-0.3), np.eye(3), atol=1e-15)
+
+
+def test_soft_floor_is_smooth_monotone_and_above_the_floor():
+    z = np.linspace(-0.05, 0.05, 2001)
+    f = soft_floor(z, 0.0, 0.005)
+    assert np.all(f > 0.0) and np.all(np.diff(f) > 0)
+    np.testing.assert_array_equal(f[z >= 0.005], z[z >= 0.005])
+    slope = np.gradient(f, z)
+    assert np.max(np.abs(np.diff(slope))) < 0.01  # no kink at the band's edge
+    np.testing.assert_array_equal(soft_floor(z, 0.0, 0.0), np.maximum(z, 0.0))
