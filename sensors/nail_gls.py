@@ -22,6 +22,10 @@ Usage::
     report = src.calibrate(fingers=("index", "thumb"), seed=0)
     m = src.measure("index", t_s, force_n, seed=1)      # -> ForceMeasurement at 30 fps
     src.save(run_dir / "data")                          # per-finger gls_estimator files
+
+A real camera and force sensor take the simulator's place through :mod:`sensors.nail_recording`:
+``calibrate_recorded(sessions, finger)`` fits the same pipeline and GLS model on recorded video
+and force-log sessions, and ``estimate_frames(finger, frames, t_s)`` turns new frames into force.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from forcelfd.types import as_array
 from sensors.gls import GLSForceEstimator
 from sensors.nail_camera import (FingerModel, Illumination, SensorModel, asymmetric_lag, exposure_average,
                                  finger_seed, frame_times, make_finger, pose_track, render_frames)
-from sensors.nail_pipeline import NailPipeline
+from sensors.nail_pipeline import NailPipeline, check_frames
 
 __all__ = ["NailGLSSource", "NotCalibratedError", "calibration_trajectory", "force_metrics"]
 
@@ -95,21 +99,51 @@ def _force_controller(t_s: np.ndarray, command_n: np.ndarray, tau_s: float, erro
 
 
 def force_metrics(true_n: np.ndarray, est_n: np.ndarray, valid: np.ndarray | None = None) -> dict:
-    """RMS error (N), error as % of each axis' range, per axis and overall, over valid frames."""
+    """RMS error (N), error as % of each axis' range, per axis and overall, over valid frames.
+
+    Forces are ``(n, 3)`` (normal, shear x, shear y) or ``(n, 1)`` (normal only: the shear keys
+    are None and ``rms_n`` is the normal RMS).
+    """
     true_n, est_n = np.asarray(true_n, float), np.asarray(est_n, float)
     ok = np.all(np.isfinite(est_n), axis=1) if valid is None else np.asarray(valid, bool)
     if not np.any(ok):
         return {"rms_n": None, "n_frames": 0}
+    d = true_n.shape[1]
+    true_n, est_n = _pad_axes(true_n, 0.0), _pad_axes(est_n, 0.0)
     err = est_n[ok] - true_n[ok]
     rms = np.sqrt(np.mean(err ** 2, axis=0))
     span = np.ptp(true_n[ok], axis=0)
     out = {"rms_n": float(np.sqrt(np.mean(err ** 2))), "n_frames": int(ok.sum()),
            "n_invalid": int((~ok).sum())}
     for j, ax in enumerate(AXES):
-        out[f"rms_{ax}_n"] = float(rms[j])
-        out[f"range_{ax}_n"] = float(span[j])
-        out[f"rms_{ax}_pct_range"] = float(100 * rms[j] / span[j]) if span[j] > 0 else None
+        out[f"rms_{ax}_n"] = float(rms[j]) if j < d else None
+        out[f"range_{ax}_n"] = float(span[j]) if j < d else None
+        out[f"rms_{ax}_pct_range"] = float(100 * rms[j] / span[j]) if j < d and span[j] > 0 else None
+    if d < len(AXES):
+        out["rms_n"] = out["rms_normal_n"]
     out["rms_pct_range"] = float(100 * out["rms_n"] / max(span[0], 1e-12))
+    return out
+
+
+def _pad_axes(force_n: np.ndarray, fill: float) -> np.ndarray:
+    """Forces ``(n, d)`` as ``(n, 3)``: missing shear columns (a normal-only model) set to ``fill``."""
+    force_n = np.asarray(force_n, dtype=float)
+    if force_n.shape[1] == len(AXES):
+        return force_n.copy()
+    out = np.full((force_n.shape[0], len(AXES)), fill)
+    out[:, :force_n.shape[1]] = force_n
+    return out
+
+
+def _pad_cov(cov: np.ndarray) -> np.ndarray:
+    """Covariances ``(n, d, d)`` as ``(n, 3, 3)``: unmeasured axes get infinite variance."""
+    d = cov.shape[1]
+    if d == len(AXES):
+        return cov
+    out = np.zeros((cov.shape[0], len(AXES), len(AXES)))
+    out[:, :d, :d] = cov
+    idx = np.arange(d, len(AXES))
+    out[:, idx, idx] = np.inf
     return out
 
 
@@ -195,6 +229,7 @@ class NailGLSSource:
         self.calibration_: dict[str, dict[str, Any]] = {}
         self.report_: dict[str, Any] = {}
         self.subject_seed_: int | None = None
+        self.recorded_: dict[str, dict[str, Any]] = {}
 
     # --- parts -------------------------------------------------------------------------------
 
@@ -233,10 +268,15 @@ class NailGLSSource:
                 "scale": self.demo_jitter_scale, "corr_s": self.jitter_corr_s}
 
     def _camera(self, finger: FingerModel, t_s: np.ndarray, force_n: np.ndarray, rng: np.random.Generator,
-                station: str, *, occlusions: bool = False) -> dict[str, np.ndarray]:
-        """Frames of ``finger`` while the true force is ``force_n`` (T, 3) at ``t_s``: the camera's view."""
+                station: str, *, occlusions: bool = False,
+                frame_t_s: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Frames of ``finger`` while the true force is ``force_n`` (T, 3) at ``t_s``: the camera's view.
+
+        The frames are taken at ``fps`` from the start of ``t_s``, or at the mid-exposure times
+        ``frame_t_s`` (s) when given.
+        """
         effective = asymmetric_lag(t_s, force_n, self.tau_load_s, self.tau_unload_s)
-        tf = frame_times(t_s, self.fps, self.exposure_s)
+        tf = frame_times(t_s, self.fps, self.exposure_s) if frame_t_s is None else np.asarray(frame_t_s, float)
         if tf.size == 0:
             raise DataError(f"the force trace lasts {t_s[-1] - t_s[0]:.4g} s, shorter than one camera exposure "
                             f"({self.exposure_s} s)")
@@ -270,16 +310,27 @@ class NailGLSSource:
 
     # --- calibration -------------------------------------------------------------------------
 
+    def station_force(self, rng: np.random.Generator,
+                      duration_s: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One set's force at the calibration station: ``(t_s, applied_n, reading_n)``.
+
+        The commanded trajectory (:func:`calibration_trajectory`) through the force controller is
+        the force applied ``(T, 3)`` (N); the force sensor's reading adds its noise. Sampled at
+        ``force_rate_hz`` for ``duration_s`` (default ``calib_duration_s``).
+        """
+        t, command = calibration_trajectory(self.calib_duration_s if duration_s is None else duration_s,
+                                            self.force_rate_hz, rng, max_normal_n=self.calib_max_normal_n,
+                                            friction=self.calib_friction, sweeps=self.calib_sweeps,
+                                            turns=self.calib_turns, step_s=self.calib_step_s)
+        applied = _force_controller(t, command, self.control_tau_s, self.control_error_n, rng)
+        return t, applied, applied + self.force_noise_n * rng.standard_normal(applied.shape)
+
     def calibration_set(self, finger: FingerModel, seed: int, index: int) -> dict[str, np.ndarray]:
         """Record one calibration set of ``finger``: frames, synchronised force labels, truth."""
         rng = np.random.default_rng(finger_seed(seed, finger.name, f"calib{index}"))
-        t, command = calibration_trajectory(self.calib_duration_s, self.force_rate_hz, rng,
-                                            max_normal_n=self.calib_max_normal_n, friction=self.calib_friction,
-                                            sweeps=self.calib_sweeps, turns=self.calib_turns,
-                                            step_s=self.calib_step_s)
-        applied = _force_controller(t, command, self.control_tau_s, self.control_error_n, rng)
-        reading = applied + self.force_noise_n * rng.standard_normal(applied.shape)
+        t, applied, reading = self.station_force(rng)
         cam = self._camera(finger, t, applied, rng, "calib")
+        cam["force_t_s"], cam["force_reading_n"] = t, reading
         cam["label_n"] = exposure_average(t, reading, cam["t_s"], self.exposure_s)
         cam["true_n"] = exposure_average(t, applied, cam["t_s"], self.exposure_s)
         if self.lag_compensation:   # the force the colour follows, by the model to be inverted
@@ -307,23 +358,10 @@ class NailGLSSource:
             finger = self._finger(name, seed)
             sets = [self.calibration_set(finger, seed, k) for k in range(self.calib_n_sets)]
             train, held = sets[:-1], sets[-1]
-            pipe = self._pipeline()
-            fitted = pipe.fit_transform(np.concatenate([s["frames"] for s in train]))
-            bounds = np.cumsum([0] + [s["t_s"].size for s in train])
-            for k, s in enumerate(train):
-                part = slice(bounds[k], bounds[k + 1])
-                s["h"], s["valid"] = fitted.h[part], fitted.valid[part]
-            res = pipe.transform(held["frames"])
-            held["h"], held["valid"] = res.h, res.valid
-            H = np.concatenate([s["h"][s["valid"]] for s in train])
-            F = np.concatenate([s["fit_n"][s["valid"]] for s in train])
-            if H.shape[0] == 0:
-                raise DataError(f"calibration of {name!r}: no valid frame in the training sets")
-            est = self._estimator().fit(H, F)
-            est_val = est.predict(held["h"], t_s=held["t_s"])
+            pipe, est, est_val = self._fit_sets(name, train, held)
             m = force_metrics(held["label_n"], est_val, held["valid"])
-            m["n_train_frames"] = int(H.shape[0])
-            m["n_features"] = int(H.shape[1])
+            m["n_train_frames"] = int(sum(s["valid"].sum() for s in train))
+            m["n_features"] = int(est.n_features_in_)
             m["rms_vs_applied_n"] = force_metrics(held["true_n"], est_val, held["valid"])["rms_n"]
             if self.oracle:
                 for kind, oracle in self._oracle(finger, pipe, train).items():
@@ -334,11 +372,146 @@ class NailGLSSource:
                 m["rms_over_oracle"] = m["rms_n"] / m["oracle_rms_n"] if m["oracle_rms_n"] else None
             per_finger[name] = m
             self.fingers_[name], self.pipelines_[name], self.estimators_[name] = finger, pipe, est
+            self.recorded_.pop(name, None)
             self.calibration_[name] = {"t_s": held["t_s"], "true_n": held["label_n"], "estimated_n": est_val,
                                        "valid": held["valid"], "frame": held["frames"][len(held["t_s"]) // 2]}
         self.subject_seed_ = seed
         self.report_ = self._summarise(per_finger)
         return self.report_
+
+    def _fit_sets(self, name: str, train: list[dict], held: dict
+                  ) -> tuple[NailPipeline, GLSForceEstimator, np.ndarray]:
+        """Fit the pipeline's reference and the GLS model on ``train``, estimate ``held``'s force.
+
+        Each set holds ``frames``, ``t_s`` and ``fit_n`` (the force the model is fitted to); the
+        colour vectors ``h`` and ``valid`` are added to every set. Returns the pipeline, the
+        estimator and the held-out estimate ``(M, d)`` (N).
+        """
+        pipe = self._pipeline()
+        fitted = pipe.fit_transform(np.concatenate([s["frames"] for s in train]))
+        bounds = np.cumsum([0] + [s["t_s"].size for s in train])
+        for k, s in enumerate(train):
+            part = slice(bounds[k], bounds[k + 1])
+            s["h"], s["valid"] = fitted.h[part], fitted.valid[part]
+        res = pipe.transform(held["frames"])
+        held["h"], held["valid"], held["reason"] = res.h, res.valid, res.reason
+        H = np.concatenate([s["h"][s["valid"]] for s in train])
+        F = np.concatenate([s["fit_n"][s["valid"]] for s in train])
+        if H.shape[0] == 0:
+            raise DataError(f"calibration of {name!r}: no valid frame in the training sets")
+        est = self._estimator().fit(H, F)
+        return pipe, est, est.predict(held["h"], t_s=held["t_s"])
+
+    # --- recorded sessions -------------------------------------------------------------------
+
+    def calibrate_recorded(self, sessions: Sequence[Any], finger: str = "index", validate: int | str = -1) -> dict:
+        """Calibrate ``finger`` on recorded sessions, as :meth:`calibrate` does on simulated sets.
+
+        Parameters
+        ----------
+        sessions : sequence of :class:`sensors.nail_recording.RecordedSession`
+            At least two sessions of the one finger: video frames (``image_size_px`` square)
+            with mid-exposure time stamps and a force log (N) on the same clock.
+        finger : str
+            The finger's name (the model is saved as ``gls_<finger>.npz``).
+        validate : int or str
+            The held-out session (index or name; default the last): the model is fitted on the
+            others and validated on it.
+
+        Each frame's force label is the log's mean over the frame's exposure (``exposure_s``
+        centred on its time stamp); frames whose exposure the log does not cover are left out.
+        With ``lag_compensation`` the model is fitted to the lagged force, as in :meth:`calibrate`.
+        A log of the normal force alone gives a normal-only model (shear 0 with infinite variance
+        in estimates). Returns the report of :meth:`calibrate` (no oracle: there is no true model)
+        with, per finger, ``train_rms_n``, ``axes`` and ``sessions`` (per session: role, frames,
+        synchronised and valid frames, force-log rate, where the frame times came from).
+        """
+        from sensors.nail_recording import synchronise
+
+        name = self._check_fingers((finger,))[0]
+        sessions = list(sessions)
+        if len(sessions) < 2:
+            raise DataError(f"calibrate_recorded: got {len(sessions)} session(s) of {name!r}; need at least 2 "
+                            f"(the model is fitted on all but one and validated on the held-out one)")
+        names = [s.name for s in sessions]
+        held_at = self._session_index(names, validate)
+        tau = self._estimator().lag_tau_s
+        sets = [synchronise(s, self.exposure_s, lag_tau_s=tau) for s in sessions]
+        for s, sess in zip(sets, sessions):
+            if s["frames"].shape[1] != self.image_size_px:
+                raise DataError(f"session {sess.name!r}: frames of {s['frames'].shape[1]} px, but image_size_px is "
+                                f"{self.image_size_px}; read the video with size_px={self.image_size_px}")
+        n_axes = min(s["label_n"].shape[1] for s in sets)
+        for s in sets:
+            s["label_n"], s["fit_n"] = s["label_n"][:, :n_axes], s["fit_n"][:, :n_axes]
+        held = sets[held_at]
+        train = [s for k, s in enumerate(sets) if k != held_at]
+        pipe, est, est_val = self._fit_sets(name, train, held)
+        m = force_metrics(held["label_n"], est_val, held["valid"])
+        train_est = np.concatenate([est.predict(s["h"], t_s=s["t_s"]) for s in train])
+        m["train_rms_n"] = force_metrics(np.concatenate([s["label_n"] for s in train]), train_est,
+                                         np.concatenate([s["valid"] for s in train]))["rms_n"]
+        m["n_train_frames"] = int(sum(s["valid"].sum() for s in train))
+        m["n_features"] = int(est.n_features_in_)
+        m["axes"] = list(AXES[:n_axes])
+        m["validate_session"] = names[held_at]
+        m["sessions"] = [{"name": sess.name, "role": "validate" if k == held_at else "train",
+                          "video": str(sess.video.source), "force_log": str(sess.force.source),
+                          "time_source": sess.video.time_source, "n_frames": int(sess.video.t_s.size),
+                          "n_synchronised": int(s["t_s"].size), "n_valid": int(s["valid"].sum()),
+                          "force_rate_hz": float(sess.force.rate_hz), "force_axes": int(sess.force.force_n.shape[1])}
+                         for k, (sess, s) in enumerate(zip(sessions, sets))]
+        self.pipelines_[name], self.estimators_[name] = pipe, est
+        self.fingers_.pop(name, None)
+        self.recorded_[name] = {"sessions": names, "validate_session": names[held_at], "axes": m["axes"]}
+        self.calibration_[name] = {"t_s": held["t_s"], "true_n": _pad_axes(held["label_n"], np.nan),
+                                   "estimated_n": _pad_axes(est_val, np.nan), "valid": held["valid"],
+                                   "frame": held["frames"][len(held["t_s"]) // 2]}
+        per_finger = {k: v for k, v in self.report_.get("fingers", {}).items() if k in self.estimators_}
+        per_finger[name] = m
+        self.report_ = self._summarise(per_finger)
+        return self.report_
+
+    @staticmethod
+    def _session_index(names: list[str], validate: int | str) -> int:
+        if isinstance(validate, str) and not validate.lstrip("-").isdigit():
+            if validate not in names:
+                raise DataError(f"validate: no session named {validate!r}; sessions: {', '.join(names)}")
+            return names.index(validate)
+        k = int(validate)
+        if not -len(names) <= k < len(names):
+            raise DataError(f"validate: session index {k} out of range for {len(names)} sessions")
+        return k % len(names)
+
+    def estimate_frames(self, finger: str, frames: np.ndarray, t_s: np.ndarray) -> ForceMeasurement:
+        """Force of ``finger`` from camera frames ``(N, S, S, 3)`` uint8 BGR taken at ``t_s`` (N,) s.
+
+        ``S`` is ``image_size_px``. Invalid frames give NaN (with their reason); a normal-only
+        model gives shear 0 with infinite variance.
+        """
+        self._check_calibrated(finger)
+        frames = check_frames(frames)
+        if frames.shape[1] != self.image_size_px:
+            raise DataError(f"estimate_frames: frames of {frames.shape[1]} px, expected image_size_px = "
+                            f"{self.image_size_px} (the size the model was calibrated at)")
+        t = as_array("estimate_frames: t_s", t_s, (frames.shape[0],))
+        if t.size > 1 and np.any(np.diff(t) <= 0):
+            raise DataError("estimate_frames: frame times t_s must increase strictly")
+        return self._estimate(finger, frames, t)
+
+    def _estimate(self, finger: str, frames: np.ndarray, t_s: np.ndarray) -> ForceMeasurement:
+        res = self.pipelines_[finger].transform(frames)
+        est, cov = self.estimators_[finger].predict(res.h, return_cov=True, t_s=t_s)
+        est, cov = _pad_axes(est, 0.0), _pad_cov(cov)
+        est[~res.valid] = np.nan
+        cov[~res.valid] = np.nan
+        return ForceMeasurement(t_s=t_s, force_n=est, valid=res.valid, reason=res.reason, force_cov=cov)
+
+    def _check_calibrated(self, finger: str) -> None:
+        if finger not in self.estimators_:
+            known = ", ".join(sorted(self.estimators_)) or "none"
+            raise NotCalibratedError(f"finger {finger!r} is not calibrated (calibrated: {known}); call "
+                                     f"calibrate(fingers=[...], seed=...) or load(folder) first")
 
     def _oracle(self, finger: FingerModel, pipe: NailPipeline, train: list[dict],
                 stride: int = 2) -> dict[str, GLSForceEstimator]:
@@ -425,21 +598,49 @@ class NailGLSSource:
             At the camera's frame times (``fps``): GLS estimate (NaN where the frame is invalid),
             validity, reasons and the GLS covariance ``(B' Sigma^-1 B)^-1``.
         """
-        if finger not in self.estimators_:
-            known = ", ".join(sorted(self.estimators_)) or "none"
-            raise NotCalibratedError(f"finger {finger!r} is not calibrated (calibrated: {known}); call "
-                                     f"calibrate(fingers=[...], seed=...) or load(folder) first")
+        self._check_calibrated(finger)
+        if finger not in self.fingers_:
+            raise NotCalibratedError(f"finger {finger!r} was calibrated on recorded sessions: there is no "
+                                     f"simulated finger to measure; estimate from its frames with "
+                                     f"estimate_frames(finger, frames, t_s)")
         t = as_array("measure: t_s", t_s, (None,))
         if t.size < 2 or np.any(np.diff(t) <= 0):
             raise DataError(f"measure: t_s must hold at least 2 strictly increasing times, got {t.size} samples")
         f = as_array("measure: force_n", force_n, (t.size, 3))
         rng = np.random.default_rng(finger_seed(seed, finger, "demo"))
         cam = self._camera(self.fingers_[finger], t, f, rng, "demo", occlusions=True)
-        res = self.pipelines_[finger].transform(cam["frames"])
-        est, cov = self.estimators_[finger].predict(res.h, return_cov=True, t_s=cam["t_s"])
-        est[~res.valid] = np.nan
-        cov[~res.valid] = np.nan
-        return ForceMeasurement(t_s=cam["t_s"], force_n=est, valid=res.valid, reason=res.reason, force_cov=cov)
+        return self._estimate(finger, cam["frames"], cam["t_s"])
+
+    def simulate_frames(self, finger: str, t_s: np.ndarray, force_n: np.ndarray, frame_t_s: np.ndarray, *,
+                        seed: int, subject_seed: int = 0, station: Literal["calib", "demo"] = "calib",
+                        occlusions: bool = False) -> dict[str, np.ndarray]:
+        """The simulated nail camera's frames of ``finger`` (of subject ``subject_seed``) at given times.
+
+        Parameters
+        ----------
+        t_s, force_n : ndarray (T,), (T, 3)
+            The true force (N) on a fine time grid (s), strictly increasing.
+        frame_t_s : ndarray (N,)
+            Mid-exposure time (s) of each frame; every exposure must lie inside ``t_s``.
+        seed : int
+            Seeds the camera noise and pose jitter.
+
+        Returns ``t_s`` (N,), ``frames`` (N, S, S, 3) uint8 BGR and ``effective_n`` (N, 3), the
+        lagged, exposure-averaged force the tissue showed.
+        """
+        t = as_array("simulate_frames: t_s", t_s, (None,))
+        if t.size < 2 or np.any(np.diff(t) <= 0):
+            raise DataError("simulate_frames: t_s must hold at least 2 strictly increasing times")
+        f = as_array("simulate_frames: force_n", force_n, (t.size, 3))
+        tf = as_array("simulate_frames: frame_t_s", frame_t_s, (None,))
+        half = self.exposure_s / 2
+        if tf.size == 0 or np.any(np.diff(tf) <= 0) or tf[0] - half < t[0] or tf[-1] + half > t[-1]:
+            raise DataError(f"simulate_frames: frame_t_s must increase strictly with every exposure inside "
+                            f"[{t[0]}, {t[-1]}] s")
+        rng = np.random.default_rng(finger_seed(seed, finger, f"frames-{station}"))
+        cam = self._camera(self._finger(finger, subject_seed), t, f, rng, station, occlusions=occlusions,
+                           frame_t_s=tf)
+        return {"t_s": cam["t_s"], "frames": cam["frames"], "effective_n": cam["effective_n"]}
 
     def segmentation_steps(self, finger: str, frame: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Pipeline steps on one frame (default: a held-out calibration frame), for figure 5."""
@@ -468,8 +669,10 @@ class NailGLSSource:
             extras = {f"pipeline.{k}": v for k, v in self.pipelines_[name].state().items()}
             cal = self.calibration_.get(name, {})
             extras.update({f"validation.{k}": v for k, v in cal.items()})
-            meta = {"finger": name, "subject_seed": self.subject_seed_, "source": "nail_gls",
-                    "config": self._fingerprint(), "report": self.report_.get("fingers", {}).get(name, {})}
+            recorded = self.recorded_.get(name)
+            meta = {"finger": name, "subject_seed": None if recorded else self.subject_seed_, "source": "nail_gls",
+                    "config": self._fingerprint(), "report": self.report_.get("fingers", {}).get(name, {}),
+                    "recorded": recorded}
             paths.append(est.save(Path(folder) / f"gls_{name}.npz", extras=extras, meta=meta))
         return paths
 
@@ -484,17 +687,24 @@ class NailGLSSource:
             if meta.get("config") != self._fingerprint():
                 raise FileFormatError(f"{path}: saved with other camera/pipeline parameters "
                                       f"({meta.get('config')}); recalibrate")
-            seed = int(meta["subject_seed"])
+            recorded = meta.get("recorded")
             pipe = self._pipeline().set_state({k[9:]: v for k, v in extras.items() if k.startswith("pipeline.")})
             if pipe.n_features != est.n_features_in_:
                 raise FileFormatError(f"{path}: pipeline regions and GLS model disagree in size")
             est.set_params(**{k: v for k, v in self._estimator().get_params().items() if k.startswith("lag")})
-            self.fingers_[name], self.pipelines_[name], self.estimators_[name] = self._finger(name, seed), pipe, est
+            self.pipelines_[name], self.estimators_[name] = pipe, est
             self.calibration_[name] = {k[11:]: v for k, v in extras.items() if k.startswith("validation.")}
+            per_finger[name] = meta.get("report", {})
+            if recorded:                      # calibrated on recordings: no simulated finger
+                self.fingers_.pop(name, None)
+                self.recorded_[name] = dict(recorded)
+                continue
+            seed = int(meta["subject_seed"])
+            self.fingers_[name] = self._finger(name, seed)
+            self.recorded_.pop(name, None)
             if self.subject_seed_ not in (None, seed):
                 raise FileFormatError(f"{path}: finger of subject seed {seed}, others loaded are of "
                                       f"{self.subject_seed_}")
             self.subject_seed_ = seed
-            per_finger[name] = meta.get("report", {})
         self.report_ = self._summarise(per_finger) if all(per_finger.values()) else {"fingers": per_finger}
         return self.report_
