@@ -32,6 +32,8 @@ __all__ = ["atomic_write", "write_json", "save_arrays", "load_arrays", "save", "
 FORMAT_NAME = "forcelfd"
 SCHEMA_VERSION = 1
 _HEADER = ("__format__", "__kind__", "__schema__", "__meta__")
+_UMASK = os.umask(0)
+os.umask(_UMASK)  # read once: temporary files are created 0600, the result gets the usual mode
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
@@ -44,6 +46,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
             write(f)
             f.flush()
             os.fsync(f.fileno())
+            with contextlib.suppress(OSError, AttributeError):  # not on every platform
+                os.fchmod(f.fileno(), 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

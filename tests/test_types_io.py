@@ -159,3 +159,13 @@ def test_write_json_is_atomic_and_strict(tmp_path):
     with pytest.raises(ValueError):
         io.write_json(path, {"a": float("nan")})
     assert json.loads(path.read_text()) == {"a": 1.5}
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    path = io.write_json(tmp_path / "metrics.json", {"a": 1})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
