@@ -11,7 +11,8 @@ regression on time. This plugin does that with :class:`learners.GMMRegressor`:
    uniform samples, so each trial weighs the same whatever its length or rate;
 3. optionally (``align: dtw``) trials are warped onto a reference trial by dynamic time
    warping, which removes their differences in timing;
-4. the mixture is fitted on the stacked ``[t, pose, force]`` samples and
+4. the mixture is fitted on the stacked ``[t, pose, force]`` samples (with ``n_components="cv"``
+   ``K`` is chosen by leaving one trial out at a time, see :class:`learners.GMMRegressor`) and
    :meth:`GMMGMRLearner.generate` returns the GMR mean and covariances as a
    :class:`forcelfd.types.Trajectory`.
 """
@@ -120,9 +121,11 @@ def dtw_warp(ref: np.ndarray, seq: np.ndarray, ref_feat: np.ndarray, seq_feat: n
 class GMMGMRLearner:
     """GMM/GMR learner: desired fingertip pose and force over time from demonstrations (Lin et al. II-C)."""
 
-    n_components: int | Literal["bic"] = param(
-        4, ge=1, doc="Gaussians K (Lin et al.: 4 = grasp, lift, place, release), or 'bic' to choose in bic_range")
-    bic_range: list[int] = param([1, 10], ge=1, doc="inclusive [lo, hi] range of K tried with n_components=bic")
+    n_components: int | Literal["bic", "cv"] = param(
+        4, ge=1, doc="Gaussians K (Lin et al.: 4 = grasp, lift, place, release), or 'bic' or 'cv' (held-out "
+        "trials) to choose in bic_range")
+    bic_range: list[int] = param([1, 10], ge=1, doc="inclusive [lo, hi] range of K tried with n_components=bic "
+                                 "or cv")
     init: Literal["time", "kmeans", "random"] = param(
         "time", doc="EM init: equal time segments (components follow the phases), kmeans or random")
     align: Literal["none", "dtw"] = param("none", doc="time alignment of the trials before fitting")
@@ -139,8 +142,8 @@ class GMMGMRLearner:
 
     def __post_init__(self) -> None:
         k = self.n_components
-        if isinstance(k, bool) or not (k == "bic" or (isinstance(k, int) and k >= 1)):
-            raise ConfigError(f"learner.n_components: got {k!r}, expected an int in [1, inf) or 'bic'")
+        if isinstance(k, bool) or not (k in ("bic", "cv") or (isinstance(k, int) and k >= 1)):
+            raise ConfigError(f"learner.n_components: got {k!r}, expected an int in [1, inf), 'bic' or 'cv'")
         r = list(self.bic_range)
         if len(r) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in r) or not 1 <= r[0] <= r[1]:
             raise ConfigError(f"learner.bic_range: got {self.bic_range!r}, expected [lo, hi] with 1 <= lo <= hi")
@@ -165,7 +168,11 @@ class GMMGMRLearner:
             trials, reference = self._aligned(trials)
         X = np.concatenate([t for t, _ in trials])[:, None]
         Y = np.vstack([y for _, y in trials])
-        self.regressor_ = self.regressor().fit(X, Y)
+        groups = np.repeat(np.arange(len(trials)), [t.size for t, _ in trials])
+        if self.n_components == "cv" and len(trials) < 2:
+            raise DataError(f"gmm_gmr: n_components=cv leaves one trial out at a time and needs at least 2 "
+                            f"trials, got {len(trials)}")
+        self.regressor_ = self.regressor().fit(X, Y, groups=groups)
         self.trials_ = trials
         self.duration_s_ = float(np.mean([t[-1] for t, _ in trials]))
         self.fingers_ = list(demo_set.fingers)

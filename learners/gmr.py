@@ -44,6 +44,7 @@ _CHUNK = 8192  # queries per block: keeps the (K, chunk) temporaries in cache
 _SCALAR_FAR = 1e100  # |x - x_mean| beyond which a single query takes the guarded batch path
 _DENSITY_FLOOR = 1e-280  # below it, responsibilities are normalised by log-sum-exp (no denormals)
 _INIT_REG_FLOOR = 1e-6  # added to the initial segment covariances even when reg_covar = 0
+_CV_ATTRIBUTES = ("cv_candidates_", "cv_error_", "cv_error_se_", "cv_fold_error_")
 
 
 @dataclass(frozen=True)
@@ -332,10 +333,11 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    n_components : int or "bic", default=4
+    n_components : int, "bic" or "cv", default=4
         Number of Gaussians ``K`` (Lin et al. use 4 for pick-and-place: grasp, lift, place,
         release), or ``"bic"`` to choose ``K`` in ``bic_range`` by the Bayesian information
-        criterion.
+        criterion, or ``"cv"`` to choose it by leave-one-demonstration-out reproduction error
+        (needs ``groups`` in :meth:`fit`; see Notes).
     init : {"time", "kmeans", "random"}, default="time"
         Initialisation of EM. ``"time"``: the range of the first input column is cut into
         ``K`` equal-width segments and each component starts at the mean and covariance of
@@ -343,8 +345,8 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         segment holds fewer than 2 samples, equal-count segments are used instead).
         ``"kmeans"`` and ``"random"``: those of :class:`~sklearn.mixture.GaussianMixture`.
     bic_range : tuple of int, default=(1, 10)
-        Inclusive range of ``K`` searched when ``n_components="bic"`` (capped at the number
-        of samples).
+        Inclusive range of ``K`` searched when ``n_components="bic"`` or ``"cv"`` (capped at
+        the number of samples, with ``"cv"`` at the smallest training fold).
     reg_covar : float, default=1e-4
         Added to the diagonal of each covariance of the *standardised* data (every column of
         ``[X, Y]`` is scaled to zero mean and unit variance before EM; constant columns are
@@ -376,6 +378,11 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     n_outputs_ : int
     bic_candidates_, bic_ : ndarray
         The ``K`` tried and their BIC (only with ``n_components="bic"``).
+    cv_candidates_, cv_error_, cv_error_se_ : ndarray
+        With ``n_components="cv"``: the ``K`` tried, their held-out reproduction error (the RMS of
+        the standardised outputs, averaged over the held-out demonstrations) and its standard error.
+    cv_fold_error_ : ndarray, shape (len(cv_candidates_), n_groups)
+        The error of each ``K`` on each held-out demonstration (groups in sorted order).
 
     Notes
     -----
@@ -386,6 +393,19 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     ``y`` gives 1-D predictions; covariances are then of shape ``(n, 1, 1)``. Predictions
     are returned as (transposed) views of query-last buffers, so they need not be
     C-contiguous.
+
+    ``n_components="cv"``: samples of one demonstration are strongly correlated, so BIC, which
+    counts every sample as independent evidence, keeps rewarding more components on trajectory
+    data (on LASA it often picks the largest ``K`` offered) without better reproduction. ``"cv"``
+    holds out one demonstration (one value of ``groups``) at a time, fits each ``K`` of
+    ``bic_range`` on the others and measures how well GMR reproduces the held-out one from its
+    inputs: the RMS over its samples of the outputs' error divided by each output column's standard
+    deviation (so that m, rad and N weigh alike), averaged over the held-out demonstrations. ``K``
+    is the smallest whose error is within one standard error of the least (the one-standard-error
+    rule: a simpler model that is as good within the fold-to-fold noise), and the final mixture
+    is refitted on all demonstrations. Reproduction error rather than held-out likelihood: it is
+    what the robot executes (the GMR mean), and it does not reward covariances that merely
+    absorb the demonstrations' differences.
 
     Queries far outside the data never give NaN or inf: where the component densities
     underflow (below 1e-280 in total) or overflow, responsibilities are computed by
@@ -408,7 +428,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     # ---------------------------------------------------------------------------------- fit
 
-    def fit(self, X, Y):
+    def fit(self, X, Y, groups=None):
         """Fit the joint mixture on ``[X, Y]``.
 
         Parameters
@@ -416,12 +436,17 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         X : array-like, shape (n_samples, n_features_in)
             Inputs (the first column drives ``init="time"``).
         Y : array-like, shape (n_samples, n_outputs) or (n_samples,)
+        groups : array-like, shape (n_samples,), optional
+            The demonstration (trial) each sample belongs to; needed by ``n_components="cv"``
+            (at least two demonstrations), ignored otherwise.
 
         Returns
         -------
         self
         """
         self._check_params()
+        for name in _CV_ATTRIBUTES:  # from an earlier fit with n_components="cv"
+            self.__dict__.pop(name, None)
         X, Y = validate_data(self, X, Y, multi_output=True, y_numeric=True, dtype=np.float64)
         y_1d = Y.ndim == 1
         Y = Y.reshape(len(Y), -1)
@@ -434,7 +459,10 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         scale = D.std(axis=0)
         scale[scale <= 1e-12 * np.maximum(np.abs(center), 1.0)] = 1.0
         Z = (D - center) / scale
-        if self.n_components == "bic":
+        if self.n_components == "cv":
+            k = self._cv_select(X, Y, self._check_groups(groups, n))
+            gm = self._em(Z, k)
+        elif self.n_components == "bic":
             lo, hi = (int(v) for v in self.bic_range)
             ks = np.arange(lo, min(hi, n) + 1)
             fits = [self._em(Z, int(k)) for k in ks]
@@ -452,8 +480,8 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     def _check_params(self) -> None:
         k = self.n_components
-        if not (k == "bic" or (isinstance(k, numbers.Integral) and not isinstance(k, bool) and k >= 1)):
-            raise ConfigError(f"GMMRegressor: n_components={k!r}, expected an int >= 1 or 'bic'")
+        if not (k in ("bic", "cv") or (isinstance(k, numbers.Integral) and not isinstance(k, bool) and k >= 1)):
+            raise ConfigError(f"GMMRegressor: n_components={k!r}, expected an int >= 1 or 'bic' or 'cv'")
         if self.init not in INITS:
             raise ConfigError(f"GMMRegressor: init={self.init!r}, expected one of {list(INITS)}")
         r = self.bic_range
@@ -467,6 +495,48 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
             if isinstance(v, bool) or not isinstance(v, kind) or not math.isfinite(v) or v < lo:
                 raise ConfigError(f"GMMRegressor: {name}={v!r}, expected a finite {kind.__name__.lower()} "
                                   f">= {lo}")
+
+    @staticmethod
+    def _check_groups(groups, n: int) -> np.ndarray:
+        """``groups`` as an (n,) array of labels with at least two distinct values."""
+        if groups is None:
+            raise DataError("GMMRegressor: n_components='cv' holds out one demonstration at a time and needs "
+                            "fit(X, Y, groups=...) with the demonstration of each sample")
+        g = np.asarray(groups)
+        if g.shape != (n,):
+            raise DataError(f"GMMRegressor: groups must have shape ({n},) (one label per sample), got {g.shape}")
+        if g.dtype.kind == "f" and not np.isfinite(g).all():
+            raise DataError("GMMRegressor: groups must be finite labels")
+        if np.unique(g).size < 2:
+            raise DataError(f"GMMRegressor: n_components='cv' needs at least 2 demonstrations in groups, got "
+                            f"{np.unique(g).size}")
+        return g
+
+    def _cv_select(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray) -> int:
+        """``K`` by leave-one-demonstration-out reproduction error (see the class Notes)."""
+        labels, inverse = np.unique(groups, return_inverse=True)
+        held = [inverse == i for i in range(labels.size)]
+        lo, hi = (int(v) for v in self.bic_range)
+        n_train = min(int((~h).sum()) for h in held)
+        if n_train < lo:
+            raise DataError(f"GMMRegressor: a training fold has {n_train} samples, fewer than bic_range[0] = {lo}")
+        ks = np.arange(lo, min(hi, n_train) + 1)
+        scale = Y.std(axis=0)
+        scale[scale <= 1e-12 * np.maximum(np.abs(Y.mean(axis=0)), 1.0)] = 1.0
+        params = {**self.get_params(), "n_components": 1}
+        err = np.empty((ks.size, labels.size))
+        for j, h in enumerate(held):
+            for i, k in enumerate(ks):
+                params["n_components"] = int(k)
+                model = type(self)(**params).fit(X[~h], Y[~h])
+                mean = model.predict(X[h]).reshape(int(h.sum()), -1)
+                err[i, j] = math.sqrt(float(np.mean(((mean - Y[h]) / scale) ** 2)))
+        mean_err = err.mean(axis=1)
+        se = err.std(axis=1, ddof=1) / math.sqrt(labels.size)
+        best = int(np.argmin(mean_err))
+        chosen = int(np.flatnonzero(mean_err <= mean_err[best] + se[best])[0])
+        self.cv_candidates_, self.cv_error_, self.cv_error_se_, self.cv_fold_error_ = ks, mean_err, se, err
+        return int(ks[chosen])
 
     def _em(self, Z: np.ndarray, k: int):
         """EM on standardised data ``Z`` with ``k`` components."""
@@ -705,6 +775,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         arrays = {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_}
         if hasattr(self, "bic_"):
             arrays.update(bic_candidates=self.bic_candidates_, bic=self.bic_)
+        if hasattr(self, "cv_error_"):
+            arrays.update(cv_candidates=self.cv_candidates_, cv_error=self.cv_error_, cv_error_se=self.cv_error_se_,
+                          cv_fold_error=self.cv_fold_error_)
         meta = {"params": params, "n_features_in": self.n_features_in_, "y_1d": self._y_1d,
                 "converged": self.converged_, "n_iter": self.n_iter_}
         return arrays, meta
@@ -724,6 +797,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         est.n_iter_ = int(meta["n_iter"])
         if "bic" in arrays:
             est.bic_candidates_, est.bic_ = arrays["bic_candidates"], arrays["bic"]
+        if "cv_error" in arrays:
+            est.cv_candidates_, est.cv_error_ = arrays["cv_candidates"], arrays["cv_error"]
+            est.cv_error_se_, est.cv_fold_error_ = arrays["cv_error_se"], arrays["cv_fold_error"]
         return est
 
     def save(self, path: str | os.PathLike):

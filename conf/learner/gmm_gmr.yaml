@@ -1,8 +1,8 @@
 # GMM/GMR demonstration learner (Lin et al. II-C): a Gaussian mixture over [t, pose (6), force (3)]
 # of the demonstrations, and Gaussian mixture regression on time for the desired trajectory.
 name: gmm_gmr
-n_components: 4        # Gaussians K (Lin et al.: 4 = grasp, lift, place, release), or "bic"
-bic_range: [1, 10]     # inclusive range of K tried when n_components=bic
+n_components: 4        # Gaussians K (Lin et al.: 4 = grasp, lift, place, release), or "bic", or "cv" (by held-out trials)
+bic_range: [1, 10]     # inclusive range of K tried when n_components=bic or cv
 init: time             # EM init: time (equal time segments) | kmeans | random
 align: none            # none | dtw (warp the trials onto a reference trial first)
 align_reference: medoid  # medoid | first: the reference trial for align=dtw
