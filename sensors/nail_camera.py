@@ -41,7 +41,7 @@ import numpy as np
 from forcelfd.errors import DataError
 
 __all__ = ["FingerModel", "Illumination", "SensorModel", "make_finger", "render_frames", "asymmetric_lag",
-           "exposure_average", "pose_track", "frame_times", "BACKGROUND_DN", "finger_seed"]
+           "exposure_average", "pose_track", "frame_times", "BACKGROUND_DN", "finger_seed", "entry_pose"]
 
 #: Neutral grey backdrop of both stations (DN, before illumination). The pipeline uses it as white reference.
 BACKGROUND_DN = 70.0
@@ -331,6 +331,29 @@ def pose_track(n: int, fps: float, rng: np.random.Generator, *, shift_px: float,
     z[0] /= np.sqrt(1 - rho ** 2) if rho < 1 else 1.0     # start in the stationary distribution
     walk = lfilter([np.sqrt(1 - rho ** 2)], [1, -rho], z, axis=0)
     return walk * std
+
+
+def entry_pose(finger: FingerModel, side: str, cut_frac: float = 0.2, scale: float = 1.0) -> np.ndarray:
+    """A pose ``(4,)`` (see :func:`pose_track`) that shows ``finger`` entering the image from ``side``.
+
+    The finger is turned so that its tip points away from ``side`` (``"top"``, ``"bottom"``,
+    ``"left"`` or ``"right"``), zoomed by ``scale`` and pushed towards that border until the
+    proximal ``cut_frac`` of its length lies beyond it: the view of a camera that the finger
+    reaches into from one edge. Add it to a :func:`pose_track` jitter for a moving finger.
+    """
+    turn = {"bottom": 0.0, "right": np.pi / 2, "top": np.pi, "left": -np.pi / 2}
+    if side not in turn:
+        raise DataError(f"entry_pose: side must be one of {', '.join(turn)}, got {side!r}")
+    if not 0 <= cut_frac < 1 or scale <= 0:
+        raise DataError(f"entry_pose: expected 0 <= cut_frac < 1 and scale > 0, got cut_frac={cut_frac}, "
+                        f"scale={scale}")
+    rows = np.flatnonzero(finger.alpha.max(axis=1) > 0)
+    c = (finger.size - 1) / 2.0
+    base_px = scale * (rows[-1] + 0.5 - c)              # proximal end below the image centre (px)
+    length_px = scale * (rows[-1] - rows[0] + 1)
+    push = c + 0.5 + cut_frac * length_px - base_px
+    dx, dy = {"bottom": (0, push), "right": (push, 0), "top": (0, -push), "left": (-push, 0)}[side]
+    return np.array([dx, dy, turn[side], np.log(scale)])
 
 
 # --- image formation -----------------------------------------------------------------------------

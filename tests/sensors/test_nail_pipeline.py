@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from forcelfd.errors import DataError
-from sensors.nail_camera import Illumination, SensorModel, make_finger, pose_track, render_frames
+from sensors.gls import GLSForceEstimator
+from sensors.nail_camera import Illumination, SensorModel, entry_pose, make_finger, pose_track, render_frames
 from sensors.nail_pipeline import REASONS, NailPipeline
 
 S = 64
@@ -106,3 +107,146 @@ def test_unfitted_pipeline_and_bad_grid():
         NailPipeline(norm_size_px=48, grid=7)
     with pytest.raises(DataError, match="no fingertip was found"):
         NailPipeline().fit(np.full((3, 64, 64, 3), 70, np.uint8))
+
+
+# --- a finger entering from an image edge ---------------------------------------------------------
+# A camera close to the nail sees the finger reach in from one border. ``entry_pose`` pushes the
+# simulated finger across a border (cut_frac: share of its length beyond it). Frames are compared
+# without vignetting: a finger moved ~19 px towards the edge is darkened by the lens fall-off,
+# which is photometry that no registration can undo (calibrate with the finger where it will be).
+
+FLAT = Illumination(flicker=0.0, vignetting=0.0)
+JITTER = {"shift_px": 1.0, "rot_deg": 2.0, "scale": 0.02}
+
+
+def station_forces(n, rng):
+    """Normal 0-8 N with shears inside a 0.28 friction cone (N)."""
+    normal = rng.uniform(0, 8, n)
+    return np.column_stack([normal, 0.4 * normal[:, None] * rng.uniform(-0.7, 0.7, (n, 2))])
+
+
+@pytest.fixture(scope="module")
+def calib(finger):
+    """Whole-fingertip calibration frames (N = 300, pose jitter, sensor noise) and their forces."""
+    rng = np.random.default_rng(10)
+    f = station_forces(300, rng)
+    poses = pose_track(300, 30.0, rng, **JITTER)
+    return render_frames(finger, f, poses, FLAT, SensorModel(), rng), f
+
+
+@pytest.fixture(scope="module")
+def bottom(calib):
+    return NailPipeline(finger_enters_from="bottom").fit(calib[0])
+
+
+def drift(pipe, finger, poses, force=(6.0, 0.0, 0.0)):
+    """Median over features of |h - h(canonical pose)| / |h(6 N) - h(0 N)| (noise-free frames)."""
+    ref = pipe.transform(render_frames(finger, np.array([[0.0, 0, 0], force]), np.zeros((2, 4)), FLAT, None, None))
+    res = pipe.transform(render_frames(finger, np.tile(force, (len(poses), 1)), poses, FLAT, None, None))
+    assert res.valid.all(), set(res.reason)
+    signal = np.abs(ref.h[1] - ref.h[0])
+    return float(np.median(np.abs(res.h - ref.h[1]).mean(axis=0) / np.maximum(signal, 1e-3)))
+
+
+def test_a_finger_cut_by_its_entry_border_is_valid_only_with_the_option(finger, pipe, bottom):
+    rng = np.random.default_rng(11)
+    poses = pose_track(40, 30.0, rng, **JITTER) + entry_pose(finger, "bottom", cut_frac=0.2)
+    frames = render_frames(finger, station_forces(40, rng), poses, FLAT, SensorModel(), rng)
+    plain = pipe.transform(frames)
+    assert set(plain.reason) == {"finger out of view"} and np.all(np.isnan(plain.h))
+    cut = bottom.transform(frames)
+    assert cut.valid.all() and np.all(cut.iou >= bottom.min_iou) and np.all(np.isfinite(cut.h))
+    # the same frames with a pipeline of the default (none) keep the default's behaviour exactly
+    assert NailPipeline(finger_enters_from="none").set_state(pipe.state()).transform(frames).reason == plain.reason
+
+
+def test_cut_and_whole_views_give_the_same_colour_vector(finger, bottom):
+    """Registration on the distal part: cutting 10-20 % of the finger off adds at most half again to the
+    colour drift that the pose jitter alone leaves, and both stay near the whole-fingertip pipeline's
+    bound for jitter (0.1 of the 6 N signal, test_pipeline_undoes_known_jitter; measured 0.07-0.09)."""
+    poses = pose_track(12, 30.0, np.random.default_rng(12), **JITTER)
+    whole = drift(bottom, finger, poses)
+    for cut_frac in (0.1, 0.2):
+        cut = drift(bottom, finger, poses + entry_pose(finger, "bottom", cut_frac))
+        assert cut < 1.5 * whole and cut < 0.12, (cut_frac, cut, whole)
+
+
+def test_gls_on_cut_frames_agrees_with_the_whole_view(finger, pipe, bottom, calib):
+    """A GLS model (eq. 1) fitted on whole-fingertip frames estimates the same forces from frames whose
+    proximal 20 % lies beyond the border: held-out RMS within 25 % of the uncut frames' (measured
+    over subjects 0-3 at cuts of 10 and 20 %: within 6 %; 150 frames leave a few % of sampling
+    noise in an RMS). Registering the distal part rather than the whole fingertip changes the RMS
+    by -14 to +22 % over those subjects (other regions), hence the looser second bound."""
+    frames, f = calib
+    rng = np.random.default_rng(13)
+    f_val = station_forces(150, rng)
+    poses = pose_track(150, 30.0, rng, **JITTER)
+    rms = {}
+    for name, p in (("whole", pipe), ("distal", bottom)):
+        fit = p.transform(frames)
+        est = GLSForceEstimator().fit(fit.h[fit.valid], f[fit.valid])
+        for view, shift in (("uncut", 0.0), ("cut", entry_pose(finger, "bottom", 0.2))):
+            if name == "whole" and view == "cut":
+                continue
+            res = p.transform(render_frames(finger, f_val, poses + shift, FLAT, SensorModel(),
+                                            np.random.default_rng(14)))
+            assert res.valid.mean() > 0.9, (name, view, set(res.reason))
+            err = est.predict(res.h)[res.valid] - f_val[res.valid]
+            rms[name, view] = float(np.sqrt(np.mean(err ** 2)))
+    assert rms["distal", "cut"] < 1.25 * rms["distal", "uncut"], rms
+    assert rms["distal", "uncut"] < 1.35 * rms["whole", "uncut"], rms
+    assert rms["distal", "cut"] < 0.4, rms                       # Lin et al.: about 0.3 N RMS
+
+
+@pytest.mark.parametrize("side", ["top", "left", "right"])
+def test_a_finger_touching_another_border_is_still_rejected(finger, bottom, side):
+    frame = render_frames(finger, np.array([[3.0, 0, 0]]), entry_pose(finger, side, 0.15)[None], FLAT, None, None)
+    res = bottom.transform(frame)
+    assert res.reason == ("finger out of view",) and not res.valid[0] and np.all(np.isnan(res.h))
+
+
+def test_entry_border_plus_a_second_border_or_a_deep_cut_is_out_of_view(finger, bottom):
+    corner = entry_pose(finger, "bottom", 0.15) + [25, 0, 0, 0]        # also across the right border
+    deep = entry_pose(finger, "bottom", 0.45)                         # the distal part itself is cut
+    poses = np.stack([entry_pose(finger, "bottom", 0.15), corner, deep])
+    res = bottom.transform(render_frames(finger, np.full((3, 3), 2.0) * [1, 0, 0], poses, FLAT, None, None))
+    assert res.reason == ("", "finger out of view", "finger out of view")
+
+
+def test_auto_takes_the_side_per_frame(finger, calib):
+    auto = NailPipeline(finger_enters_from="auto").fit(calib[0])
+    assert auto.state()["entry_side"] == 1                           # no calibration frame touched a border: bottom
+    sides = ("bottom", "top", "left", "right")
+    res = auto.transform(render_frames(finger, np.full((4, 3), 6.0) * [1, 0, 0],
+                                       np.stack([entry_pose(finger, s, 0.15) for s in sides]), FLAT, None, None))
+    assert res.valid.all(), res.reason
+    ref = auto.transform(render_frames(finger, np.array([[6.0, 0, 0]]), np.zeros((1, 4)), FLAT, None, None)).h[0]
+    assert np.all(np.abs(res.h - ref).mean(axis=1) < 1.0)         # deg / % of H, S, V: the same fingertip
+    corner = entry_pose(finger, "bottom", 0.15) + [25, 0, 0, 0]
+    res = auto.transform(render_frames(finger, np.array([[2.0, 0, 0]]), corner[None], FLAT, None, None))
+    assert res.reason == ("finger out of view",)
+
+
+def test_auto_learns_the_side_from_calibration_frames(finger):
+    """Calibrated with the finger entering from the top, a whole fingertip pointing down is read tip first."""
+    rng = np.random.default_rng(15)
+    poses = pose_track(30, 30.0, rng, **JITTER) + entry_pose(finger, "top", 0.1)
+    auto = NailPipeline(finger_enters_from="auto").fit(render_frames(finger, station_forces(30, rng), poses, FLAT,
+                                                                        SensorModel(), rng))
+    again = NailPipeline(finger_enters_from="auto").set_state(auto.state())
+    assert auto.entry_ == again.entry_ == 0                          # top
+    down = np.array([[0.0, 0.0, np.pi, 0.0]])                         # whole fingertip, tip down, no border touched
+    f = np.array([[4.0, 0.5, 0]])
+    res = again.transform(render_frames(finger, f, down, FLAT, None, None))
+    cut = again.transform(render_frames(finger, f, entry_pose(finger, "top", 0.1)[None], FLAT, None, None))
+    assert res.valid[0] and cut.valid[0] and np.abs(res.h - cut.h).mean() < 1.0
+
+
+def test_bad_entry_options():
+    with pytest.raises(DataError, match="finger_enters_from must be one of"):
+        NailPipeline(finger_enters_from="below")
+    with pytest.raises(DataError, match="distal_widths must be at least 1"):
+        NailPipeline(finger_enters_from="bottom", distal_widths=0.5)
+    with pytest.raises(DataError, match="side must be one of"):
+        entry_pose(make_finger("index", 0, 32), "front")
+
