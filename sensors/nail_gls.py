@@ -26,6 +26,9 @@ Usage::
 A real camera and force sensor take the simulator's place through :mod:`sensors.nail_recording`:
 ``calibrate_recorded(sessions, finger)`` fits the same pipeline and GLS model on recorded video
 and force-log sessions, and ``estimate_frames(finger, frames, t_s)`` turns new frames into force.
+A camera close to the nail usually sees the finger reach in from one image edge: set
+``finger_enters_from`` to that side (or ``auto``) so that frames cut by it stay valid (the
+pipeline then registers the distal part of the fingertip, :mod:`sensors.nail_pipeline`).
 """
 
 from __future__ import annotations
@@ -205,6 +208,9 @@ class NailGLSSource:
     min_iou: float = param(0.90, ge=0, le=1, doc="least mask overlap with the reference (else bad registration)")
     max_saturated_frac: float = param(0.02, ge=0, le=1, doc="largest fraction of clipped fingertip pixels")
     hsv_of: Literal["regions", "pixels"] = param("regions", doc="HSV of region mean colours, or mean of pixel HSV")
+    finger_enters_from: Literal["none", "top", "bottom", "left", "right", "auto"] = param(
+        "none", doc="image border the finger reaches in from: that border may cut it (the distal part is registered); "
+        "'none': the whole fingertip in view, 'auto': per frame")
     # estimator
     sigma: Literal["diag", "full"] = param("full", doc="GLS residual covariance: 'diag' or 'full'")
     shrinkage: float | Literal["auto"] = param("auto", ge=0, le=1,
@@ -241,7 +247,8 @@ class NailGLSSource:
     def _pipeline(self) -> NailPipeline:
         return NailPipeline(norm_size_px=self.norm_size_px, grid=self.region_grid, fill=self.region_fill,
                             white_balance=self.white_balance, min_iou=self.min_iou,
-                            max_saturated_frac=self.max_saturated_frac, hsv_of=self.hsv_of)
+                            max_saturated_frac=self.max_saturated_frac, hsv_of=self.hsv_of,
+                            finger_enters_from=self.finger_enters_from)
 
     def _estimator(self) -> GLSForceEstimator:
         tau = 0.5 * (self.tau_load_s + self.tau_unload_s) if self.lag_compensation else 0.0
@@ -658,7 +665,10 @@ class NailGLSSource:
         """The parameters a saved model depends on (a file made with others is refused)."""
         keys = ("image_size_px", "finger_width_frac", "n_response_fields", "response_amplitude_dn",
                 "response_nonlinearity", "norm_size_px", "region_grid", "region_fill", "white_balance", "hsv_of")
-        return {k: getattr(self, k) for k in keys}
+        out = {k: getattr(self, k) for k in keys}
+        if self.finger_enters_from != "none":     # only then: models saved before the option still load
+            out["finger_enters_from"] = self.finger_enters_from
+        return out
 
     def save(self, folder: str | os.PathLike) -> list[Path]:
         """Save every calibrated finger as ``<folder>/gls_<finger>.npz`` (kind ``gls_estimator``)."""

@@ -59,6 +59,12 @@ white_balance: true           # white-balance every frame on the grey backdrop
 min_iou: 0.90                 # 1, least mask overlap with the reference, else "bad registration"
 max_saturated_frac: 0.02      # 1, largest fraction of clipped (>= 250 DN) fingertip pixels, else "saturated"
 hsv_of: regions               # "regions": HSV of each region's mean colour; "pixels": mean of per-pixel HSV
+finger_enters_from: none      # image border the finger reaches in from (a camera close to the nail): none | top |
+                              # bottom | left | right | auto. none: the whole fingertip must be in view (a contour
+                              # touching any border is "finger out of view"). A side: contours may touch that border
+                              # (no other); the tip points away from it and only the distal part (1.2 finger widths
+                              # from the tip) is registered, in every frame, the reference and regions cut alike.
+                              # auto: per frame the one border touched (frames touching none: the calibration's side)
 
 # --- GLS estimator
 sigma: full                   # residual covariance: "full" (HSV channels of a region share pixel noise) or "diag"

@@ -250,3 +250,68 @@ def test_bad_entry_options():
     with pytest.raises(DataError, match="side must be one of"):
         entry_pose(make_finger("index", 0, 32), "front")
 
+
+# --- through nail_gls and the recording command line ---------------------------------------------
+
+def write_cut_session(folder, name, seed):
+    """A recorded-looking session (MJPG video, frame times, 500 Hz force log) of a finger entering
+    from the bottom edge, its proximal 15 % beyond it: what a webcam close to the nail records."""
+    from sensors.nail_camera import asymmetric_lag, exposure_average
+    from sensors.nail_recording import write_force_log, write_frame_times, write_video
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 8, 0.002)
+    phase = 2 * np.pi * t / 4 + rng.uniform(0, np.pi)
+    normal = 3.5 * (1 - np.cos(2 * np.pi * t / 4))
+    f = np.column_stack([normal, 0.3 * normal * np.cos(phase), 0.3 * normal * np.sin(phase)])
+    tf = 0.1 + np.arange(int(7.7 * 30)) / 30
+    seen = exposure_average(t, asymmetric_lag(t, f, 0.15, 0.25), tf, 0.01)
+    finger = make_finger("index", 0, S, nonlinearity=0.6)
+    poses = pose_track(tf.size, 30.0, rng, **JITTER) + entry_pose(finger, "bottom", 0.15)
+    frames = render_frames(finger, seen, poses, Illumination(flicker=0.005), SensorModel(jpeg_quality=0), rng)
+    video = write_video(folder / f"{name}.avi", frames, 30.0)
+    write_frame_times(folder / f"{name}.frames.csv", tf)
+    return video, write_force_log(folder / f"{name}.force.csv", t, f + 0.005 * rng.standard_normal(f.shape))
+
+
+@pytest.mark.slow
+def test_recording_cli_calibrates_a_finger_entering_from_an_edge(tmp_path):
+    """``--set finger_enters_from=bottom`` reaches the pipeline through nail_gls; without it every
+    frame is "finger out of view" and there is nothing to fit."""
+    import contextlib
+    import io
+    import json
+
+    from forcelfd import registry
+    from forcelfd.errors import ConfigError, FileFormatError
+    from sensors.nail_recording import main
+
+    assert registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "left"})._pipeline() \
+        .finger_enters_from == "left"
+    with pytest.raises(ConfigError, match="finger_enters_from"):
+        registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "below"})
+    pairs = [write_cut_session(tmp_path, f"edge_{k}", k) for k in (1, 2)]
+    argv = ["calibrate", *[str(x) for v, f in pairs for x in ("--video", v, "--force", f)], "--out"]
+
+    def run(args):
+        err = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            return main([str(a) for a in args]), err.getvalue()
+
+    rc, err = run(argv + [tmp_path / "plain"])
+    assert rc == 2 and "finger out of view (231)" in err and "needs finger_enters_from" in err
+    out = tmp_path / "edge"
+    rc, err = run(argv + [out, "--set", "finger_enters_from=bottom"])
+    assert rc == 0, err
+    m = json.loads((out / "calibration_report_index.json").read_text())["fingers"]["index"]
+    assert all(s["n_valid"] > 0.9 * s["n_synchronised"] for s in m["sessions"])
+    # one 7.7 s training session: the same sessions filmed uncut through the default pipeline give
+    # 0.315 N RMS over all axes, 0.44 N normal (cut, as here: 0.313 N, 0.49 N); Lin et al.: 0.3012 N
+    assert m["rms_n"] < 0.4 and m["rms_normal_n"] < 0.6 and m["range_normal_n"] > 6
+    assert json.loads((out / "sensor.json").read_text())["finger_enters_from"] == "bottom"
+    with pytest.raises(FileFormatError, match="other camera/pipeline parameters"):   # a model cut at the distal part
+        registry.build("sensor", {"name": "nail_gls"}).load(out, fingers=("index",))
+    rc, err = run(["estimate", "--video", pairs[1][0], "--model", out, "--out", tmp_path / "est.csv"])
+    assert rc == 0, err
+    valid = np.genfromtxt(tmp_path / "est.csv", delimiter=",", skip_header=1, usecols=7)
+    assert valid.mean() > 0.9
