@@ -4,7 +4,8 @@
   with the fingertip's outline and axis, the segmentation, the normalised fingertip with its fixed
   regions, and its hue, saturation and value.
 - :func:`gls_validation_figure` (fig. 6): GLS estimate against the force sensor over time on the
-  held-out calibration set, per finger.
+  held-out calibration set, per finger (axes the force log lacks, e.g. the shear of a normal-only
+  model, say "not measured").
 - :func:`nail_vs_flexiforce_figure` (figs. 7-8): during a demonstration, the nail-imaging estimate
   (with its 2-sigma band and its invalid frames) and the FlexiForce reading against the true force.
 """
@@ -40,7 +41,8 @@ def segmentation_figure(steps: Mapping[str, np.ndarray], title: str = "") -> Fig
         ``original`` (S, S, 3) BGR uint8, ``skin`` (S, S) brightness, ``mask`` (S, S) 0/1,
         ``aligned`` (n, n, 3) BGR uint8, ``hsv`` (n, n, 3) (H deg, S %, V %), ``regions`` (n, n)
         region index (-1 outside) and ``affine`` (2, 3) camera -> normalised, as returned by
-        ``NailPipeline.steps``.
+        ``NailPipeline.steps``; optionally ``part`` (S, S) in [0, 1], the registered part of the mask
+        (outlined when it is not all of it: the distal part of a finger entering from an edge).
     """
     orig, mask, aligned = steps["original"], np.asarray(steps["mask"]), steps["aligned"]
     hsv, regions = np.asarray(steps["hsv"]), np.asarray(steps["regions"])
@@ -48,6 +50,10 @@ def segmentation_figure(steps: Mapping[str, np.ndarray], title: str = "") -> Fig
     ax = axes[0, 0]
     ax.imshow(_rgb(orig))
     ax.contour(mask, levels=[0.5], colors="yellow", linewidths=0.8)
+    part = np.asarray(steps.get("part", mask), float)
+    distal = not np.allclose(part, mask)
+    if distal:
+        ax.contour(part, levels=[0.5], colors="magenta", linewidths=0.8, linestyles="--")
     A = np.asarray(steps["affine"], float)
     if np.all(np.isfinite(A)):
         inv = np.linalg.inv(np.vstack([A, [0, 0, 1]]))[:2]
@@ -56,7 +62,10 @@ def segmentation_figure(steps: Mapping[str, np.ndarray], title: str = "") -> Fig
         ends = inv @ np.array([[c, c], [c - 0.4 * n, c + 0.4 * n], [1, 1]])   # the finger axis, tip up
         ax.plot(ends[0], ends[1], "c-", lw=1)
         ax.plot(*(inv @ [c, c, 1]), "c+", ms=8)
-    ax.set_title("(A) camera frame, outline and axis", fontsize=9)
+    ax.set_xlim(-0.5, mask.shape[1] - 0.5)          # the axis may run past a border the finger enters from
+    ax.set_ylim(mask.shape[0] - 0.5, -0.5)
+    ax.set_title("(A) frame, outline, distal part (--), axis" if distal else "(A) camera frame, outline and axis",
+                 fontsize=9)
     axes[0, 1].imshow(steps["skin"], cmap="gray")
     axes[0, 1].contour(mask, levels=[0.5], colors="r", linewidths=0.8)
     axes[0, 1].set_title("(B) brightness, Otsu segmentation", fontsize=9)
@@ -87,14 +96,20 @@ def _rms(err: np.ndarray) -> float:
     return float(np.sqrt(np.mean(err ** 2))) if err.size else float("nan")
 
 
+def _rms_text(err: np.ndarray) -> str:
+    rms = _rms(err)
+    return f"RMS {rms:.3f} N" if np.isfinite(rms) else "no valid frame"
+
+
 def gls_validation_figure(validation: Mapping[str, Mapping[str, np.ndarray]], title: str = "") -> Figure:
     """GLS estimate against the measured force on the held-out calibration set (fig. 6).
 
     Parameters
     ----------
     validation : mapping finger -> mapping
-        ``t_s`` (M,) s, ``true_n`` (M, 3) N (the force sensor), ``estimated_n`` (M, 3) N (NaN where
-        invalid) and optionally ``valid`` (M,), e.g. ``NailGLSSource.calibration_``.
+        ``t_s`` (M,) s, ``true_n`` (M, 3) N (the force sensor; NaN columns for axes it did not
+        measure), ``estimated_n`` (M, 3) N (NaN where invalid) and optionally ``valid`` (M,), e.g.
+        ``NailGLSSource.calibration_``.
     """
     fingers = list(validation)
     fig, axes = plt.subplots(3, len(fingers), figsize=(5.2 * len(fingers), 6.5), sharex="col", squeeze=False,
@@ -105,14 +120,23 @@ def gls_validation_figure(validation: Mapping[str, Mapping[str, np.ndarray]], ti
         true, est = np.asarray(v["true_n"]), np.asarray(v["estimated_n"], float)
         if "valid" in v:
             est = np.where(np.asarray(v["valid"], bool)[:, None], est, np.nan)
+        measured = [bool(np.any(np.isfinite(true[:, k]))) for k in range(3)]
         for k in range(3):
             ax = axes[k, j]
+            ax.set_ylabel(f"{AXIS_NAMES[k]} (N)")
+            if not measured[k]:
+                ax.text(0.5, 0.5, "not measured", transform=ax.transAxes, ha="center", va="center", fontsize=9,
+                        color="0.4")
+                ax.set_yticks([])
+                continue
             ax.plot(t, true[:, k], "k-", lw=1.0, label="force sensor")
             ax.plot(t, est[:, k], "-", color="tab:red", lw=0.8, alpha=0.85, label="GLS estimate")
-            ax.set_ylabel(f"{AXIS_NAMES[k]} (N)")
-            ax.text(0.01, 0.95, f"RMS {_rms(est[:, k] - true[:, k]):.3f} N", transform=ax.transAxes, va="top",
-                    fontsize=8)
-        axes[0, j].set_title(f"({'ABCDEFGH'[j]}) {finger}: RMS {_rms(est - true):.3f} N over all axes", fontsize=9)
+            ax.text(0.01, 0.95, _rms_text(est[:, k] - true[:, k]), transform=ax.transAxes, va="top", fontsize=8)
+        names = [AXIS_NAMES[k] for k in range(3) if measured[k]]
+        over = "over all axes" if all(measured) else f"{' and '.join(names) or 'no axis'} only"
+        cols = np.flatnonzero(measured)
+        axes[0, j].set_title(f"({'ABCDEFGH'[j]}) {finger}: {_rms_text(est[:, cols] - true[:, cols])} {over}",
+                             fontsize=9)
         axes[0, j].legend(fontsize=8, loc="upper right")
         axes[-1, j].set_xlabel("time (s)")
     fig.suptitle(title or "GLS model on a held-out calibration set")

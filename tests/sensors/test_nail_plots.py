@@ -49,3 +49,20 @@ def test_nail_vs_flexiforce_figure(sources, tmp_path):
     labels = {t.get_text() for t in fig.legends[0].get_texts()}
     assert {"true", "nail imaging (GLS)", "FlexiForce"} <= labels
     fig.savefig(tmp_path / "fig7.png")
+
+
+def test_gls_validation_figure_of_a_normal_only_model():
+    """A force log of the normal force alone: the shear panels say so instead of "RMS nan N"."""
+    t = np.arange(60) / 30.0
+    true = np.full((60, 3), np.nan)
+    true[:, 0] = 4 * np.sin(np.pi * t / 2) ** 2
+    est = np.full((60, 3), np.nan)
+    est[:, 0] = true[:, 0] + 0.2
+    valid = np.ones(60, bool)
+    valid[:5] = False
+    fig = gls_validation_figure({"index": {"t_s": t, "true_n": true, "estimated_n": est, "valid": valid}})
+    texts = [x.get_text() for ax in fig.axes for x in ax.texts] + [ax.get_title() for ax in fig.axes]
+    assert not any("nan" in x.lower() for x in texts)
+    assert [x.get_text() for x in fig.axes[1].texts] == ["not measured"] == [x.get_text() for x in fig.axes[2].texts]
+    assert fig.axes[0].get_title().endswith("RMS 0.200 N normal only") and not fig.axes[1].lines
+    assert fig.axes[0].texts[0].get_text() == "RMS 0.200 N"
