@@ -7,9 +7,10 @@ Importing this module registers the environment with Gymnasium (``pip install fo
     env = gym.make("forcelfd/CupGrasp-v0")
     env = gym.make("forcelfd.gym:forcelfd/CupGrasp-v0")  # the same, without the import
 
-Gymnasium 1.x does not load third-party environments from package entry points any more (0.26-0.29
-did, from the entry-point group ``gymnasium.envs``, calling :func:`register_envs`), so the module
-has to be imported or named in the id.
+Gymnasium 1.x does not load third-party environments from package entry points any more (0.x
+releases such as 0.29 did, from the entry-point group ``gymnasium.envs``; :func:`register_envs` is
+such an entry point's function), so the module has to be imported or named in the id; the
+Gymnasium 1.x idiom ``gym.register_envs(forcelfd.gym)`` works too.
 
 The environment is the hold of the ``cup_water`` experiment (Tada et al. section IV-C) with the
 grip left to the policy, built from the same configs and registry plugins: Hydra composes

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 from scipy import linalg as sla
+from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -44,7 +45,7 @@ _CHUNK = 8192  # queries per block: keeps the (K, chunk) temporaries in cache
 _SCALAR_FAR = 1e100  # |x - x_mean| beyond which a single query takes the guarded batch path
 _DENSITY_FLOOR = 1e-280  # below it, responsibilities are normalised by log-sum-exp (no denormals)
 _INIT_REG_FLOOR = 1e-6  # added to the initial segment covariances even when reg_covar = 0
-_CV_ATTRIBUTES = ("cv_candidates_", "cv_error_", "cv_error_se_", "cv_fold_error_")
+_CV_ATTRIBUTES = ("cv_candidates_", "cv_log_likelihood_", "cv_fold_log_likelihood_")
 
 
 @dataclass(frozen=True)
@@ -336,7 +337,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     n_components : int, "bic" or "cv", default=4
         Number of Gaussians ``K`` (Lin et al. use 4 for pick-and-place: grasp, lift, place,
         release), or ``"bic"`` to choose ``K`` in ``bic_range`` by the Bayesian information
-        criterion, or ``"cv"`` to choose it by leave-one-demonstration-out reproduction error
+        criterion, or ``"cv"`` to choose it by how well GMR predicts a held-out demonstration
         (needs ``groups`` in :meth:`fit`; see Notes).
     init : {"time", "kmeans", "random"}, default="time"
         Initialisation of EM. ``"time"``: the range of the first input column is cut into
@@ -378,11 +379,11 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     n_outputs_ : int
     bic_candidates_, bic_ : ndarray
         The ``K`` tried and their BIC (only with ``n_components="bic"``).
-    cv_candidates_, cv_error_, cv_error_se_ : ndarray
-        With ``n_components="cv"``: the ``K`` tried, their held-out reproduction error (the RMS of
-        the standardised outputs, averaged over the held-out demonstrations) and its standard error.
-    cv_fold_error_ : ndarray, shape (len(cv_candidates_), n_groups)
-        The error of each ``K`` on each held-out demonstration (groups in sorted order).
+    cv_candidates_, cv_log_likelihood_ : ndarray
+        With ``n_components="cv"``: the ``K`` tried and their held-out conditional log-likelihood
+        (nats per sample, the mean over the held-out demonstrations).
+    cv_fold_log_likelihood_ : ndarray, shape (len(cv_candidates_), n_groups)
+        The held-out log-likelihood of each ``K`` on each demonstration (groups in sorted order).
 
     Notes
     -----
@@ -396,16 +397,16 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     ``n_components="cv"``: samples of one demonstration are strongly correlated, so BIC, which
     counts every sample as independent evidence, keeps rewarding more components on trajectory
-    data (on LASA it often picks the largest ``K`` offered) without better reproduction. ``"cv"``
-    holds out one demonstration (one value of ``groups``) at a time, fits each ``K`` of
-    ``bic_range`` on the others and measures how well GMR reproduces the held-out one from its
-    inputs: the RMS over its samples of the outputs' error divided by each output column's standard
-    deviation (so that m, rad and N weigh alike), averaged over the held-out demonstrations. ``K``
-    is the smallest whose error is within one standard error of the least (the one-standard-error
-    rule: a simpler model that is as good within the fold-to-fold noise), and the final mixture
-    is refitted on all demonstrations. Reproduction error rather than held-out likelihood: it is
-    what the robot executes (the GMR mean), and it does not reward covariances that merely
-    absorb the demonstrations' differences.
+    data (on the LASA handwriting set it picks the largest ``K`` offered). ``"cv"`` holds out one
+    demonstration (one value of ``groups``) at a time, fits each ``K`` of ``bic_range`` on the
+    others and scores the held-out demonstration by the GMR predictive density of its outputs given
+    its inputs, ``log p(y | x)`` (:meth:`conditional_log_likelihood`, averaged over its samples);
+    the ``K`` with the highest mean over the held-out demonstrations is kept and the mixture is
+    refitted on all of them. Held-out likelihood rather than the reproduction error of the GMR
+    mean: it has a maximum where extra components stop generalising (their narrower covariances
+    then miss the unseen demonstration), while the error of the mean keeps falling slowly with
+    ``K`` on curved paths; and it weighs each output by its predicted spread, so a noisy column
+    (a shear force, an orientation) does not drown the others.
 
     Queries far outside the data never give NaN or inf: where the component densities
     underflow (below 1e-280 in total) or overflow, responsibilities are computed by
@@ -513,7 +514,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return g
 
     def _cv_select(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray) -> int:
-        """``K`` by leave-one-demonstration-out reproduction error (see the class Notes)."""
+        """``K`` by leave-one-demonstration-out conditional log-likelihood (see the class Notes)."""
         labels, inverse = np.unique(groups, return_inverse=True)
         held = [inverse == i for i in range(labels.size)]
         lo, hi = (int(v) for v in self.bic_range)
@@ -521,22 +522,15 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         if n_train < lo:
             raise DataError(f"GMMRegressor: a training fold has {n_train} samples, fewer than bic_range[0] = {lo}")
         ks = np.arange(lo, min(hi, n_train) + 1)
-        scale = Y.std(axis=0)
-        scale[scale <= 1e-12 * np.maximum(np.abs(Y.mean(axis=0)), 1.0)] = 1.0
         params = {**self.get_params(), "n_components": 1}
-        err = np.empty((ks.size, labels.size))
+        ll = np.empty((ks.size, labels.size))
         for j, h in enumerate(held):
             for i, k in enumerate(ks):
                 params["n_components"] = int(k)
                 model = type(self)(**params).fit(X[~h], Y[~h])
-                mean = model.predict(X[h]).reshape(int(h.sum()), -1)
-                err[i, j] = math.sqrt(float(np.mean(((mean - Y[h]) / scale) ** 2)))
-        mean_err = err.mean(axis=1)
-        se = err.std(axis=1, ddof=1) / math.sqrt(labels.size)
-        best = int(np.argmin(mean_err))
-        chosen = int(np.flatnonzero(mean_err <= mean_err[best] + se[best])[0])
-        self.cv_candidates_, self.cv_error_, self.cv_error_se_, self.cv_fold_error_ = ks, mean_err, se, err
-        return int(ks[chosen])
+                ll[i, j] = float(np.mean(model._conditional_ll(X[h], Y[h])))
+        self.cv_candidates_, self.cv_log_likelihood_, self.cv_fold_log_likelihood_ = ks, ll.mean(axis=1), ll
+        return int(ks[int(np.argmax(self.cv_log_likelihood_))])
 
     def _em(self, Z: np.ndarray, k: int):
         """EM on standardised data ``Z`` with ``k`` components."""
@@ -654,6 +648,43 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         _check_finite_output(X, mean, cov)
         mean = mean.ravel() if self._y_1d else mean
         return (mean, cov) if return_cov else mean
+
+    def conditional_log_likelihood(self, X, Y) -> np.ndarray:
+        """GMR's predictive log-density ``log p(y | x)`` of each sample (nats, in the data's units).
+
+        Parameters
+        ----------
+        X : array-like, shape (n, n_features_in_)
+        Y : array-like, shape (n, n_outputs_) (or (n,) for one output)
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        check_is_fitted(self)
+        X = self._check_X(X)
+        Y = self._check_X_split(np.asarray(Y, dtype=np.float64).reshape(X.shape[0], -1) if np.ndim(Y) == 1
+                                else Y, self.n_outputs_)
+        if Y.shape[0] != X.shape[0]:
+            raise DataError(f"Y: expected {X.shape[0]} rows like X, got {Y.shape[0]}")
+        return self._conditional_ll(X, Y)
+
+    def _conditional_ll(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """``log p(y | x)`` ``(n,)`` of validated ``X`` (n, d_in) and ``Y`` (n, d_out)."""
+        cond = self._cache[tuple(range(self.n_features_in_))]
+        xc = X - cond.x_mean
+        K, n, d_out = cond.n_components, X.shape[0], Y.shape[1]
+        ll_x = _log_likelihoods(cond, xc, np.empty((K, n)))  # log w_k N(x; mu_k, S_k)
+        mean = np.einsum("koi,ni->kon", cond.A, xc) + (cond.b + cond.y_mean)[:, :, None]  # (K, d_out, n)
+        try:
+            L = np.linalg.cholesky(cond.cov)
+        except np.linalg.LinAlgError:
+            raise DataError("a conditional covariance of the mixture is not positive definite; refit with a "
+                            "larger reg_covar") from None
+        z = sla.solve_triangular(L, Y.T[None] - mean, lower=True)  # (K, d_out, n)
+        log_det = np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
+        ll_y = -0.5 * np.einsum("kon,kon->kn", z, z) - (log_det + 0.5 * d_out * math.log(2 * math.pi))[:, None]
+        return logsumexp(ll_x + ll_y, axis=0) - logsumexp(ll_x, axis=0)
 
     def _check_X(self, X) -> np.ndarray:
         """``X`` as a finite float64 (n, n_features_in_) array; cheap for such arrays already."""
@@ -775,9 +806,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         arrays = {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_}
         if hasattr(self, "bic_"):
             arrays.update(bic_candidates=self.bic_candidates_, bic=self.bic_)
-        if hasattr(self, "cv_error_"):
-            arrays.update(cv_candidates=self.cv_candidates_, cv_error=self.cv_error_, cv_error_se=self.cv_error_se_,
-                          cv_fold_error=self.cv_fold_error_)
+        if hasattr(self, "cv_log_likelihood_"):
+            arrays.update(cv_candidates=self.cv_candidates_, cv_log_likelihood=self.cv_log_likelihood_,
+                          cv_fold_log_likelihood=self.cv_fold_log_likelihood_)
         meta = {"params": params, "n_features_in": self.n_features_in_, "y_1d": self._y_1d,
                 "converged": self.converged_, "n_iter": self.n_iter_}
         return arrays, meta
@@ -797,9 +828,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         est.n_iter_ = int(meta["n_iter"])
         if "bic" in arrays:
             est.bic_candidates_, est.bic_ = arrays["bic_candidates"], arrays["bic"]
-        if "cv_error" in arrays:
-            est.cv_candidates_, est.cv_error_ = arrays["cv_candidates"], arrays["cv_error"]
-            est.cv_error_se_, est.cv_fold_error_ = arrays["cv_error_se"], arrays["cv_fold_error"]
+        if "cv_log_likelihood" in arrays:
+            est.cv_candidates_, est.cv_log_likelihood_ = arrays["cv_candidates"], arrays["cv_log_likelihood"]
+            est.cv_fold_log_likelihood_ = arrays["cv_fold_log_likelihood"]
         return est
 
     def save(self, path: str | os.PathLike):

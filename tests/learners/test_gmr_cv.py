@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import multivariate_normal
 from threadpoolctl import threadpool_limits
 
 from forcelfd import registry
@@ -52,41 +53,62 @@ def test_cv_picks_the_true_k_where_bic_over_picks(seed):
     cv = GMMRegressor("cv", bic_range=(1, 7)).fit(X, Y, groups=groups)
     assert bic.n_components_ > K_TRUE  # 600 correlated samples look like far more evidence than they are
     assert cv.n_components_ == K_TRUE
-    # fewer components than the segments reproduce a held-out demonstration clearly worse
-    err = dict(zip(cv.cv_candidates_.tolist(), cv.cv_error_))
-    assert err[K_TRUE - 1] > 1.3 * err[K_TRUE]
+    # the held-out likelihood has its maximum there: fewer components miss a segment, more do not
+    # generalise to an unseen demonstration
+    ll = dict(zip(cv.cv_candidates_.tolist(), cv.cv_log_likelihood_))
+    assert ll[K_TRUE] > ll[K_TRUE - 1] + 0.2 and ll[K_TRUE] > max(ll[k] for k in range(K_TRUE + 1, 8))
     # the refit on all demonstrations reproduces the path
     t = np.linspace(0, 10, 41)[:, None]
     truth = np.column_stack([np.interp(t[:, 0], np.linspace(0, 10, 5), v) for v in ([0, 0, 1, 1, 0], [0, 1, 1, 0, 0])])
     assert np.sqrt(np.mean((cv.predict(t) - truth) ** 2)) < 0.08
 
 
-def test_cv_attributes_follow_the_one_standard_error_rule(tmp_path):
+def test_cv_attributes_and_file_round_trip(tmp_path):
     X, Y, groups = smooth_demos(3, n_demos=4, T=60)
     est = GMMRegressor("cv", bic_range=(2, 6)).fit(X, Y, groups=groups)
     np.testing.assert_array_equal(est.cv_candidates_, np.arange(2, 7))
-    assert est.cv_fold_error_.shape == (5, 4) and np.all(est.cv_fold_error_ > 0)
-    np.testing.assert_allclose(est.cv_error_, est.cv_fold_error_.mean(axis=1))
-    np.testing.assert_allclose(est.cv_error_se_, est.cv_fold_error_.std(axis=1, ddof=1) / 2.0)
-    best = int(np.argmin(est.cv_error_))
-    within = est.cv_error_ <= est.cv_error_[best] + est.cv_error_se_[best]
-    assert est.n_components_ == est.cv_candidates_[np.flatnonzero(within)[0]]
+    assert est.cv_fold_log_likelihood_.shape == (5, 4)
+    np.testing.assert_allclose(est.cv_log_likelihood_, est.cv_fold_log_likelihood_.mean(axis=1))
+    assert est.n_components_ == est.cv_candidates_[np.argmax(est.cv_log_likelihood_)]
     assert est.weights_.size == est.n_components_
+    # each entry is the held-out demonstration's mean log p(y | x) under a fit on the others
+    k, g = 3, 2
+    h = groups == g
+    alone = GMMRegressor(k).fit(X[~h], Y[~h])
+    assert est.cv_fold_log_likelihood_[k - 2, g] == pytest.approx(alone.conditional_log_likelihood(X[h], Y[h]).mean())
     est.save(tmp_path / "cv.npz")
     back = GMMRegressor.load(tmp_path / "cv.npz")
     assert back.get_params()["n_components"] == "cv"
-    np.testing.assert_array_equal(back.cv_fold_error_, est.cv_fold_error_)
+    np.testing.assert_array_equal(back.cv_fold_log_likelihood_, est.cv_fold_log_likelihood_)
     np.testing.assert_allclose(back.predict(X[:7]), est.predict(X[:7]))
     # a later fit with a fixed K forgets the search
     est.set_params(n_components=2).fit(X, Y)
-    assert not hasattr(est, "cv_error_") and est.n_components_ == 2
+    assert not hasattr(est, "cv_log_likelihood_") and est.n_components_ == 2
+
+
+@pytest.mark.parametrize("d_in", [1, 2])
+def test_conditional_log_likelihood_is_the_joint_over_the_marginal_density(d_in):
+    rng = np.random.default_rng(d_in)
+    K, D = 3, 5
+    w = rng.dirichlet(np.ones(K))
+    mu = rng.normal(size=(K, D))
+    A = rng.normal(size=(K, D, D))
+    cov = A @ np.swapaxes(A, 1, 2) + 0.5 * np.eye(D)
+    est = GMMRegressor.from_mixture(w, mu, cov, d_in)
+    Z = rng.normal(size=(20, D))
+    joint = np.log(sum(w[k] * multivariate_normal(mu[k], cov[k]).pdf(Z) for k in range(K)))
+    marg = np.log(sum(w[k] * multivariate_normal(mu[k, :d_in], cov[k, :d_in, :d_in]).pdf(Z[:, :d_in])
+                      for k in range(K)))
+    np.testing.assert_allclose(est.conditional_log_likelihood(Z[:, :d_in], Z[:, d_in:]), joint - marg, rtol=1e-10)
+    with pytest.raises(DataError, match="expected shape"):
+        est.conditional_log_likelihood(Z[:, :d_in], Z[:, d_in:-1])
 
 
 def test_groups_label_types_do_not_matter():
     X, Y, groups = smooth_demos(4, n_demos=3, T=40)
     a = GMMRegressor("cv", bic_range=(1, 4)).fit(X, Y, groups=groups)
     b = GMMRegressor("cv", bic_range=(1, 4)).fit(X, Y, groups=np.array(["abc"[g] for g in groups]))
-    np.testing.assert_allclose(a.cv_error_, b.cv_error_)
+    np.testing.assert_allclose(a.cv_log_likelihood_, b.cv_log_likelihood_)
     assert a.n_components_ == b.n_components_
 
 
@@ -122,9 +144,9 @@ def test_gmm_gmr_learner_chooses_k_by_held_out_trials(compose):
     cfg = compose(["learner.n_components=cv", "learner.bic_range=[2,6]", "learner.trial_samples=100"])
     learner = registry.build("learner", cfg.learner)
     assert learner.n_components == "cv"
-    learner.fit(demonstration_set(0, 4))
+    learner.fit(demonstration_set(0, 5))
     reg = learner.regressor_
-    assert reg.cv_fold_error_.shape == (5, 4)  # K = 2..6, each trial held out once
+    assert reg.cv_fold_log_likelihood_.shape == (5, 5)  # K = 2..6, each trial held out once
     assert reg.n_components_ == K_TRUE
     traj = learner.generate()
     assert traj.meta["n_components"] == K_TRUE
