@@ -1,0 +1,469 @@
+"""One grasp-carry-place episode, shared by the ``combined`` and ``compare`` experiments.
+
+The motion is a learned trajectory in the robot's frame (GMR of the demonstrations, mapped by
+:func:`forcelfd.experiments.frames.demo_to_robot`), executed as in ``pickplace``: an approach with
+the fingers open, then the trajectory with the grip force-controlled while its desired force asks
+for contact (hysteresis on ``contact_force_n``) and the fingers position-controlled otherwise.
+
+**Hold extension.** The demonstrated carry is short (Lin et al.'s demonstrator carries for about
+half a second), too short for water to be poured in. The trajectory therefore runs on its own
+clock: near the top of the carry (the highest point of the desired path, where its vertical speed
+is zero) the clock slows to a stop over ``clock_ramp_s`` (so the commanded velocity stays
+continuous), the gripper holds the cup there until ``hold_s`` after lift-off (``task.duration_s``,
+the hold clock the robot pours the water on), and the clock speeds up again to place and release.
+Every policy gets the same extension, so their episodes differ only in the grip. A policy may also
+hold the clock where the lift starts until it is ready (:meth:`GripPolicy.ready`): the Hebbian
+networks alone, like the arm in ``cup_water``, lift once they stop raising the grip (at most
+``grasp_wait_s``); the other policies never wait.
+
+**Grip policies** (the force per finger sent while force-controlled, capped at ``force_cap_n``):
+
+- :class:`FixedGrip`: a constant force.
+- :class:`DemonstratedGrip`: the trajectory's desired force (pure learning from demonstration).
+- :class:`HebbianGrip`: Tada et al.'s networks after learning alone (``v = 0``, ``m = 0``): a light
+  grip until both fingertips touch, then one increment per tick by ``sign(S^m)``.
+- :class:`CombinedGrip`: the demonstrated force is the nominal grip; while the cup is carried (from
+  lift-off until it is set down on the table) the networks raise a gain ``g >= 1`` on it: whenever
+  ``S^m > 0`` the force ``g * f_demo`` goes up one increment. The gain is a ratchet: the demonstrated
+  force already holds the cup with a human's margin, so the networks only ever add to it, and what a
+  slip added stays (as the slip raises the held grip for good in Tada et al.'s fig. 9). This also
+  keeps the grip at the networks' learned minimum when the demonstrated force of the empty cup falls
+  during the descent. Once the cup stands on the table the gain freezes, so the grip follows the
+  demonstrated profile, scaled, through the rest of the place and the release.
+
+The episode's record converts to the ``pickplace`` execution log (placing, tracking) and to the
+``cup_water`` trial record of the carry (hold forces, slip, drop, slip reaction), so both parents'
+metric definitions apply unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from forcelfd.errors import DataError
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord
+from forcelfd.experiments.pickplace import ExecutionLog, PickPlaceExperiment
+from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.task import TaskConfig
+from forcelfd.types import Trajectory
+
+__all__ = ["EpisodePlan", "EpisodeRecord", "FixedGrip", "DemonstratedGrip", "HebbianGrip", "CombinedGrip",
+           "POLICIES", "run_episode", "episode_metrics", "held_and_placed"]
+
+POLICIES = ("fixed", "lfd", "hebbian", "combined")
+"""Names of the grip policies, in the order tables list them."""
+
+_NO_LEARNER = SimpleNamespace(trials_to_converge_=None, strain_idx_=(), pvdf_idx_=())
+_LEARNING_KEYS = ("trials_to_converge", "learning_trials", "pickup_force_n", "selected_strain", "selected_pvdf")
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodePlan:
+    """How an episode runs (times in s, forces in N per finger, widths in m)."""
+
+    approach_s: float = 1.5
+    contact_force_n: float = 0.25
+    release_clearance_m: float = 0.02
+    settle_s: float = 0.5
+    hold_s: float = 6.0
+    clock_ramp_s: float = 0.5
+    force_cap_n: float = 18.0
+    grasp_wait_s: float = 4.0
+
+    @classmethod
+    def of(cls, pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, task: TaskConfig, *,
+           clock_ramp_s: float, force_cap_n: float) -> EpisodePlan:
+        """The plan of ``pickplace``'s execution settings with a hold of ``task.duration_s`` (and
+        ``cup_water``'s longest wait before the lift, ``hold_settle_s``)."""
+        return cls(pickplace.approach_s, pickplace.contact_force_n, pickplace.release_clearance_m,
+                   pickplace.settle_s, task.duration_s, clock_ramp_s, force_cap_n, cup_water.hold_settle_s)
+
+
+# --- grip policies ------------------------------------------------------------------------------
+
+
+class GripPolicy:
+    """A grip force per finger (N) for each force-controlled tick; ``last_`` holds what to record."""
+
+    name = "policy"
+
+    def start(self, seed: int) -> None:
+        """Begin an episode."""
+        self.last_ = {"S_p": 0.0, "S_m": 0.0, "gain": 1.0}
+
+    def command(self, nominal_n: float, obs: RobotObservation, contacts: tuple, carrying: bool) -> float:
+        raise NotImplementedError
+
+    def ready(self, t_s: float) -> bool:
+        """Whether the lift may start at ``t_s`` (s); the trajectory waits at the grasp until then."""
+        return True
+
+
+class FixedGrip(GripPolicy):
+    """A constant grip force whenever the trajectory asks for contact."""
+
+    name = "fixed"
+
+    def __init__(self, force_n: float) -> None:
+        self.force_n = float(force_n)
+
+    def command(self, nominal_n, obs, contacts, carrying):
+        return self.force_n
+
+
+class DemonstratedGrip(GripPolicy):
+    """The demonstrated (GMR) grip force: learning from demonstration alone."""
+
+    name = "lfd"
+
+    def command(self, nominal_n, obs, contacts, carrying):
+        return nominal_n
+
+
+class HebbianGrip(GripPolicy):
+    """Tada et al.'s networks after learning drive the grip alone (section IV-C).
+
+    Parameters
+    ----------
+    learner
+        A learned Hebbian grasp learner (``start_hold``, ``step``, ``grip_force``).
+    nodes
+        The receptor node transform fitted during learning (``strain``, ``pvdf``).
+    tactile
+        The tactile sensor (``reset``, ``read``).
+    start_force_n : float
+        Light grip the fingers close with until both have touched for ``touch_settle_s`` (N).
+    """
+
+    name = "hebbian"
+
+    def __init__(self, learner: Any, nodes: Any, tactile: Any, start_force_n: float, touch_settle_s: float,
+                 dt_s: float) -> None:
+        self.learner, self.nodes, self.tactile = learner, nodes, tactile
+        self.start_force_n, self.touch_settle_s, self.dt_s = float(start_force_n), float(touch_settle_s), dt_s
+
+    def start(self, seed: int) -> None:
+        super().start(seed)
+        self.tactile.reset(int(seed))
+        self.learner.start_hold()
+        self._grip, self._touch_s, self._t_ready = self.start_force_n, 0.0, None
+
+    def ready(self, t_s: float) -> bool:
+        """As in ``cup_water``: 0.1 s after the networks first stopped raising the grip (``S^m <= 0``)."""
+        return self._t_ready is not None and t_s - self._t_ready >= 0.1
+
+    def _network(self, contacts: tuple, active: bool) -> float | None:
+        """Read the fingertip; once both fingertips have settled on the cup and while ``active``, step
+        the networks (eqs. 1-7 with ``v = m = 0``) and return ``S^m``, else None."""
+        volts = self.tactile.read(contacts)
+        both = bool(contacts) and all(c.in_contact for c in contacts)
+        self._touch_s = self._touch_s + self.dt_s if both or self._touch_s >= self.touch_settle_s else 0.0
+        if not active or self._touch_s < self.touch_settle_s:
+            self.last_ = {**self.last_, "S_p": 0.0, "S_m": 0.0}
+            return None
+        s_m = self.learner.step(self.nodes.strain(volts), self.nodes.pvdf(volts), 0.0, 0.0)
+        self.last_ = {**self.last_, "S_p": self.learner.last_["S_p"], "S_m": s_m}
+        return s_m
+
+    def command(self, nominal_n, obs, contacts, carrying):
+        s_m = self._network(contacts, active=True)
+        if s_m is not None:
+            self._grip = self.learner.grip_force(self._grip, s_m)
+            if s_m <= 0 and self._t_ready is None:
+                self._t_ready = float(obs.t_s)
+        return self._grip
+
+
+class CombinedGrip(HebbianGrip):
+    """The demonstrated grip as the nominal, with the networks adapting a gain on it while carrying."""
+
+    name = "combined"
+
+    def start(self, seed: int) -> None:
+        super().start(seed)
+        self._gain = 1.0
+
+    def ready(self, t_s: float) -> bool:
+        return True  # the demonstration times the lift
+
+    def command(self, nominal_n, obs, contacts, carrying):
+        s_m = self._network(contacts, active=carrying)
+        if s_m is not None and nominal_n > 1e-6:
+            force = self.learner.grip_force(self._gain * nominal_n, s_m)
+            self._gain = max(self._gain, force / nominal_n)  # a ratchet: raised for good, never below 1
+        self.last_["gain"] = self._gain
+        return self._gain * nominal_n
+
+
+# --- the episode ------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class EpisodeRecord:
+    """One episode, tick by tick (arrays of equal length), and its landmarks.
+
+    ``arrays``: ``t_s``, ``desired_pose``, ``ee_pose``, ``cup_pose`` (T, 6), ``nominal_grip_n`` (the
+    trajectory's desired force while force-controlled, else 0), ``grip_cmd_n`` (force sent),
+    ``measured_grip_n`` (the backend's sensed mean normal force), ``grip_n`` (true mean normal force),
+    ``both_contact``, ``force_mode``, ``force_limited``, ``lifted``, ``slip_m_s``, ``mass_kg``,
+    ``ee_z_m``, ``cup_z_m``, ``S_p``, ``S_m``, ``gain``, ``clock_s`` (trajectory time), ``vision``
+    (the camera's state, 0 without a camera). ``n_approach``: ticks of the approach;
+    ``hold_end``: first tick after the hold at the top of the carry; ``liftoff_t_s``: the robot's
+    lift-off time (None if never).
+    """
+
+    arrays: dict[str, np.ndarray]
+    n_approach: int
+    hold_end: int
+    liftoff_t_s: float | None
+    policy: str
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.arrays[key]
+
+    def execution_log(self) -> ExecutionLog:
+        """The ``pickplace`` execution log of this episode (desired grip = the demonstrated force)."""
+        a = self.arrays
+        return ExecutionLog(a["t_s"], a["desired_pose"], a["ee_pose"], a["cup_pose"], a["nominal_grip_n"],
+                            a["measured_grip_n"], a["grip_n"], a["both_contact"], a["force_mode"],
+                            a["force_limited"])
+
+    def carry(self) -> TrialRecord:
+        """The ``cup_water`` record of the episode up to the end of the hold (grasp, lift, carry, pour)."""
+        keys = ("t_s", "grip_n", "grip_cmd_n", "slip_m_s", "ee_z_m", "cup_z_m", "lifted", "both_contact", "S_p",
+                "S_m", "mass_kg")
+        return TrialRecord({k: self.arrays[k][: self.hold_end] for k in keys})
+
+
+def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
+                seed: int, camera: Any = None) -> EpisodeRecord:
+    """Reset ``robot`` on ``task`` and execute ``rtraj`` with ``policy``'s grip; see the module doc.
+
+    Raises
+    ------
+    DataError
+        If the policy produces a non-finite grip force (nothing is sent to the robot).
+    """
+    obs = robot.reset(task, int(seed))
+    policy.start(int(seed))
+    if camera is not None:
+        camera.reset(int(seed))
+    dt = float(robot.control_dt_s)
+    rows: list[dict[str, Any]] = []
+    open_w = robot.open_width_m()
+    release_w = 2.0 * (task.object.radius_m + plan.release_clearance_m)
+    # approach: minimum jerk from the start pose to the trajectory's first pose, fingers open
+    n_app = max(1, int(round(plan.approach_s / dt)))
+    start, first = np.asarray(obs.ee_pose, float), rtraj.pose[0]
+    for k in range(n_app):
+        s = (k + 1) / n_app
+        pose = start + (first - start) * (s**3 * (10 - 15 * s + 6 * s**2))
+        pose[3:] = first[3:]
+        obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
+        rows.append(_row(obs, robot, policy, pose, 0.0, 0.0, False, 0.0, camera))
+    clock = _Clock(rtraj, plan, dt)
+    force_mode = held = False
+    liftoff = None
+    while not clock.done:
+        pose, nominal = clock.desired()
+        # selection of the grip subspace with hysteresis, as in pickplace; once the trajectory is over
+        # the hand opens (a GMR tail need not reach zero force)
+        force_mode = nominal >= (0.5 if force_mode else 1.0) * plan.contact_force_n and not clock.finished
+        held |= force_mode
+        if liftoff is None:
+            liftoff = _liftoff(robot, obs, rows)
+        carrying = liftoff is not None and bool(obs.object_lifted)  # lifted off and not yet set down
+        if force_mode:
+            contacts = _contacts(robot, obs)
+            grip = policy.command(nominal, obs, contacts, carrying)
+            if not math.isfinite(grip):
+                raise DataError(f"{policy.name} grip policy: non-finite grip force {grip!r} at t = {obs.t_s:.3f} s "
+                                f"(nominal {nominal:.3f} N); nothing was sent to the robot")
+            grip = min(max(grip, 0.0), plan.force_cap_n)
+            cmd = RobotCommand(pose=pose, grip_force_n=grip)
+        else:
+            grip = 0.0
+            cmd = RobotCommand(pose=pose, open_width_m=release_w if held else open_w)
+        obs = robot.step(cmd)
+        rows.append(_row(obs, robot, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
+                         camera))
+        clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s))
+    arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
+    hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
+    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name)
+
+
+class _Clock:
+    """The trajectory's clock: runs, slows to a stop at the top of the carry, holds, speeds up again."""
+
+    def __init__(self, rtraj: Trajectory, plan: EpisodePlan, dt: float) -> None:
+        self.rtraj, self.plan, self.dt = rtraj, plan, dt
+        self.t_s, self.rate = 0.0, 1.0
+        i_top = int(np.argmax(rtraj.pose[:, 2]))
+        self.t_top = float(rtraj.t_s[i_top])
+        # where the lift starts: the path first rises 2 mm above its lowest point before the top
+        z = rtraj.pose[: i_top + 1, 2]
+        low = int(np.argmin(z))
+        rise = np.flatnonzero(z[low:] > z[low] + 0.002)
+        self.t_lift = float(rtraj.t_s[low + rise[0]]) if rise.size else 0.0
+        self._wait_t0: float | None = None
+        self.lift_released = False
+        self.t_end = float(rtraj.t_s[-1]) + plan.settle_s
+        self.state = "run"  # run -> slow -> hold -> resume -> run
+        self.resumed = False
+        self.hold_end: int | None = None
+        self._hold_t0: float | None = None
+
+    @property
+    def done(self) -> bool:
+        """Past the trajectory and the settling time after it."""
+        return self.t_s > self.t_end
+
+    @property
+    def finished(self) -> bool:
+        """Past the trajectory's last sample."""
+        return self.t_s > float(self.rtraj.t_s[-1])
+
+    def desired(self) -> tuple[np.ndarray, float]:
+        pose, force = self.rtraj.at(min(self.t_s, float(self.rtraj.t_s[-1])))
+        return pose, max(float(force[0]), 0.0)
+
+    def tick(self, t_now: float, liftoff: float | None, n_rows: int, ready: bool = True) -> None:
+        ramp = self.plan.clock_ramp_s
+        step = self.dt / ramp if ramp > 0 else 1.0
+        if not self.lift_released and self.t_s >= self.t_lift:  # at the lift's start (the path is at rest)
+            self._wait_t0 = t_now if self._wait_t0 is None else self._wait_t0
+            if ready or t_now - self._wait_t0 >= self.plan.grasp_wait_s:
+                self.lift_released = True
+            else:
+                return
+        if self.state == "run" and not self.resumed and self.t_s >= self.t_top - 0.5 * ramp:
+            self.state = "slow"
+        if self.state == "slow":
+            self.rate = max(0.0, self.rate - step)
+            if self.rate == 0.0:
+                self.state, self._hold_t0 = "hold", t_now
+        if self.state == "hold":
+            # hold until hold_s after lift-off (the pour's clock); without a lift-off there is nothing to hold
+            if liftoff is None or t_now - liftoff >= self.plan.hold_s - 1e-9:
+                self.state, self.resumed, self.hold_end = "resume", True, n_rows
+        if self.state == "resume":
+            self.rate = min(1.0, self.rate + step)
+            if self.rate == 1.0:
+                self.state = "run"
+        self.t_s += self.rate * self.dt
+
+
+def _liftoff(robot: Any, obs: RobotObservation, rows: list[dict]) -> float | None:
+    """Lift-off time (s): the backend's hold clock if it has one, else the first lifted tick held by both."""
+    t = getattr(robot, "liftoff_t_s", None)
+    if t is not None:
+        return float(t)
+    if not hasattr(robot, "liftoff_t_s") and rows and rows[-1]["lifted"] and rows[-1]["both_contact"]:
+        return float(obs.t_s)
+    return None
+
+
+def _contacts(robot: Any, obs: RobotObservation) -> tuple:
+    """The physical contact state (without force-sensor noise) where the backend has it, else the sensed one."""
+    true = getattr(robot, "true_contacts", None)
+    return true if true else obs.contacts
+
+
+def _row(obs: RobotObservation, robot: Any, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
+         grip: float, force_mode: bool, clock_s: float, camera: Any) -> dict[str, Any]:
+    contacts = _contacts(robot, obs)
+    last = getattr(policy, "last_", {"S_p": 0.0, "S_m": 0.0, "gain": 1.0})
+    return {
+        "t_s": obs.t_s, "desired_pose": desired_pose, "ee_pose": np.asarray(obs.ee_pose),
+        "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": nominal, "grip_cmd_n": grip,
+        "measured_grip_n": obs.grip_force_n,
+        "grip_n": float(np.mean([c.normal_force_n for c in contacts])) if contacts else 0.0,
+        "both_contact": bool(contacts) and all(c.in_contact for c in contacts), "force_mode": force_mode,
+        "force_limited": bool(obs.force_limited), "lifted": bool(obs.object_lifted),
+        "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
+        "mass_kg": float(obs.object_mass_kg), "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
+        "S_p": last["S_p"], "S_m": last["S_m"], "gain": last["gain"], "clock_s": clock_s,
+        "vision": float(camera.read(obs)) if camera is not None else 0.0,
+    }
+
+
+# --- metrics --------------------------------------------------------------------------------------
+
+
+def episode_metrics(rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup0: np.ndarray, *,
+                    pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, grip_force_limit_n: float,
+                    learner: Any = None, trials: list[TrialRecord] | None = None) -> dict[str, Any]:
+    """Metrics of one episode: ``pickplace``'s placing and tracking, ``cup_water``'s hold of the carry.
+
+    ``tracking_force_rms_n`` is the true grip force against the demonstrated (GMR) force over the
+    force-controlled contact of the whole episode (pickplace's definition);
+    ``tracking_force_rms_before_water_n`` the same up to the start of the pour (all of it without
+    water). ``force_limit_breaches``: ticks whose measured grip force, held over 0.1 s (its running
+    mean), exceeds the robot's limit: a squeeze beyond the limit; ``force_limit_spikes``: ticks whose
+    raw measured force does (single-tick contact transients of the simulation, e.g. a stick-slip
+    event or an impact, can exceed any commanded force); ``force_limit_hits``: ticks the robot clamped
+    a command; ``max_grip_n``: the largest raw measured grip force (N).
+    ``peak_force_ratio``: the largest true grip force of the episode (its 0.1 s running mean: a
+    single-tick contact transient is no squeeze) over the analytic minimum for the cup with all its
+    water.
+    """
+    pickplace._limit = grip_force_limit_n  # what pickplace's judge reports as the limit
+    m = dict(pickplace._judge(rec.execution_log(), cup0, rtraj))
+    held = cup_water._metrics(task, learner if learner is not None else _NO_LEARNER, trials or [], rec.carry())
+    held.pop("success", None)
+    held.pop("lifted", None)  # pickplace's: the cup rose by the share of the demonstrated lift
+    if learner is None:
+        for key in _LEARNING_KEYS:
+            held.pop(key, None)
+    m.update(held)
+    a = rec.arrays
+    contact = a["both_contact"] & a["force_mode"]
+    before = contact.copy()
+    if task.water.mass_kg > 0 and rec.liftoff_t_s is not None:
+        before &= a["t_s"] < rec.liftoff_t_s + task.water.start_s
+    err = a["grip_n"][before] - a["nominal_grip_n"][before]
+    m["tracking_force_rms_before_water_n"] = float(np.sqrt(np.mean(err**2))) if err.size else None
+    held_n = _running_mean(a["t_s"], a["measured_grip_n"])
+    m["force_limit_breaches"] = int((held_n > grip_force_limit_n).sum())
+    m["force_limit_spikes"] = int((a["measured_grip_n"] > grip_force_limit_n).sum())
+    m["max_held_grip_n"] = float(held_n.max()) if held_n.size else 0.0
+    m["max_grip_n"] = float(a["measured_grip_n"].max())
+    m["peak_force_ratio"] = float(_peak(a["t_s"], a["grip_n"]) / task.min_grip_force_n(with_water=True))
+    m["max_grip_cmd_n"] = float(a["grip_cmd_n"].max())
+    m["final_gain"] = float(a["gain"][-1])
+    m["policy"] = rec.policy
+    return m
+
+
+def _running_mean(t_s: np.ndarray, force_n: np.ndarray, window_s: float = 0.1) -> np.ndarray:
+    """Running means of ``force_n`` over ``window_s`` (N), one per full window."""
+    if force_n.size == 0:
+        return force_n
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 1 else window_s
+    n = max(1, min(force_n.size, int(round(window_s / dt))))
+    return np.convolve(force_n, np.full(n, 1.0 / n), mode="valid")
+
+
+def _peak(t_s: np.ndarray, force_n: np.ndarray, window_s: float = 0.1) -> float:
+    """Largest running mean of ``force_n`` over ``window_s`` (N)."""
+    held = _running_mean(t_s, force_n, window_s)
+    return float(held.max()) if held.size else 0.0
+
+
+def held_and_placed(m: dict[str, Any], *, max_force_ratio: float, max_slip_mm: float) -> bool:
+    """Success of an episode: lifted, carried through the pour without a drop, placed and released, the
+    slip under ``max_slip_mm``, no force-limit hit or breach, and a gentle grip: the hold force (before
+    and after the water) and the episode's peak force at most ``max_force_ratio`` times the analytic
+    minimum (the peak against the cup with all its water)."""
+    ratios = [m.get("hold_force_ratio"), m.get("hold_force_after_water_ratio"), m.get("peak_force_ratio")]
+    return bool(m.get("lifted") and m.get("placed") and not m.get("dropped")
+                and m.get("slip_mm") is not None and m["slip_mm"] < max_slip_mm
+                and not m.get("force_limit_hits") and not m.get("force_limit_breaches")
+                and all(r is None or r <= max_force_ratio for r in ratios))
+

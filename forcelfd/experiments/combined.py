@@ -1,0 +1,274 @@
+"""The ``combined`` experiment: the force learned from demonstration as the nominal grip, Hebbian slip
+adaptation on top, while the robot carries the cup and water is poured in.
+
+1. **Demonstrate** (as ``pickplace``, through its own functions): calibrate the nail camera
+   (``demo_sensor``), record the simulated human's pick-and-place of the empty cup, fit GMM/GMR
+   (the ``learner`` group) and map the trajectory into the robot's frame.
+2. **Learn the grasp** (as ``cup_water``, through its own functions): learning lifts with the soft
+   fingertip (``tactile``) and the camera (``vision``) until the strain-vision weights of the
+   Hebbian networks (``grasp_learner``) converge.
+3. **Execute**: the GMR trajectory on the robot with the hold extension of
+   :mod:`forcelfd.experiments._episode`: at the top of the carry the gripper holds the cup until
+   ``task.duration_s`` after lift-off while the robot pours ``task.water`` in (``task.water.start_s``
+   after lift-off). The grip is the demonstrated force times a gain ``>= 1`` that the networks adapt
+   while the cup is carried (after learning: ``v = m = 0``, touch alone), frozen for place and release.
+4. **Baselines** (``baselines``): the same episode, same seed, with the grip of one parent alone:
+   ``lfd`` (the demonstrated force: too little once the water comes, the cup slips out) and
+   ``hebbian`` (the networks alone: they hold the cup but ignore the demonstrated profile through
+   grasp, lift, place and release).
+
+Metrics: those of ``cup_water`` over the carry (``trials_to_converge``, ``hold_force_n``,
+``min_hold_force_n``, ``hold_force_after_water_n``, ``min_hold_force_after_water_n``, ``slip_mm``,
+``dropped``, ``slip_reaction_ms``, ...), those of ``pickplace`` for the execution
+(``tracking_force_rms_n``: true grip vs the demonstrated force while force-controlled in contact,
+``lifted``, ``placed``, ``force_limit_hits``), the demonstration's (``gls_rms_n``,
+``gmr_force_rms_n``), ``tracking_force_rms_before_water_n`` and per baseline ``<policy>_<key>``.
+``success``: converged within five trials, lifted, carried through the pour without a drop, placed
+and released, slip < ``max_slip_mm``, no force-limit hit, hold forces at most ``max_force_ratio``
+times the analytic minimum.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import logging
+import time
+from typing import Any
+
+import numpy as np
+
+from forcelfd import registry
+from forcelfd.errors import ConfigError
+from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
+                                           FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
+                                           held_and_placed, run_episode)
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, _check_plugins, learn_from_trial
+from forcelfd.experiments.frames import demo_to_robot
+from forcelfd.experiments.pickplace import PickPlaceExperiment, _gmr_force_rms
+from forcelfd.io import save_arrays
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.runner import RunContext
+from forcelfd.sources import ForceSource
+from forcelfd.task import TaskConfig
+from forcelfd.types import Trajectory
+
+__all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
+
+log = logging.getLogger("forcelfd")
+
+BASELINE_KEYS = ("success", "lifted", "placed", "dropped", "slip_mm", "hold_force_after_water_ratio",
+                 "tracking_force_rms_n", "tracking_force_rms_before_water_n", "force_limit_hits")
+"""Metrics reported for each baseline episode, as ``<policy>_<key>``."""
+
+
+@dataclasses.dataclass
+class Plugins:
+    """The plugins of a combined run, built by name from the config."""
+
+    robot: Any
+    demo_sensor: Any
+    demo_learner: Any
+    tactile: Any
+    camera: Any
+    grasp_learner: Any
+
+
+@register("experiment", "combined")
+@dataclasses.dataclass
+class CombinedExperiment:
+    """GMR force from demonstration as the nominal grip, Hebbian slip adaptation on top, water poured while carried."""
+
+    demo_sensor: dict = param({"name": "nail_gls"}, doc="force source of the demonstrations (a sensor node)")
+    tactile: dict = param({"name": "soft_fingertip"}, doc="tactile sensor on the robot's finger (a sensor node)")
+    vision: dict = param({"name": "vision"}, doc="slip-state camera of the learning trials (a sensor node)")
+    grasp_learner: dict = param({"name": "hebbian"}, doc="Hebbian grasp learner (a learner node); the "
+                                "demonstration's learner is the learner group")
+    pickplace: dict = param({}, doc="parameters of the pickplace experiment used for the demonstrations, the "
+                            "trajectory's execution and the judging (its flexiforce and figures are not used)")
+    cup_water: dict = param({}, doc="parameters of the cup_water experiment used for the learning trials and the "
+                            "hold metrics (its vision and figures are not used)")
+    clock_ramp_s: float = param(0.5, ge=0.0, le=5.0, unit="s", doc="the trajectory's clock slows to the hold at "
+                                "the top of the carry, and speeds up after it, over this long")
+    force_cap_fraction: float = param(0.9, gt=0.0, le=1.0, doc="no grip command above this fraction of the "
+                                      "robot's grip_force_limit_n")
+    max_force_ratio: float = param(1.6, ge=1.0, le=100.0, doc="success: hold forces at most this many times "
+                                   "the analytic minimum")
+    max_slip_mm: float = param(3.0, gt=0.0, le=100.0, unit="mm", doc="success: slip of the cup while held below this")
+    fixed_grip_n: float = param(3.0, gt=0.0, le=100.0, unit="N", doc="grip of the fixed policy (a baseline)")
+    baselines: list[str] = param(["lfd", "hebbian"], doc="policies also run on the same episode for comparison "
+                                 "(fixed, lfd, hebbian); [] = none")
+    figures: bool = param(True, doc="draw the figures")
+
+    def __post_init__(self) -> None:
+        self.pp_ = _nested("pickplace", self.pickplace)
+        self.cw_ = _nested("cup_water", self.cup_water)
+        bad = [b for b in self.baselines if b not in POLICIES or b == "combined"]
+        if bad:
+            raise ConfigError(f"experiment.baselines: unknown baseline {bad[0]!r}; choose from fixed, lfd, hebbian")
+
+    # ------------------------------------------------------------------ run
+    def run(self, ctx: RunContext) -> dict[str, Any]:
+        task = ctx.task()
+        pl = self.build_plugins(ctx)
+        plan = self.plan(task)
+        metrics: dict[str, Any] = {}
+        with pl.robot:
+            t0 = time.perf_counter()
+            traj, demo_metrics, demos = self.demonstrate(ctx, task, pl)
+            metrics.update(demo_metrics)
+            metrics["demonstrate_wall_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            trials, nodes = self.cw_._learn(ctx, pl.robot, pl.tactile, pl.camera, pl.grasp_learner, dry(task))
+            metrics["learn_wall_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            seed = ctx.stream_seed("robot")
+            rtraj, cup0 = self.robot_trajectory(pl.robot, task, seed, traj)
+            episodes = {}
+            for name in ("combined", *self.baselines):
+                policy = self.make_policy(name, pl, nodes)
+                episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed,
+                                             camera=pl.camera if name == "combined" else None)
+                m = self.judge(episodes[name], task, rtraj, cup0, pl, policy, trials)
+                if name == "combined":
+                    metrics.update(m)
+                else:
+                    metrics.update({f"{name}_{k}": m.get(k) for k in BASELINE_KEYS})
+            metrics["execute_wall_s"] = time.perf_counter() - t0
+        metrics["success"] = bool(metrics["success"] and metrics.get("trials_to_converge") is not None
+                                  and metrics["trials_to_converge"] <= 5)
+        ctx.save("trajectory_demo_frame", traj)
+        ctx.save("trajectory_robot_frame", rtraj)
+        for name, rec in episodes.items():
+            save_arrays(ctx.path("data", f"episode_{name}.npz"), "combined_episode", rec.arrays,
+                        {"policy": name, "hold_end": rec.hold_end, "n_approach": rec.n_approach,
+                         "liftoff_t_s": rec.liftoff_t_s})
+        if self.figures:
+            self._figures(ctx, task, demos, pl.demo_learner, traj, episodes)
+        return metrics
+
+    # ------------------------------------------------------------------ stages (shared with compare)
+    def plan(self, task: TaskConfig) -> EpisodePlan:
+        """The episode plan: pickplace's execution settings, the hold of ``task.duration_s``, the force cap
+        (call :meth:`build_plugins` first: the cap is a fraction of the robot's limit)."""
+        return EpisodePlan.of(self.pp_, self.cw_, task, clock_ramp_s=self.clock_ramp_s,
+                              force_cap_n=self.force_cap_fraction * self.plan_limit_)
+
+    def build_plugins(self, ctx: RunContext) -> Plugins:
+        """The robot (``robot`` group), the demonstration's force source and learner, the fingertip,
+        the camera and the Hebbian learner, each built by name from its config node."""
+        demo_sensor = ctx.build("sensor", self.demo_sensor, path="experiment.demo_sensor")
+        if not isinstance(demo_sensor, ForceSource):
+            raise ConfigError(f"experiment.demo_sensor: {type(demo_sensor).__name__} is not a force source (it "
+                              f"needs calibrate() and measure()), e.g. name: nail_gls")
+        tactile = ctx.build("sensor", self.tactile, path="experiment.tactile")
+        camera = ctx.build("sensor", self.vision, path="experiment.vision")
+        grasp_learner = ctx.build("learner", self.grasp_learner, path="experiment.grasp_learner")
+        try:
+            _check_plugins(tactile, camera, grasp_learner)
+        except ConfigError as exc:
+            raise ConfigError(f"combined: experiment.tactile, experiment.vision and experiment.grasp_learner are "
+                              f"cup_water's sensor, camera and learner; {exc}") from exc
+        demo_learner = ctx.build("learner")
+        if not (hasattr(demo_learner, "fit") and hasattr(demo_learner, "generate")):
+            raise ConfigError(f"learner: {type(demo_learner).__name__} cannot learn a trajectory from "
+                              f"demonstrations (fit, generate); combined needs one, e.g. learner=gmm_gmr")
+        robot = ctx.build("robot")
+        self.plan_limit_ = float(getattr(robot, "grip_force_limit_n", 20.0))
+        return Plugins(robot, demo_sensor, demo_learner, tactile, camera, grasp_learner)
+
+    def demonstrate(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[Trajectory, dict, Any]:
+        """Calibrate, demonstrate the empty cup and fit the trajectory (pickplace's stages).
+
+        Returns the trajectory (demonstrator's frame), its metrics and the demonstrations.
+        """
+        report = self.pp_._calibrate(ctx, pl.demo_sensor, None)
+        demos, _ = self.pp_._demonstrate(ctx, dry(task), pl.demo_sensor, None)
+        pl.demo_learner.fit(demos)
+        traj = pl.demo_learner.generate()
+        metrics = {"gls_rms_n": report.get("rms_n"), **self.pp_._demo_metrics(demos),
+                   "gmr_force_rms_n": _gmr_force_rms(traj, demos, "force_n"),
+                   "n_components": (traj.meta or {}).get("n_components")}
+        return traj, metrics, demos
+
+    def robot_trajectory(self, robot: Any, task: TaskConfig, seed: int, traj: Trajectory
+                         ) -> tuple[Trajectory, np.ndarray]:
+        """``traj`` in the robot's frame for the cup of ``robot.reset(task, seed)``, and the cup's pose (6,).
+
+        As in ``pickplace``, with one more constraint: the gripper never goes below the trajectory's
+        first pose (the grasp, where it closes on the cup standing on the table), so it does not drag
+        the closing fingers down the cup where GMR's blend dips a millimetre during the grasp.
+        """
+        obs = robot.reset(task, int(seed))
+        grasp = np.asarray(robot.grasp_pose(), dtype=float)
+        anchor = grasp[:3] - np.array([0.0, 0.0, self.pp_.demonstrator.grasp_height_m])
+        first_z = float(traj.pose[0, 2] + anchor[2])
+        rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:],
+                              frame_yaw_rad=self.pp_.frame_yaw_rad, z_min_m=max(grasp[2], first_z))
+        return rtraj, np.asarray(obs.object_pose, dtype=float)
+
+    def make_policy(self, name: str, pl: Plugins, nodes: Any) -> GripPolicy:
+        """A fresh grip policy ``name``; the Hebbian ones get their own copy of the learned networks."""
+        if name == "fixed":
+            return FixedGrip(self.fixed_grip_n)
+        if name == "lfd":
+            return DemonstratedGrip()
+        cls = {"hebbian": HebbianGrip, "combined": CombinedGrip}.get(name)
+        if cls is None:
+            raise ConfigError(f"policy {name!r}: unknown; choose from {', '.join(POLICIES)}")
+        return cls(copy.deepcopy(pl.grasp_learner), nodes, pl.tactile, self.cw_.start_force_n,
+                   self.cw_.touch_settle_s, float(pl.robot.control_dt_s))
+
+    def judge(self, rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup0: np.ndarray, pl: Plugins,
+              policy: GripPolicy, trials: list[TrialRecord] | None) -> dict[str, Any]:
+        """An episode's metrics and its success (:func:`forcelfd.experiments._episode.held_and_placed`)."""
+        learner = getattr(policy, "learner", None)
+        m = episode_metrics(rec, task, rtraj, cup0, pickplace=self.pp_, cup_water=self.cw_,
+                            grip_force_limit_n=self.plan_limit_, learner=learner,
+                            trials=trials if learner is not None else None)
+        m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)
+        return m
+
+    def replay_learning(self, pl: Plugins, trials: list[TrialRecord]) -> Any:
+        """The Hebbian learner and receptor nodes of recorded learning trials (as the run that recorded them)."""
+        nodes = None
+        for rec in trials:
+            nodes = learn_from_trial(pl.tactile, pl.grasp_learner, rec, nodes)
+        return nodes
+
+    # ------------------------------------------------------------------ figures
+    def _figures(self, ctx: RunContext, task: TaskConfig, demos: Any, demo_learner: Any, traj: Trajectory,
+                 episodes: dict[str, EpisodeRecord]) -> None:
+        from forcelfd.plots import compare as cplots
+        from forcelfd.plots import gmm as gplots
+        from forcelfd.plots import pickplace as pplots
+
+        trials = getattr(demo_learner, "trials_", None)
+        if trials is not None:
+            ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
+        ctx.save_figure(pplots.execution_figure(episodes["combined"].execution_log()), "fig12_robot_execution")
+        curves = {name: (rec["t_s"], rec["grip_n"]) for name, rec in episodes.items()}
+        rec = episodes["combined"]
+        pour = None
+        if task.water.mass_kg > 0 and rec.liftoff_t_s is not None:
+            t0 = rec.liftoff_t_s + task.water.start_s
+            pour = (t0, t0 + task.water.duration_s)
+        min_force = rec["mass_kg"] * 9.81 / (2 * task.object.lateral_friction)
+        ctx.save_figure(cplots.episode_grip_figure(curves, (rec["t_s"], rec["nominal_grip_n"]),
+                                                   (rec["t_s"], min_force), pour,
+                                                   self.plan_limit_ * self.force_cap_fraction),
+                        "fig_combined_grip")
+
+
+def dry(task: TaskConfig) -> TaskConfig:
+    """``task`` without water (the demonstrations and the learning lifts use the empty cup)."""
+    return dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0))
+
+
+def _nested(name: str, node: Any) -> Any:
+    """A parent experiment's parameters, validated by its own schema (errors name ``experiment.<name>``)."""
+    values = dict(node or {})
+    values.pop("name", None)
+    return registry.build("experiment", {"name": name, **values}, path=f"experiment.{name}")
+

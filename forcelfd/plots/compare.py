@@ -1,0 +1,122 @@
+"""Figures comparing grip policies: one episode's grip force per policy, and a sweep's summary.
+
+Functions take numpy arrays or plain row dicts and return a matplotlib Figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from forcelfd.errors import DataError  # noqa: E402
+
+__all__ = ["episode_grip_figure", "compare_figure"]
+
+_COLOURS = {"fixed": "tab:gray", "lfd": "tab:blue", "hebbian": "tab:orange", "combined": "tab:green"}
+
+
+def episode_grip_figure(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                        nominal: tuple[np.ndarray, np.ndarray] | None = None,
+                        min_force: tuple[np.ndarray, np.ndarray] | None = None,
+                        pour_s: tuple[float, float] | None = None, cap_n: float | None = None,
+                        title: str | None = None) -> Figure:
+    """True grip force (N per finger) over one episode for each policy.
+
+    Parameters
+    ----------
+    curves : mapping policy -> (t_s (T,), grip_n (T,))
+        The grip force of each policy's episode.
+    nominal : (t_s, force_n), optional
+        The demonstrated (GMR) force the trajectory asks for.
+    min_force : (t_s, force_n), optional
+        The analytic minimum m·g/(2μ) with the water in the cup so far.
+    pour_s : (start, end), optional
+        When the water is poured (s).
+    cap_n : float, optional
+        The grip command cap (N).
+    """
+    if not curves:
+        raise DataError("episode_grip_figure: no curves to draw")
+    fig, ax = plt.subplots(figsize=(8, 4))
+    if pour_s is not None:
+        ax.axvspan(*pour_s, color="tab:cyan", alpha=0.15, label="water poured")
+    if min_force is not None:
+        ax.plot(*min_force, color="k", ls=":", lw=1.2, label="minimum m g / (2 mu)")
+    if nominal is not None:
+        t, f = nominal
+        ax.plot(t, np.where(np.asarray(f) > 0, f, np.nan), color="k", ls="--", lw=1.2, label="demonstrated (GMR)")
+    for name, (t, f) in curves.items():
+        t, f = np.asarray(t, float), np.asarray(f, float)
+        if t.shape != f.shape:
+            raise DataError(f"episode_grip_figure: {name}: t_s {t.shape} and grip {f.shape} differ in shape")
+        ax.plot(t, f, color=_COLOURS.get(name), lw=1.4, label=name)
+    top = ax.get_ylim()[1]
+    if cap_n is not None and cap_n < 1.3 * top:
+        ax.axhline(cap_n, color="tab:red", lw=0.8, alpha=0.5, label="command cap")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("grip force per finger (N)")
+    ax.set_title(title or "grip force of each policy over the same episode")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | None = None) -> Figure:
+    """Success rate, hold-force ratios (to the analytic minimum) and force tracking per condition and policy.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        One per (policy, condition, seed) with ``policy``, ``condition``, ``success`` and
+        ``hold_force_ratio`` / ``hold_force_after_water_ratio`` (None where not held) and
+        ``tracking_force_rms_n``.
+    policies : sequence of str, optional
+        Order of the policies (default: as they first appear).
+    """
+    if not rows:
+        raise DataError("compare_figure: no rows")
+    policies = list(policies or dict.fromkeys(r["policy"] for r in rows))
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4), sharex=True)
+    width = 0.8 / max(len(policies), 1)
+    x = np.arange(len(conditions))
+    panels = [("success", "success rate", _rate), ("hold_force_ratio", "hold force / minimum, before water", _mean),
+              ("hold_force_after_water_ratio", "hold force / minimum, after water", _mean),
+              ("tracking_force_rms_n", "RMS grip vs demonstrated force (N)", _mean)]
+    for ax, (key, label, stat) in zip(axes, panels):
+        for i, pol in enumerate(policies):
+            vals, errs = [], []
+            for c in conditions:
+                v = [r.get(key) for r in rows if r["policy"] == pol and r["condition"] == c]
+                vals.append(stat(v)[0])
+                errs.append(stat(v)[1])
+            ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, yerr=errs, capsize=2,
+                   color=_COLOURS.get(pol), label=pol)
+        if key.endswith("ratio"):
+            ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_title(label, fontsize=10)
+        ax.set_xticks(x, conditions, rotation=30, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylim(0, 1.05)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("grip policies over conditions (bars: mean over seeds; whiskers: spread)")
+    fig.tight_layout()
+    return fig
+
+
+def _rate(values: list) -> tuple[float, float]:
+    v = [bool(x) for x in values]
+    return (float(np.mean(v)) if v else np.nan), 0.0
+
+
+def _mean(values: list) -> tuple[float, float]:
+    v = np.array([x for x in values if x is not None], dtype=float)
+    return (float(v.mean()), float(v.std())) if v.size else (np.nan, 0.0)
