@@ -5,5 +5,7 @@ by name through the registry, never by importing a plugin package.
 """
 
 from forcelfd.experiments import check  # noqa: F401  (registers)
+from forcelfd.experiments import combined  # noqa: F401  (registers)
+from forcelfd.experiments import compare  # noqa: F401  (registers)
 from forcelfd.experiments import cup_water  # noqa: F401  (registers)
 from forcelfd.experiments import pickplace  # noqa: F401  (registers)

@@ -1,0 +1,55 @@
+# @package _global_
+# The grip policies side by side over conditions and seeds, one job per (policy, condition, seed), run as a
+# Hydra multirun on the joblib launcher (both cores). At the end summary.csv, summary.json and compare.png
+# land in the sweep folder and the table is printed.
+#   python -m forcelfd +experiment=compare
+#   python -m forcelfd +experiment=compare seed=0,1,2,3 experiment.condition=nominal,dry   # another grid
+#   python -m forcelfd +experiment=compare experiment.condition=random seed='range(100)'     # random conditions
+#   python -m forcelfd +experiment=compare hydra/launcher=slurm hydra.launcher.partition=cpu  # on a cluster
+# Every policy runs the combined experiment's episode: its parameters (conf/experiment/combined.yaml) apply.
+defaults:
+  - combined                          # the combined experiment's settings (same folder)
+  - override /hydra/launcher: joblib2  # joblib, two workers (conf/hydra/launcher/joblib2.yaml)
+
+hydra:
+  mode: MULTIRUN
+  sweep:
+    dir: multirun/compare/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  sweeper:
+    params:                           # the default grid: 4 policies x 5 conditions x 2 seeds = 40 jobs
+      experiment.policy: fixed,lfd,hebbian,combined
+      experiment.condition: nominal,dry,more_water,early_pour,heavy_slippery
+      seed: 0,1
+  callbacks:
+    compare_summary:
+      _target_: forcelfd.experiments.compare.SummaryCallback
+
+# a cheaper demonstration than combined's (the nail camera's own reduced run, see conf/sensor/nail_gls.yaml)
+sensor:
+  image_size_px: 48
+  calib_duration_s: 8.0
+  oracle: false
+
+experiment:
+  name: compare
+  policy: combined        # fixed | lfd | hebbian | combined (swept)
+  condition: nominal      # a name below, or random: drawn from experiment.random with the seed (swept)
+  conditions:             # task overrides per condition, on top of the task (conf/task/cup.yaml + combined's)
+    nominal: {}           # 0.2 kg cup, friction 0.7, 0.1 kg of water 2.5 s after lift-off for 1.5 s
+    dry:                  # no water: the demonstrated profile alone is enough
+      water: {mass_kg: 0.0}
+    more_water:           # as much water as the cup weighs
+      water: {mass_kg: 0.2}
+    early_pour:           # the pour starts as the lift ends, and is quick
+      water: {start_s: 1.0, duration_s: 1.0}
+    heavy_slippery:       # a heavier, more slippery cup
+      object: {mass_kg: 0.3, lateral_friction: 0.5}
+  random:                 # ranges of the random condition [low, high]
+    mass_kg: [0.1, 0.4]           # kg, empty cup
+    lateral_friction: [0.4, 1.0]  # finger-cup friction
+    water_mass_kg: [0.0, 0.3]     # kg
+    water_start_s: [1.0, 3.0]     # s after lift-off
+    water_duration_s: [1.0, 2.0]  # s
+  cache_dir: ${hydra:sweep.dir}/.products  # demonstration and learning products shared by the sweep's jobs
+  baselines: []           # one policy per job
+  figures: false

@@ -1,0 +1,140 @@
+"""The compare experiment: conditions, the sweep's summary (Hydra callback), a tiny joblib sweep, and the
+force-limit and drop sweep over seeded random conditions."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import run_cli
+from forcelfd import registry
+from forcelfd.errors import ConfigError
+from forcelfd.experiments.compare import SUMMARY_COLUMNS, limit_and_drop_counts, summarize, write_summary
+from forcelfd.runner import RunContext, run_experiment
+
+NO_CACHE = ["+experiment=compare", "experiment.cache_dir=null"]
+
+
+def experiment_and_ctx(compose, tmp_path, *overrides):
+    cfg = compose([*NO_CACHE, *overrides])
+    exp = registry.build("experiment", cfg.experiment, path="experiment")
+    return exp, RunContext(cfg=cfg, run_dir=tmp_path, seed=int(cfg.seed), progress_enabled=False)
+
+
+def test_named_conditions_override_the_task(compose, tmp_path):
+    exp, ctx = experiment_and_ctx(compose, tmp_path, "experiment.condition=heavy_slippery")
+    task = exp.condition_task(ctx)
+    assert (task.object.mass_kg, task.object.lateral_friction) == (0.3, 0.5)
+    assert task.water.mass_kg == ctx.task().water.mass_kg  # untouched keys keep the task's values
+    exp, ctx = experiment_and_ctx(compose, tmp_path, "experiment.condition=early_pour")
+    assert (exp.condition_task(ctx).water.start_s, exp.condition_task(ctx).water.duration_s) == (1.0, 1.0)
+
+
+def test_random_conditions_are_seeded_and_within_their_ranges(compose, tmp_path):
+    drawn = []
+    for seed in range(12):
+        exp, ctx = experiment_and_ctx(compose, tmp_path, "experiment.condition=random", f"seed={seed}")
+        t = exp.condition_task(ctx)
+        drawn.append((t.object.mass_kg, t.object.lateral_friction, t.water.mass_kg, t.water.start_s,
+                      t.water.duration_s))
+        assert t.water.start_s + t.water.duration_s <= t.duration_s
+    d = np.array(drawn)
+    r = exp.random
+    for col, (lo, hi) in enumerate([r.mass_kg, r.lateral_friction, r.water_mass_kg]):
+        assert lo <= d[:, col].min() and d[:, col].max() <= hi and d[:, col].std() > 0.05 * (hi - lo)
+    exp, ctx = experiment_and_ctx(compose, tmp_path, "experiment.condition=random", "seed=7")
+    t = exp.condition_task(ctx)  # the same seed draws the same condition
+    assert drawn[7] == (t.object.mass_kg, t.object.lateral_friction, t.water.mass_kg, t.water.start_s,
+                        t.water.duration_s)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["experiment.condition=windy"], r"unknown condition 'windy'; experiment.conditions has nominal, dry"),
+    (["experiment.policy=greedy"], r"unknown policy 'greedy'; choose from fixed, lfd, hebbian, combined"),
+    (["experiment.random.mass_kg=[0.4,0.1]"], r"experiment.random.mass_kg: expected \[low, high\]"),
+])
+def test_bad_policy_or_condition_fails_naming_it(compose, tmp_path, overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        experiment_and_ctx(compose, tmp_path, *overrides)
+
+
+def test_a_bad_condition_names_its_key(compose, tmp_path):
+    exp, ctx = experiment_and_ctx(compose, tmp_path, "experiment.condition=bad",
+                                  "+experiment.conditions.bad={object: {mass_kg: -1}}")
+    with pytest.raises(ConfigError, match=r"experiment\.conditions\.bad\.object\.mass_kg"):
+        exp.condition_task(ctx)
+
+
+def _job(folder, num, **m):
+    d = folder / str(num)
+    d.mkdir(parents=True)
+    (d / "metrics.json").write_text(json.dumps({"experiment": "compare", **m}))
+    return d
+
+
+def test_summary_has_one_row_per_job_and_names_failed_ones(tmp_path):
+    ok = dict(success=True, hold_force_ratio=1.2, hold_force_after_water_ratio=1.1, slip_mm=0.5, dropped=False,
+              placed=True, force_limit_hits=0, force_limit_breaches=0, tracking_force_rms_n=0.3, wall_s=2.0,
+              holdable=True, grip_force_limit_n=20.0, max_grip_n=2.5)
+    _job(tmp_path, 0, policy="combined", condition="dry", seed=1, **ok)
+    _job(tmp_path, 1, policy="lfd", condition="dry", seed=0, **{**ok, "dropped": True, "success": False})
+    _job(tmp_path, 2, policy="combined", condition="dry", seed=0, **{**ok, "force_limit_breaches": 3})
+    failed = _job(tmp_path, 3, success=False, error="experiment.policy: boom", seed=2, wall_s=0.1)
+    (failed / ".hydra").mkdir()
+    (failed / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(
+        ["experiment.policy=hebbian", "experiment.condition=dry", "seed=2"]))
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "metrics.json").write_text(json.dumps({"experiment": "check"}))
+
+    rows, table = summarize(tmp_path)
+    assert [(r["policy"], r["seed"]) for r in rows] == [("lfd", 0), ("hebbian", 2), ("combined", 0), ("combined", 1)]
+    assert rows[1]["error"] == "experiment.policy: boom" and rows[1]["condition"] == "dry"
+    assert {t["policy"]: t["success_rate"] for t in table} == {"lfd": 0.0, "hebbian": 0.0, "combined": 1.0}
+    text = write_summary(tmp_path)
+    assert "compare: 4 jobs" in text and "1 job(s) failed" in text and "combined" in text
+    with open(tmp_path / "summary.csv") as f:
+        reader = csv.DictReader(f)
+        assert reader.fieldnames == [*SUMMARY_COLUMNS, "error"]
+        assert len(list(reader)) == 4
+    assert json.loads((tmp_path / "summary.json").read_text())[0]["policy"] == "lfd"
+    assert (tmp_path / "compare.png").stat().st_size > 10_000
+    counts = limit_and_drop_counts(tmp_path)
+    assert counts["all"]["jobs"] == 4 and counts["all"]["errors"] == 1
+    assert counts["combined"]["breach_jobs"] == 1 and counts["combined"]["breach_ticks"] == 3
+    assert counts["lfd"]["drops_holdable"] == 1 and counts["combined"]["drops_holdable"] == 0
+
+
+@pytest.mark.slow
+def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, compose):
+    """A reduced run of bench/force_limit_sweep.py (which runs 100 conditions) through the compare sweep: every
+    policy on seeded random cups and pours with the robot's limit lowered to 8 N, so that the networks'
+    squeeze meets the command cap; the summary, and the cached products changing nothing."""
+    sweep = tmp_path / "sweep"
+    limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2"]
+    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=range(100,103)",
+                 *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    # the Hydra callback's summary: one row per job, the table printed
+    assert "compare: 12 jobs" in r.stdout and "success_rate" in r.stdout
+    rows = json.loads((sweep / "summary.json").read_text())
+    assert len(rows) == 12 and [r_["policy"] for r_ in rows[::3]] == ["fixed", "lfd", "hebbian", "combined"]
+    assert (sweep / "compare.png").is_file() and (sweep / "summary.csv").is_file()
+    # force limit: no squeeze beyond it, no non-finite command; combined drops no cup it can hold
+    c = limit_and_drop_counts(sweep)
+    assert c["all"]["jobs"] == 12 and c["all"]["errors"] == 0, c["all"]["error_messages"]
+    assert c["all"]["nonfinite"] == 0 and c["all"]["breach_jobs"] == 0 and c["all"]["max_held_over_limit"] <= 1.0
+    assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] >= 2
+    assert c["lfd"]["drops_holdable"] >= 1  # the demonstrated force alone lets some of them slip out
+    # the products were made once per seed and shared; a job that loaded them equals one that made its own
+    assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 3
+    cached = next(json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")
+                  if json.loads(p.read_text())["policy"] == "combined" and json.loads(p.read_text())["seed"] == 100)
+    fresh = run_experiment(compose([*NO_CACHE, "experiment.condition=random", "seed=100", "experiment.policy=combined",
+                                    *limits]), tmp_path / "fresh", progress=False)
+
+    def timeless(m):
+        return {k: v for k, v in m.items() if not k.endswith("wall_s")}
+
+    assert timeless(cached) == timeless(fresh)
