@@ -397,16 +397,18 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     ``n_components="cv"``: samples of one demonstration are strongly correlated, so BIC, which
     counts every sample as independent evidence, keeps rewarding more components on trajectory
-    data (on the LASA handwriting set it picks the largest ``K`` offered). ``"cv"`` holds out one
-    demonstration (one value of ``groups``) at a time, fits each ``K`` of ``bic_range`` on the
-    others and scores the held-out demonstration by the GMR predictive density of its outputs given
-    its inputs, ``log p(y | x)`` (:meth:`conditional_log_likelihood`, averaged over its samples);
-    the ``K`` with the highest mean over the held-out demonstrations is kept and the mixture is
-    refitted on all of them. Held-out likelihood rather than the reproduction error of the GMR
+    data (on 23 of the 26 single-pattern LASA handwriting shapes it picks the largest ``K`` of
+    1-10, ``bench/choose_k.py``). ``"cv"`` holds out one demonstration (one value of ``groups``)
+    at a time, fits each ``K`` of ``bic_range`` on the others and scores the held-out
+    demonstration by the GMR predictive density of its outputs given its inputs, ``log p(y | x)``
+    (:meth:`conditional_log_likelihood`, averaged over its samples); the ``K`` with the highest
+    mean over the held-out demonstrations is kept and the mixture is refitted on all of them. Held-out likelihood rather than the reproduction error of the GMR
     mean: it has a maximum where extra components stop generalising (their narrower covariances
     then miss the unseen demonstration), while the error of the mean keeps falling slowly with
     ``K`` on curved paths; and it weighs each output by its predicted spread, so a noisy column
-    (a shear force, an orientation) does not drown the others.
+    (a shear force, an orientation) does not drown the others. In ``bench/choose_k.py`` it takes
+    5.3 components on average on LASA (BIC 9.9) for a median 2 % more held-out position error of
+    the GMR mean, and 4 on the pick-and-place demonstrations, the ``K`` of Lin et al.
 
     Queries far outside the data never give NaN or inf: where the component densities
     underflow (below 1e-280 in total) or overflow, responsibilities are computed by
