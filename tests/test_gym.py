@@ -9,7 +9,7 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-from conftest import REPO, run_cli  # noqa: E402
+from conftest import run_cli  # noqa: E402
 from forcelfd.errors import ConfigError, DataError  # noqa: E402
 from forcelfd.runner import run_experiment  # noqa: E402
 
@@ -61,10 +61,10 @@ def test_gymnasium_make_by_id_after_import():
         e.close()
 
 
-def test_module_form_of_the_id_registers_in_a_fresh_interpreter():
+def test_module_form_of_the_id_registers_in_a_fresh_interpreter(tmp_path):
     code = ("import gymnasium as gym; e = gym.make('forcelfd.gym:forcelfd/CupGrasp-v0'); "
             "print(e.unwrapped.spec.id, e.action_space.shape, sorted(e.observation_space.spaces))")
-    out = run_cli(["-c", code], cwd=REPO.parent, timeout=120)
+    out = run_cli(["-c", code], cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "forcelfd/CupGrasp-v0 (1,) ['grip_cmd_n', 'receptors_v', 'vision']" in out.stdout
 
