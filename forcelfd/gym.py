@@ -95,7 +95,6 @@ ENV_ID = "forcelfd/CupGrasp-v0"
 EXPERIMENT = "cup_water"
 MODES = ("hold", "learn")
 TASK_KEYS = ("mass_kg", "lateral_friction", "water_kg")
-_READY_S = 0.1        # the experiment lifts 0.1 s after the grip stops rising
 _NOT_LIFTED_S = 0.5   # grace after the lift motion before "not lifted"
 
 
