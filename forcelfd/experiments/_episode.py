@@ -3,7 +3,11 @@
 The motion is a learned trajectory in the robot's frame (GMR of the demonstrations, mapped by
 :func:`forcelfd.experiments.frames.demo_to_robot`), executed as in ``pickplace``: an approach with
 the fingers open, then the trajectory with the grip force-controlled while its desired force asks
-for contact (hysteresis on ``contact_force_n``) and the fingers position-controlled otherwise.
+for contact (hysteresis on ``contact_force_n``) and the fingers position-controlled otherwise; once
+the trajectory is over the hand opens (a GMR tail need not come down to zero force). The place is
+guarded: once the cup, lifted off before, stands on the table again, the gripper goes no lower (a cup
+that slid down in the hand lands early, and pressing it into the table while the fingers slide down
+it would squeeze it beyond any commanded force).
 
 **Hold extension.** The demonstrated carry is short (Lin et al.'s demonstrator carries for about
 half a second), too short for water to be poured in. The trajectory therefore runs on its own
@@ -24,11 +28,13 @@ networks alone, like the arm in ``cup_water``, lift once they stop raising the g
   grip until both fingertips touch, then one increment per tick by ``sign(S^m)``.
 - :class:`CombinedGrip`: the demonstrated force is the nominal grip; while the cup is carried (from
   lift-off until it is set down on the table) the networks raise a gain ``g >= 1`` on it: whenever
-  ``S^m > 0`` the force ``g * f_demo`` goes up one increment. The gain is a ratchet: the demonstrated
+  ``S^m > 0`` the force goes one increment above the last command (``g`` follows). The gain is a
+  ratchet: the demonstrated
   force already holds the cup with a human's margin, so the networks only ever add to it, and what a
   slip added stays (as the slip raises the held grip for good in Tada et al.'s fig. 9). This also
-  keeps the grip at the networks' learned minimum when the demonstrated force of the empty cup falls
-  during the descent. Once the cup stands on the table the gain freezes, so the grip follows the
+  keeps the grip at the networks' learned minimum where the demonstrated force of the empty cup falls
+  (the descent, or a poor stretch of the regression). Once the cup stands on the table the gain
+  freezes, so the grip follows the
   demonstrated profile, scaled, through the rest of the place and the release.
 
 The episode's record converts to the ``pickplace`` execution log (placing, tracking) and to the
@@ -138,6 +144,10 @@ class HebbianGrip(GripPolicy):
         The tactile sensor (``reset``, ``read``).
     start_force_n : float
         Light grip the fingers close with until both have touched for ``touch_settle_s`` (N).
+    touch_settle_s : float
+        Both fingertips touching this long before the networks take over (s).
+    dt_s : float
+        The robot's control tick (s).
     """
 
     name = "hebbian"
@@ -186,18 +196,23 @@ class CombinedGrip(HebbianGrip):
 
     def start(self, seed: int) -> None:
         super().start(seed)
-        self._gain = 1.0
+        self._gain, self._last_n = 1.0, 0.0
 
     def ready(self, t_s: float) -> bool:
         return True  # the demonstration times the lift
 
     def command(self, nominal_n, obs, contacts, carrying):
         s_m = self._network(contacts, active=carrying)
-        if s_m is not None and nominal_n > 1e-6:
-            force = self.learner.grip_force(self._gain * nominal_n, s_m)
+        force = self._gain * nominal_n
+        if s_m is not None and s_m > 0 and nominal_n > 1e-6:
+            # one increment up from the last command: where the demonstrated force falls (the descent, a
+            # poor stretch of the regression) the networks hold the grip instead of following it down
+            force = self.learner.grip_force(max(force, self._last_n), s_m)
             self._gain = max(self._gain, force / nominal_n)  # a ratchet: raised for good, never below 1
+            force = self._gain * nominal_n
+        self._last_n = force
         self.last_["gain"] = self._gain
-        return self._gain * nominal_n
+        return force
 
 
 # --- the episode ------------------------------------------------------------------------------------
@@ -269,8 +284,14 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
     clock = _Clock(rtraj, plan, dt)
     force_mode = held = False
     liftoff = None
+    floor_z = None  # once the cup is set down, the gripper lowers no further (a guarded place)
     while not clock.done:
         pose, nominal = clock.desired()
+        if floor_z is None and liftoff is not None and not obs.object_lifted:
+            floor_z = float(obs.ee_pose[2])
+        if floor_z is not None and pose[2] < floor_z:
+            pose = pose.copy()
+            pose[2] = floor_z
         # selection of the grip subspace with hysteresis, as in pickplace; once the trajectory is over
         # the hand opens (a GMR tail need not reach zero force)
         force_mode = nominal >= (0.5 if force_mode else 1.0) * plan.contact_force_n and not clock.finished

@@ -174,6 +174,17 @@ def test_combined_gain_only_rises_while_carrying_and_then_freezes():
     assert pol.command(0.2, None, touch, carrying=False) == pytest.approx(0.23)
 
 
+def test_combined_holds_the_grip_where_the_demonstrated_force_falls_and_the_networks_want_more():
+    touch = (SimpleNamespace(in_contact=True),) * 2
+    pol = CombinedGrip(_Learner([-1, 1, 1, 1, -1]), _Nodes(), _Tactile(), 0.3, touch_settle_s=0.0, dt_s=0.01)
+    pol.start(0)
+    nominal = [2.0, 1.8, 1.6, 1.4, 1.2]
+    forces = [pol.command(f, None, touch, carrying=True) for f in nominal]
+    # S^m <= 0: the (scaled) demonstration; S^m > 0: one increment above the last command, whatever the
+    # demonstration does; then the demonstration again, scaled by the gain reached
+    assert forces == pytest.approx([2.0, 2.1, 2.2, 2.3, 2.3 * 1.2 / 1.4])
+
+
 class _NaNGrip(GripPolicy):
     name = "nan"
 
