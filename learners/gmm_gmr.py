@@ -126,6 +126,9 @@ class GMMGMRLearner:
         "trials) to choose in bic_range")
     bic_range: list[int] = param([1, 10], ge=1, doc="inclusive [lo, hi] range of K tried with n_components=bic "
                                  "or cv")
+    cv_score: Literal["error", "likelihood"] = param(
+        "error", doc="n_components=cv scores a held-out trial by the GMR mean's reproduction error or by the "
+        "GMR likelihood (needs more trials)")
     init: Literal["time", "kmeans", "random"] = param(
         "time", doc="EM init: equal time segments (components follow the phases), kmeans or random")
     align: Literal["none", "dtw"] = param("none", doc="time alignment of the trials before fitting")
@@ -153,7 +156,7 @@ class GMMGMRLearner:
     def regressor(self) -> GMMRegressor:
         """An unfitted :class:`GMMRegressor` with this learner's settings."""
         return GMMRegressor(n_components=self.n_components, init=self.init, bic_range=tuple(self.bic_range),
-                            reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol, n_init=self.n_init,
+                            cv_score=self.cv_score, reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol, n_init=self.n_init,
                             random_state=self.seed)
 
     def fit(self, demo_set: DemonstrationSet) -> GMMGMRLearner:

@@ -37,7 +37,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from forcelfd.errors import ConfigError, DataError, FileFormatError
 from forcelfd.io import load_arrays, save_arrays
 
-__all__ = ["GMMRegressor", "INITS"]
+__all__ = ["GMMRegressor", "INITS", "CV_SCORES"]
 
 INITS = ("time", "kmeans", "random")
 FILE_KIND = "gmm_regressor"
@@ -45,7 +45,9 @@ _CHUNK = 8192  # queries per block: keeps the (K, chunk) temporaries in cache
 _SCALAR_FAR = 1e100  # |x - x_mean| beyond which a single query takes the guarded batch path
 _DENSITY_FLOOR = 1e-280  # below it, responsibilities are normalised by log-sum-exp (no denormals)
 _INIT_REG_FLOOR = 1e-6  # added to the initial segment covariances even when reg_covar = 0
-_CV_ATTRIBUTES = ("cv_candidates_", "cv_log_likelihood_", "cv_fold_log_likelihood_")
+_CV_ATTRIBUTES = ("cv_candidates_", "cv_error_", "cv_error_se_", "cv_fold_error_", "cv_log_likelihood_",
+                  "cv_fold_log_likelihood_")
+CV_SCORES = ("error", "likelihood")
 
 
 @dataclass(frozen=True)
@@ -338,7 +340,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         Number of Gaussians ``K`` (Lin et al. use 4 for pick-and-place: grasp, lift, place,
         release), or ``"bic"`` to choose ``K`` in ``bic_range`` by the Bayesian information
         criterion, or ``"cv"`` to choose it by how well GMR predicts a held-out demonstration
-        (needs ``groups`` in :meth:`fit`; see Notes).
+        (``cv_score``; needs ``groups`` in :meth:`fit`; see Notes).
     init : {"time", "kmeans", "random"}, default="time"
         Initialisation of EM. ``"time"``: the range of the first input column is cut into
         ``K`` equal-width segments and each component starts at the mean and covariance of
@@ -348,6 +350,10 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     bic_range : tuple of int, default=(1, 10)
         Inclusive range of ``K`` searched when ``n_components="bic"`` or ``"cv"`` (capped at
         the number of samples, with ``"cv"`` at the smallest training fold).
+    cv_score : {"error", "likelihood"}, default="error"
+        What ``n_components="cv"`` scores a held-out demonstration by: the reproduction error of
+        the GMR mean (the smallest ``K`` within one paired standard error of the least) or the
+        GMR predictive log-likelihood of its outputs (the ``K`` of the highest); see Notes.
     reg_covar : float, default=1e-4
         Added to the diagonal of each covariance of the *standardised* data (every column of
         ``[X, Y]`` is scaled to zero mean and unit variance before EM; constant columns are
@@ -379,11 +385,18 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     n_outputs_ : int
     bic_candidates_, bic_ : ndarray
         The ``K`` tried and their BIC (only with ``n_components="bic"``).
-    cv_candidates_, cv_log_likelihood_ : ndarray
-        With ``n_components="cv"``: the ``K`` tried and their held-out conditional log-likelihood
-        (nats per sample, the mean over the held-out demonstrations).
-    cv_fold_log_likelihood_ : ndarray, shape (len(cv_candidates_), n_groups)
-        The held-out log-likelihood of each ``K`` on each demonstration (groups in sorted order).
+    cv_candidates_ : ndarray
+        With ``n_components="cv"``: the ``K`` tried. Both scores are kept whichever chose ``K``:
+    cv_error_, cv_error_se_ : ndarray
+        The held-out reproduction error of each ``K`` (RMS over a demonstration's samples of the
+        GMR mean's error, each output divided by its standard deviation; mean over the held-out
+        demonstrations) and the standard error of its difference from the least, paired by
+        demonstration.
+    cv_log_likelihood_ : ndarray
+        The held-out conditional log-likelihood of each ``K`` (nats per sample, the mean over the
+        held-out demonstrations).
+    cv_fold_error_, cv_fold_log_likelihood_ : ndarray, shape (len(cv_candidates_), n_groups)
+        Each ``K`` on each held-out demonstration (groups in sorted order).
 
     Notes
     -----
@@ -398,17 +411,23 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     ``n_components="cv"``: samples of one demonstration are strongly correlated, so BIC, which
     counts every sample as independent evidence, keeps rewarding more components on trajectory
     data (on 23 of the 26 single-pattern LASA handwriting shapes it picks the largest ``K`` of
-    1-10, ``bench/choose_k.py``). ``"cv"`` holds out one demonstration (one value of ``groups``)
-    at a time, fits each ``K`` of ``bic_range`` on the others and scores the held-out
-    demonstration by the GMR predictive density of its outputs given its inputs, ``log p(y | x)``
-    (:meth:`conditional_log_likelihood`, averaged over its samples); the ``K`` with the highest
-    mean over the held-out demonstrations is kept and the mixture is refitted on all of them. Held-out likelihood rather than the reproduction error of the GMR
-    mean: it has a maximum where extra components stop generalising (their narrower covariances
-    then miss the unseen demonstration), while the error of the mean keeps falling slowly with
-    ``K`` on curved paths; and it weighs each output by its predicted spread, so a noisy column
-    (a shear force, an orientation) does not drown the others. In ``bench/choose_k.py`` it takes
-    5.3 components on average on LASA (BIC 9.9) for a median 2 % more held-out position error of
-    the GMR mean, and 4 on the pick-and-place demonstrations, the ``K`` of Lin et al.
+    1-10, and 20 of 1-20, ``bench/choose_k.py``). ``"cv"`` holds out one demonstration (one value
+    of ``groups``) at a time, fits each ``K`` of ``bic_range`` on the others, scores how well GMR
+    predicts the held-out demonstration from its inputs, and refits the chosen ``K`` on all
+    demonstrations. Two scores, both kept:
+
+    - ``cv_score="error"``: the reproduction error of the GMR mean, what the robot executes, with
+      the outputs standardised so that m, rad and N weigh alike. It falls steeply until ``K``
+      covers the task's phases and then slowly (curved paths keep gaining from more linear
+      pieces), so ``K`` is the smallest whose error exceeds the least by no more than one
+      standard error of that difference, paired over the same held-out demonstrations (the
+      demonstrations' own spread, common to every ``K``, cancels).
+    - ``cv_score="likelihood"``: the GMR predictive density of the outputs, ``log p(y | x)``
+      (:meth:`conditional_log_likelihood`), which also judges the covariances: it has a maximum
+      where extra components stop generalising, and weighs each output by its predicted spread.
+      It needs more demonstrations: with 2-3 training demonstrations every extra component's
+      covariance fits their particular differences, and ``K = 1`` can win (on 3 pick-and-place
+      demonstrations it does, on 7 it picks Lin et al.'s 4).
 
     Queries far outside the data never give NaN or inf: where the component densities
     underflow (below 1e-280 in total) or overflow, responsibilities are computed by
@@ -418,11 +437,12 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
     raises a :class:`~forcelfd.errors.DataError`.
     """
 
-    def __init__(self, n_components=4, *, init="time", bic_range=(1, 10), reg_covar=1e-4, max_iter=200,
-                 tol=1e-4, n_init=1, random_state=None):
+    def __init__(self, n_components=4, *, init="time", bic_range=(1, 10), cv_score="error", reg_covar=1e-4,
+                 max_iter=200, tol=1e-4, n_init=1, random_state=None):
         self.n_components = n_components
         self.init = init
         self.bic_range = bic_range
+        self.cv_score = cv_score
         self.reg_covar = reg_covar
         self.max_iter = max_iter
         self.tol = tol
@@ -487,6 +507,8 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
             raise ConfigError(f"GMMRegressor: n_components={k!r}, expected an int >= 1 or 'bic' or 'cv'")
         if self.init not in INITS:
             raise ConfigError(f"GMMRegressor: init={self.init!r}, expected one of {list(INITS)}")
+        if self.cv_score not in CV_SCORES:
+            raise ConfigError(f"GMMRegressor: cv_score={self.cv_score!r}, expected one of {list(CV_SCORES)}")
         r = self.bic_range
         if not (isinstance(r, (tuple, list)) and len(r) == 2
                 and all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in r)
@@ -516,7 +538,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return g
 
     def _cv_select(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray) -> int:
-        """``K`` by leave-one-demonstration-out conditional log-likelihood (see the class Notes)."""
+        """``K`` by leave-one-demonstration-out scores (see the class Notes)."""
         labels, inverse = np.unique(groups, return_inverse=True)
         held = [inverse == i for i in range(labels.size)]
         lo, hi = (int(v) for v in self.bic_range)
@@ -524,15 +546,25 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         if n_train < lo:
             raise DataError(f"GMMRegressor: a training fold has {n_train} samples, fewer than bic_range[0] = {lo}")
         ks = np.arange(lo, min(hi, n_train) + 1)
+        scale = Y.std(axis=0)
+        scale[scale <= 1e-12 * np.maximum(np.abs(Y.mean(axis=0)), 1.0)] = 1.0
         params = {**self.get_params(), "n_components": 1}
-        ll = np.empty((ks.size, labels.size))
+        err, ll = np.empty((ks.size, labels.size)), np.empty((ks.size, labels.size))
         for j, h in enumerate(held):
             for i, k in enumerate(ks):
                 params["n_components"] = int(k)
                 model = type(self)(**params).fit(X[~h], Y[~h])
+                mean = model.predict(X[h]).reshape(int(h.sum()), -1)
+                err[i, j] = math.sqrt(float(np.mean(((mean - Y[h]) / scale) ** 2)))
                 ll[i, j] = float(np.mean(model._conditional_ll(X[h], Y[h])))
-        self.cv_candidates_, self.cv_log_likelihood_, self.cv_fold_log_likelihood_ = ks, ll.mean(axis=1), ll
-        return int(ks[int(np.argmax(self.cv_log_likelihood_))])
+        diff = err - err[int(np.argmin(err.mean(axis=1)))]
+        se = diff.std(axis=1, ddof=1) / math.sqrt(labels.size)
+        self.cv_candidates_ = ks
+        self.cv_error_, self.cv_error_se_, self.cv_fold_error_ = err.mean(axis=1), se, err
+        self.cv_log_likelihood_, self.cv_fold_log_likelihood_ = ll.mean(axis=1), ll
+        if self.cv_score == "likelihood":
+            return int(ks[int(np.argmax(self.cv_log_likelihood_))])
+        return int(ks[int(np.flatnonzero(diff.mean(axis=1) <= se)[0])])
 
     def _em(self, Z: np.ndarray, k: int):
         """EM on standardised data ``Z`` with ``k`` components."""
@@ -808,9 +840,8 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         arrays = {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_}
         if hasattr(self, "bic_"):
             arrays.update(bic_candidates=self.bic_candidates_, bic=self.bic_)
-        if hasattr(self, "cv_log_likelihood_"):
-            arrays.update(cv_candidates=self.cv_candidates_, cv_log_likelihood=self.cv_log_likelihood_,
-                          cv_fold_log_likelihood=self.cv_fold_log_likelihood_)
+        if hasattr(self, "cv_candidates_"):
+            arrays.update({name.rstrip("_"): getattr(self, name) for name in _CV_ATTRIBUTES})
         meta = {"params": params, "n_features_in": self.n_features_in_, "y_1d": self._y_1d,
                 "converged": self.converged_, "n_iter": self.n_iter_}
         return arrays, meta
@@ -830,9 +861,9 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         est.n_iter_ = int(meta["n_iter"])
         if "bic" in arrays:
             est.bic_candidates_, est.bic_ = arrays["bic_candidates"], arrays["bic"]
-        if "cv_log_likelihood" in arrays:
-            est.cv_candidates_, est.cv_log_likelihood_ = arrays["cv_candidates"], arrays["cv_log_likelihood"]
-            est.cv_fold_log_likelihood_ = arrays["cv_fold_log_likelihood"]
+        if "cv_candidates" in arrays:
+            for name in _CV_ATTRIBUTES:
+                setattr(est, name, arrays[name.rstrip("_")])
         return est
 
     def save(self, path: str | os.PathLike):

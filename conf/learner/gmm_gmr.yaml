@@ -3,6 +3,7 @@
 name: gmm_gmr
 n_components: 4        # Gaussians K (Lin et al.: 4 = grasp, lift, place, release), or "bic", or "cv" (by held-out trials)
 bic_range: [1, 10]     # inclusive range of K tried when n_components=bic or cv
+cv_score: error        # n_components=cv scores a held-out trial by: error (GMR mean) | likelihood (needs more trials)
 init: time             # EM init: time (equal time segments) | kmeans | random
 align: none            # none | dtw (warp the trials onto a reference trial first)
 align_reference: medoid  # medoid | first: the reference trial for align=dtw

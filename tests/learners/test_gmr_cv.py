@@ -8,7 +8,7 @@ from scipy.stats import multivariate_normal
 from threadpoolctl import threadpool_limits
 
 from forcelfd import registry
-from forcelfd.errors import DataError
+from forcelfd.errors import ConfigError, DataError
 from forcelfd.types import Demonstration, DemonstrationSet
 from learners import GMMRegressor
 from learners.gmm_gmr import GMMGMRLearner
@@ -47,16 +47,19 @@ def smooth_demos(seed: int, n_demos: int = 5, T: int = 120, amplitude: float = 0
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_cv_picks_the_true_k_where_bic_over_picks(seed):
+@pytest.mark.parametrize("score", ["error", "likelihood"])
+def test_cv_picks_the_true_k_where_bic_over_picks(seed, score):
     X, Y, groups = smooth_demos(seed)
     bic = GMMRegressor("bic", bic_range=(1, 7)).fit(X, Y)
-    cv = GMMRegressor("cv", bic_range=(1, 7)).fit(X, Y, groups=groups)
+    cv = GMMRegressor("cv", bic_range=(1, 7), cv_score=score).fit(X, Y, groups=groups)
     assert bic.n_components_ > K_TRUE  # 600 correlated samples look like far more evidence than they are
     assert cv.n_components_ == K_TRUE
-    # the held-out likelihood has its maximum there: fewer components miss a segment, more do not
-    # generalise to an unseen demonstration
+    err = dict(zip(cv.cv_candidates_.tolist(), cv.cv_error_))
     ll = dict(zip(cv.cv_candidates_.tolist(), cv.cv_log_likelihood_))
-    assert ll[K_TRUE] > ll[K_TRUE - 1] + 0.2 and ll[K_TRUE] > max(ll[k] for k in range(K_TRUE + 1, 8))
+    # one component fewer than the segments reproduces a held-out demonstration clearly worse ...
+    assert err[K_TRUE - 1] > 1.3 * err[K_TRUE] and ll[K_TRUE] > ll[K_TRUE - 1] + 0.2
+    # ... more are no better: within 3 % in error, and the held-out likelihood falls
+    assert min(err.values()) > 0.97 * err[K_TRUE] and ll[K_TRUE] > max(ll[k] for k in range(K_TRUE + 1, 8))
     # the refit on all demonstrations reproduces the path
     t = np.linspace(0, 10, 41)[:, None]
     truth = np.column_stack([np.interp(t[:, 0], np.linspace(0, 10, 5), v) for v in ([0, 0, 1, 1, 0], [0, 1, 1, 0, 0])])
@@ -67,10 +70,17 @@ def test_cv_attributes_and_file_round_trip(tmp_path):
     X, Y, groups = smooth_demos(3, n_demos=4, T=60)
     est = GMMRegressor("cv", bic_range=(2, 6)).fit(X, Y, groups=groups)
     np.testing.assert_array_equal(est.cv_candidates_, np.arange(2, 7))
-    assert est.cv_fold_log_likelihood_.shape == (5, 4)
+    assert est.cv_fold_error_.shape == est.cv_fold_log_likelihood_.shape == (5, 4)
+    np.testing.assert_allclose(est.cv_error_, est.cv_fold_error_.mean(axis=1))
     np.testing.assert_allclose(est.cv_log_likelihood_, est.cv_fold_log_likelihood_.mean(axis=1))
-    assert est.n_components_ == est.cv_candidates_[np.argmax(est.cv_log_likelihood_)]
+    # error: the smallest K within one paired standard error of the least error
+    diff = est.cv_fold_error_ - est.cv_fold_error_[np.argmin(est.cv_error_)]
+    np.testing.assert_allclose(est.cv_error_se_, diff.std(axis=1, ddof=1) / 2.0)
+    assert est.n_components_ == est.cv_candidates_[np.flatnonzero(diff.mean(axis=1) <= est.cv_error_se_)[0]]
     assert est.weights_.size == est.n_components_
+    like = GMMRegressor("cv", bic_range=(2, 6), cv_score="likelihood").fit(X, Y, groups=groups)
+    np.testing.assert_allclose(like.cv_fold_log_likelihood_, est.cv_fold_log_likelihood_)
+    assert like.n_components_ == like.cv_candidates_[np.argmax(like.cv_log_likelihood_)]
     # each entry is the held-out demonstration's mean log p(y | x) under a fit on the others
     k, g = 3, 2
     h = groups == g
@@ -79,11 +89,13 @@ def test_cv_attributes_and_file_round_trip(tmp_path):
     est.save(tmp_path / "cv.npz")
     back = GMMRegressor.load(tmp_path / "cv.npz")
     assert back.get_params()["n_components"] == "cv"
-    np.testing.assert_array_equal(back.cv_fold_log_likelihood_, est.cv_fold_log_likelihood_)
+    for name in ("cv_candidates_", "cv_error_", "cv_error_se_", "cv_fold_error_", "cv_log_likelihood_",
+                 "cv_fold_log_likelihood_"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(est, name))
     np.testing.assert_allclose(back.predict(X[:7]), est.predict(X[:7]))
     # a later fit with a fixed K forgets the search
     est.set_params(n_components=2).fit(X, Y)
-    assert not hasattr(est, "cv_log_likelihood_") and est.n_components_ == 2
+    assert not hasattr(est, "cv_error_") and not hasattr(est, "cv_log_likelihood_") and est.n_components_ == 2
 
 
 @pytest.mark.parametrize("d_in", [1, 2])
@@ -108,7 +120,7 @@ def test_groups_label_types_do_not_matter():
     X, Y, groups = smooth_demos(4, n_demos=3, T=40)
     a = GMMRegressor("cv", bic_range=(1, 4)).fit(X, Y, groups=groups)
     b = GMMRegressor("cv", bic_range=(1, 4)).fit(X, Y, groups=np.array(["abc"[g] for g in groups]))
-    np.testing.assert_allclose(a.cv_log_likelihood_, b.cv_log_likelihood_)
+    np.testing.assert_allclose(a.cv_fold_error_, b.cv_fold_error_)
     assert a.n_components_ == b.n_components_
 
 
@@ -122,6 +134,8 @@ def test_cv_without_usable_groups_fails_clearly():
         GMMRegressor("cv").fit(X, Y, groups=np.zeros(40))
     with pytest.raises(DataError, match="fewer than bic_range"):
         GMMRegressor("cv", bic_range=(25, 30)).fit(X, Y, groups=groups)
+    with pytest.raises(ConfigError, match="cv_score='median', expected one of"):
+        GMMRegressor("cv", cv_score="median").fit(X, Y, groups=groups)
     # other modes ignore groups
     assert GMMRegressor(2).fit(X, Y, groups=groups).n_components_ == 2
 
@@ -140,10 +154,12 @@ def demonstration_set(seed: int, n_trials: int) -> DemonstrationSet:
     return DemonstrationSet(tuple(trials))
 
 
-def test_gmm_gmr_learner_chooses_k_by_held_out_trials(compose):
-    cfg = compose(["learner.n_components=cv", "learner.bic_range=[2,6]", "learner.trial_samples=100"])
+@pytest.mark.parametrize("score", ["error", "likelihood"])
+def test_gmm_gmr_learner_chooses_k_by_held_out_trials(compose, score):
+    cfg = compose(["learner.n_components=cv", "learner.bic_range=[2,6]", "learner.trial_samples=100",
+                   f"learner.cv_score={score}"])
     learner = registry.build("learner", cfg.learner)
-    assert learner.n_components == "cv"
+    assert learner.n_components == "cv" and learner.regressor().cv_score == score
     learner.fit(demonstration_set(0, 5))
     reg = learner.regressor_
     assert reg.cv_fold_log_likelihood_.shape == (5, 5)  # K = 2..6, each trial held out once
