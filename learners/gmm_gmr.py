@@ -156,8 +156,8 @@ class GMMGMRLearner:
     def regressor(self) -> GMMRegressor:
         """An unfitted :class:`GMMRegressor` with this learner's settings."""
         return GMMRegressor(n_components=self.n_components, init=self.init, bic_range=tuple(self.bic_range),
-                            cv_score=self.cv_score, reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol, n_init=self.n_init,
-                            random_state=self.seed)
+                            cv_score=self.cv_score, reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol,
+                            n_init=self.n_init, random_state=self.seed)
 
     def fit(self, demo_set: DemonstrationSet) -> GMMGMRLearner:
         """Fit the mixture on ``[t, pose, force]`` of every trial (see the module docstring)."""
