@@ -410,18 +410,23 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
 
     ``n_components="cv"``: samples of one demonstration are strongly correlated, so BIC, which
     counts every sample as independent evidence, keeps rewarding more components on trajectory
-    data (on 23 of the 26 single-pattern LASA handwriting shapes it picks the largest ``K`` of
-    1-10, and 20 of 1-20, ``bench/choose_k.py``). ``"cv"`` holds out one demonstration (one value
-    of ``groups``) at a time, fits each ``K`` of ``bic_range`` on the others, scores how well GMR
-    predicts the held-out demonstration from its inputs, and refits the chosen ``K`` on all
-    demonstrations. Two scores, both kept:
+    data (``bench/choose_k.py``: on 23 of the 26 single-pattern LASA handwriting shapes it picks the
+    largest ``K`` of 1-10; offered 1-20, 20 on each shape tried). ``"cv"`` holds out one
+    demonstration (one value of ``groups``) at a time, fits each ``K`` of ``bic_range`` on the
+    others, scores how well GMR predicts the held-out demonstration from its inputs, and refits the
+    chosen ``K`` on all demonstrations. Two scores, both kept:
 
     - ``cv_score="error"``: the reproduction error of the GMR mean, what the robot executes, with
       the outputs standardised so that m, rad and N weigh alike. It falls steeply until ``K``
       covers the task's phases and then slowly (curved paths keep gaining from more linear
       pieces), so ``K`` is the smallest whose error exceeds the least by no more than one
       standard error of that difference, paired over the same held-out demonstrations (the
-      demonstrations' own spread, common to every ``K``, cancels).
+      demonstrations' own spread, common to every ``K``, cancels). On LASA it reproduces held-out
+      demonstrations as well as BIC's choice (median ratio 1.000) with 8.2 components on average
+      against 9.9. On the pick-and-place demonstrations it picks 3-4 against BIC's 9-10, whose
+      mean reproduces a held-out trial better (7 trials: 8.7 against 11.7 mm, 0.18 against
+      0.20 N): there the standardised error is dominated by outputs that are mostly noise
+      (orientations, shear forces), which more components do not improve.
     - ``cv_score="likelihood"``: the GMR predictive density of the outputs, ``log p(y | x)``
       (:meth:`conditional_log_likelihood`), which also judges the covariances: it has a maximum
       where extra components stop generalising, and weighs each output by its predicted spread.
