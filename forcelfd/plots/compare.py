@@ -106,9 +106,10 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
         ax.set_xticks(x, conditions, rotation=30, ha="right", fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylim(0, 1.05)
-    axes[0].legend(fontsize=8)
     fig.suptitle("grip policies over conditions (bars: mean over seeds; whiskers: spread)")
     fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", ncol=len(policies), fontsize=8, frameon=False)
     return fig
 
 
