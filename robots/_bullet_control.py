@@ -52,6 +52,13 @@ class GripForceLoop:
     fingertips touch the object and freezes while the output is clamped (anti-windup); the desired
     force is clamped to ``limit_n`` before anything else.
 
+    With ``actuator_tau_s > 0`` the loop also compensates the finger actuator's first-order lag of
+    that time constant: the feedforward is then the reference model itself, and the loop keeps the
+    lag's state (exact for an output held over the period) and sends the output that brings it to
+    the loop's value by the end of the period (the lag inverted, clamped to ``[0, limit_n]``). The
+    force then follows the reference model, whose ``model_tau_s`` can be much shorter than the
+    actuator lag (half a loop period, say) instead of the actuator lag plus half a period.
+
     Attributes
     ----------
     limit_n : float
@@ -62,6 +69,8 @@ class GripForceLoop:
         Loop period (s).
     model_tau_s : float
         Time constant of the reference model (s).
+    actuator_tau_s : float
+        Time constant of the actuator lag to compensate (s); 0: no compensation.
     """
 
     limit_n: float
@@ -69,16 +78,19 @@ class GripForceLoop:
     ki: float
     dt_s: float
     model_tau_s: float = 0.0
+    actuator_tau_s: float = 0.0
     integral_n: float = 0.0
     reference_n: float = 0.0
     output_n: float = 0.0
+    actuator_n: float = 0.0
     limited: bool = False
 
     def __post_init__(self) -> None:
         self._model = FirstOrderLag(self.model_tau_s, self.dt_s)
+        self._decay = math.exp(-self.dt_s / self.actuator_tau_s) if self.actuator_tau_s > 0 else 0.0
 
     def reset(self) -> None:
-        self.integral_n = self.reference_n = self.output_n = 0.0
+        self.integral_n = self.reference_n = self.output_n = self.actuator_n = 0.0
         self._model.value = 0.0
         self.limited = False
 
@@ -88,20 +100,30 @@ class GripForceLoop:
         limited = desired_n > self.limit_n
         # the model runs in free space too: at first contact it holds what the actuator pushes with
         ref = self.reference_n = self._model.update(want)
+        ff = ref if self.actuator_tau_s > 0 else want  # compensated: the actuator follows the model
         if not in_contact:  # nothing to feed back yet
             self.integral_n = 0.0
-            out = want
+            out = ff
         else:
             err = ref - measured_n
             trial = self.integral_n + self.ki * err * self.dt_s
-            raw = want + self.kp * err + trial
+            raw = ff + self.kp * err + trial
             out = min(max(raw, 0.0), self.limit_n)
             if raw > self.limit_n:
                 limited = True
             if raw == out:  # not saturated: accept the integral step
                 self.integral_n = trial
+        if self.actuator_tau_s > 0:
+            out = self._through_lag(out)
         self.output_n = out
         self.limited = limited
+        return out
+
+    def _through_lag(self, target_n: float) -> float:
+        """The output that brings the actuator lag's state to ``target_n`` within one period (N, clamped)."""
+        u = self.actuator_n
+        out = min(max(u + (target_n - u) / (1.0 - self._decay), 0.0), self.limit_n)
+        self.actuator_n = out + (u - out) * self._decay
         return out
 
 

@@ -21,7 +21,9 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   which removes the servos' sag (0.6 mm without, 0.04 mm with).
 - **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
   normal force: feedforward of the desired force plus PI on the error against a reference model of
-  the loop's own lag (:class:`robots._bullet_control.GripForceLoop`), so steps do not overshoot. Its
+  the loop's own lag (:class:`robots._bullet_control.GripForceLoop`), so steps do not overshoot
+  (``grip_lag_compensation``: the loop also inverts the actuator lag and the force follows a reference
+  model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
   output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort
   through the Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its
   contact normal). A finger in contact is driven by ``TORQUE_CONTROL`` (its default motor switched
@@ -135,6 +137,8 @@ class PandaRobot(Robot):
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
     force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
     force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
+    grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
+                                        "a command with half a loop period's lag instead of actuator_lag_s more")
     closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
     finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
                                       doc="gap fingertip-cup per side at the 'around' start")
@@ -239,8 +243,9 @@ class PandaRobot(Robot):
         self._last_clipped = False
         self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
         hand_dt = self._hand_every * self.control_dt_s
+        comp = self.actuator_lag_s if self.grip_lag_compensation else 0.0  # compensated: the loop's own delay
         self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
-                                   model_tau_s=self.actuator_lag_s + hand_dt / 2)
+                                   model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
         self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
         self._finger_mode: tuple[str, str] | None = None
         self._hand_meas: list[float] = []

@@ -14,6 +14,7 @@ force_noise_n: 0.1            # N, fingertip force sensor noise (std per axis)
 sensor_1khz: false            # also sample fingertip forces at 1 kHz (needs physics_hz a multiple of 1000)
 force_kp: 0.1                 # N/N, proportional gain on the force error (against the loop's reference model)
 force_ki: 2.0                 # 1/s, integral gain on the force error
+grip_lag_compensation: false  # the grip loop inverts the actuator lag (force lag: half a loop period, not actuator_lag_s more)
 closing_speed_m_s: 0.05       # m/s, finger closing speed in free space (velocity-limited drive)
 finger_clearance_m: 0.008     # m, gap between each open fingertip and the cup at start="around"
 # --- arm: hybrid motion/force control

@@ -325,3 +325,20 @@ def test_pick_and_place_tick_by_tick():
     np.testing.assert_allclose(obs.object_pose[:2], place[:2], atol=0.01)
     assert obs.object_pose[2] == pytest.approx(task.object.height_m / 2, abs=0.003)
     assert not any(c.in_contact for c in obs.contacts)
+
+
+@pytest.mark.parametrize("hand_hz", [50.0, 100.0])
+def test_grip_lag_compensation_follows_a_step_faster_without_overshoot(hand_hz):
+    """2 N -> 6 N with the actuator lag inverted: within 5 % after 0.05 s (0.25 s allowed without), <= 5 % overshoot."""
+    with make(start="around", grip_lag_compensation=True, hand_hz=hand_hz) as robot:
+        robot.reset(cup_task(), seed=0)
+        grasp = robot.grasp_pose()
+        for _ in range(80):
+            robot.step(RobotCommand(pose=grasp, grip_force_n=2.0))
+        true = []
+        for _ in range(50):
+            robot.step(RobotCommand(pose=grasp, grip_force_n=6.0))
+            true.append(np.mean([c.normal_force_n for c in robot.true_contacts]))
+    true = np.array(true)
+    assert np.all(np.abs(true[5:] - 6.0) <= 0.05 * 4.0)
+    assert (true.max() - 6.0) / 4.0 <= 0.05

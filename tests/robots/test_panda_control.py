@@ -43,6 +43,30 @@ def test_grip_loop_feedforward_and_integral_remove_a_bias():
     assert loop.update(25.0, 0.0, in_contact=False) == 20.0 and loop.limited
 
 
+def test_grip_loop_with_the_actuator_lag_inverted_follows_its_fast_reference_model():
+    """With the actuator lag compensated, the lagged force follows the loop's reference model (exactly by the
+    feedforward alone, for an ideal plant), not the actuator's time constant; the kick stays within the limit."""
+    tau, period, ticks, model = 0.025, 0.02, 2, 0.01  # the panda: 25 ms actuator, 50 Hz loop, 100 Hz ticks
+
+    def response(loop):
+        lag, out = FirstOrderLag(tau, period / ticks), []
+        for _ in range(10):
+            u = loop.update(2.0, measured_n=lag.value, in_contact=True)
+            out += [lag.update(u) for _ in range(ticks)]
+        return np.array(out)[ticks - 1::ticks]  # at the end of each period
+
+    plain = response(GripForceLoop(limit_n=20.0, kp=0.0, ki=0.0, dt_s=period, model_tau_s=tau + period / 2))
+    fast = response(GripForceLoop(limit_n=20.0, kp=0.0, ki=0.0, dt_s=period, model_tau_s=model, actuator_tau_s=tau))
+    periods = np.arange(1, 11)
+    np.testing.assert_allclose(fast, 2.0 * (1.0 - np.exp(-periods * period / model)), rtol=1e-9)
+    assert fast[0] > 1.5 * plain[0]
+    with_feedback = response(GripForceLoop(limit_n=20.0, kp=0.1, ki=2.0, dt_s=period, model_tau_s=model,
+                                           actuator_tau_s=tau))
+    assert with_feedback.max() <= 2.0 * 1.05 and with_feedback[-1] == pytest.approx(2.0, rel=0.05)
+    capped = GripForceLoop(limit_n=3.0, kp=0.1, ki=2.0, dt_s=period, model_tau_s=model, actuator_tau_s=tau)
+    assert capped.update(2.9, 0.0, in_contact=False) == 3.0 and not capped.limited
+
+
 def test_water_mass_ramps_over_the_window_and_impact_peaks_at_the_start():
     pour = WaterPour(mass_kg=0.3, start_s=12.0, duration_s=2.0, impact_n=0.3, splash_s=0.2, jitter=0.0)
     assert pour.mass_at(11.9) == 0.0
