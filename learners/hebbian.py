@@ -16,8 +16,18 @@ the grip; given while learning only)::
     dw^v = gamma S^s m                             (7)
 
 All weights start at zero. Each tick the outputs are computed from the current weights, then every
-weight is updated from those same values. The grip force moves by one fixed increment in the
-direction of the sign of ``S^m``.
+weight is updated from those same values.
+
+Grip increments (:meth:`HebbianGraspLearner.grip_force`): the paper increases or decreases the grip
+"discretely by a sign of the controller output" without giving the increment. Here the increase per
+tick is ``grip_step_n + grip_step_frac * F`` (mostly relative, so the same rule serves a cup that
+needs 0.5 N and one that needs 6 N) and the decrease is ``grip_down_ratio`` times that (a slow
+release). A fixed increment with a sign rule is a relay: in a loop with a few ticks of lag (hand loop,
+actuator, rubber) it limit-cycles with an amplitude of about the increment times the lag. A fixed
+0.04 N was 8 % of a light cup's hold force per tick, so the grip chattered by about +-20 % and dipped
+below the slip limit; relative to the force, the cycle is the same few per cent for every cup. The
+slow release keeps what a slip reflex added (eq. 5 adds to the set point only while the PVDF fires)
+instead of dropping back to the old set point within a few ticks and slipping again.
 
 Learning (section IV-B): the robot lifts with a grip force that increases regardless of ``S^m``;
 after each trial :meth:`HebbianGraspLearner.partial_fit` replays it tick by tick with its vision
@@ -32,13 +42,27 @@ pick-up; ``hold_pickup = "unseen"`` (default) takes the ``s^a`` nodes as silent 
 slip (``S^p < 0``) lowers ``w^s`` along the current strain nodes and the force at which ``S^s = d``
 rises: the slip raises the held grip for good, as in the paper's fig. 9. ``"learned"`` keeps the last
 learning trial's ``s^a``; after convergence ``1 - S^a`` is then about 0 and the hold only reacts to a
-slip while it lasts, chattering at the slip limit.
+slip while it lasts: the PVDF vote can then raise the grip only while ``S^s = w^s s + w^p < d``, i.e.
+up to ``1 + |w^p|`` times the learned force, which a cup tripled by its water outgrows (it drops).
+With ``"unseen"`` each slipping tick raises the held set point by about ``beta |s|^2 |w^p|`` of
+itself (``|s|^2`` grows with the square of the force as water comes in): too little and the set
+point lags the water until the PVDF vote runs out as above, too much and one long slip overshoots.
+The default rates are set once for the whole grid of bench/cup_water_grid.py (0.1-0.3 kg cups,
+friction 0.4-1.0, 0.05-0.2 kg of water).
 
 Receptors are chosen before learning by :meth:`HebbianGraspLearner.select_receptors`: ``designer``
-is the paper's rule (the strain gauges whose maximum output exceeds 1.5 V; the PVDF film that
-responds most while the camera sees the fingers slide), ``auto`` lets the robot choose from its
-learning trial by correlation with the vision signal (the paper's future work). ``receptors`` keeps
-both kinds or ablates to strain gauges only or PVDF films only.
+is the paper's rule (the strain gauges whose maximum output exceeds a threshold, 1.5 V in the paper;
+the PVDF film that responds most while the camera sees the fingers slide), ``auto`` lets the robot
+choose from its learning trial by correlation with the vision signal (the paper's future work).
+``receptors`` keeps both kinds or ablates to strain gauges only or PVDF films only. Two choices of the
+designer rule here: the threshold defaults to 0.8 V, because with the simulated amplifiers a 0.1 kg
+cup drives only two gauges above 1.5 V while a 0.3 kg cup drives six, and the rates of eq. 5 act per
+gauge (the network learns, and adapts in the hold, about three times slower with two); at 0.8 V every
+cup of the grid gets five to seven. And the PVDF film is the one whose *node* (its output over its
+own maximum, what the network sees) is largest while sliding, not the one with the most volts: a
+film with a large gain whose maximum comes from the touch answers the grip's own force changes, and
+in the hold its node then fires when the grip rises quickly, which raises the grip further (a
+runaway seen with some receptor placements).
 """
 
 from __future__ import annotations
@@ -65,18 +89,23 @@ DESIRED = 1.0
 class HebbianGraspLearner:
     """Hebbian sensor and motor networks (Tada et al. eqs. 1-7): minimum grip force from vision and touch."""
 
-    alpha: float = param(0.005, ge=0.0, le=10.0, doc="learning rate of the PVDF-vision weights w^p (eq. 4)")
-    beta: float = param(0.003, ge=0.0, le=10.0, doc="learning rate of the strain-vision weights w^s (eq. 5)")
+    alpha: float = param(0.01, ge=0.0, le=10.0, doc="learning rate of the PVDF-vision weights w^p (eq. 4)")
+    beta: float = param(0.002, ge=0.0, le=10.0, doc="learning rate of the strain-vision weights w^s (eq. 5)")
     gamma: float = param(0.01, ge=0.0, le=10.0, doc="learning rate of the motor weight w^v (eq. 7)")
     selection: Literal["designer", "auto"] = param("designer", doc="receptor choice: the paper's designer "
                                                    "rule or by correlation with vision")
     receptors: Literal["both", "strain", "pvdf"] = param("both", doc="ablation: both kinds, strain gauges "
                                                          "only or PVDF films only")
-    strain_threshold_v: float = param(1.5, gt=0.0, le=50.0, unit="V", doc="designer: keep strain gauges "
-                                      "whose maximum output exceeds this (paper: 1.5 V)")
+    strain_threshold_v: float = param(0.8, gt=0.0, le=50.0, unit="V", doc="designer: keep strain gauges "
+                                      "whose maximum output exceeds this (paper: 1.5 V with its amplifiers)")
     n_strain: int = param(4, ge=1, le=96, doc="auto: number of strain gauges kept")
     n_pvdf: int = param(1, ge=1, le=96, doc="PVDF films kept (paper: 1, film #3)")
-    grip_step_n: float = param(0.04, gt=0.0, le=5.0, unit="N", doc="grip-force increment per tick by sign(S^m)")
+    grip_step_n: float = param(0.005, ge=0.0, le=5.0, unit="N", doc="grip-force increase per tick when S^m > 0: "
+                               "this plus grip_step_frac of the current force")
+    grip_step_frac: float = param(0.09, ge=0.0, le=0.5, doc="relative part of the increase per tick (fraction of "
+                                  "the current grip force)")
+    grip_down_ratio: float = param(0.06, gt=0.0, le=1.0, doc="decrease per tick when S^m < 0, as a fraction of the "
+                                   "increase (a slow release)")
     converge_tol: float = param(0.05, gt=0.0, lt=1.0, doc="converged when a trial changes w^s by less than "
                                 "this fraction of its norm")
     hold_pickup: Literal["unseen", "learned"] = param("unseen", doc="after learning (v = 0) the instant of "
@@ -120,7 +149,7 @@ class HebbianGraspLearner:
                 raise DataError(f"hebbian: no strain gauge's maximum output exceeds strain_threshold_v = "
                                 f"{self.strain_threshold_v} V (the largest is "
                                 f"{mag[:, strain_ch].max():.3g} V); lower learner.strain_threshold_v")
-            pvdf = pvdf_ch[_top(_mean_where(mag[:, pvdf_ch], v == -1), self.n_pvdf)]
+            pvdf = pvdf_ch[_top(_mean_where(_normalised(mag[:, pvdf_ch]), v == -1), self.n_pvdf)]
         else:
             strain = strain_ch[_top_positive(_correlation(mag[:, strain_ch], v), self.n_strain)]
             pvdf = pvdf_ch[_top_positive(_correlation(mag[:, pvdf_ch], (v == -1).astype(float)), self.n_pvdf)]
@@ -253,8 +282,16 @@ class HebbianGraspLearner:
         return self.last_["S_m"]
 
     def grip_force(self, current_n: float, s_m: float) -> float:
-        """The next grip-force command (N): one increment in the direction of ``sign(S^m)``, never below 0."""
-        return max(0.0, float(current_n) + self.grip_step_n * float(np.sign(s_m)))
+        """The next grip-force command (N): one increment in the direction of ``sign(S^m)``, never below 0.
+
+        Up by ``grip_step_n + grip_step_frac * current_n``, down by ``grip_down_ratio`` times that.
+        """
+        step = self.grip_step_n + self.grip_step_frac * max(float(current_n), 0.0)
+        if s_m < 0:
+            step = -step * self.grip_down_ratio
+        elif s_m == 0:
+            step = 0.0
+        return max(0.0, float(current_n) + step)
 
     # --- helpers --------------------------------------------------------------------------------
 
@@ -282,6 +319,12 @@ def _check_states(name: str, values, T: int) -> np.ndarray:
     if bad.any():
         raise DataError(f"{name}: expected -1, 0 or +1 per tick, got {float(arr[bad][0])!r}")
     return arr
+
+
+def _normalised(mag: np.ndarray) -> np.ndarray:
+    """Each column of ``mag`` (T, C) over its maximum (the receptor node's scale); zero columns stay zero."""
+    peak = mag.max(axis=0)
+    return np.divide(mag, peak, out=np.zeros_like(mag), where=peak > 0)
 
 
 def _mean_where(x: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -14,7 +14,10 @@ Receptor model, per control tick, from the :class:`~forcelfd.types.ContactState`
   depth, so it depends on the contact location) and the object's texture while sliding.
 - a **PVDF film** follows the strain *rate* at its place (charge amplifier), so it fires at contact,
   at release, at impacts (the pour) and, strongly, during stick-slip, whose micro-vibration grows with
-  the tangential force and saturates with the slip speed.
+  the tangential force and saturates with the slip speed (half strength at ``slip_ref_m_s``, 5 mm/s:
+  sliding over a texture of 0.3-3 mm wavelength vibrates at speed / wavelength, which a rate sensor
+  feels in proportion until the rubber's low-pass, tens of Hz; a slow creep of a fraction of a mm/s
+  under a heavy load is thus felt weakly, not as a full slip).
 - the rubber between the surface and a receptor low-passes what reaches it (first-order lag, longer
   for deeper receptors); softer rubber strains more per unit stress (outer layer harder).
 - amplifier (random gain and offset), clipping at the rails, ADC quantisation and white noise.
@@ -104,7 +107,7 @@ class SoftFingertip:
     pvdf_gain_v_s_per_n: float = param(0.04, gt=0.0, unit="V·s/N", doc="nominal PVDF sensitivity to load rate")
     stick_slip_gain_v_per_n: float = param(4.0, ge=0.0, unit="V/N", doc="PVDF stick-slip response per N of "
                                            "tangential force at full slip")
-    slip_ref_m_s: float = param(0.001, gt=0.0, unit="m/s", doc="slip speed at which stick-slip is half its "
+    slip_ref_m_s: float = param(0.005, gt=0.0, unit="m/s", doc="slip speed at which stick-slip is half its "
                                 "full strength")
     texture_gain: float = param(0.05, ge=0.0, doc="relative strain of the object's texture under shallow gauges")
     gain_spread: float = param(0.5, ge=0.0, le=2.0, doc="log-normal sigma of the random receptor gains")
@@ -114,7 +117,7 @@ class SoftFingertip:
     rail_v: float = param(10.0, gt=0.0, le=50.0, unit="V", doc="amplifier clips at +/- rail_v")
     adc_bits: int = param(12, ge=4, le=24, doc="ADC resolution over +/- rail_v")
     noise_v: float = param(0.005, ge=0.0, unit="V", doc="white noise standard deviation at the ADC")
-    pvdf_threshold: float = param(0.3, gt=0.0, lt=1.0, doc="PVDF node threshold on the normalised magnitude")
+    pvdf_threshold: float = param(0.4, gt=0.0, lt=1.0, doc="PVDF node threshold on the normalised magnitude")
 
     def __post_init__(self) -> None:
         if not self.rod_radius_m < self.layer_boundary_m < self.radius_m:

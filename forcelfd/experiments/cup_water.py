@@ -15,7 +15,11 @@
    increment per tick by the sign of the motor output, with ``v = 0`` and ``m = 0`` (the camera is
    recorded only), while eqs. 4-5 keep updating the weights. The arm lifts the cup once the network
    stops raising the grip and holds it for ``task.duration_s`` after lift-off; the robot pours the
-   water ``task.water.start_s`` after lift-off.
+   water ``task.water.start_s`` after lift-off. ``conf/experiment/cup_water.yaml`` runs the Panda's
+   grip loop at the control rate with its actuator lag compensated (``robot.hand_hz``,
+   ``robot.grip_lag_compensation``): the grip then follows each increment within a tick or two, where
+   the 50 Hz loop behind a 25 ms actuator took about four; with that lag a 0.1 kg cup slid 4-6 mm at
+   the pour's first impact (0.3 N, 30 % of its weight) before the reflex caught it.
 
 Plugins come from the registry: ``ctx.build("robot")``, ``ctx.build("sensor")`` (the tactile
 sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor) and
@@ -26,12 +30,24 @@ what the soft fingertip feels; else the observation's contacts are used).
 Metrics (DESIGN section 6): ``trials_to_converge``, ``hold_force_n`` (mean grip force over
 ``force_window_s`` before the pour), ``min_hold_force_n`` (m·g/(2μ)), ``hold_force_after_water_n``
 (the last ``force_window_s`` of the hold), ``min_hold_force_after_water_n``, ``slip_mm`` (largest
-slide of the cup relative to the hand after lift-off), ``dropped``; ``slip_reaction_ms``: from the
-first slip onset after the pour starts (true slip speed above ``slip_onset_m_s``) to the first grip
-command raised because the PVDF-vision node reported the slip; ``slip_force_rise_ms``: from that
-onset to the true grip force rising above its maximum of the preceding ``reaction_band_s``. Both are
-null when nothing slips. ``success``: converged within 5 trials, hold force 1.0-1.3x the minimum
-before and after the water, no drop, ``slip_mm`` < 3 and ``slip_reaction_ms`` < 60.
+slide of the cup relative to the hand after lift-off), ``dropped``. Reactions to a slip, all from the
+**slip onset** (the first tick after the pour starts from which the true slip speed stays above
+``slip_onset_m_s`` for at least ``slip_min_s``), in ms, null when nothing slips:
+
+- ``slip_reaction_ms`` (the reflex latency, the number to compare with the human grip reflex of
+  about 70 ms): onset to the first rise of the *true finger force*, i.e. the first tick at which the
+  grip force stands ``reaction_rise_frac`` of its onset value above its lowest value since the onset
+  (it may go on falling for a few ticks before the hand responds);
+- ``slip_command_ms``: onset to the first grip *command* raised because the PVDF-vision node reported
+  the slip (``S^p < 0``): the network's detection latency, one control tick when the PVDF fires at once;
+- ``slip_force_rise_ms``: onset to the true grip force exceeding its maximum over the
+  ``reaction_band_s`` before the onset (the grip is then tighter than before the slip, chatter
+  included);
+- ``slip_reaction_max_ms``: the largest ``slip_reaction_ms``-type latency over every slip onset after
+  lift-off (a slip as above after at least ``reaction_band_s`` without one).
+
+``success``: converged within 5 trials, hold force 1.0-1.3x the minimum before and after the
+water, no drop, ``slip_mm`` < 3 and ``slip_reaction_ms`` < 60.
 """
 
 from __future__ import annotations
@@ -99,7 +115,7 @@ class CupWaterExperiment:
     lift_speed_m_s: float = param(0.01, gt=0.0, le=0.2, unit="m/s", doc="learning: arm speed while lifting")
     ramp_after_pickup_per_s: float = param(0.1, ge=0.0, le=10.0, unit="1/s", doc="learning: after the camera "
                                            "saw the pick-up the force rises linearly by this fraction per second")
-    lift_after_pickup_s: float = param(3.0, gt=0.0, le=20.0, unit="s", doc="learning: the lift goes on this "
+    lift_after_pickup_s: float = param(4.0, gt=0.0, le=20.0, unit="s", doc="learning: the lift goes on this "
                                        "long after the pick-up")
     learn_max_s: float = param(6.0, gt=0.1, le=60.0, unit="s", doc="learning: a lift ends after this long "
                                "even without a pick-up")
@@ -113,8 +129,12 @@ class CupWaterExperiment:
     approach_s: float = param(1.0, gt=0.0, le=10.0, unit="s", doc="descent to the grasp pose, if needed")
     force_window_s: float = param(2.0, gt=0.0, le=60.0, unit="s", doc="averaging window of the hold forces")
     slip_onset_m_s: float = param(0.002, gt=0.0, le=1.0, unit="m/s", doc="slip speed that marks a slip onset")
+    slip_min_s: float = param(0.02, ge=0.0, le=1.0, unit="s", doc="a slip onset needs the slip speed above "
+                              "slip_onset_m_s this long (a one-tick contact jitter is no slip)")
     reaction_band_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="window before a slip onset the force "
                                    "rise is measured against")
+    reaction_rise_frac: float = param(0.02, gt=0.0, le=0.5, doc="a rise of the true grip force by this "
+                                      "fraction of its value at the slip onset is the reaction")
     drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand is a drop")
     figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
 
@@ -268,7 +288,8 @@ class CupWaterExperiment:
         }
         if i_lift is None:
             out.update(hold_force_n=None, hold_force_after_water_n=None, slip_mm=None, dropped=False,
-                       lifted=False, slip_reaction_ms=None, success=False)
+                       lifted=False, slip_reaction_ms=None, slip_command_ms=None, slip_force_rise_ms=None,
+                       slip_reaction_max_ms=None, success=False)
             return out
         t_hold = t - t[i_lift]
         pour = task.water.start_s if task.water.mass_kg > 0 else t_hold[-1]
@@ -277,49 +298,58 @@ class CupWaterExperiment:
         gap = hold["ee_z_m"] - hold["cup_z_m"]
         slide = np.abs(gap[i_lift:] - gap[i_lift])
         dropped = bool(slide.max() > self.drop_m or not hold["both_contact"][-1])
-        reaction, force_rise = self._slip_reaction_ms(hold, t_hold, task) if task.water.mass_kg > 0 else (None, None)
+        react = self._slip_reactions(hold, t_hold, task)
         out.update(
             lifted=True,
             hold_force_n=float(grip[before].mean()) if before.any() else None,
             hold_force_after_water_n=float(grip[after].mean()),
             slip_mm=float(slide.max() * 1e3),
             dropped=dropped,
-            slip_reaction_ms=reaction,
-            slip_force_rise_ms=force_rise,
+            **react,
             slip_ticks_after_liftoff=int((hold["slip_m_s"][i_lift:] > self.slip_onset_m_s).sum()),
         )
         out["hold_force_ratio"] = _ratio(out["hold_force_n"], out["min_hold_force_n"])
         out["hold_force_after_water_ratio"] = _ratio(out["hold_force_after_water_n"],
                                                     out["min_hold_force_after_water_n"])
-        out["success"] = bool(  # the issue's targets; the paper converged in five trials
+        out["success"] = bool(  # the targets; the paper converged in five trials
             out["trials_to_converge"] is not None and out["trials_to_converge"] <= 5 and not dropped
             and all(r is None or 1.0 <= r <= 1.3
                     for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
-            and out["slip_mm"] < 3.0 and (reaction is None or reaction < 60.0))
+            and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))
         return out
 
-    def _slip_reaction_ms(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig
-                          ) -> tuple[float | None, float | None]:
-        """Reaction to the first slip after the pour starts (ms): ``(command, force)``.
-
-        ``command``: slip onset (true slip speed above ``slip_onset_m_s``) to the first tick whose grip
-        command is one increment up because the PVDF-vision node reported slip (``S^p < 0`` at the
-        tick that set it). ``force``: onset to the true grip force rising above its maximum over the
-        ``reaction_band_s`` before the onset. None when nothing slips (or nothing reacts).
-        """
-        onset = np.flatnonzero((t_hold >= task.water.start_s) & (hold["slip_m_s"] > self.slip_onset_m_s))
-        if onset.size == 0:
-            return None, None
-        i0 = int(onset[0])
-        t, cmd, grip = hold["t_s"], hold["grip_cmd_n"], hold["grip_n"]
+    def _slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
+        """The slip-reaction metrics (ms) of the module doc, None where nothing slips or reacts."""
+        t, slip = hold["t_s"], hold["slip_m_s"]
+        out = dict.fromkeys(("slip_reaction_ms", "slip_command_ms", "slip_force_rise_ms", "slip_reaction_max_ms"))
+        fast = _sustained(slip > self.slip_onset_m_s, max(1, int(round(self.slip_min_s / np.median(np.diff(t))))))
+        onsets = _onsets(t, fast & (t_hold >= 0), self.reaction_band_s)
+        latencies = [r for r in (self._force_reaction_ms(hold, i) for i in onsets) if r is not None]
+        out["slip_reaction_max_ms"] = max(latencies) if latencies else None
+        first = np.flatnonzero(fast & (t_hold >= task.water.start_s)) if task.water.mass_kg > 0 else []
+        if len(first) == 0:
+            return out
+        i0 = int(first[0])
+        cmd, grip = hold["grip_cmd_n"], hold["grip_n"]
         # grip_cmd_n[i] is the command sent at tick i, set from the network output of tick i - 1
         up = np.flatnonzero((np.diff(cmd) > 0) & (hold["S_p"][:-1] < 0)) + 1
         up = up[up > i0]
-        command = float((t[up[0]] - t[i0]) * 1e3) if up.size else None
+        out["slip_command_ms"] = float((t[up[0]] - t[i0]) * 1e3) if up.size else None
+        out["slip_reaction_ms"] = self._force_reaction_ms(hold, i0)
         band = grip[(t >= t[i0] - self.reaction_band_s) & (t <= t[i0])].max()
         rise = np.flatnonzero(grip[i0:] > band)
-        force = float((t[i0 + rise[0]] - t[i0]) * 1e3) if rise.size else None
-        return command, force
+        out["slip_force_rise_ms"] = float((t[i0 + rise[0]] - t[i0]) * 1e3) if rise.size else None
+        return out
+
+    def _force_reaction_ms(self, hold: TrialRecord, i0: int) -> float | None:
+        """Slip onset at tick ``i0`` to the first rise of the true grip force (ms), None if it never rises.
+
+        The rise is the force standing ``reaction_rise_frac`` of its onset value above its lowest
+        value since the onset.
+        """
+        t, grip = hold["t_s"], hold["grip_n"][i0:]
+        risen = np.flatnonzero(grip - np.minimum.accumulate(grip) > self.reaction_rise_frac * grip[0])
+        return float((t[i0 + risen[0]] - t[i0]) * 1e3) if risen.size else None
 
     # --- files and figures ----------------------------------------------------------------------
 
@@ -434,6 +464,26 @@ def _pickup_force(rec: TrialRecord) -> float | None:
     """True grip force at the first tick the camera reported success (N)."""
     idx = np.flatnonzero(rec["vision"] == 1)
     return float(rec["grip_n"][idx[0]]) if idx.size else None
+
+
+def _sustained(flag: np.ndarray, n: int) -> np.ndarray:
+    """True at ticks that start or continue a run of at least ``n`` true ticks of ``flag``."""
+    if n <= 1 or flag.size < n:
+        return flag.copy() if n <= 1 else np.zeros_like(flag)
+    starts = np.convolve(flag.astype(int), np.ones(n, dtype=int), mode="valid") == n  # run of n from i
+    out = np.zeros_like(flag)
+    for k in range(n):  # n is a few ticks: mark the n ticks of every qualifying window
+        out[k:k + starts.size] |= starts
+    return out
+
+
+def _onsets(t_s: np.ndarray, fast: np.ndarray, quiet_s: float) -> np.ndarray:
+    """Ticks where ``fast`` turns true after at least ``quiet_s`` of false (the first true tick counts too)."""
+    idx = np.flatnonzero(fast)
+    if idx.size == 0:
+        return idx
+    gap = np.diff(t_s[idx], prepend=-np.inf)
+    return idx[gap > quiet_s]
 
 
 def _ratio(value: float | None, reference: float) -> float | None:

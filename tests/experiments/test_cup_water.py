@@ -1,13 +1,20 @@
 """The cup_water experiment (Tada et al. end to end) on the PyBullet Panda."""
 
+import itertools
 import json
 
+import numpy as np
 import pytest
 
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord
 from forcelfd.io import load_arrays
 from forcelfd.runner import RunFailed, run_experiment
+from forcelfd.task import ObjectConfig, TaskConfig, WaterConfig
 
 TARGETS = "trials <= 5, hold force 1.0-1.3x m g / (2 mu) before and after the water, no drop, slip < 3 mm"
+# the grid of the targets: the default 0.2 kg cup 50 % lighter and heavier, friction 0.4-1.0, water 0.05-0.2 kg
+# (bench/cup_water_grid.py runs all 27 points; here its 8 corners)
+CORNERS = list(itertools.product((0.1, 0.3), (0.4, 1.0), (0.05, 0.2)))
 
 
 def run(compose, tmp_path, *overrides):
@@ -20,7 +27,8 @@ def assert_targets(m):
     assert 1.0 <= m["hold_force_n"] / m["min_hold_force_n"] <= 1.3
     assert 1.0 <= m["hold_force_after_water_n"] / m["min_hold_force_after_water_n"] <= 1.3
     assert not m["dropped"] and m["slip_mm"] < 3.0
-    # faster than the human grip reflex of about 70 ms (Johansson & Westling 1987: 74 +/- 9 ms)
+    # faster than the human grip reflex of about 70 ms (Johansson & Westling 1987: 74 +/- 9 ms): the true
+    # finger force rises within 60 ms of the slip onset
     assert m["slip_reaction_ms"] is None or m["slip_reaction_ms"] < 60.0
     assert m["success"] is True
 
@@ -31,6 +39,7 @@ def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(compose, tmp_p
     assert_targets(m)
     # after learning, the grip follows the heavier cup from touch alone
     assert m["hold_force_after_water_n"] > m["hold_force_n"] * 1.2
+    assert m["slip_command_ms"] is not None and m["slip_command_ms"] <= m["slip_reaction_ms"]
     assert json.loads((tmp_path / "metrics.json").read_text())["experiment"] == "cup_water"
     for fig in ("fig7_receptor_outputs", "fig8_learning", "fig9_after_learning"):
         assert (tmp_path / "figures" / f"{fig}.png").stat().st_size > 10_000
@@ -41,19 +50,69 @@ def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(compose, tmp_p
 
 
 @pytest.mark.slow
-def test_heavier_slippery_cup_with_more_water_without_retuning(compose, tmp_path):
-    m = run(compose, tmp_path, "task.object.mass_kg=0.3", "task.object.lateral_friction=0.4",
-            "task.water.mass_kg=0.2", "experiment.figures=false")
+@pytest.mark.parametrize("mass_kg, mu, water_kg", CORNERS)
+def test_grid_corners_meet_the_targets_without_retuning(compose, tmp_path, mass_kg, mu, water_kg):
+    m = run(compose, tmp_path, f"task.object.mass_kg={mass_kg}", f"task.object.lateral_friction={mu}",
+            f"task.water.mass_kg={water_kg}", "experiment.figures=false")
     assert_targets(m)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known limit: a 0.1 kg cup slides more than 3 mm while its grip chatters "
-                                       "at the slip limit during the pour")
 def test_light_cup_slip_stays_below_3_mm(compose, tmp_path):
+    """The 0.1 kg cup's grip once chattered by +-20 % at its slip limit and slid 2.5-27 mm during the pour."""
     m = run(compose, tmp_path, "task.object.mass_kg=0.1", "task.object.lateral_friction=1.0",
             "task.water.mass_kg=0.1", "experiment.figures=false")
     assert m["slip_mm"] < 3.0
+    assert_targets(m)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("override", ["seed=1", "sensor.placement_seed=1"])
+def test_default_cup_meets_the_targets_for_another_seed_and_receptor_placement(compose, tmp_path, override):
+    assert_targets(run(compose, tmp_path, override, "experiment.figures=false"))
+
+
+def _hold(grip_n, slip_m_s, s_p=None, cmd_n=None, dt=0.01):
+    """A synthetic hold record: lifted from tick 0, the pour from t_hold = 0 on (tick arrays, SI units)."""
+    T = len(grip_n)
+    arrays = {"t_s": np.arange(T) * dt, "grip_n": np.asarray(grip_n, float), "slip_m_s": np.asarray(slip_m_s, float),
+              "S_p": np.zeros(T) if s_p is None else np.asarray(s_p, float),
+              "grip_cmd_n": np.asarray(grip_n if cmd_n is None else cmd_n, float), "lifted": np.ones(T, bool)}
+    return TrialRecord(arrays)
+
+
+def _reactions(hold):
+    water = WaterConfig(mass_kg=0.1, start_s=0.0, duration_s=1.0)
+    task = TaskConfig(duration_s=2.0, object=ObjectConfig(), water=water)
+    return CupWaterExperiment()._slip_reactions(hold, hold["t_s"] - hold["t_s"][0], task)
+
+
+def test_slip_reaction_is_the_rise_of_the_finger_force_not_the_command():
+    T, onset = 60, 20
+    slip = np.where(np.arange(T) >= onset, 0.01, 0.0)
+    grip = np.full(T, 1.0)
+    grip[onset:onset + 4] = [0.99, 0.98, 0.985, 0.99]  # goes on falling, then turns up
+    grip[onset + 4:] = 1.0 + 0.05 * np.arange(1, T - onset - 3)
+    cmd = grip.copy()
+    cmd[onset + 1:] += 0.2  # the command rose at the first tick after the onset
+    s_p = np.where(slip > 0, -1.0, 0.0)
+    r = _reactions(_hold(grip, slip, s_p, cmd))
+    assert r["slip_command_ms"] == pytest.approx(10.0)
+    # the force first stands 2 % of its onset value above its lowest since the onset (0.98) at onset + 4
+    assert r["slip_reaction_ms"] == pytest.approx(40.0)
+    assert r["slip_force_rise_ms"] == pytest.approx(40.0)  # also the first tick above the pre-onset 1.0
+    assert r["slip_reaction_max_ms"] == pytest.approx(40.0)
+
+
+def test_one_tick_contact_jitter_is_no_slip_onset():
+    T = 60
+    slip = np.zeros(T)
+    slip[10] = 0.005  # one tick above slip_onset_m_s: contact jitter
+    r = _reactions(_hold(np.full(T, 1.0), slip))
+    assert r == dict.fromkeys(("slip_reaction_ms", "slip_command_ms", "slip_force_rise_ms", "slip_reaction_max_ms"))
+    slip[30:33] = 0.005  # three ticks: a slip, to which the force never reacts
+    r = _reactions(_hold(np.full(T, 1.0), slip))
+    assert r["slip_reaction_ms"] is None and r["slip_command_ms"] is None
 
 
 def test_needs_a_hebbian_learner_and_a_camera(compose, tmp_path):
@@ -77,3 +136,4 @@ def test_overlay_lists_every_parameter_with_its_default(compose):
     cfg = compose(["+experiment=cup_water"])
     assert cfg.sensor.name == "soft_fingertip" and cfg.learner.name == "hebbian"
     assert cfg.task.water.mass_kg == 0.1 and cfg.task.water.start_s == 12.0 and cfg.task.water.duration_s == 2.0
+    assert cfg.robot.hand_hz == 100.0 and cfg.robot.grip_lag_compensation is True

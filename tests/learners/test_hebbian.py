@@ -88,16 +88,31 @@ def test_one_tick_matches_hand_computation():
     np.testing.assert_allclose(learner.w_p_, [-0.5])
     np.testing.assert_allclose(learner.w_s_, [0.5 - 0.21 * 0.6, -0.25 - 0.21 * 0.2])
     assert learner.w_v_ == pytest.approx(2.0 - 0.345)
-    assert learner.grip_force(1.0, s_m) == pytest.approx(1.0 + learner.grip_step_n)
-    assert learner.grip_force(1.0, -0.1) == pytest.approx(1.0 - learner.grip_step_n)
-    assert learner.grip_force(0.005, -0.1) == 0.0 and learner.grip_force(1.0, 0.0) == 1.0
+    up = learner.grip_step_n + learner.grip_step_frac * 1.0
+    assert learner.grip_force(1.0, s_m) == pytest.approx(1.0 + up)
+    assert learner.grip_force(1.0, -0.1) == pytest.approx(1.0 - learner.grip_down_ratio * up)
+    assert learner.grip_force(1.0, 0.0) == 1.0
+
+
+def test_grip_increments_scale_with_the_force_and_release_slowly():
+    """The increase is mostly relative (the same few per cent per tick for a light and a heavy cup), the
+    decrease a fraction of it; a fixed increment is the special case grip_step_frac = 0, ratio 1."""
+    learner = HebbianGraspLearner(grip_step_n=0.005, grip_step_frac=0.09, grip_down_ratio=0.06)
+    light, heavy = learner.grip_force(0.5, 1.0) / 0.5 - 1.0, learner.grip_force(5.0, 1.0) / 5.0 - 1.0
+    assert light == pytest.approx(0.1) and heavy == pytest.approx(0.091)
+    assert 1.0 - learner.grip_force(2.0, -1.0) / 2.0 == pytest.approx(0.06 * (0.005 / 2.0 + 0.09))
+    assert learner.grip_force(0.0, 1.0) == pytest.approx(0.005)  # starts from nothing
+    assert learner.grip_force(0.001, -1.0) >= 0.0
+    fixed = HebbianGraspLearner(grip_step_n=0.04, grip_step_frac=0.0, grip_down_ratio=1.0)
+    assert fixed.grip_force(1.0, 2.0) == pytest.approx(1.04) and fixed.grip_force(1.0, -2.0) == pytest.approx(0.96)
+    assert fixed.grip_force(0.02, -1.0) == 0.0
 
 
 def test_designer_and_auto_selection_and_ablations():
     volts, vision, _ = synthetic_lift()
     designer = HebbianGraspLearner().select_receptors(volts, IS_STRAIN, vision)
-    # strain gauges whose maximum exceeds 1.5 V (0.6 V/N * 8 N * gain): gauges 0, 1 and 2; the film
-    # that responds most while sliding: 4 (not the touch-only film 5)
+    # strain gauges whose maximum exceeds 0.8 V (0.6 V/N * 8 N * gain): gauges 0, 1 and 2 (not the dead 3);
+    # the film that responds most while sliding: 4 (not the touch-only film 5, nor the noise of film 6)
     assert designer.strain_idx_.tolist() == [0, 1, 2] and designer.pvdf_idx_.tolist() == [4]
     assert designer.w_s_.tolist() == [0.0] * 3 and designer.w_p_.tolist() == [0.0] and designer.w_v_ == 0.0
     auto = HebbianGraspLearner(selection="auto", n_strain=2).select_receptors(volts, IS_STRAIN, vision)
@@ -165,6 +180,18 @@ def test_after_learning_slip_raises_the_learned_grip():
         kept.step(s[i], slipping)
     # with the learned s^a, S^a is ~1 and eq. 5 barely moves the weights
     assert abs(s[i, kept.strain_idx_] @ kept.w_s_ - before) < 0.2 * abs(gain - gain0)
+
+
+def test_designer_picks_the_pvdf_film_whose_node_follows_the_slip_not_the_loudest():
+    """A film with a large gain whose maximum is at the touch has more volts while sliding than the film
+    that fires with every slip, but a smaller node (volts over its own maximum): the latter is chosen."""
+    volts, vision, _ = synthetic_lift()
+    loud = volts.copy()
+    touch = np.abs(np.arange(len(volts)) * DT - 0.2) < 0.015
+    loud[:, 5] = 1.5 * np.abs(volts[:, 4]) + np.where(touch, 30.0, 0.0)  # slip and, far louder, the touch
+    sliding = vision == -1
+    assert np.abs(loud[sliding, 5]).mean() > 1.4 * np.abs(loud[sliding, 4]).mean()  # more volts while sliding
+    assert HebbianGraspLearner().select_receptors(loud, IS_STRAIN, vision).pvdf_idx_.tolist() == [4]
 
 
 def test_excluded_receptors_are_never_selected():

@@ -116,6 +116,23 @@ def test_pvdf_responds_strongly_to_stick_slip(sensor):
     assert np.abs(sliding[30:, sg] - still[30:, sg]).mean() < 0.1 * np.abs(still[30:, sg] - still[0, sg]).mean()
 
 
+def test_stick_slip_grows_with_the_slip_speed_half_at_slip_ref(sensor):
+    """Sliding vibrates at speed / texture wavelength: a creep of 0.2 mm/s is felt weakly, a slide fully."""
+    T = 120
+    fn, ft = np.r_[0.0, np.full(T - 1, 1.5)], np.r_[0.0, np.full(T - 1, 1.0)]
+    still = record(sensor, fn, ft)
+    pv = ~sensor.is_strain
+
+    def felt(speed):
+        out = record(sensor, fn, ft, np.r_[np.zeros(20), np.full(T - 20, speed)])
+        return np.abs(out[40:, pv] - still[40:, pv]).mean()
+
+    fast, half, creep = felt(0.05), felt(sensor.slip_ref_m_s), felt(0.0002)
+    full = 0.05 / (0.05 + sensor.slip_ref_m_s)
+    assert half / fast == pytest.approx(0.5 / full, rel=0.15)
+    assert creep < 0.1 * fast
+
+
 def test_amplifier_clips_and_adc_quantises():
     s = SoftFingertip(rail_v=2.0, adc_bits=8, noise_v=0.0)
     v = record(s, np.r_[0.0, np.full(30, 50.0)])
