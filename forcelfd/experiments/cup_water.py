@@ -18,8 +18,9 @@
    water ``task.water.start_s`` after lift-off. ``conf/experiment/cup_water.yaml`` runs the Panda's
    grip loop at the control rate with its actuator lag compensated (``robot.hand_hz``,
    ``robot.grip_lag_compensation``): the grip then follows each increment within a tick or two, where
-   the 50 Hz loop behind a 25 ms actuator took about four; with that lag a 0.1 kg cup slid 4-6 mm at
-   the pour's first impact (0.3 N, 30 % of its weight) before the reflex caught it.
+   the 50 Hz loop behind a 25 ms actuator took about four; with that lag a 0.1 kg cup slid up to
+   3.1-4.6 mm (seeds 0 and 1) at the pour's first impact (0.3 N, 30 % of its weight) before the reflex
+   caught it (``bench/cup_water_grid.py robot.hand_hz=50 robot.grip_lag_compensation=false``).
 
 Plugins come from the registry: ``ctx.build("robot")``, ``ctx.build("sensor")`` (the tactile
 sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor) and
