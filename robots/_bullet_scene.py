@@ -250,6 +250,30 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
                        width, (cos_normal[0], cos_normal[1]))
 
 
+def finger_forces(scene: Scene, R_ee: tuple) -> np.ndarray:
+    """Force (2, 3) each fingertip applies to the cup in its sensor axes after one physics step (N)."""
+    exx, exy, exz = R_ee[0], R_ee[3], R_ee[6]
+    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]
+    ezx, ezy, ezz = R_ee[2], R_ee[5], R_ee[8]
+    acc = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    first = FINGER_JOINTS[0]
+    for cp in p.getContactPoints(scene.robot, scene.cup, physicsClientId=scene.cid):
+        i = cp[3] - first
+        if i != 0 and i != 1:
+            continue
+        a = acc[i]
+        nb, n, f1, d1, f2, d2 = cp[7], cp[9], cp[10], cp[11], cp[12], cp[13]
+        a[0] -= n * nb[0] + f1 * d1[0] + f2 * d2[0]
+        a[1] -= n * nb[1] + f1 * d1[1] + f2 * d2[1]
+        a[2] -= n * nb[2] + f1 * d1[2] + f2 * d2[2]
+    out = []
+    for i in (0, 1):
+        fx, fy, fz = acc[i]
+        sign = -1.0 if i == 0 else 1.0
+        out.append((sign * (fx * eyx + fy * eyy + fz * eyz), fx * exx + fy * exy + fz * exz, fx * ezx + fy * ezy + fz * ezz))
+    return np.array(out)
+
+
 def gripper_wrench(scene: Scene, p_ee: np.ndarray, R_ee: np.ndarray, substeps: int) -> np.ndarray:
     """Wrench the gripper applies to everything it touches, in the gripper frame (N, N·m) about the EE point.
 

@@ -14,14 +14,18 @@ import sys
 @contextlib.contextmanager
 def c_output_silenced():
     """Redirect the process's file descriptors 1 and 2 to the null device inside the block."""
-    fds = []
-    for stream in (sys.stdout, sys.stderr):
+    for stream in (sys.stdout, sys.stderr):  # what Python buffered goes out before the redirect
         try:
             stream.flush()
-            fds.append(stream.fileno())
-        except (AttributeError, OSError, ValueError):  # no real descriptor (e.g. captured)
+        except (AttributeError, OSError, ValueError):
             pass
-    saved = [os.dup(fd) for fd in fds]
+    fds, saved = [], []
+    for fd in (1, 2):  # the C library writes to these whatever sys.stdout is (a pipe, a StringIO, ...)
+        try:
+            saved.append(os.dup(fd))
+            fds.append(fd)
+        except OSError:  # closed: nothing to silence
+            pass
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         for fd in fds:

@@ -3,10 +3,12 @@
 Control, as on the robots of Lin et al. (§III-C: hand loop at 50 Hz, arm loop at 100 Hz) and
 Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm lifts a cup):
 
-- **Physics** at ``physics_hz`` (≥ 240 Hz, default 300). One control tick (``1 / arm_hz`` = 0.01 s)
-  is one ``stepSimulation`` call with ``numSubSteps`` physics steps: tick ``k`` ends at physics step
-  ``round((k + 1) · physics_hz / arm_hz)``, so joint torques and external forces hold over the tick
-  and Python costs nothing per physics step. A rate that is a multiple of ``arm_hz`` (300 Hz: 3
+- **Physics** at ``physics_hz`` (≥ 240 Hz, default 300). Tick ``k`` (``1 / arm_hz`` = 0.01 s) ends
+  at physics step ``round((k + 1) · physics_hz / arm_hz)``; joint torques and external forces hold
+  over the tick. With ``force_reading="tick_mean"`` (default) the tick's steps are one
+  ``stepSimulation`` call each, so the fingertip forces of every step can be read; with
+  ``"last_step"`` the tick is one call with ``numSubSteps`` steps (no Python per step, only the last
+  step's contacts visible). A rate that is a multiple of ``arm_hz`` (300 Hz: 3
   substeps) gives ticks of equal length; at 240 Hz they alternate between 2 and 3 substeps (8.3 and
   12.5 ms), which makes a commanded trajectory jerk slightly (about 1.3 mm of slip at lift-off at
   1.05× the slip limit, against 0.2 mm at 300 Hz).
@@ -26,9 +28,10 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
   output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort
   through the Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its
-  contact normal). A finger in contact is driven by ``TORQUE_CONTROL`` (its default motor switched
-  off); a finger in free space closes at ``closing_speed_m_s`` with at most that force (a
-  velocity-limited drive, so it does not hit the cup). PyBullet does not enforce the URDF mimic
+  contact normal). Once both fingertips touch the cup both are driven by ``TORQUE_CONTROL`` (their
+  default motors switched off); until then both close at ``closing_speed_m_s`` with at most that
+  force (a velocity-limited drive), so the finger that touches first does not shove the cup across
+  the table at the full grip force into the other (that impact read up to 2.7× the commanded force). PyBullet does not enforce the URDF mimic
   joint: both fingers are driven independently with the same force. ``RobotCommand.open_width_m``
   switches the fingers to position control of the opening instead (``grip_force_cmd_n`` is then 0).
 - **Grip-force limit** ``grip_force_limit_n`` per finger: a desired force above it, or a loop output
@@ -38,8 +41,12 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   the force it applies to the cup in its sensor axes (normal along the closing direction, shear x
   along the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points,
   plus Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip
-  in the contact plane at the contact point (0 without contact); contact or not. PyBullet divides a
-  contact's impulse by the whole ``stepSimulation`` step, so forces are scaled by the substeps. With
+  in the contact plane at the contact point (0 without contact); contact or not. The forces are the
+  mean over the tick's physics steps (``tick_mean``: a sensor whose anti-aliasing filter spans the
+  tick; a rigid contact resolves in one solver step, and once in a while one step's impulse reads
+  10–50 % above the held grip, which a last-step reading turned into a whole tick above the grip
+  force limit in 2 of 400 sweep jobs) or the last step's (``last_step``; PyBullet divides that step's
+  impulse by the whole ``stepSimulation`` time step, so forces are scaled by the substeps). With
   ``sensor_1khz`` the forces are also sampled every millisecond (``force_samples_n``), which needs
   ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
   :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
@@ -74,6 +81,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Callable
 from typing import Literal
 
@@ -89,6 +97,7 @@ from forcelfd.types import ContactState
 from robots import _bullet_scene as bs
 from robots._bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
 from robots._bullet_script import LiftLog, run_grasp_and_lift
+from robots._quiet import c_output_silenced
 
 __all__ = ["PandaRobot", "LiftLog"]
 
@@ -101,6 +110,8 @@ _NO_SAMPLES = np.zeros((0, 2, 3))
 _NO_SAMPLES.flags.writeable = False
 _NO_TIMES = np.zeros(0)
 _NO_TIMES.flags.writeable = False
+_BOTH_TORQUE = ("torque", "torque")
+_BOTH_VELOCITY = ("velocity", "velocity")
 _HOLD_TOL_M2 = (5e-5) ** 2
 """Squared position error (m²) under which an unchanged pose target needs no new IK."""
 
@@ -126,6 +137,8 @@ class PandaRobot(Robot):
     """PyBullet Franka Panda: cup and water scene, hybrid motion/force control, fingertip force and slip."""
 
     gui: bool = param(False, doc="open the PyBullet GUI instead of running headless (DIRECT)")
+    gui_speed: float = param(1.0, ge=0.0, le=1000.0, doc="with gui: simulated seconds per wall second "
+                             "(1 = real time, 0 = as fast as it runs); headless runs are never paced")
     physics_hz: float = param(300.0, ge=240.0, le=10000.0, unit="Hz", doc="physics rate (substeps per tick)")
     arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
     hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
@@ -135,6 +148,9 @@ class PandaRobot(Robot):
     actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
     force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
+    force_reading: Literal["tick_mean", "last_step"] = param(
+        "tick_mean", doc="fingertip forces each tick: the mean over the tick's physics steps (a sensor whose "
+        "anti-aliasing filter spans the tick) or the last step's contact alone (one engine call per tick)")
     force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
     force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
     grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
@@ -182,7 +198,8 @@ class PandaRobot(Robot):
         client, self._client, self._scene = self._client, None, None
         if client is not None and client._client >= 0:
             try:
-                client.disconnect()
+                with c_output_silenced():  # the GUI's threads print their shutdown
+                    client.disconnect()
             except p.error:  # already gone
                 pass
 
@@ -266,6 +283,9 @@ class PandaRobot(Robot):
         self._ee_pos = start[:3]
         self._torques = None
         self._impact = None
+        self._R_ee: tuple | None = None
+        self._force_sum: tuple[np.ndarray, int] | None = None
+        self._pace_t0 = time.perf_counter() if self.gui and self.gui_speed > 0 else None
         # let the cup settle on the table and the servos engage before t = 0
         for _ in range(5):
             self._apply_torques(None)
@@ -326,7 +346,15 @@ class PandaRobot(Robot):
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
         samples = self._advance(n)
         self._tick += 1
+        if self._pace_t0 is not None:
+            self._pace()
         return self._observe(samples)
+
+    def _pace(self) -> None:
+        """With the GUI, wait until the wall clock has caught up with the simulation at ``gui_speed``."""
+        ahead = self._pace_t0 + self._steps / (self.physics_hz * self.gui_speed) - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
 
     @staticmethod
     def _check(command: RobotCommand) -> None:
@@ -425,7 +453,7 @@ class PandaRobot(Robot):
     def _hand_drive(self, cmd: RobotCommand) -> tuple[float, float] | None:
         """Finger actuators for this tick: width servo, or the lagged force as torque / velocity-limited drive.
 
-        Returns the finger joint torques (N) to apply this tick, None if no finger is torque-driven.
+        Returns the finger joint torques (N) to apply this tick, None while the fingers are not torque-driven.
         """
         sc, cid = self._scene, self._cid
         if cmd.open_width_m is not None:
@@ -437,20 +465,19 @@ class PandaRobot(Robot):
         u = self._lag.update(self._grip_cmd)
         s = self._last_sense
         touching = (False, False) if s is None else (s.n_points[0] > 0, s.n_points[1] > 0)
-        mode = tuple("torque" if t else "velocity" for t in touching)
-        if mode != self._finger_mode:  # switch the joint motors off where the torque drive takes over
+        # torque drive once both fingertips touch; until then both close velocity-limited, so the finger
+        # that touches first does not shove the cup across the table at the full grip force
+        torque = touching[0] and touching[1]
+        mode = _BOTH_TORQUE if torque else _BOTH_VELOCITY
+        if not torque or mode != self._finger_mode:  # torque takes over: the joint motors off (force 0)
             p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
                                         targetVelocities=[-self.closing_speed_m_s] * 2,
-                                        forces=[0.0 if m == "torque" else u for m in mode], physicsClientId=cid)
+                                        forces=[0.0, 0.0] if torque else [u, u], physicsClientId=cid)
             self._finger_mode = mode
-        elif "velocity" in mode:
-            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
-                                        targetVelocities=[-self.closing_speed_m_s] * 2,
-                                        forces=[0.0 if m == "torque" else u for m in mode], physicsClientId=cid)
-        if "torque" not in mode:
+        if not torque:
             return None
         cos = s.cos_normal  # effort = Jᵀ f: the contact-normal force u through the closing axis
-        return (-u * cos[0] if mode[0] == "torque" else 0.0, -u * cos[1] if mode[1] == "torque" else 0.0)
+        return (-u * cos[0], -u * cos[1])
 
     def _drive_fingers_width(self, width: float) -> None:
         self._finger_mode = ("width", "width")
@@ -481,29 +508,52 @@ class PandaRobot(Robot):
 
     def _advance(self, n: int) -> list[np.ndarray] | None:
         """Run ``n`` physics steps; with the 1 kHz sensor, return the force samples (2, 3) taken each ms."""
-        cid = self._cid
-        if not self.sensor_1khz:
-            if n != self._substeps:
-                p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=cid)
-                self._substeps = n
-            p.stepSimulation(physicsClientId=cid)
-            self._steps += n
+        if self.sensor_1khz:
+            return self._advance_sampled(n)
+        if self.force_reading == "tick_mean":
+            self._advance_mean(n)
             return None
-        return self._advance_sampled(n)
+        cid = self._cid
+        if n != self._substeps:  # one stepSimulation call: the engine runs the n steps itself
+            p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=cid)
+            self._substeps = n
+        p.stepSimulation(physicsClientId=cid)
+        self._steps += n
+        return None
+
+    def _step_once(self, k: int) -> None:
+        """Physics step ``k`` of a tick stepped one call at a time (torques and forces last one call)."""
+        cid = self._cid
+        if self._substeps != 1:
+            p.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.physics_hz, numSubSteps=1, physicsClientId=cid)
+            self._substeps = 1
+        if k > 0:
+            if self._torques is not None:
+                p.setJointMotorControlArray(self._scene.robot, self._torque_joints, p.TORQUE_CONTROL,
+                                            forces=self._torques, physicsClientId=cid)
+            if self._impact is not None:
+                p.applyExternalForce(self._scene.cup, -1, *self._impact, p.WORLD_FRAME, physicsClientId=cid)
+        p.stepSimulation(physicsClientId=cid)
+        self._steps += 1
+
+    def _advance_mean(self, n: int) -> None:
+        """``n`` physics steps, summing the fingertip forces of all but the last (which the tick's sensing
+        pass reads), so the tick reports their mean: a single step's contact impulse (a stick-slip or
+        solver transient) reads as what it is, a few milliseconds of a 10 ms tick."""
+        R, sc = self._R_ee, self._scene
+        acc = np.zeros((2, 3))
+        for k in range(n):
+            self._step_once(k)
+            if k < n - 1 and R is not None:
+                acc += bs.finger_forces(sc, R)
+        self._force_sum = (acc, n) if R is not None else None
 
     def _advance_sampled(self, n: int) -> list[np.ndarray]:
-        """Physics one step at a time, re-applying the held torques, sampling fingertip forces each ms."""
-        sc, cid = self._scene, self._cid
+        """Physics one step at a time, sampling fingertip forces each ms."""
         per_ms = int(round(self.physics_hz / 1000.0))
         samples = []
         for k in range(n):
-            if k > 0 and self._torques is not None:  # torques and forces last one stepSimulation call
-                p.setJointMotorControlArray(sc.robot, self._torque_joints, p.TORQUE_CONTROL, forces=self._torques,
-                                            physicsClientId=cid)
-                if self._impact is not None:
-                    p.applyExternalForce(sc.cup, -1, *self._impact, p.WORLD_FRAME, physicsClientId=cid)
-            p.stepSimulation(physicsClientId=cid)
-            self._steps += 1
+            self._step_once(k)
             if self._steps % per_ms == 0:
                 samples.append(self._sense()[0].force_n)
         return samples
@@ -528,6 +578,11 @@ class PandaRobot(Robot):
 
     def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
         sense, ls, (cup_pos, cup_orn), cup_v = self._sense()
+        self._R_ee = p.getMatrixFromQuaternion(ls[5])
+        if self._force_sum is not None:  # the tick's mean force (tick_mean)
+            acc, n = self._force_sum
+            sense.force_n = (acc + sense.force_n) / n
+            self._force_sum = None
         self._last_sense = sense
         self._ee_pos = ls[4]
         t = self._steps / self.physics_hz

@@ -2,6 +2,7 @@
 # One step() is one arm tick (1/arm_hz); physics runs physics_hz/arm_hz substeps inside it.
 name: panda
 gui: false                    # open the PyBullet GUI instead of running headless (DIRECT)
+gui_speed: 1.0                # with gui: simulated s per wall s (1 = real time, 0 = unpaced)
 # --- rates (Lin et al. III-C: hand loop 50 Hz, arm loop 100 Hz)
 physics_hz: 300.0             # Hz, >= 240; a multiple of arm_hz moves the arm smoothest (300 = 3 substeps)
 arm_hz: 100.0                 # Hz, arm control / step() rate
@@ -12,6 +13,7 @@ grip_force_limit_n: 20.0      # N per finger, never exceeded (clamped and report
 actuator_lag_s: 0.025         # s, first-order time constant of the finger actuators
 force_noise_n: 0.1            # N, fingertip force sensor noise (std per axis)
 sensor_1khz: false            # also sample fingertip forces at 1 kHz (needs physics_hz a multiple of 1000)
+force_reading: tick_mean      # fingertip forces each tick: tick_mean (mean over its physics steps) or last_step
 force_kp: 0.1                 # N/N, proportional gain on the force error (against the loop's reference model)
 force_ki: 2.0                 # 1/s, integral gain on the force error
 grip_lag_compensation: false  # the grip loop inverts the actuator lag (force lag: half a loop period, not actuator_lag_s more)

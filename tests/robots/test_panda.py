@@ -257,6 +257,41 @@ def test_grip_force_limit_is_never_exceeded_and_is_reported():
         assert peak > 7.5 and obs.force_limit_hits == 100
 
 
+def test_tick_mean_reading_agrees_with_the_last_step_in_a_steady_hold():
+    from robots import _bullet_scene as bs
+
+    reads = {}
+    for mode in ("tick_mean", "last_step"):
+        with make(start="around", force_reading=mode, force_noise_n=0.0) as robot:
+            log = robot.grasp_and_lift(cup_task(), 0, grip_force_n=3.0, lift_s=0.3, settle_s=0.2, hold_s=0.3)
+            reads[mode] = log.normal_n[-10:].mean()
+            if mode == "tick_mean":  # the per-step reader and the sensing pass see the same contact
+                sense = robot._sense()[0]
+                step = bs.finger_forces(robot._scene, p.getMatrixFromQuaternion(robot._sense()[1][5]))
+                np.testing.assert_allclose(step, sense.force_n, atol=1e-9)
+    assert reads["tick_mean"] == pytest.approx(3.0, rel=0.02)
+    assert reads["tick_mean"] == pytest.approx(reads["last_step"], rel=0.01)
+
+
+@pytest.mark.parametrize("offset_m", [0.004, -0.004])
+def test_a_cup_off_centre_is_not_shoved_into_the_far_finger(offset_m):
+    # the finger that touches first waits (velocity-limited) for the other instead of pushing the cup
+    # across the table at the full grip force: that impact read 3.5x the command (10.4 N at 3 N)
+    with make(start="around") as robot:
+        robot.reset(cup_task(mass_kg=0.1), seed=0)
+        sc, cid = robot._scene, robot._cid
+        pos, orn = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
+        p.resetBasePositionAndOrientation(sc.cup, [pos[0], pos[1] + offset_m, pos[2]], orn, physicsClientId=cid)
+        grasp = robot.grasp_pose()
+        peak = 0.0
+        for _ in range(60):
+            obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))
+            peak = max(peak, *(c.normal_force_n for c in robot.true_contacts))
+        assert all(c.in_contact for c in robot.true_contacts)
+        assert peak <= 1.3 * 3.0, peak  # the fingers' own impact at closing speed: about +20 %
+        assert abs(obs.object_pose[1] - (pos[1] + offset_m)) < 0.006
+
+
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
     from robots import _bullet_scene as bs
