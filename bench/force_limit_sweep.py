@@ -6,7 +6,7 @@
 Each seed draws a cup (mass, friction) and a pour (water mass, start, duration) from
 ``experiment.random`` (conf/experiment/compare.yaml); every policy (fixed, lfd, hebbian, combined)
 runs that condition. The robot's grip-force limit is lowered (``--limit``, default 8 N: the policies'
-command cap is 0.9 of it) so that some cups with their water cannot be held within it. Prints, per
+command cap is experiment.force_cap_fraction = 0.75 of it) so that some cups with their water cannot be held within it. Prints, per
 policy and over all jobs: jobs, errors, non-finite commands, jobs whose measured grip ever exceeded the
 limit (the force held over 0.1 s: a squeeze) and the largest such force / limit, jobs whose raw per-tick
 force did (contact transients of the simulation: stick-slip events, impacts) and the largest / limit,

@@ -82,8 +82,7 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.experiments.cup_water import (_check_plugins, _grasp_pose, _read_vision, _row,
-                                            _sensed_contacts)
+from forcelfd.experiments.cup_water import check_plugins, grasp_pose, hold_row, read_vision, sensed_contacts
 from forcelfd.params import param, to_plain, validate
 from forcelfd.robot import RobotCommand
 from forcelfd.sources import TactileSensor, VisionSensor
@@ -216,7 +215,7 @@ class CupGraspEnv(gymnasium.Env):
         task = self._task(values, learn=mode == "learn")
         exp = self.experiment
         obs = self.robot.reset(task, episode_seed)
-        grasp = _grasp_pose(self.robot, obs)
+        grasp = grasp_pose(self.robot, obs)
         obs = exp._approach(self.robot, obs, grasp)
         self.tactile.reset(episode_seed)
         self.camera.reset(episode_seed)
@@ -280,13 +279,13 @@ class CupGraspEnv(gymnasium.Env):
     def _tick(self, pose: np.ndarray, motor: float) -> None:
         st = self._st
         obs = self.robot.step(RobotCommand(pose=pose, grip_force_n=st["grip"]))
-        contacts = _sensed_contacts(self.robot, obs)
+        contacts = sensed_contacts(self.robot, obs)
         volts = self.tactile.read(contacts)
-        v = _read_vision(self.camera, obs)
+        v = read_vision(self.camera, obs)
         if v == 1 and st["phase"] >= 1 and st.get("t_pick") is None:
             st["t_pick"] = obs.t_s
         self._obs, self._volts = obs, np.asarray(volts, dtype=np.float64)
-        self._row = _row(obs, contacts, volts, v, motor, st)
+        self._row = hold_row(obs, contacts, volts, v, motor, st)
         self._contacts = contacts
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
@@ -390,7 +389,7 @@ class HebbianPolicy:
         base = env.unwrapped
         self.learner = plugins.build("learner", base.cfg.learner, path="learner") if learner is None else learner
         self.tactile = base.tactile
-        _check_plugins(base.tactile, base.camera, self.learner)
+        check_plugins(base.tactile, base.camera, self.learner)
         self.max_step_n = base.params.max_step_n
         self.max_trials = int(base.experiment.max_trials)
         step = float(getattr(self.learner, "grip_step_n", 0.0))

@@ -53,7 +53,7 @@ experiment:
     slip_onset_m_s: 0.002 # m/s, slip speed that marks a slip onset
     drop_m: 0.02          # m, a slide this large relative to the hand counts as a drop
   clock_ramp_s: 0.5       # s, the trajectory's clock slows to the hold and speeds up after it over this long
-  force_cap_fraction: 0.9 # no grip command above this fraction of robot.grip_force_limit_n
+  force_cap_fraction: 0.75 # no grip command above this share of robot.grip_force_limit_n (margin for contact transients)
   max_force_ratio: 1.6    # success: hold forces at most this many times the analytic minimum
   max_slip_mm: 3.0        # mm, success: slip of the cup while held below this
   fixed_grip_n: 3.0       # N, grip of the fixed policy (when a baseline)

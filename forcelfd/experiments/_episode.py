@@ -1,24 +1,25 @@
-"""One grasp-carry-place episode, shared by the ``combined`` and ``compare`` experiments.
+"""One grasp-carry-place episode: the one execution path of ``pickplace``, ``combined`` and ``compare``.
 
 The motion is a learned trajectory in the robot's frame (GMR of the demonstrations, mapped by
-:func:`forcelfd.experiments.frames.demo_to_robot`), executed as in ``pickplace``: an approach with
-the fingers open, then the trajectory with the grip force-controlled while its desired force asks
-for contact (hysteresis on ``contact_force_n``) and the fingers position-controlled otherwise; once
-the trajectory is over the hand opens (a GMR tail need not come down to zero force). The place is
-guarded: once the cup, lifted off before, stands on the table again, the gripper goes no lower (a cup
-that slid down in the hand lands early, and pressing it into the table while the fingers slide down
-it would squeeze it beyond any commanded force).
+:func:`forcelfd.experiments.frames.demo_to_robot`): an approach with the fingers open, then the
+trajectory with the grip force-controlled while its desired force asks for contact (hysteresis on
+``contact_force_n``) and the fingers position-controlled otherwise; once the trajectory is over the
+hand opens (a GMR tail need not come down to zero force). The place is guarded: once the cup, lifted
+off before, stands on the table again (not lifted, or its lowest rim point back at the table: a cup
+tilted in the hand lands on its rim while its centre is still high), the gripper goes no lower (a
+cup that slid down in the hand lands early, and pressing it into the table while the fingers slide
+down it wedges it between them: 29 N held against a 6 N command, before the rim counted).
 
-**Hold extension.** The demonstrated carry is short (Lin et al.'s demonstrator carries for about
-half a second), too short for water to be poured in. The trajectory therefore runs on its own
-clock: near the top of the carry (the highest point of the desired path, where its vertical speed
-is zero) the clock slows to a stop over ``clock_ramp_s`` (so the commanded velocity stays
-continuous), the gripper holds the cup there until ``hold_s`` after lift-off (``task.duration_s``,
-the hold clock the robot pours the water on), and the clock speeds up again to place and release.
-Every policy gets the same extension, so their episodes differ only in the grip. A policy may also
-hold the clock where the lift starts until it is ready (:meth:`GripPolicy.ready`): the Hebbian
-networks alone, like the arm in ``cup_water``, lift once they stop raising the grip (at most
-``grasp_wait_s``); the other policies never wait.
+**Hold extension** (``combined``, ``compare``; ``pickplace`` runs the trajectory as learned). The
+demonstrated carry is short (Lin et al.'s demonstrator carries for about half a second), too short
+for water to be poured in. The trajectory therefore runs on its own clock: near the top of the carry
+(the highest point of the desired path, where its vertical speed is zero) the clock slows to a stop
+over ``clock_ramp_s`` (so the commanded velocity stays continuous), the gripper holds the cup there
+until ``hold_s`` after lift-off (``task.duration_s``, the hold clock the robot pours the water on),
+and the clock speeds up again to place and release. Every policy gets the same extension, so their
+episodes differ only in the grip. A policy may also hold the clock where the lift starts until it is
+ready (:meth:`GripPolicy.ready`): the Hebbian networks alone, like the arm in ``cup_water``, lift
+once they stop raising the grip (at most ``grasp_wait_s``); the other policies never wait.
 
 **Grip policies** (the force per finger sent while force-controlled, capped at ``force_cap_n``):
 
@@ -45,21 +46,25 @@ metric definitions apply unchanged.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+from collections.abc import Callable, Iterable
 from types import SimpleNamespace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord
-from forcelfd.experiments.pickplace import ExecutionLog, PickPlaceExperiment
 from forcelfd.robot import RobotCommand, RobotObservation
 from forcelfd.task import TaskConfig
 from forcelfd.types import Trajectory
 
-__all__ = ["EpisodePlan", "EpisodeRecord", "FixedGrip", "DemonstratedGrip", "HebbianGrip", "CombinedGrip",
-           "POLICIES", "run_episode", "episode_metrics", "held_and_placed"]
+if TYPE_CHECKING:  # pickplace executes through this module
+    from forcelfd.experiments.pickplace import PickPlaceExperiment
+
+__all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "FixedGrip", "DemonstratedGrip", "HebbianGrip",
+           "CombinedGrip", "POLICIES", "run_episode", "episode_metrics", "held_and_placed"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
 """Names of the grip policies, in the order tables list them."""
@@ -70,16 +75,22 @@ _LEARNING_KEYS = ("trials_to_converge", "learning_trials", "pickup_force_n", "se
 
 @dataclasses.dataclass(frozen=True)
 class EpisodePlan:
-    """How an episode runs (times in s, forces in N per finger, widths in m)."""
+    """How an episode runs (times in s, forces in N per finger, widths in m).
+
+    ``hold_s``: the hold at the top of the carry lasts until this long after lift-off; None runs the
+    trajectory on its own clock with no hold (``pickplace``). ``guarded_place``: once the cup stands
+    on the table again the gripper goes no lower.
+    """
 
     approach_s: float = 1.5
     contact_force_n: float = 0.25
     release_clearance_m: float = 0.02
     settle_s: float = 0.5
-    hold_s: float = 6.0
+    hold_s: float | None = 6.0
     clock_ramp_s: float = 0.5
     force_cap_n: float = 18.0
     grasp_wait_s: float = 4.0
+    guarded_place: bool = True
 
     @classmethod
     def of(cls, pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, task: TaskConfig, *,
@@ -219,6 +230,25 @@ class CombinedGrip(HebbianGrip):
 
 
 @dataclasses.dataclass
+class ExecutionLog:
+    """What the robot did, tick by tick (arrays of equal length): ``pickplace``'s record of an execution."""
+
+    t_s: np.ndarray
+    desired_pose: np.ndarray       # (T, 6)
+    ee_pose: np.ndarray            # (T, 6)
+    cup_pose: np.ndarray           # (T, 6)
+    desired_grip_n: np.ndarray     # (T,) per finger
+    measured_grip_n: np.ndarray    # (T,) mean fingertip normal force, sensor noise included
+    true_grip_n: np.ndarray        # (T,) mean fingertip normal force, simulation ground truth
+    both_contact: np.ndarray       # (T,) bool
+    force_mode: np.ndarray         # (T,) bool: grip force-controlled (else fingers position-controlled)
+    force_limited: np.ndarray      # (T,) bool
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@dataclasses.dataclass
 class EpisodeRecord:
     """One episode, tick by tick (arrays of equal length), and its landmarks.
 
@@ -256,8 +286,11 @@ class EpisodeRecord:
 
 
 def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
-                seed: int, camera: Any = None) -> EpisodeRecord:
+                seed: int, camera: Any = None,
+                progress: Callable[..., Iterable] | None = None) -> EpisodeRecord:
     """Reset ``robot`` on ``task`` and execute ``rtraj`` with ``policy``'s grip; see the module doc.
+
+    ``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`, to show the ticks as they run.
 
     Raises
     ------
@@ -265,6 +298,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         If the policy produces a non-finite grip force (nothing is sent to the robot).
     """
     obs = robot.reset(task, int(seed))
+    rest_z = float(obs.object_pose[2])  # the cup's centre standing on the table
     policy.start(int(seed))
     if camera is not None:
         camera.reset(int(seed))
@@ -285,9 +319,14 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
     force_mode = held = False
     liftoff = None
     floor_z = None  # once the cup is set down, the gripper lowers no further (a guarded place)
-    while not clock.done:
+    ticks = itertools.repeat(None)
+    if progress is not None:
+        ticks = progress(ticks, desc="robot", total=clock.expected_ticks())
+    for _ in ticks:
+        if clock.done:
+            break
         pose, nominal = clock.desired()
-        if floor_z is None and liftoff is not None and not obs.object_lifted:
+        if plan.guarded_place and floor_z is None and liftoff is not None and _set_down(obs, task, rest_z):
             floor_z = float(obs.ee_pose[2])
         if floor_z is not None and pose[2] < floor_z:
             pose = pose.copy()
@@ -345,6 +384,10 @@ class _Clock:
         """Past the trajectory and the settling time after it."""
         return self.t_s > self.t_end
 
+    def expected_ticks(self) -> int:
+        """Ticks the episode takes without waits: the trajectory, the settling and the hold (if any)."""
+        return int(math.ceil(self.t_end / self.dt)) + int(math.ceil((self.plan.hold_s or 0.0) / self.dt))
+
     @property
     def finished(self) -> bool:
         """Past the trajectory's last sample."""
@@ -363,6 +406,9 @@ class _Clock:
                 self.lift_released = True
             else:
                 return
+        if self.plan.hold_s is None:  # no hold extension: the trajectory's own clock
+            self.t_s += self.dt
+            return
         if self.state == "run" and not self.resumed and self.t_s >= self.t_top - 0.5 * ramp:
             self.state = "slow"
         if self.state == "slow":
@@ -378,6 +424,20 @@ class _Clock:
             if self.rate == 1.0:
                 self.state = "run"
         self.t_s += self.rate * self.dt
+
+
+def _set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_m: float = 0.002) -> bool:
+    """Whether the cup stands on the table again: not lifted, or its lowest rim point within ``contact_m``
+    of where its base stood at the start (``rest_z_m``: the centre's height then, upright); a cup tilted in
+    the hand touches down on its rim while its centre is still high."""
+    if not obs.object_lifted:
+        return True
+    roll, pitch = float(obs.object_pose[3]), float(obs.object_pose[4])
+    cos_tilt = min(max(math.cos(roll) * math.cos(pitch), -1.0), 1.0)  # the cup's axis against the vertical
+    sin_tilt = math.sqrt(1.0 - cos_tilt * cos_tilt)
+    obj = task.object
+    bottom = float(obs.object_pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.radius_m * sin_tilt
+    return bottom <= rest_z_m - 0.5 * obj.height_m + contact_m
 
 
 def _liftoff(robot: Any, obs: RobotObservation, rows: list[dict]) -> float | None:

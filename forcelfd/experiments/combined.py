@@ -43,7 +43,7 @@ from forcelfd.errors import ConfigError
 from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
                                            FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
                                            held_and_placed, run_episode)
-from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, _check_plugins, learn_from_trial
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, check_plugins, learn_from_trial
 from forcelfd.experiments.frames import demo_to_robot
 from forcelfd.experiments.pickplace import PickPlaceExperiment, _gmr_force_rms
 from forcelfd.io import save_arrays
@@ -91,8 +91,9 @@ class CombinedExperiment:
                             "hold metrics (its vision and figures are not used)")
     clock_ramp_s: float = param(0.5, ge=0.0, le=5.0, unit="s", doc="the trajectory's clock slows to the hold at "
                                 "the top of the carry, and speeds up after it, over this long")
-    force_cap_fraction: float = param(0.9, gt=0.0, le=1.0, doc="no grip command above this fraction of the "
-                                      "robot's grip_force_limit_n")
+    force_cap_fraction: float = param(0.75, gt=0.0, le=1.0, doc="no grip command above this fraction of the "
+                                      "robot's grip_force_limit_n: the margin for contact transients (a "
+                                      "stick-slip event reads up to 1.3x the held grip for one tick)")
     max_force_ratio: float = param(1.6, ge=1.0, le=100.0, doc="success: hold forces at most this many times "
                                    "the analytic minimum")
     max_slip_mm: float = param(3.0, gt=0.0, le=100.0, unit="mm", doc="success: slip of the cup while held below this")
@@ -166,7 +167,7 @@ class CombinedExperiment:
         camera = ctx.build("sensor", self.vision, path="experiment.vision")
         grasp_learner = ctx.build("learner", self.grasp_learner, path="experiment.grasp_learner")
         try:
-            _check_plugins(tactile, camera, grasp_learner)
+            check_plugins(tactile, camera, grasp_learner)
         except ConfigError as exc:
             raise ConfigError(f"combined: experiment.tactile, experiment.vision and experiment.grasp_learner are "
                               f"cup_water's sensor, camera and learner; {exc}") from exc

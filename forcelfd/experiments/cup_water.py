@@ -69,7 +69,8 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import TactileSensor, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "learn_from_trial"]
+__all__ = ["CupWaterExperiment", "TrialRecord", "learn_from_trial", "check_plugins", "read_vision", "grasp_pose",
+           "sensed_contacts", "hold_row"]
 
 log = logging.getLogger("forcelfd")
 
@@ -146,7 +147,7 @@ class CupWaterExperiment:
         tactile = ctx.build("sensor")
         camera = _build_camera(ctx, self.vision)
         learner = ctx.build("learner")
-        _check_plugins(tactile, camera, learner)
+        check_plugins(tactile, camera, learner)
         with robot:
             trials, nodes = self._learn(ctx, robot, tactile, camera, learner, learn_task)
             hold = self._hold(ctx, robot, tactile, camera, learner, nodes, task)
@@ -177,7 +178,7 @@ class CupWaterExperiment:
     def _trial(self, robot, tactile, camera, task: TaskConfig, seed: int, learner=None, nodes=None) -> TrialRecord:
         """A learning lift (``learner`` None) or the hold after learning, tick by tick."""
         obs = robot.reset(task, int(seed))
-        grasp = _grasp_pose(robot, obs)
+        grasp = grasp_pose(robot, obs)
         obs = self._approach(robot, obs, grasp)
         tactile.reset(int(seed))
         camera.reset(int(seed))
@@ -192,12 +193,12 @@ class CupWaterExperiment:
             if pose is None:
                 break
             obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
-            contacts = _sensed_contacts(robot, obs)
+            contacts = sensed_contacts(robot, obs)
             volts = tactile.read(contacts)
-            v = _read_vision(camera, obs)
+            v = read_vision(camera, obs)
             if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
                 state["t_pick"] = obs.t_s
-            row = _row(obs, contacts, volts, v, motor, state)
+            row = hold_row(obs, contacts, volts, v, motor, state)
             if learner is not None and state["phase"] >= 1:
                 s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
                 row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
@@ -410,7 +411,9 @@ def _build_camera(ctx: RunContext, node: Any):
     return ctx.build("sensor", node)
 
 
-def _check_plugins(tactile, camera, learner) -> None:
+def check_plugins(tactile, camera, learner) -> None:
+    """Fail with a ConfigError naming the node unless the plugins can run the hold (tactile sensor with
+    receptor nodes, vision sensor, Hebbian grasp learner)."""
     if not isinstance(tactile, TactileSensor) or not all(hasattr(tactile, a) for a in _TACTILE_API):
         raise ConfigError(f"cup_water: sensor must be a tactile sensor with receptor nodes (e.g. sensor="
                           f"soft_fingertip), got {type(tactile).__name__}")
@@ -423,7 +426,7 @@ def _check_plugins(tactile, camera, learner) -> None:
                           f"{type(learner).__name__} lacks {', '.join(missing)}")
 
 
-def _read_vision(camera, obs: RobotObservation) -> int:
+def read_vision(camera, obs: RobotObservation) -> int:
     """The camera's state (+1, 0, -1); a plugin that cannot read an observation fails naming the node."""
     try:
         v = camera.read(obs)
@@ -436,7 +439,7 @@ def _read_vision(camera, obs: RobotObservation) -> int:
     return int(v)
 
 
-def _grasp_pose(robot, obs: RobotObservation) -> np.ndarray:
+def grasp_pose(robot, obs: RobotObservation) -> np.ndarray:
     """The backend's grasp pose if it offers one, else the object's centre with the gripper pointing down."""
     grasp = getattr(robot, "grasp_pose", None)
     if callable(grasp):
@@ -444,13 +447,15 @@ def _grasp_pose(robot, obs: RobotObservation) -> np.ndarray:
     return np.array([*obs.object_pose[:3], *DOWN_RPY])
 
 
-def _sensed_contacts(robot, obs: RobotObservation):
+def sensed_contacts(robot, obs: RobotObservation):
     """The physical contact state (without the backend's force-sensor noise) when the backend has it."""
     true = getattr(robot, "true_contacts", None)
     return true if true else obs.contacts
 
 
-def _row(obs: RobotObservation, contacts, volts: np.ndarray, vision: int, motor: float, state: dict) -> dict:
+def hold_row(obs: RobotObservation, contacts, volts: np.ndarray, vision: int, motor: float, state: dict) -> dict:
+    """One tick of a trial's record (the :class:`TrialRecord` columns): ``state`` holds ``grip`` (the grip
+    command, N) and ``phase``; forces in N, heights in m, ``volts`` the tactile sensor's reading."""
     return {
         "t_s": obs.t_s, "volts": volts, "vision": float(vision), "motor": motor,
         "grip_cmd_n": state["grip"], "grip_n": float(np.mean([c.normal_force_n for c in contacts])),

@@ -20,17 +20,18 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from typing import Any
 
 import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.experiments._episode import DemonstratedGrip, EpisodePlan, ExecutionLog, run_episode
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
 from forcelfd.experiments.frames import demo_to_robot
 from forcelfd.params import param
 from forcelfd.registry import register
-from forcelfd.robot import RobotCommand, RobotObservation
 from forcelfd.io import write_json
 from forcelfd.runner import RunContext, json_safe
 from forcelfd.sources import ForceMeasurement, ForceSource
@@ -39,25 +40,6 @@ from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
 log = logging.getLogger("forcelfd")
 
 __all__ = ["PickPlaceExperiment", "build_demonstration", "ExecutionLog"]
-
-
-@dataclasses.dataclass
-class ExecutionLog:
-    """What the robot did, tick by tick (arrays of equal length)."""
-
-    t_s: np.ndarray
-    desired_pose: np.ndarray       # (T, 6)
-    ee_pose: np.ndarray            # (T, 6)
-    cup_pose: np.ndarray           # (T, 6)
-    desired_grip_n: np.ndarray     # (T,) per finger
-    measured_grip_n: np.ndarray    # (T,) mean fingertip normal force, sensor noise included
-    true_grip_n: np.ndarray        # (T,) mean fingertip normal force, simulation ground truth
-    both_contact: np.ndarray       # (T,) bool
-    force_mode: np.ndarray         # (T,) bool: grip force-controlled (else fingers position-controlled)
-    force_limited: np.ndarray      # (T,) bool
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
 
 def build_demonstration(t_frames: np.ndarray, poses: np.ndarray, measured: list[ForceMeasurement],
@@ -204,49 +186,28 @@ class PickPlaceExperiment:
 
     # ------------------------------------------------------------------ robot
     def _execute(self, ctx: RunContext, task, traj: Trajectory) -> tuple[ExecutionLog, dict]:
+        """Map the trajectory into the robot's frame and run it with the demonstrated grip.
+
+        One execution path with ``combined`` and ``compare`` (:func:`forcelfd.experiments._episode.run_episode`):
+        an approach with the fingers open, then the trajectory on its own clock (no hold extension) with the
+        grip force-controlled, with hysteresis, while the desired force asks for contact, the opening
+        position-controlled otherwise, and the hand opening once the trajectory is over.
+        """
         robot = ctx.build("robot")
         with robot:
-            obs = robot.reset(task, ctx.stream_seed("robot"))
+            seed = ctx.stream_seed("robot")
+            obs = robot.reset(task, seed)
             grasp = robot.grasp_pose()
             anchor = grasp[:3] - np.array([0.0, 0.0, self.demonstrator.grasp_height_m])
             rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
                                   z_min_m=grasp[2])
             ctx.save("trajectory_robot_frame", rtraj)
-            open_w = robot.open_width_m()
             self._limit = getattr(robot, "grip_force_limit_n", None)
             cup0 = np.asarray(obs.object_pose, float)
-            rows: list[tuple] = []
-            dt = robot.control_dt_s
-            # approach: minimum-jerk from the start pose to the trajectory's first pose, fingers open
-            n_app = max(1, int(round(self.approach_s / dt)))
-            start = np.asarray(obs.ee_pose, float)
-            for k in range(n_app):
-                s = (k + 1) / n_app
-                b = s**3 * (10 - 15 * s + 6 * s**2)
-                pose = start + (rtraj.pose[0] - start) * b
-                pose[3:] = rtraj.pose[0, 3:]
-                obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
-                rows.append(_row(obs, robot, pose, 0.0, False))
-            t_exec = np.arange(0.0, rtraj.t_s[-1] + self.settle_s, dt)
-            poses, forces = rtraj.at(t_exec)
-            grip = np.maximum(forces[:, 0], 0.0)
-            release_w = 2.0 * (task.object.radius_m + self.release_clearance_m)
-            force_mode = held = False
-            for k in ctx.progress(range(t_exec.size), desc="robot", total=t_exec.size):
-                # selection of the grip subspace, with hysteresis: force control while the desired
-                # grip asks for contact, position control of the opening otherwise
-                if force_mode:
-                    force_mode = grip[k] >= 0.5 * self.contact_force_n
-                else:
-                    force_mode = grip[k] >= self.contact_force_n
-                held |= force_mode
-                if force_mode:
-                    cmd = RobotCommand(pose=poses[k], grip_force_n=float(grip[k]))
-                else:
-                    cmd = RobotCommand(pose=poses[k], open_width_m=release_w if held else open_w)
-                obs = robot.step(cmd)
-                rows.append(_row(obs, robot, poses[k], float(grip[k]) if force_mode else 0.0, force_mode))
-        log_ = _log(rows, n_app)
+            plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
+                               hold_s=None, force_cap_n=math.inf)
+            rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
+        log_ = rec.execution_log()
         return log_, self._judge(log_, cup0, rtraj)
 
     def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory) -> dict:
@@ -339,23 +300,6 @@ def _tared(m: ForceMeasurement, tare_s: float) -> ForceMeasurement:
         return m
     zero = m.force_n[window].mean(axis=0)
     return dataclasses.replace(m, force_n=m.force_n - zero)
-
-
-def _row(obs: RobotObservation, robot: Any, desired_pose: np.ndarray, desired_grip: float, force_mode: bool) -> tuple:
-    true = getattr(robot, "true_contacts", None)
-    contacts = true if true is not None else obs.contacts
-    true_grip = float(np.mean([c.normal_force_n for c in contacts])) if contacts else 0.0
-    both = bool(contacts) and all(c.in_contact for c in contacts)
-    return (obs.t_s, desired_pose, obs.ee_pose, obs.object_pose, desired_grip, obs.grip_force_n, true_grip, both,
-            force_mode, obs.force_limited)
-
-
-def _log(rows: list[tuple], n_approach: int) -> ExecutionLog:
-    cols = list(zip(*rows))
-    arr = [np.asarray(c) for c in cols]
-    return ExecutionLog(arr[0], np.stack(arr[1]), np.stack(arr[2]), np.stack(arr[3]), arr[4].astype(float),
-                        arr[5].astype(float), arr[6].astype(float), arr[7].astype(bool), arr[8].astype(bool),
-                        arr[9].astype(bool))
 
 
 def _gmr_force_rms(traj: Trajectory, demos: DemonstrationSet, which: str) -> float:
