@@ -8,7 +8,11 @@ REDUCED = {
     "cup_water": ["task.duration_s=4", "task.water.start_s=1", "task.water.duration_s=1", "experiment.figures=false"],
     "combined": ["sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false", "experiment.pickplace.n_demos=2",
                  "experiment.figures=false", "task.duration_s=3", "task.water.start_s=1", "task.water.duration_s=1"],
+    "check": [],
 }
+# one job of the compare sweep (its Hydra multirun runs many such jobs), a baseline policy this time
+REDUCED["compare"] = [*REDUCED["combined"], "experiment.policy=hebbian", "experiment.condition=random",
+                      "experiment.cache_dir=null"]
 
 
 def _run(overrides, out):
