@@ -5,10 +5,10 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
 
 - **Physics** at ``physics_hz`` (≥ 240 Hz, default 300). Tick ``k`` (``1 / arm_hz`` = 0.01 s) ends
   at physics step ``round((k + 1) · physics_hz / arm_hz)``; joint torques and external forces hold
-  over the tick. With ``force_reading="tick_mean"`` (default) the tick's steps are one
-  ``stepSimulation`` call each, so the fingertip forces of every step can be read; with
-  ``"last_step"`` the tick is one call with ``numSubSteps`` steps (no Python per step, only the last
-  step's contacts visible). A rate that is a multiple of ``arm_hz`` (300 Hz: 3
+  over the tick. With ``force_reading="last_step"`` (default) the tick is one ``stepSimulation``
+  call with ``numSubSteps`` steps (no Python per step, only the last step's contacts visible); with
+  ``"tick_mean"`` each step is a call of its own, so the fingertip forces of every step can be read.
+  A rate that is a multiple of ``arm_hz`` (300 Hz: 3
   substeps) gives ticks of equal length; at 240 Hz they alternate between 2 and 3 substeps (8.3 and
   12.5 ms), which makes a commanded trajectory jerk slightly (about 1.3 mm of slip at lift-off at
   1.05× the slip limit, against 0.2 mm at 300 Hz).
@@ -42,11 +42,14 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   along the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points,
   plus Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip
   in the contact plane at the contact point (0 without contact); contact or not. The forces are the
-  mean over the tick's physics steps (``tick_mean``: a sensor whose anti-aliasing filter spans the
-  tick; a rigid contact resolves in one solver step, and once in a while one step's impulse reads
-  10–50 % above the held grip, which a last-step reading turned into a whole tick above the grip
-  force limit in 2 of 400 sweep jobs) or the last step's (``last_step``; PyBullet divides that step's
-  impulse by the whole ``stepSimulation`` time step, so forces are scaled by the substeps). With
+  last physics step's (``last_step``; PyBullet divides that step's impulse by the whole
+  ``stepSimulation`` time step, so forces are scaled by the substeps) or the mean over the tick's
+  steps (``tick_mean``: a sensor whose anti-aliasing filter spans the tick). A rigid contact resolves
+  in one solver step, and once in a while one step's impulse reads 10–50 % above the held grip: a
+  last-step reading reports it as a whole tick above the grip-force limit (2 of 400 jobs of
+  ``bench/force_limit_sweep.py``, none with ``tick_mean``, which the ``compare`` experiment uses).
+  ``tick_mean`` costs about 20 % more per tick and changes the Hebbian hold of ``cup_water`` enough
+  to fail 2 of 135 grid runs (``bench/cup_water_grid.py``, seeds 0-4), so it is not the default. With
   ``sensor_1khz`` the forces are also sampled every millisecond (``force_samples_n``), which needs
   ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
   :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
@@ -148,8 +151,8 @@ class PandaRobot(Robot):
     actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
     force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
-    force_reading: Literal["tick_mean", "last_step"] = param(
-        "tick_mean", doc="fingertip forces each tick: the mean over the tick's physics steps (a sensor whose "
+    force_reading: Literal["last_step", "tick_mean"] = param(
+        "last_step", doc="fingertip forces each tick: the mean over the tick's physics steps (a sensor whose "
         "anti-aliasing filter spans the tick) or the last step's contact alone (one engine call per tick)")
     force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
     force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")

@@ -30,6 +30,11 @@ sensor:
   calib_duration_s: 8.0
   oracle: false
 
+# the sweep judges single ticks against the grip-force limit: the fingertip reading is the tick's mean over its
+# physics steps, not the last step's contact impulse alone (robots/panda.py, "Sensing")
+robot:
+  force_reading: tick_mean
+
 experiment:
   name: compare
   policy: combined        # fixed | lfd | hebbian | combined (swept)

@@ -13,7 +13,7 @@ grip_force_limit_n: 20.0      # N per finger, never exceeded (clamped and report
 actuator_lag_s: 0.025         # s, first-order time constant of the finger actuators
 force_noise_n: 0.1            # N, fingertip force sensor noise (std per axis)
 sensor_1khz: false            # also sample fingertip forces at 1 kHz (needs physics_hz a multiple of 1000)
-force_reading: tick_mean      # fingertip forces each tick: tick_mean (mean over its physics steps) or last_step
+force_reading: last_step      # fingertip forces each tick: last_step (one engine call per tick) or tick_mean (mean over its steps)
 force_kp: 0.1                 # N/N, proportional gain on the force error (against the loop's reference model)
 force_ki: 2.0                 # 1/s, integral gain on the force error
 grip_lag_compensation: false  # the grip loop inverts the actuator lag (force lag: half a loop period, not actuator_lag_s more)

@@ -185,6 +185,7 @@ class CupWaterExperiment:
         rows: list[dict[str, Any]] = []
         dt = float(robot.control_dt_s)
         state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
+        hold_cap_n = float(getattr(robot, "grip_force_limit_n", math.inf))
         hold_end = None
         top = grasp.copy()
         top[2] += self.hold_lift_m
@@ -203,7 +204,8 @@ class CupWaterExperiment:
                 s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
                 row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
                            w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
-                state["grip"] = learner.grip_force(state["grip"], s_m)
+                # never above the robot's limit: a command past it only winds the networks' state up
+                state["grip"] = min(learner.grip_force(state["grip"], s_m), hold_cap_n)
                 if s_m <= 0 and state.get("t_ready") is None:
                     state["t_ready"] = obs.t_s
             elif learner is not None:
