@@ -6,15 +6,24 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
 
 - ``control, hold``: ``robot.step()`` with a fixed pose target (grip loop, sensing, observation);
 - ``control, move``: ``robot.step()`` with a new pose each tick (inverse kinematics every tick);
+- ``control, hold, tick mean``: as ``control, hold`` with ``force_reading="tick_mean"`` (one
+  ``stepSimulation`` call per physics step and a force read after each) instead of the default
+  ``last_step`` (one call per tick, the last step's contacts only);
 - ``bare``: ``stepSimulation()`` alone, one call per control tick with the same substeps, the
   fingers held by their joint motors so the cup stays in the hand;
-- ``bare, 1 call/step``: ``stepSimulation()`` once per physics step (no substeps).
+- ``bare, 1 call/step``: ``stepSimulation()`` once per physics step (no substeps);
+- ``floor: engine reads``: ``bare`` plus the engine calls any per-tick sensing needs (joint torques,
+  contact points, link states, the cup's pose and velocity) without any arithmetic on them;
+- ``floor: + core types``: that plus building the observation the core's robot contract returns
+  (a ``RobotObservation`` with two ``ContactState``), from constants. The two floors bound what any
+  Python implementation of this contract can reach against ``bare``.
 
 Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
 second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
-against ``bare``. ``in-loop`` is the share of a control tick spent in ``stepSimulation``, timed tick
-by tick inside the control loop itself: the ratio to bare stepping without drift between runs. Also reported: the CPU cost per control tick of the inverse kinematics call and of
-the contact sensing pass.
+against ``bare``. ``in-loop`` is the share of a control tick spent advancing the physics (with
+``tick_mean`` that includes its per-step force reads), timed tick by tick inside the control loop
+itself: the ratio to bare stepping without drift between runs. Also reported: the CPU cost per
+control tick of the inverse kinematics call and of the contact sensing pass.
 
 Usage::
 
@@ -24,6 +33,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -40,6 +50,8 @@ from forcelfd import registry  # noqa: E402
 from forcelfd.robot import RobotCommand  # noqa: E402
 from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
 from robots import _bullet_scene as bs  # noqa: E402
+from robots import panda  # noqa: E402
+from robots._bullet_control import substep_schedule  # noqa: E402
 
 
 def held_robot(physics_hz: float, solver_iterations: int):
@@ -82,15 +94,17 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         physics_s[0] += time.perf_counter() - t0
         return out
 
-    def control(cmds):
+    def control(cmds, reading="last_step"):
         def run():
             physics_s[0] = 0.0
+            robot.force_reading = reading
             robot._advance = timed_advance
             t0 = time.perf_counter()
             for c in cmds:
                 robot.step(c)
             total = time.perf_counter() - t0
             robot._advance = advance
+            robot.force_reading = "last_step"
             run.share = physics_s[0] / total
         return run
 
@@ -113,9 +127,50 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
-    peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds)}
+    def floor(observe: bool):
+        """Bare stepping plus what any per-tick sensing must ask the engine (the joint torques, the
+        contact points, the link states, the cup's pose and velocity), no arithmetic; with ``observe``
+        also the core's observation types built from constants: the least a tick of this contract costs."""
+        obs_args = robot._observe(None)  # a real observation to copy the fields of
+        contact = obs_args.contacts
+        fields = [f.name for f in dataclasses.fields(contact[0])]
+        new_contact = panda._contact_state
+
+        schedule = substep_schedule(physics_hz, robot.arm_hz, n_ticks).tolist()  # as the control clock
+
+        def run():
+            torques = [0.0] * 7 + [-4.0, -4.0]
+            joints = (*bs.ARM_JOINTS, *bs.FINGER_JOINTS)
+            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL, forces=[0.0, 0.0],
+                                        physicsClientId=cid)
+            step, motors, contacts, links = p.stepSimulation, p.setJointMotorControlArray, p.getContactPoints, \
+                p.getLinkStates
+            base, vel, rob, cup = p.getBasePositionAndOrientation, p.getBaseVelocity, sc.robot, sc.cup
+            engine, current = p.setPhysicsEngineParameter, 0
+            t0, c0 = time.perf_counter(), time.process_time()
+            for n in schedule:
+                if n != current:
+                    engine(fixedTimeStep=n / physics_hz, numSubSteps=n, physicsClientId=cid)
+                    current = n
+                motors(rob, joints, p.TORQUE_CONTROL, forces=torques, physicsClientId=cid)
+                step(physicsClientId=cid)
+                contacts(rob, cup, physicsClientId=cid)
+                links(rob, bs.SENSED_LINKS, computeLinkVelocity=1, physicsClientId=cid)
+                base(cup, physicsClientId=cid)
+                vel(cup, physicsClientId=cid)
+                if observe:
+                    cs = tuple(new_contact(*(getattr(c, k) for k in fields)) for c in contact)  # panda's fast path
+                    dataclasses.replace(obs_args, contacts=cs, ee_pose=np.array(obs_args.ee_pose),
+                                        object_pose=np.array(obs_args.object_pose))
+            run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
+        return run
+
+    peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds),
+             "control, hold, tick mean": control(hold_cmds, "tick_mean")}
     if substeps:
         peers["bare"] = bare(True)
+    peers["floor: engine reads"] = floor(False)
+    peers["floor: + core types"] = floor(True)
     peers["bare, 1 call/step"] = bare(False)
     best = {name: np.array([np.inf, np.inf]) for name in peers}  # (wall s, cpu s)
     share = {name: 0.0 for name in peers}
@@ -161,14 +216,14 @@ def main() -> None:
     print(f"# python {platform.python_version()}, pybullet {p.getAPIVersion()}, {platform.machine()}, "
           f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
           f"{args.seconds:g} s simulated per run, control tick 0.01 s")
-    print(f"{'physics Hz':>10}  {'peer':<20} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
+    print(f"{'physics Hz':>10}  {'peer':<26} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
           f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8}")
     costs = []
     for hz in args.physics_hz:
         rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
         costs.append((hz, cost))
         for r in rows:
-            print(f"{r[0]:>10}  {r[1]:<20} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} {r[7]:>8.2f}")
+            print(f"{r[0]:>10}  {r[1]:<26} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} {r[7]:>8.2f}")
     print()
     print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (cpu us per control tick; "
           f"observe = sensing + noise + the observation)")
