@@ -188,29 +188,8 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
     runs every control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
     """
     cid, rob = scene.cid, scene.robot
-    exx, exy, exz = R_ee[0], R_ee[3], R_ee[6]
-    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]
-    ezx, ezy, ezz = R_ee[2], R_ee[5], R_ee[8]
-    # per finger: force on the cup (3), contact point sum (3), normal sum (3), point count
-    acc = [[0.0] * 10, [0.0] * 10]
-    first = FINGER_JOINTS[0]
-    for cp in p.getContactPoints(rob, scene.cup, physicsClientId=cid):
-        i = cp[3] - first
-        if i != 0 and i != 1:
-            continue  # the palm or another link
-        a = acc[i]
-        nb, n, f1, d1, f2, d2, pa = cp[7], cp[9], cp[10], cp[11], cp[12], cp[13], cp[5]
-        # the fingertip (body A) gets n·nb + friction; the cup the opposite
-        a[0] -= n * nb[0] + f1 * d1[0] + f2 * d2[0]
-        a[1] -= n * nb[1] + f1 * d1[1] + f2 * d2[1]
-        a[2] -= n * nb[2] + f1 * d1[2] + f2 * d2[2]
-        a[3] += pa[0]
-        a[4] += pa[1]
-        a[5] += pa[2]
-        a[6] += nb[0]
-        a[7] += nb[1]
-        a[8] += nb[2]
-        a[9] += 1.0
+    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]  # the hand's y axis: the fingers close along it
+    acc = _contact_sums(scene)
     if links is None:
         links = p.getLinkStates(rob, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=cid)
     force = [None, None]
@@ -221,8 +200,7 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
         a = acc[i]
         sign = -1.0 if i == 0 else 1.0  # left finger closes along -y of the hand, right along +y
         ax, ay, az = sign * eyx, sign * eyy, sign * eyz
-        fx, fy, fz = a[0] * substeps, a[1] * substeps, a[2] * substeps
-        force[i] = (fx * ax + fy * ay + fz * az, fx * exx + fy * exy + fz * exz, fx * ezx + fy * ezy + fz * ezz)
+        force[i] = _in_sensor_axes(a, i, R_ee, substeps)
         if a[9] == 0.0:
             continue
         inv = 1.0 / a[9]
@@ -251,27 +229,43 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
 
 
 def finger_forces(scene: Scene, R_ee: tuple) -> np.ndarray:
-    """Force (2, 3) each fingertip applies to the cup in its sensor axes after one physics step (N)."""
-    exx, exy, exz = R_ee[0], R_ee[3], R_ee[6]
-    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]
-    ezx, ezy, ezz = R_ee[2], R_ee[5], R_ee[8]
-    acc = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    """Force (2, 3) each fingertip applies to the cup in its sensor axes after one physics step (N):
+    the force part of :func:`sense_fingers`, for reading every step of a tick."""
+    acc = _contact_sums(scene)
+    return np.array([_in_sensor_axes(acc[0], 0, R_ee, 1), _in_sensor_axes(acc[1], 1, R_ee, 1)])
+
+
+def _contact_sums(scene: Scene) -> list[list[float]]:
+    """Per fingertip, over its contact points with the cup: the force on the cup (3), the sum of the
+    contact points (3) and of the normals (3), and the point count."""
+    acc = [[0.0] * 10, [0.0] * 10]
     first = FINGER_JOINTS[0]
     for cp in p.getContactPoints(scene.robot, scene.cup, physicsClientId=scene.cid):
         i = cp[3] - first
         if i != 0 and i != 1:
-            continue
+            continue  # the palm or another link
         a = acc[i]
-        nb, n, f1, d1, f2, d2 = cp[7], cp[9], cp[10], cp[11], cp[12], cp[13]
+        nb, n, f1, d1, f2, d2, pa = cp[7], cp[9], cp[10], cp[11], cp[12], cp[13], cp[5]
+        # the fingertip (body A) gets n·nb + friction; the cup the opposite
         a[0] -= n * nb[0] + f1 * d1[0] + f2 * d2[0]
         a[1] -= n * nb[1] + f1 * d1[1] + f2 * d2[1]
         a[2] -= n * nb[2] + f1 * d1[2] + f2 * d2[2]
-    out = []
-    for i in (0, 1):
-        fx, fy, fz = acc[i]
-        sign = -1.0 if i == 0 else 1.0
-        out.append((sign * (fx * eyx + fy * eyy + fz * eyz), fx * exx + fy * exy + fz * exz, fx * ezx + fy * ezy + fz * ezz))
-    return np.array(out)
+        a[3] += pa[0]
+        a[4] += pa[1]
+        a[5] += pa[2]
+        a[6] += nb[0]
+        a[7] += nb[1]
+        a[8] += nb[2]
+        a[9] += 1.0
+    return acc
+
+
+def _in_sensor_axes(sums: list[float], i: int, R_ee: tuple, substeps: int) -> tuple[float, float, float]:
+    """Fingertip ``i``'s summed force (``sums[:3]``, scaled by ``substeps``) as (normal, shear x, shear y)."""
+    sign = -1.0 if i == 0 else 1.0  # left finger closes along -y of the hand, right along +y
+    fx, fy, fz = sums[0] * substeps, sums[1] * substeps, sums[2] * substeps
+    return (sign * (fx * R_ee[1] + fy * R_ee[4] + fz * R_ee[7]), fx * R_ee[0] + fy * R_ee[3] + fz * R_ee[6],
+            fx * R_ee[2] + fy * R_ee[5] + fz * R_ee[8])
 
 
 def gripper_wrench(scene: Scene, p_ee: np.ndarray, R_ee: np.ndarray, substeps: int) -> np.ndarray:
