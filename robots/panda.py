@@ -8,10 +8,10 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   over the tick. With ``force_reading="last_step"`` (default) the tick is one ``stepSimulation``
   call with ``numSubSteps`` steps (no Python per step, only the last step's contacts visible); with
   ``"tick_mean"`` each step is a call of its own, so the fingertip forces of every step can be read.
-  A rate that is a multiple of ``arm_hz`` (300 Hz: 3
-  substeps) gives ticks of equal length; at 240 Hz they alternate between 2 and 3 substeps (8.3 and
-  12.5 ms), which makes a commanded trajectory jerk slightly (about 1.3 mm of slip at lift-off at
-  1.05× the slip limit, against 0.2 mm at 300 Hz).
+  A rate that is a multiple of ``arm_hz`` (300 Hz: 3 substeps) gives ticks of equal length; at 240
+  Hz they alternate between 2 and 3 substeps (8.3 and 12.5 ms), which makes a commanded trajectory
+  jerk slightly (about 1.3 mm of slip at lift-off at 1.05× the slip limit, against 0.2 mm at 300
+  Hz).
 - **Arm** (every tick): hybrid motion/force control. The pose error is taken in the gripper frame;
   along position-controlled directions (``force_selection == 0``) the target is the commanded pose,
   along force-controlled ones a reference pose that integrates ``gain · (wrench_des − wrench_measured)``
@@ -24,34 +24,35 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
 - **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
   normal force: feedforward of the desired force plus PI on the error against a reference model of
   the loop's own lag (:class:`robots._bullet_control.GripForceLoop`), so steps do not overshoot
-  (``grip_lag_compensation``: the loop also inverts the actuator lag and the force follows a reference
-  model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
-  output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint effort
-  through the Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis, ``n`` its
-  contact normal). Once both fingertips touch the cup both are driven by ``TORQUE_CONTROL`` (their
-  default motors switched off); until then both close at ``closing_speed_m_s`` with at most that
-  force (a velocity-limited drive), so the finger that touches first does not shove the cup across
-  the table at the full grip force into the other (that impact read up to 2.7× the commanded force). PyBullet does not enforce the URDF mimic
-  joint: both fingers are driven independently with the same force. ``RobotCommand.open_width_m``
-  switches the fingers to position control of the opening instead (``grip_force_cmd_n`` is then 0).
+  (``grip_lag_compensation``: the loop also inverts the actuator lag and the force follows a
+  reference model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
+  output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint
+  effort through the Jacobian transpose ``τ = Jᵀ f = (a · n) f`` (``a`` the finger's closing axis,
+  ``n`` its contact normal). Once both fingertips touch the cup both are driven by
+  ``TORQUE_CONTROL`` (their default motors switched off); until then both close at
+  ``closing_speed_m_s`` with at most that force (a velocity-limited drive), so the finger that
+  touches first does not shove the cup across the table at the full grip force into the other (that
+  impact read 3.5× the commanded force). PyBullet does not enforce the URDF mimic joint: both
+  fingers are driven independently with the same force. ``RobotCommand.open_width_m`` switches the
+  fingers to position control of the opening instead (``grip_force_cmd_n`` is then 0).
 - **Grip-force limit** ``grip_force_limit_n`` per finger: a desired force above it, or a loop output
   that would exceed it, is clamped; ``force_limited`` reports it each tick and ``force_limit_hits``
   counts the ticks since reset.
-- **Sensing** (every tick, like the Nano17 F/T sensors in the paper's fingertips): per fingertip
-  the force it applies to the cup in its sensor axes (normal along the closing direction, shear x
-  along the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points,
-  plus Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip
-  in the contact plane at the contact point (0 without contact); contact or not. The forces are the
+- **Sensing** (every tick, like the Nano17 F/T sensors in the paper's fingertips): per fingertip the
+  force it applies to the cup in its sensor axes (normal along the closing direction, shear x along
+  the hand's x axis, shear y along the hand's z axis towards the tip) from the contact points, plus
+  Gaussian noise ``force_noise_n`` per axis; the slip speed of the cup relative to the fingertip in
+  the contact plane at the contact point (0 without contact); contact or not. The forces are the
   last physics step's (``last_step``; PyBullet divides that step's impulse by the whole
   ``stepSimulation`` time step, so forces are scaled by the substeps) or the mean over the tick's
-  steps (``tick_mean``: a sensor whose anti-aliasing filter spans the tick). A rigid contact resolves
-  in one solver step, and once in a while one step's impulse reads 10–50 % above the held grip: a
-  last-step reading reports it as a whole tick above the grip-force limit (2 of 400 jobs of
+  steps (``tick_mean``: a sensor whose anti-aliasing filter spans the tick). A rigid contact
+  resolves in one solver step, and once in a while one step's impulse reads 10–50 % above the held
+  grip: a last-step reading reports it as a whole tick above the grip-force limit (2 of 400 jobs of
   ``bench/force_limit_sweep.py``, none with ``tick_mean``, which the ``compare`` experiment uses).
   ``tick_mean`` costs about 20 % more per tick and changes the Hebbian hold of ``cup_water`` enough
-  to fail 2 of 135 grid runs (``bench/cup_water_grid.py``, seeds 0-4), so it is not the default. With
-  ``sensor_1khz`` the forces are also sampled every millisecond (``force_samples_n``), which needs
-  ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
+  to fail 2 of 135 grid runs (``bench/cup_water_grid.py``, seeds 0-4), so it is not the default.
+  With ``sensor_1khz`` the forces are also sampled every millisecond (``force_samples_n``), which
+  needs ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
   :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
 
 Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``cup_xy_m``, gripper pointing down
@@ -152,8 +153,8 @@ class PandaRobot(Robot):
     force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
     force_reading: Literal["last_step", "tick_mean"] = param(
-        "last_step", doc="fingertip forces each tick: the mean over the tick's physics steps (a sensor whose "
-        "anti-aliasing filter spans the tick) or the last step's contact alone (one engine call per tick)")
+        "last_step", doc="fingertip forces each tick: the last physics step's contact (one engine call per "
+        "tick) or the mean over the tick's steps (a sensor whose anti-aliasing filter spans the tick)")
     force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
     force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
     grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
@@ -581,7 +582,8 @@ class PandaRobot(Robot):
 
     def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
         sense, ls, (cup_pos, cup_orn), cup_v = self._sense()
-        self._R_ee = p.getMatrixFromQuaternion(ls[5])
+        if self.force_reading == "tick_mean":  # the hand's axes for the next tick's per-step force reads
+            self._R_ee = p.getMatrixFromQuaternion(ls[5])
         if self._force_sum is not None:  # the tick's mean force (tick_mean)
             acc, n = self._force_sum
             sense.force_n = (acc + sense.force_n) / n
