@@ -78,8 +78,7 @@ class EpisodePlan:
     """How an episode runs (times in s, forces in N per finger, widths in m).
 
     ``hold_s``: the hold at the top of the carry lasts until this long after lift-off; None runs the
-    trajectory on its own clock with no hold (``pickplace``). ``guarded_place``: once the cup stands
-    on the table again the gripper goes no lower.
+    trajectory on its own clock with no hold (``pickplace``).
     """
 
     approach_s: float = 1.5
@@ -90,7 +89,6 @@ class EpisodePlan:
     clock_ramp_s: float = 0.5
     force_cap_n: float = 18.0
     grasp_wait_s: float = 4.0
-    guarded_place: bool = True
 
     @classmethod
     def of(cls, pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, task: TaskConfig, *,
@@ -326,7 +324,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         if clock.done:
             break
         pose, nominal = clock.desired()
-        if plan.guarded_place and floor_z is None and liftoff is not None and _set_down(obs, task, rest_z):
+        if floor_z is None and liftoff is not None and _set_down(obs, task, rest_z):
             floor_z = float(obs.ee_pose[2])
         if floor_z is not None and pose[2] < floor_z:
             pose = pose.copy()
