@@ -114,8 +114,6 @@ _NO_SAMPLES = np.zeros((0, 2, 3))
 _NO_SAMPLES.flags.writeable = False
 _NO_TIMES = np.zeros(0)
 _NO_TIMES.flags.writeable = False
-_BOTH_TORQUE = ("torque", "torque")
-_BOTH_VELOCITY = ("velocity", "velocity")
 _HOLD_TOL_M2 = (5e-5) ** 2
 """Squared position error (m²) under which an unchanged pose target needs no new IK."""
 
@@ -268,7 +266,7 @@ class PandaRobot(Robot):
         self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
                                    model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
         self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
-        self._finger_mode: tuple[str, str] | None = None
+        self._finger_mode: str | None = None  # "torque", "velocity" or "width": the same for both fingers
         self._hand_meas: list[float] = []
         self._tick = 0
         self._steps = 0
@@ -472,19 +470,18 @@ class PandaRobot(Robot):
         # torque drive once both fingertips touch; until then both close velocity-limited, so the finger
         # that touches first does not shove the cup across the table at the full grip force
         torque = touching[0] and touching[1]
-        mode = _BOTH_TORQUE if torque else _BOTH_VELOCITY
-        if not torque or mode != self._finger_mode:  # torque takes over: the joint motors off (force 0)
+        if not torque or self._finger_mode != "torque":  # torque takes over: the joint motors off (force 0)
             p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL,
                                         targetVelocities=[-self.closing_speed_m_s] * 2,
                                         forces=[0.0, 0.0] if torque else [u, u], physicsClientId=cid)
-            self._finger_mode = mode
+            self._finger_mode = "torque" if torque else "velocity"
         if not torque:
             return None
         cos = s.cos_normal  # effort = Jᵀ f: the contact-normal force u through the closing axis
         return (-u * cos[0], -u * cos[1])
 
     def _drive_fingers_width(self, width: float) -> None:
-        self._finger_mode = ("width", "width")
+        self._finger_mode = "width"
         p.setJointMotorControlArray(self._scene.robot, bs.FINGER_JOINTS, p.POSITION_CONTROL,
                                     targetPositions=[width / 2] * 2, forces=[self.grip_force_limit_n] * 2,
                                     positionGains=[0.05] * 2, physicsClientId=self._cid)

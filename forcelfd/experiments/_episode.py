@@ -55,7 +55,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forcelfd.errors import DataError
-from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, sensed_contacts
 from forcelfd.robot import RobotCommand, RobotObservation
 from forcelfd.task import TaskConfig
 from forcelfd.types import Trajectory
@@ -312,7 +312,8 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         pose = start + (first - start) * (s**3 * (10 - 15 * s + 6 * s**2))
         pose[3:] = first[3:]
         obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
-        rows.append(_row(obs, robot, policy, pose, 0.0, 0.0, False, 0.0, camera))
+        contacts = sensed_contacts(robot, obs)  # this tick's, for its row and the next tick's command
+        rows.append(_row(obs, contacts, policy, pose, 0.0, 0.0, False, 0.0, camera))
     clock = _Clock(rtraj, plan, dt)
     force_mode = held = False
     liftoff = None
@@ -337,7 +338,6 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
             liftoff = _liftoff(robot, obs, rows)
         carrying = liftoff is not None and bool(obs.object_lifted)  # lifted off and not yet set down
         if force_mode:
-            contacts = _contacts(robot, obs)
             grip = policy.command(nominal, obs, contacts, carrying)
             if not math.isfinite(grip):
                 raise DataError(f"{policy.name} grip policy: non-finite grip force {grip!r} at t = {obs.t_s:.3f} s "
@@ -348,7 +348,8 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
             grip = 0.0
             cmd = RobotCommand(pose=pose, open_width_m=release_w if held else open_w)
         obs = robot.step(cmd)
-        rows.append(_row(obs, robot, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
+        contacts = sensed_contacts(robot, obs)
+        rows.append(_row(obs, contacts, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
                          camera))
         clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s))
     arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
@@ -448,15 +449,8 @@ def _liftoff(robot: Any, obs: RobotObservation, rows: list[dict]) -> float | Non
     return None
 
 
-def _contacts(robot: Any, obs: RobotObservation) -> tuple:
-    """The physical contact state (without force-sensor noise) where the backend has it, else the sensed one."""
-    true = getattr(robot, "true_contacts", None)
-    return true if true else obs.contacts
-
-
-def _row(obs: RobotObservation, robot: Any, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
+def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
          grip: float, force_mode: bool, clock_s: float, camera: Any) -> dict[str, Any]:
-    contacts = _contacts(robot, obs)
     last = getattr(policy, "last_", {"S_p": 0.0, "S_m": 0.0, "gain": 1.0})
     return {
         "t_s": obs.t_s, "desired_pose": desired_pose, "ee_pose": np.asarray(obs.ee_pose),
