@@ -82,7 +82,8 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.experiments.cup_water import check_plugins, grasp_pose, hold_row, read_vision, sensed_contacts
+from forcelfd.experiments.cup_water import (TrialRecord, check_plugins, grasp_pose, hold_row, learn_from_trial,
+                                            read_vision, sensed_contacts)
 from forcelfd.params import param, to_plain, validate
 from forcelfd.robot import RobotCommand
 from forcelfd.sources import TactileSensor, VisionSensor
@@ -298,7 +299,7 @@ class CupGraspEnv(gymnasium.Env):
         grown = max(slide - self._slide_max, 0.0)
         self._slide_max += grown
         f_min = self._min_grip_n()
-        held = self._t_liftoff is not None and row["lifted"] and row["both_contact"]
+        held = self._held()
         reward = (f_min / max(row["grip_n"], f_min) if held else 0.0) - self.params.slip_cost_per_mm * grown * 1e3
         self._hist["t_s"].append(row["t_s"])
         self._hist["grip_n"].append(row["grip_n"])
@@ -313,6 +314,10 @@ class CupGraspEnv(gymnasium.Env):
         elif st["t_lift"] is not None and row["t_s"] - st["t_lift"] > exp.hold_lift_s + _NOT_LIFTED_S:
             return reward - self.params.drop_penalty, "not lifted"
         return reward, None
+
+    def _held(self) -> bool:
+        """The cup lifted off, still lifted and between both fingertips."""
+        return bool(self._t_liftoff is not None and self._row["lifted"] and self._row["both_contact"])
 
     def _min_grip_n(self) -> float:
         task = self._task_now
@@ -336,7 +341,7 @@ class CupGraspEnv(gymnasium.Env):
 
     def _info(self, reward: float) -> dict[str, Any]:
         row = self._row
-        held = self._t_liftoff is not None and row["lifted"] and row["both_contact"]
+        held = self._held()
         return {"t_s": row["t_s"], "phase": int(row["phase"]), "grip_cmd_n": row["grip_cmd_n"],
                 "grip_n": row["grip_n"], "min_grip_n": self._min_grip_n(), "slip_m_s": row["slip_m_s"],
                 "slide_mm": self._slide_max * 1e3, "lifted": row["lifted"], "held": bool(held),
@@ -411,12 +416,8 @@ class HebbianPolicy:
         for k in range(self.max_trials):
             volts, vision, motor, drawn = _learning_lift(env, seed if k == 0 else None, self.task_)
             self.task_ = drawn
-            if self.nodes_ is None:
-                self.nodes_ = tactile.fit_nodes(volts)
-                saturated = tactile.saturated(volts) if hasattr(tactile, "saturated") else None
-                learner.select_receptors(volts - self.nodes_.baseline_v, tactile.is_strain, vision,
-                                         exclude=saturated)
-            learner.partial_fit(self.nodes_.strain(volts), self.nodes_.pvdf(volts), vision, motor)
+            trial = TrialRecord({"volts": volts, "vision": vision, "motor": motor})
+            self.nodes_ = learn_from_trial(tactile, learner, trial, self.nodes_)
             if learner.converged_:
                 break
         learner.start_hold()

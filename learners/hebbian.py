@@ -235,7 +235,6 @@ class HebbianGraspLearner:
         self.converged_ = self.n_trials_ >= 2 and self.weight_change_[-1] < self.converge_tol
         if self.converged_ and self.trials_to_converge_ is None:
             self.trials_to_converge_ = self.n_trials_
-        self._check_finite()
         return self
 
     def fit(self, trials: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> HebbianGraspLearner:

@@ -214,8 +214,8 @@ def _is_number(s: str) -> bool:
     return True
 
 
-def _columns(path: Path, header: list[str], columns: Sequence[str] | None) -> tuple[list[int], int]:
-    """Indices of the time and force columns in ``header`` and the number of force axes (1 or 3)."""
+def _columns(path: Path, header: list[str], columns: Sequence[str] | None) -> list[int]:
+    """Indices of the time column and the force columns (1 or 3 axes) in ``header``."""
     expected = "t_s,normal_n[,shear_x_n,shear_y_n]"
     if columns is not None:
         columns = list(columns)
@@ -224,7 +224,7 @@ def _columns(path: Path, header: list[str], columns: Sequence[str] | None) -> tu
         missing = [c for c in columns if c not in header]
         if missing:
             raise FileFormatError(f"{path}: no column(s) {missing}; the header is {header}")
-        return [header.index(c) for c in columns], len(columns) - 1
+        return [header.index(c) for c in columns]
     canonical = {alias: name for name, aliases in _ALIASES.items() for alias in aliases}
     names = [canonical.get(h.lower()) for h in header]
     unknown = [h for h, n in zip(header, names) if n is None]
@@ -240,7 +240,7 @@ def _columns(path: Path, header: list[str], columns: Sequence[str] | None) -> tu
         raise FileFormatError(f"{path}: the columns {header} are neither t_s,normal_n nor "
                               f"t_s,normal_n,shear_x_n,shear_y_n (expected {expected}, in any order)")
     order = [c for c in FORCE_COLUMNS if c in present]
-    return [names.index(c) for c in order], len(order) - 1
+    return [names.index(c) for c in order]
 
 
 def read_force_log(path: str | os.PathLike, columns: Sequence[str] | None = None) -> ForceLog:
@@ -262,7 +262,7 @@ def read_force_log(path: str | os.PathLike, columns: Sequence[str] | None = None
     """
     path = Path(path)
     header, data = _read_csv(path, "force log")
-    idx, d = _columns(path, header, columns)
+    idx = _columns(path, header, columns)
     t, force = data[:, idx[0]], data[:, idx[1:]]
     if t.size < 2:
         raise DataError(f"{path}: the force log holds {t.size} sample; at least 2 are needed")
@@ -601,7 +601,7 @@ def make_example(folder: str | os.PathLike, *, seed: int = 0, finger: str = "ind
         cam = src.simulate_frames(finger, t, applied, tf, seed=seed + k, subject_seed=subject_seed,
                                   station=station, occlusions=station == "demo")
         t_log = np.arange(0.0, t[-1], 1.0 / rate_hz)
-        log = np.stack([np.interp(t_log, t, applied[:, j]) for j in range(3)], axis=1)
+        log = exposure_average(t, applied, t_log, 0.0)  # the load cell samples the applied force
         log += src.force_noise_n * rng.standard_normal(log.shape)
         paths += [write_video(folder / f"{name}.avi", cam["frames"], fps),
                   write_frame_times(folder / f"{name}.frames.csv", clock0 + cam["t_s"]),

@@ -374,9 +374,7 @@ class _Clock:
         self.lift_released = False
         self.t_end = float(rtraj.t_s[-1]) + plan.settle_s
         self.state = "run"  # run -> slow -> hold -> resume -> run
-        self.resumed = False
         self.hold_end: int | None = None
-        self._hold_t0: float | None = None
 
     @property
     def done(self) -> bool:
@@ -408,16 +406,16 @@ class _Clock:
         if self.plan.hold_s is None:  # no hold extension: the trajectory's own clock
             self.t_s += self.dt
             return
-        if self.state == "run" and not self.resumed and self.t_s >= self.t_top - 0.5 * ramp:
+        if self.state == "run" and self.hold_end is None and self.t_s >= self.t_top - 0.5 * ramp:
             self.state = "slow"
         if self.state == "slow":
             self.rate = max(0.0, self.rate - step)
             if self.rate == 0.0:
-                self.state, self._hold_t0 = "hold", t_now
+                self.state = "hold"
         if self.state == "hold":
             # hold until hold_s after lift-off (the pour's clock); without a lift-off there is nothing to hold
             if liftoff is None or t_now - liftoff >= self.plan.hold_s - 1e-9:
-                self.state, self.resumed, self.hold_end = "resume", True, n_rows
+                self.state, self.hold_end = "resume", n_rows
         if self.state == "resume":
             self.rate = min(1.0, self.rate + step)
             if self.rate == 1.0:
@@ -451,7 +449,7 @@ def _liftoff(robot: Any, obs: RobotObservation, rows: list[dict]) -> float | Non
 
 def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
          grip: float, force_mode: bool, clock_s: float, camera: Any) -> dict[str, Any]:
-    last = getattr(policy, "last_", {"S_p": 0.0, "S_m": 0.0, "gain": 1.0})
+    last = policy.last_  # set by policy.start()
     return {
         "t_s": obs.t_s, "desired_pose": desired_pose, "ee_pose": np.asarray(obs.ee_pose),
         "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": nominal, "grip_cmd_n": grip,
@@ -486,8 +484,7 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup
     single-tick contact transient is no squeeze) over the analytic minimum for the cup with all its
     water.
     """
-    pickplace._limit = grip_force_limit_n  # what pickplace's judge reports as the limit
-    m = dict(pickplace._judge(rec.execution_log(), cup0, rtraj))
+    m = dict(pickplace._judge(rec.execution_log(), cup0, rtraj, grip_force_limit_n))
     held = cup_water._metrics(task, learner if learner is not None else _NO_LEARNER, trials or [], rec.carry())
     held.pop("success", None)
     held.pop("lifted", None)  # pickplace's: the cup rose by the share of the demonstrated lift

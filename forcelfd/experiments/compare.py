@@ -47,8 +47,8 @@ from hydra.experimental.callback import Callback
 from forcelfd import io
 from forcelfd.errors import ConfigError
 from forcelfd.experiments._episode import POLICIES, run_episode
-from forcelfd.experiments.combined import CombinedExperiment, Plugins, dry
-from forcelfd.experiments.cup_water import TrialRecord
+from forcelfd.experiments.combined import CombinedExperiment, Plugins
+from forcelfd.experiments.cup_water import TrialRecord, dry
 from forcelfd.io import load_arrays, save_arrays, write_json
 from forcelfd.params import param, to_plain, validate
 from forcelfd.registry import register
@@ -185,7 +185,6 @@ class CompareExperiment(CombinedExperiment):
                 arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()
                           if key in _LEARNING_KEYS}
                 save_arrays(path, "compare_learning_trials", arrays, {"n_trials": len(trials)})
-            pl.grasp_learner.reset_weights()  # the job replays the trials like every other job
             return trials
 
         def load(path: Path) -> list[TrialRecord]:
@@ -254,23 +253,27 @@ def _locked(path: Path) -> Iterator[None]:
 # --- the sweep's summary ------------------------------------------------------------------------
 
 
+def _compare_jobs(sweep_dir: str | os.PathLike) -> Iterator[tuple[Path, dict[str, Any]]]:
+    """``(job folder, metrics)`` of each compare job under ``sweep_dir``, in path order; a job that failed
+    before it ran gets what it was (policy, condition, seed) from its overrides."""
+    for path in sorted(Path(sweep_dir).glob("*/metrics.json")):
+        m = json.loads(path.read_text())
+        if m.get("experiment") != "compare":
+            continue
+        if "policy" not in m:
+            m = {**_job_overrides(path.parent), **m}
+        yield path.parent, m
+
+
 def summarize(sweep_dir: str | os.PathLike) -> tuple[list[dict], list[dict]]:
     """Rows of the compare jobs under ``sweep_dir`` (one per ``*/metrics.json``), and per policy and condition.
 
     Returns ``(rows, table)``: ``rows`` with :data:`SUMMARY_COLUMNS` (plus ``error`` for a failed job),
     sorted by policy, condition (in sweep order) and seed; ``table`` the means over seeds.
     """
-    jobs = []
-    for path in Path(sweep_dir).glob("*/metrics.json"):
-        m = json.loads(path.read_text())
-        if m.get("experiment") == "compare":
-            num = int(path.parent.name) if path.parent.name.isdigit() else 0
-            jobs.append((num, path.parent, m))
-    jobs.sort(key=lambda j: j[0])
+    jobs = sorted(_compare_jobs(sweep_dir), key=lambda j: int(j[0].name) if j[0].name.isdigit() else 0)
     rows = []
-    for _, folder, m in jobs:
-        if "policy" not in m:  # a job that failed before it ran: its overrides say what it was
-            m = {**_job_overrides(folder), **m}
+    for _, m in jobs:
         row = {c: m.get(c) for c in SUMMARY_COLUMNS}
         if m.get("error"):
             row["error"] = m["error"]
@@ -366,12 +369,7 @@ def limit_and_drop_counts(sweep_dir: str | os.PathLike) -> dict[str, dict[str, A
     command cap, see :func:`holdable`) and ``drops_holdable`` / ``drops_unholdable``.
     """
     out: dict[str, dict[str, Any]] = {}
-    for path in sorted(Path(sweep_dir).glob("*/metrics.json")):
-        m = json.loads(path.read_text())
-        if m.get("experiment") != "compare":
-            continue
-        if "policy" not in m:
-            m = {**_job_overrides(path.parent), **m}
+    for _, m in _compare_jobs(sweep_dir):
         for key in (m.get("policy", "?"), "all"):
             c = out.setdefault(key, {"jobs": 0, "errors": 0, "nonfinite": 0, "breach_jobs": 0, "breach_ticks": 0,
                                      "spike_jobs": 0, "spike_ticks": 0, "clamped_jobs": 0, "max_held_over_limit": 0.0,

@@ -69,7 +69,7 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import TactileSensor, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "learn_from_trial", "check_plugins", "read_vision", "grasp_pose",
+__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "read_vision", "grasp_pose",
            "sensed_contacts", "hold_row"]
 
 log = logging.getLogger("forcelfd")
@@ -142,7 +142,7 @@ class CupWaterExperiment:
 
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
-        learn_task = dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0))
+        learn_task = dry(task)
         robot = ctx.build("robot")
         tactile = ctx.build("sensor")
         camera = _build_camera(ctx, self.vision)
@@ -387,6 +387,11 @@ class CupWaterExperiment:
             hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], _min_force_curve(hold, task),
             nodes.strain(volts)[:, learner.strain_idx_], nodes.pvdf(volts)[:, learner.pvdf_idx_],
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
+
+
+def dry(task: TaskConfig) -> TaskConfig:
+    """``task`` without water (the learning lifts, and the demonstrations, use the empty cup)."""
+    return dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0))
 
 
 def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):

@@ -202,16 +202,15 @@ class PickPlaceExperiment:
             rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
                                   z_min_m=grasp[2])
             ctx.save("trajectory_robot_frame", rtraj)
-            self._limit = getattr(robot, "grip_force_limit_n", None)
             cup0 = np.asarray(obs.object_pose, float)
             plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
                                hold_s=None, force_cap_n=math.inf)
             rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
         log_ = rec.execution_log()
-        return log_, self._judge(log_, cup0, rtraj)
+        return log_, self._judge(log_, cup0, rtraj, getattr(robot, "grip_force_limit_n", None))
 
-    def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory) -> dict:
-        """Lifted, placed and force-tracking metrics of one execution."""
+    def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, limit_n: float | None) -> dict:
+        """Lifted, placed and force-tracking metrics of one execution (``limit_n``: the robot's grip limit)."""
         rise = run.cup_pose[:, 2] - cup0[2]
         lifted = bool(rise.max() >= self.lift_fraction * self.demonstrator.lift_height_m)
         last = run.cup_pose[-1]
@@ -232,7 +231,7 @@ class PickPlaceExperiment:
             "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
             "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
             "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
-            "grip_force_limit_n": self._limit,
+            "grip_force_limit_n": limit_n,
         }
 
     # ------------------------------------------------------------------ figures

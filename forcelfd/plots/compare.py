@@ -96,8 +96,9 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
             vals, errs = [], []
             for c in conditions:
                 v = [r.get(key) for r in rows if r["policy"] == pol and r["condition"] == c]
-                vals.append(stat(v)[0])
-                errs.append(stat(v)[1])
+                mean, err = stat(v)
+                vals.append(mean)
+                errs.append(err)
             ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, yerr=errs, capsize=2,
                    color=_COLOURS.get(pol), label=pol)
         if key.endswith("ratio"):
