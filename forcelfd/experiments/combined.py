@@ -43,8 +43,8 @@ from forcelfd.errors import ConfigError
 from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
                                            FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
                                            held_and_placed, run_episode)
-from forcelfd.experiments.cup_water import (CupWaterExperiment, TrialRecord, _min_force_curve, check_plugins, dry,
-                                            learn_from_trial)
+from forcelfd.experiments.cup_water import (CupWaterExperiment, TrialRecord, check_plugins, dry, learn_from_trial,
+                                            min_force_curve)
 from forcelfd.experiments.frames import demo_to_robot
 from forcelfd.experiments.pickplace import PickPlaceExperiment, _gmr_force_rms
 from forcelfd.io import save_arrays
@@ -256,7 +256,7 @@ class CombinedExperiment:
         if task.water.mass_kg > 0 and rec.liftoff_t_s is not None:
             t0 = rec.liftoff_t_s + task.water.start_s
             pour = (t0, t0 + task.water.duration_s)
-        min_force = _min_force_curve(rec, task)
+        min_force = min_force_curve(rec, task)
         ctx.save_figure(cplots.episode_grip_figure(curves, (rec["t_s"], rec["nominal_grip_n"]),
                                                    (rec["t_s"], min_force), pour,
                                                    self.plan_limit_ * self.force_cap_fraction),

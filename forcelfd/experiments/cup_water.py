@@ -70,7 +70,7 @@ from forcelfd.sources import TactileSensor, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig
 
 __all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "read_vision", "grasp_pose",
-           "sensed_contacts", "hold_row"]
+           "sensed_contacts", "hold_row", "min_force_curve"]
 
 log = logging.getLogger("forcelfd")
 
@@ -384,7 +384,7 @@ class CupWaterExperiment:
             if task.water.mass_kg > 0 and i_lift is not None else None
         volts = hold["volts"]
         ctx.save_figure(plots.after_learning_figure(
-            hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], _min_force_curve(hold, task),
+            hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], min_force_curve(hold, task),
             nodes.strain(volts)[:, learner.strain_idx_], nodes.pvdf(volts)[:, learner.pvdf_idx_],
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
 
@@ -503,7 +503,7 @@ def _ratio(value: float | None, reference: float) -> float | None:
     return None if value is None else float(value / reference)
 
 
-def _min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:
+def min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:
     """Analytic minimum grip force over the hold from the reported mass (N), or the empty cup's."""
     mass = np.where(hold["mass_kg"] > 0, hold["mass_kg"], task.object.mass_kg)
     return mass * G_M_S2 / (2 * task.object.lateral_friction)
