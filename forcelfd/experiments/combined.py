@@ -45,7 +45,6 @@ from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedG
                                            held_and_placed, run_episode)
 from forcelfd.experiments.cup_water import (CupWaterExperiment, TrialRecord, check_plugins, dry, learn_from_trial,
                                             min_force_curve)
-from forcelfd.experiments.frames import demo_to_robot
 from forcelfd.experiments.pickplace import PickPlaceExperiment, _gmr_force_rms
 from forcelfd.io import save_arrays
 from forcelfd.params import param
@@ -203,11 +202,7 @@ class CombinedExperiment:
         the closing fingers down the cup where GMR's blend dips a millimetre during the grasp.
         """
         obs = robot.reset(task, int(seed))
-        grasp = np.asarray(robot.grasp_pose(), dtype=float)
-        anchor = grasp[:3] - np.array([0.0, 0.0, self.pp_.demonstrator.grasp_height_m])
-        first_z = float(traj.pose[0, 2] + anchor[2])
-        rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:],
-                              frame_yaw_rad=self.pp_.frame_yaw_rad, z_min_m=max(grasp[2], first_z))
+        rtraj = self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float), above_first=True)
         return rtraj, np.asarray(obs.object_pose, dtype=float)
 
     def make_policy(self, name: str, pl: Plugins, nodes: Any) -> GripPolicy:

@@ -197,10 +197,7 @@ class PickPlaceExperiment:
         with robot:
             seed = ctx.stream_seed("robot")
             obs = robot.reset(task, seed)
-            grasp = robot.grasp_pose()
-            anchor = grasp[:3] - np.array([0.0, 0.0, self.demonstrator.grasp_height_m])
-            rtraj = demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
-                                  z_min_m=grasp[2])
+            rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float))
             ctx.save("trajectory_robot_frame", rtraj)
             cup0 = np.asarray(obs.object_pose, float)
             plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
@@ -208,6 +205,17 @@ class PickPlaceExperiment:
             rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
         log_ = rec.execution_log()
         return log_, self._judge(log_, cup0, rtraj, getattr(robot, "grip_force_limit_n", None))
+
+    def to_robot_frame(self, traj: Trajectory, grasp: np.ndarray, *, above_first: bool = False) -> Trajectory:
+        """``traj`` (demonstrator's frame) mapped onto the robot's cup: the demonstrated grasp height lands
+        on ``grasp`` (the backend's grasp pose, (6,)) and the gripper never goes below it; with
+        ``above_first`` never below the trajectory's first pose either."""
+        anchor = grasp[:3] - np.array([0.0, 0.0, self.demonstrator.grasp_height_m])
+        z_min = float(grasp[2])
+        if above_first:
+            z_min = max(z_min, float(traj.pose[0, 2] + anchor[2]))
+        return demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
+                             z_min_m=z_min)
 
     def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, limit_n: float | None) -> dict:
         """Lifted, placed and force-tracking metrics of one execution (``limit_n``: the robot's grip limit)."""
