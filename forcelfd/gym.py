@@ -82,10 +82,8 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.experiments.cup_water import (TrialRecord, check_plugins, grasp_pose, hold_row, learn_from_trial,
-                                            read_vision, sensed_contacts)
+from forcelfd.experiments.cup_water import TrialRecord, check_plugins, learn_from_trial
 from forcelfd.params import param, to_plain, validate
-from forcelfd.robot import RobotCommand
 from forcelfd.sources import TactileSensor, VisionSensor
 from forcelfd.task import TaskConfig, min_grip_force_n, task_from_config
 
@@ -215,14 +213,7 @@ class CupGraspEnv(gymnasium.Env):
         episode_seed = int(self.np_random.integers(2**31 - 1))
         task = self._task(values, learn=mode == "learn")
         exp = self.experiment
-        obs = self.robot.reset(task, episode_seed)
-        grasp = grasp_pose(self.robot, obs)
-        obs = exp._approach(self.robot, obs, grasp)
-        self.tactile.reset(episode_seed)
-        self.camera.reset(episode_seed)
-        top = grasp.copy()
-        top[2] += exp.hold_lift_m
-        st = {"grip": float(exp.start_force_n), "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
+        obs, grasp, top, st = exp.start_trial(self.robot, self.tactile, self.camera, task, episode_seed)
         self._st, self._obs, self._task_now, self._mode = st, obs, task, mode
         self._grasp, self._top, self._dt = grasp, top, float(self.robot.control_dt_s)
         self._t_liftoff = self._hold_end = self._gap0 = None
@@ -278,16 +269,9 @@ class CupGraspEnv(gymnasium.Env):
     # --- one tick -----------------------------------------------------------------------------
 
     def _tick(self, pose: np.ndarray, motor: float) -> None:
-        st = self._st
-        obs = self.robot.step(RobotCommand(pose=pose, grip_force_n=st["grip"]))
-        contacts = sensed_contacts(self.robot, obs)
-        volts = self.tactile.read(contacts)
-        v = read_vision(self.camera, obs)
-        if v == 1 and st["phase"] >= 1 and st.get("t_pick") is None:
-            st["t_pick"] = obs.t_s
-        self._obs, self._volts = obs, np.asarray(volts, dtype=np.float64)
-        self._row = hold_row(obs, contacts, volts, v, motor, st)
-        self._contacts = contacts
+        obs, contacts, volts, row = self.experiment.sense_tick(self.robot, self.tactile, self.camera, pose, motor,
+                                                               self._st)
+        self._obs, self._volts, self._row, self._contacts = obs, np.asarray(volts, dtype=np.float64), row, contacts
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
         row, exp, st = self._row, self.experiment, self._st

@@ -43,9 +43,8 @@ from forcelfd.errors import ConfigError
 from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
                                            FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
                                            held_and_placed, run_episode)
-from forcelfd.experiments.cup_water import (CupWaterExperiment, TrialRecord, check_plugins, dry, learn_from_trial,
-                                            min_force_curve)
-from forcelfd.experiments.pickplace import PickPlaceExperiment, _gmr_force_rms
+from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, learn_from_trial, min_force_curve
+from forcelfd.experiments.pickplace import _gmr_force_rms
 from forcelfd.io import save_arrays
 from forcelfd.params import param
 from forcelfd.registry import register

@@ -175,31 +175,45 @@ class CupWaterExperiment:
 
     # --- one trial: learning lift or hold after learning ----------------------------------------
 
-    def _trial(self, robot, tactile, camera, task: TaskConfig, seed: int, learner=None, nodes=None) -> TrialRecord:
-        """A learning lift (``learner`` None) or the hold after learning, tick by tick."""
+    def start_trial(self, robot, tactile, camera, task: TaskConfig, seed: int
+                    ) -> tuple[RobotObservation, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Reset for a trial and bring the open hand to the grasp: the observation, the grasp and
+        lift-top poses (6,) and the trial's state (``grip`` command in N, ``phase``, timers)."""
         obs = robot.reset(task, int(seed))
         grasp = grasp_pose(robot, obs)
         obs = self._approach(robot, obs, grasp)
         tactile.reset(int(seed))
         camera.reset(int(seed))
-        rows: list[dict[str, Any]] = []
-        dt = float(robot.control_dt_s)
-        state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
-        hold_cap_n = float(getattr(robot, "grip_force_limit_n", math.inf))
-        hold_end = None
         top = grasp.copy()
         top[2] += self.hold_lift_m
+        state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
+        return obs, grasp, top, state
+
+    @staticmethod
+    def sense_tick(robot, tactile, camera, pose: np.ndarray, motor: float, state: dict[str, Any]
+                   ) -> tuple[RobotObservation, tuple, np.ndarray, dict[str, Any]]:
+        """One tick of a trial: step with ``state["grip"]``, read the fingertip and the camera (noting the
+        pick-up in ``state``); returns the observation, the contacts, the receptor volts and the row."""
+        obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
+        contacts = sensed_contacts(robot, obs)
+        volts = tactile.read(contacts)
+        v = read_vision(camera, obs)
+        if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
+            state["t_pick"] = obs.t_s
+        return obs, contacts, volts, hold_row(obs, contacts, volts, v, motor, state)
+
+    def _trial(self, robot, tactile, camera, task: TaskConfig, seed: int, learner=None, nodes=None) -> TrialRecord:
+        """A learning lift (``learner`` None) or the hold after learning, tick by tick."""
+        obs, grasp, top, state = self.start_trial(robot, tactile, camera, task, seed)
+        rows: list[dict[str, Any]] = []
+        dt = float(robot.control_dt_s)
+        hold_cap_n = float(getattr(robot, "grip_force_limit_n", math.inf))
+        hold_end = None
         while True:
             pose, motor = self._plan(state, grasp, top, obs, learner is not None, dt)
             if pose is None:
                 break
-            obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
-            contacts = sensed_contacts(robot, obs)
-            volts = tactile.read(contacts)
-            v = read_vision(camera, obs)
-            if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
-                state["t_pick"] = obs.t_s
-            row = hold_row(obs, contacts, volts, v, motor, state)
+            obs, contacts, volts, row = self.sense_tick(robot, tactile, camera, pose, motor, state)
             if learner is not None and state["phase"] >= 1:
                 s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
                 row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
