@@ -12,6 +12,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from forcelfd import registry
+from forcelfd.errors import ConfigError
 from forcelfd.runner import RunFailed, run_experiment
 
 __all__ = ["config_dir", "experiment_overlays", "main"]
@@ -58,7 +59,7 @@ def _hydra_main(cfg: DictConfig) -> dict | None:
     hc = HydraConfig.get()
     try:
         return run_experiment(cfg, hc.runtime.output_dir, progress=True)
-    except RunFailed as exc:
+    except (RunFailed, ConfigError) as exc:  # ConfigError: a bad value caught before the run started
         print(f"\nforcelfd: {exc}", file=sys.stderr, flush=True)
         if hc.mode == RunMode.MULTIRUN:  # keep the sweep going; this job's metrics.json says it failed
             return None

@@ -82,9 +82,10 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.experiments.cup_water import TrialRecord, check_plugins, learn_from_trial
+from forcelfd.contracts import require
+from forcelfd.experiments.cup_water import TrialRecord, check_plugins, check_robot, hold_forces, learn_from_trial
 from forcelfd.params import param, to_plain, validate
-from forcelfd.sources import TactileSensor, VisionSensor
+from forcelfd.sources import ReceptorArray, VisionSensor
 from forcelfd.task import TaskConfig, min_grip_force_n, task_from_config
 
 __all__ = ["ENV_ID", "CupGraspEnv", "CupGraspParams", "HebbianPolicy", "compose_config", "register_envs"]
@@ -165,7 +166,9 @@ class CupGraspEnv(gymnasium.Env):
         self.robot = plugins.build("robot", self.cfg.robot, path="robot")
         self.tactile = plugins.build("sensor", self.cfg.sensor, path="sensor")
         self.camera = plugins.build("sensor", self.cfg.experiment.vision, path="experiment.vision")
-        _check_sensors(self.tactile, self.camera)
+        check_robot(self.robot)
+        require(self.tactile, ReceptorArray, key="sensor", needed_by=ENV_ID, example="sensor=soft_fingertip")
+        require(self.camera, VisionSensor, key="experiment.vision", needed_by=ENV_ID, example="name: vision")
         self.max_grip_n = float(self.params.max_grip_n or self.experiment.force_cap_n)
         if self.experiment.start_force_n > self.max_grip_n:
             raise ConfigError(f"{ENV_ID}.max_grip_n: got {self.max_grip_n:g} N, below experiment.start_force_n = "
@@ -221,7 +224,7 @@ class CupGraspEnv(gymnasium.Env):
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
         while True:  # the fingers close with a light force until both settle on the cup
-            pose, motor = exp._plan(st, grasp, top, self._obs, mode == "hold", self._dt)
+            pose, motor = exp.plan_tick(st, grasp, top, self._obs, mode == "hold", self._dt)
             self._tick(pose, motor)
             if st["phase"] >= 1:
                 break
@@ -250,7 +253,7 @@ class CupGraspEnv(gymnasium.Env):
             st["grip"] = min(max(st["grip"] + a * self.params.max_step_n, 0.0), self.max_grip_n)
             if a <= 0 and st.get("t_ready") is None:
                 st["t_ready"] = self._obs.t_s
-        pose, motor = self.experiment._plan(st, self._grasp, self._top, self._obs, hold, self._dt)
+        pose, motor = self.experiment.plan_tick(st, self._grasp, self._top, self._obs, hold, self._dt)
         if pose is None:  # the learning lift is over
             return self._end(0.0, False, True, "learned")
         st["grip"] = min(st["grip"], self.max_grip_n)
@@ -346,15 +349,12 @@ class CupGraspEnv(gymnasium.Env):
         }
         if self._t_liftoff is None:
             return out
-        t_hold = np.asarray(self._hist["t_s"]) - self._t_liftoff
-        grip = np.asarray(self._hist["grip_n"])
-        pour = task.water.start_s if task.water.mass_kg > 0 else t_hold[-1]
-        before = (t_hold >= pour - window) & (t_hold < pour)
-        after = t_hold >= t_hold[-1] - window
-        if before.any():
-            out["hold_force_n"] = float(grip[before].mean())
-            out["hold_force_ratio"] = out["hold_force_n"] / out["min_hold_force_n"]
-        out["hold_force_after_water_n"] = float(grip[after].mean())
+        before_n, after_n = hold_forces(np.asarray(self._hist["t_s"]) - self._t_liftoff,
+                                        np.asarray(self._hist["grip_n"]), task, window)
+        if before_n is not None:
+            out["hold_force_n"] = before_n
+            out["hold_force_ratio"] = before_n / out["min_hold_force_n"]
+        out["hold_force_after_water_n"] = after_n
         out["hold_force_after_water_ratio"] = out["hold_force_after_water_n"] / out["min_hold_force_after_water_n"]
         return out
 
@@ -381,10 +381,10 @@ class HebbianPolicy:
         check_plugins(base.tactile, base.camera, self.learner)
         self.max_step_n = base.params.max_step_n
         self.max_trials = int(base.experiment.max_trials)
-        step = float(getattr(self.learner, "grip_step_n", 0.0))
+        step = float(self.learner.grip_force(0.0, 1.0))  # the learner's smallest increment up
         if step > self.max_step_n:
-            raise ConfigError(f"learner.grip_step_n: got {step:g} N, more than the environment's max_step_n = "
-                              f"{self.max_step_n:g} N per tick")
+            raise ConfigError(f"learner: {type(self.learner).__name__} raises the grip by {step:g} N per tick from "
+                              f"0 N (grip_step_n), more than the environment's max_step_n = {self.max_step_n:g} N")
         self.nodes_ = None
         self.task_: dict[str, float] | None = None
 
@@ -462,26 +462,13 @@ def _task_value(task: TaskConfig, key: str) -> float:
             "water_kg": task.water.mass_kg}[key]
 
 
-def _check_sensors(tactile, camera) -> None:
-    if not isinstance(tactile, TactileSensor):
-        raise ConfigError(f"{ENV_ID}: sensor must be a tactile sensor that reads the robot's contacts (e.g. "
-                          f"sensor=soft_fingertip), got {type(tactile).__name__}")
-    if not isinstance(camera, VisionSensor):
-        raise ConfigError(f"{ENV_ID}: experiment.vision must be a vision sensor (e.g. name: vision), got "
-                          f"{type(camera).__name__}")
-
-
 def _receptor_layout(tactile) -> tuple[int, float]:
     """Number of the tactile sensor's outputs and the bound of their range (V; inf if unknown)."""
-    n = getattr(tactile, "n_receptors", None)
-    if n is None:
-        names = getattr(tactile, "receptor_names", None)
-        n = None if names is None else len(names)
+    n = tactile.n_receptors
     if not isinstance(n, (int, np.integer)) or n < 1:
-        raise ConfigError(f"{ENV_ID}: sensor {type(tactile).__name__} reports no n_receptors (the length of "
-                          f"its read() output)")
-    rail = float(getattr(tactile, "rail_v", math.inf))
-    return int(n), rail
+        raise ConfigError(f"sensor: {type(tactile).__name__}.n_receptors is {n!r}; expected the length of its "
+                          f"read() output, an int >= 1")
+    return int(n), float(tactile.rail_v)
 
 
 register_envs()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 
 import numpy as np
 
@@ -122,9 +123,25 @@ class RobotObservation:
 
 
 class Robot(abc.ABC):
-    """A robot backend. Use as a context manager so its resources are released on error."""
+    """A robot backend: everything experiments use of a robot, with units. Use as a context manager so its
+    resources are released on error.
+
+    Attributes
+    ----------
+    control_dt_s : float
+        Length of one :meth:`step` (s).
+    grip_force_limit_n : float
+        The largest grip force per finger (N) the backend ever applies: a larger command is clamped
+        (the observation's ``force_limited``), and experiments never command above it. ``math.inf``
+        when the backend has no limit.
+    liftoff_t_s : float or None
+        Time since reset (s) at which the object left its support held by both fingertips, None before;
+        the backend's pour of ``task.water`` runs on this clock (``task.water.start_s`` after it).
+    """
 
     control_dt_s: float = 0.01
+    grip_force_limit_n: float = math.inf
+    liftoff_t_s: float | None = None
 
     @abc.abstractmethod
     def reset(self, task: TaskConfig, seed: int) -> RobotObservation:
@@ -137,6 +154,26 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def close(self) -> None:
         """Release the backend's resources; safe to call twice."""
+
+    @abc.abstractmethod
+    def grasp_pose(self) -> np.ndarray:
+        """Gripper pose (6,) that puts the fingertips around the object of the last reset: position (m),
+        roll-pitch-yaw (rad), world frame."""
+
+    @abc.abstractmethod
+    def open_width_m(self) -> float:
+        """Finger opening (m) that clears the object of the last reset on the way to the grasp."""
+
+    @property
+    def true_contacts(self) -> tuple[ContactState, ...]:
+        """The last tick's physical contact states, one per fingertip, without force-sensor noise (N, m/s):
+        what a skin on the fingertip feels. Empty where the backend has no such reading (a real arm): use
+        the observation's ``contacts`` then (:meth:`felt_contacts`)."""
+        return ()
+
+    def felt_contacts(self, obs: RobotObservation) -> tuple[ContactState, ...]:
+        """What a tactile sensor on the fingertips feels this tick: :attr:`true_contacts`, else ``obs.contacts``."""
+        return self.true_contacts or obs.contacts
 
     def __enter__(self) -> Robot:
         return self

@@ -24,13 +24,13 @@ from typing import Any, TypeVar
 import numpy as np
 
 from forcelfd import registry
-from forcelfd.errors import ForcelfdError
+from forcelfd.errors import ConfigError, ForcelfdError
 from forcelfd.io import save as save_data
 from forcelfd.io import write_json
 from forcelfd.params import to_plain
 from forcelfd.task import TaskConfig, task_from_config
 
-__all__ = ["RunContext", "run_experiment", "seed_everything", "format_table", "json_safe", "RunFailed"]
+__all__ = ["RunContext", "run_experiment", "check_seed", "seed_everything", "format_table", "json_safe", "RunFailed"]
 
 log = logging.getLogger("forcelfd")
 T = TypeVar("T")
@@ -148,6 +148,13 @@ def _summary(metrics: Mapping[str, Any]) -> str:
     return format_table(rows)
 
 
+def check_seed(value: Any) -> int:
+    """``value`` as a run seed: an integer >= 0 (a ConfigError naming ``seed`` and the value otherwise)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ConfigError(f"seed: got {value!r}, expected an integer >= 0 (e.g. seed=7)")
+    return int(value)
+
+
 def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = True) -> dict:
     """Run ``cfg.experiment`` and write ``metrics.json`` into ``run_dir``; returns the metrics.
 
@@ -155,9 +162,9 @@ def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = Tru
     ``success: false`` with the error, and :class:`RunFailed` is raised with a
     one-paragraph message.
     """
+    seed = check_seed(cfg.get("seed") if hasattr(cfg, "get") else cfg.seed)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    seed = int(cfg.seed)
     name = str(cfg.experiment.name)
     base = {"experiment": name, "seed": seed}
     t0 = time.perf_counter()

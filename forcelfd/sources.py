@@ -11,7 +11,9 @@ fits; experiments check with ``isinstance(obj, ForceSource)``.
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -20,7 +22,7 @@ from forcelfd.errors import DataError
 from forcelfd.robot import RobotObservation
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["ForceMeasurement", "ForceSource", "TactileSensor", "VisionSensor"]
+__all__ = ["ForceMeasurement", "ForceSource", "SavableSource", "CalibrationView", "TactileSensor", "ReceptorNodes", "ReceptorArray", "VisionSensor"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -79,6 +81,26 @@ class ForceSource(Protocol):
 
 
 @runtime_checkable
+class SavableSource(Protocol):
+    """A force source that writes its per-finger calibration to files (pickle-free)."""
+
+    def save(self, folder: str | os.PathLike) -> list[Path]:
+        """Write the fitted per-finger models into ``folder``; returns the files written."""
+
+
+@runtime_checkable
+class CalibrationView(Protocol):
+    """A camera-based force source that shows its calibration (Lin et al. figs. 5 and 6)."""
+
+    calibration_: dict[str, dict[str, np.ndarray]]
+    """Per finger, the held-out calibration set: ``t_s`` (M,) s, ``true_n`` (M, 3) N, ``estimated_n`` (M, 3) N
+    (empty before :meth:`ForceSource.calibrate`)."""
+
+    def segmentation_steps(self, finger: str) -> dict[str, np.ndarray]:
+        """The image-processing steps of one calibration frame of ``finger`` (named images)."""
+
+
+@runtime_checkable
 class TactileSensor(Protocol):
     """Turns the robot's contact states, tick by tick, into receptor outputs."""
 
@@ -87,6 +109,41 @@ class TactileSensor(Protocol):
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
         """Receptor outputs (V) for this control tick."""
+
+
+@runtime_checkable
+class ReceptorNodes(Protocol):
+    """A receptor array's node transform, fitted on a recorded lift: receptor volts -> network inputs."""
+
+    baseline_v: np.ndarray
+    """(R,) no-contact output of each receptor (V)."""
+
+    def strain(self, volts: np.ndarray) -> np.ndarray:
+        """Strain-gauge nodes ``s`` (..., R) of receptor outputs ``volts`` (..., R) V (PVDF columns 0)."""
+
+    def pvdf(self, volts: np.ndarray) -> np.ndarray:
+        """PVDF nodes ``p`` (..., R) of ``volts`` (..., R) V (strain-gauge columns 0)."""
+
+
+@runtime_checkable
+class ReceptorArray(TactileSensor, Protocol):
+    """A tactile sensor of R uncalibrated receptors, strain gauges and PVDF films (Tada et al. II): what the
+    Hebbian grip learner (``cup_water``, ``combined``, the Gymnasium environment) needs of its skin."""
+
+    n_receptors: int
+    """R, the length of :meth:`read`'s output."""
+    is_strain: np.ndarray
+    """(R,) bool: True for a strain gauge, False for a PVDF film."""
+    receptor_names: tuple[str, ...]
+    """R short names, for files and figures."""
+    rail_v: float
+    """The amplifier's output range is +/- this (V); ``math.inf`` if unbounded."""
+
+    def fit_nodes(self, volts: np.ndarray) -> ReceptorNodes:
+        """The node transform of one recorded lift, ``volts`` (T, R) V, its first ticks without contact."""
+
+    def saturated(self, volts: np.ndarray) -> np.ndarray:
+        """(R,) bool: receptors that reached the rails in ``volts`` (T, R) V (never to be selected)."""
 
 
 @runtime_checkable

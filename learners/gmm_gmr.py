@@ -28,6 +28,7 @@ from scipy.spatial.distance import cdist
 
 from forcelfd.errors import ConfigError, DataError, FileFormatError
 from forcelfd.io import load_arrays, save_arrays
+from forcelfd.learner import Mixture
 from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.types import FORCE_DIM, POSE_DIM, DemonstrationSet, Trajectory
@@ -230,6 +231,17 @@ class GMMGMRLearner:
         mean, cov = reg.predict(t[:, None], return_cov=True)
         p, f = slice(0, POSE_DIM), slice(POSE_DIM, POSE_DIM + FORCE_DIM)
         return Trajectory(t, mean[:, p], mean[:, f], cov[:, p, p], cov[:, f, f], meta=self._meta())
+
+    def training_trials(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The trials as fitted (:class:`forcelfd.learner.TrialsView`): ``(t_s (T,), signal (T, 9))`` each,
+        resampled and, with ``align=dtw``, warped onto the reference trial."""
+        self._fitted()
+        return list(self.trials_)
+
+    def mixture(self) -> Mixture:
+        """The fitted components over ``[t, pose, force]`` (:class:`forcelfd.learner.MixtureView`)."""
+        reg = self._fitted()
+        return Mixture(reg.weights_, reg.means_, reg.covariances_)
 
     def _fitted(self) -> GMMRegressor:
         if not hasattr(self, "regressor_"):

@@ -115,6 +115,7 @@ class HebbianGraspLearner:
         self.strain_idx_: np.ndarray | None = None
         self.pvdf_idx_: np.ndarray | None = None
         self.n_receptors_: int | None = None
+        self.last_: dict[str, float] = dict.fromkeys(("S_p", "S_s", "S_a", "S_m"), 0.0)  # the last step()'s outputs
         self.reset_weights()
 
     # --- receptors ------------------------------------------------------------------------------

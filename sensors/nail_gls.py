@@ -23,7 +23,8 @@ Usage::
     m = src.measure("index", t_s, force_n, seed=1)      # -> ForceMeasurement at 30 fps
     src.save(run_dir / "data")                          # per-finger gls_estimator files
 
-A real camera and force sensor take the simulator's place through :mod:`sensors.nail_recording`:
+A real camera and force sensor take the simulator's place through :mod:`sensors.nail_recording`
+(its command line: :mod:`sensors.nail_cli`):
 ``calibrate_recorded(sessions, finger)`` fits the same pipeline and GLS model on recorded video
 and force-log sessions, and ``estimate_frames(finger, frames, t_s)`` turns new frames into force.
 A camera close to the nail usually sees the finger reach in from one image edge: set
@@ -47,13 +48,12 @@ from forcelfd.registry import register
 from forcelfd.sources import ForceMeasurement
 from forcelfd.types import as_array
 from sensors.gls import GLSForceEstimator
+from sensors.gls_metrics import AXES, force_metrics, pad_axes
 from sensors.nail_camera import (FingerModel, Illumination, SensorModel, asymmetric_lag, exposure_average,
                                  finger_seed, frame_times, make_finger, pose_track, render_frames)
 from sensors.nail_pipeline import NailPipeline, check_frames
 
 __all__ = ["NailGLSSource", "NotCalibratedError", "calibration_trajectory", "force_metrics"]
-
-AXES = ("normal", "shear_x", "shear_y")
 
 
 class NotCalibratedError(ForcelfdError, RuntimeError):
@@ -98,43 +98,6 @@ def _force_controller(t_s: np.ndarray, command_n: np.ndarray, tau_s: float, erro
         err = lfilter([1.0], [1, -a], rng.standard_normal(command_n.shape), axis=0)
         out = out + error_n * err / np.sqrt(1.0 / (1 - a ** 2))
     out[:, 0] = np.maximum(out[:, 0], 0.0)
-    return out
-
-
-def force_metrics(true_n: np.ndarray, est_n: np.ndarray, valid: np.ndarray | None = None) -> dict:
-    """RMS error (N), error as % of each axis' range, per axis and overall, over valid frames.
-
-    Forces are ``(n, 3)`` (normal, shear x, shear y) or ``(n, 1)`` (normal only: the shear keys
-    are None and ``rms_n`` is the normal RMS).
-    """
-    true_n, est_n = np.asarray(true_n, float), np.asarray(est_n, float)
-    ok = np.all(np.isfinite(est_n), axis=1) if valid is None else np.asarray(valid, bool)
-    if not np.any(ok):
-        return {"rms_n": None, "n_frames": 0}
-    d = true_n.shape[1]
-    true_n, est_n = _pad_axes(true_n, 0.0), _pad_axes(est_n, 0.0)
-    err = est_n[ok] - true_n[ok]
-    rms = np.sqrt(np.mean(err ** 2, axis=0))
-    span = np.ptp(true_n[ok], axis=0)
-    out = {"rms_n": float(np.sqrt(np.mean(err ** 2))), "n_frames": int(ok.sum()),
-           "n_invalid": int((~ok).sum())}
-    for j, ax in enumerate(AXES):
-        out[f"rms_{ax}_n"] = float(rms[j]) if j < d else None
-        out[f"range_{ax}_n"] = float(span[j]) if j < d else None
-        out[f"rms_{ax}_pct_range"] = float(100 * rms[j] / span[j]) if j < d and span[j] > 0 else None
-    if d < len(AXES):
-        out["rms_n"] = out["rms_normal_n"]
-    out["rms_pct_range"] = float(100 * out["rms_n"] / max(span[0], 1e-12))
-    return out
-
-
-def _pad_axes(force_n: np.ndarray, fill: float) -> np.ndarray:
-    """Forces ``(n, d)`` as ``(n, 3)``: missing shear columns (a normal-only model) set to ``fill``."""
-    force_n = np.asarray(force_n, dtype=float)
-    if force_n.shape[1] == len(AXES):
-        return force_n.copy()
-    out = np.full((force_n.shape[0], len(AXES)), fill)
-    out[:, :force_n.shape[1]] = force_n
     return out
 
 
@@ -471,8 +434,8 @@ class NailGLSSource:
         self.pipelines_[name], self.estimators_[name] = pipe, est
         self.fingers_.pop(name, None)
         self.recorded_[name] = {"sessions": names, "validate_session": names[held_at], "axes": m["axes"]}
-        self.calibration_[name] = {"t_s": held["t_s"], "true_n": _pad_axes(held["label_n"], np.nan),
-                                   "estimated_n": _pad_axes(est_val, np.nan), "valid": held["valid"],
+        self.calibration_[name] = {"t_s": held["t_s"], "true_n": pad_axes(held["label_n"], np.nan),
+                                   "estimated_n": pad_axes(est_val, np.nan), "valid": held["valid"],
                                    "frame": held["frames"][len(held["t_s"]) // 2]}
         per_finger = {k: v for k, v in self.report_.get("fingers", {}).items() if k in self.estimators_}
         per_finger[name] = m
@@ -509,7 +472,7 @@ class NailGLSSource:
     def _estimate(self, finger: str, frames: np.ndarray, t_s: np.ndarray) -> ForceMeasurement:
         res = self.pipelines_[finger].transform(frames)
         est, cov = self.estimators_[finger].predict(res.h, return_cov=True, t_s=t_s)
-        est, cov = _pad_axes(est, 0.0), _pad_cov(cov)
+        est, cov = pad_axes(est, 0.0), _pad_cov(cov)
         est[~res.valid] = np.nan
         cov[~res.valid] = np.nan
         return ForceMeasurement(t_s=t_s, force_n=est, valid=res.valid, reason=res.reason, force_cov=cov)

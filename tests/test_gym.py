@@ -169,7 +169,7 @@ def test_bad_arguments_fail_clearly(short_env):
         fgym.CupGraspEnv(mass=0.2)
     with pytest.raises(ConfigError, match="render_mode='human'"):
         fgym.CupGraspEnv(render_mode="human")
-    with pytest.raises(ConfigError, match="sensor must be a tactile sensor"):
+    with pytest.raises(ConfigError, match=r"sensor: plugin sensors\.flexiforce\.\w+ lacks .*n_receptors"):
         fgym.CupGraspEnv(overrides=["sensor=flexiforce"])
     with pytest.raises(DataError, match="unknown option 'speed'"):
         short_env.reset(options={"speed": 2})

@@ -9,6 +9,7 @@
 # Every policy runs the combined experiment's episode: its parameters (conf/experiment/combined.yaml) apply.
 defaults:
   - combined                          # the combined experiment's settings (same folder)
+  - override /sensor: nail_gls_quick  # a cheaper demonstration than combined's (conf/sensor/nail_gls_quick.yaml)
   - override /hydra/launcher: joblib2  # joblib, two workers (conf/hydra/launcher/joblib2.yaml)
 
 hydra:
@@ -23,12 +24,6 @@ hydra:
   callbacks:
     compare_summary:
       _target_: forcelfd.experiments.compare.SummaryCallback
-
-# a cheaper demonstration than combined's (the nail camera's own reduced run, see conf/sensor/nail_gls.yaml)
-sensor:
-  image_size_px: 48
-  calib_duration_s: 8.0
-  oracle: false
 
 # the sweep judges single ticks against the grip-force limit: the fingertip reading is the tick's mean over its
 # physics steps, not the last step's contact impulse alone (robots/panda.py, "Sensing")

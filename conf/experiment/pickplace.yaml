@@ -2,31 +2,13 @@
 # Lin et al. end to end: calibrate the nail camera, three demonstrations, GMM/GMR, the Panda picks and
 # places the cup.    python -m forcelfd +experiment=pickplace
 defaults:
+  - /experiment_params/pickplace@experiment   # the parameters (conf/experiment_params/pickplace.yaml)
   - override /sensor: nail_gls
   - override /learner: gmm_gmr
   - override /robot: panda
 
 experiment:
   name: pickplace
-  n_demos: 3                  # demonstrated trials (the paper: 3)
-  n_cameras: 2                # cameras tracking the fingertips (the paper: 2 on circular rails)
-  camera_position_sd_m: 0.001 # m, fingertip tracking noise per camera
-  camera_angle_sd_rad: 0.01   # rad, orientation tracking noise per camera
-  flexiforce:                 # thin-film sensors on the cup, read alongside (fig. 7-8); {} = none
-    name: flexiforce
-  approach_s: 1.5             # s, robot start -> first trajectory pose, fingers open
-  contact_force_n: 0.25       # N, desired grip above which the grip is force-controlled
-  release_clearance_m: 0.02  # m, finger gap from the cup on release
-  tare_s: 0.3                 # s, fingers free at the start of each recording: that estimate is the zero
-  settle_s: 0.5               # s, after the trajectory, before judging the place
-  frame_yaw_rad: 0.0          # rad, demonstrator frame about the vertical in the robot's world
-  lift_fraction: 0.5          # 'lifted' once the cup rose this share of the demonstrated lift
-  place_tolerance_m: 0.02     # m, 'placed' within this distance of the demonstrated place
-  figures: true
-  demonstrator:               # the simulated human (forcelfd/experiments/demonstrator.py)
-    margin_mean: 0.25         # grip safety margin over the slip limit (humans: 10-40 %)
-    lift_height_m: 0.10       # m
-    transport_m: 0.15         # m, sideways carry
 
 task:
   water:

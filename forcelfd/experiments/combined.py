@@ -8,7 +8,7 @@ adaptation on top, while the robot carries the cup and water is poured in.
    fingertip (``tactile``) and the camera (``vision``) until the strain-vision weights of the
    Hebbian networks (``grasp_learner``) converge.
 3. **Execute**: the GMR trajectory on the robot with the hold extension of
-   :mod:`forcelfd.experiments._episode`: at the top of the carry the gripper holds the cup until
+   :mod:`forcelfd.experiments.episode`: at the top of the carry the gripper holds the cup until
    ``task.duration_s`` after lift-off while the robot pours ``task.water`` in (``task.water.start_s``
    after lift-off). The grip is the demonstrated force times a gain ``>= 1`` that the networks adapt
    while the cup is carried (after learning: ``v = m = 0``, touch alone), frozen for place and release.
@@ -40,18 +40,20 @@ import numpy as np
 
 from forcelfd import registry
 from forcelfd.errors import ConfigError
-from forcelfd.experiments._episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
-                                           FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
-                                           held_and_placed, run_episode)
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, learn_from_trial, min_force_curve
-from forcelfd.experiments.pickplace import _gmr_force_rms
+from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
+                                          FixedGrip, GripPolicy, HebbianGrip, episode_metrics, held_and_placed,
+                                          run_episode)
+from forcelfd.experiments.pickplace import calibration_metrics, demo_metrics, learning_metrics
 from forcelfd.io import save_arrays
+from forcelfd.learner import DemonstrationLearner, GripLearner, TrialsView
 from forcelfd.params import param
 from forcelfd.registry import register
+from forcelfd.robot import Robot
 from forcelfd.runner import RunContext
-from forcelfd.sources import ForceSource
+from forcelfd.sources import ForceSource, ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import TaskConfig
-from forcelfd.types import Trajectory
+from forcelfd.types import DemonstrationSet, Trajectory
 
 __all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
 
@@ -66,12 +68,12 @@ BASELINE_KEYS = ("success", "lifted", "placed", "dropped", "slip_mm", "hold_forc
 class Plugins:
     """The plugins of a combined run, built by name from the config."""
 
-    robot: Any
-    demo_sensor: Any
-    demo_learner: Any
-    tactile: Any
-    camera: Any
-    grasp_learner: Any
+    robot: Robot
+    demo_sensor: ForceSource
+    demo_learner: DemonstrationLearner
+    tactile: ReceptorArray
+    camera: VisionSensor
+    grasp_learner: GripLearner
 
 
 @register("experiment", "combined")
@@ -112,15 +114,15 @@ class CombinedExperiment:
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
         pl = self.build_plugins(ctx)
-        plan = self.plan(task)
+        plan = self.plan(task, pl.robot)
         metrics: dict[str, Any] = {}
         with pl.robot:
             t0 = time.perf_counter()
-            traj, demo_metrics, demos = self.demonstrate(ctx, task, pl)
-            metrics.update(demo_metrics)
+            traj, demo_m, demos = self.demonstrate(ctx, task, pl)
+            metrics.update(demo_m)
             metrics["demonstrate_wall_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            trials, nodes = self.cw_._learn(ctx, pl.robot, pl.tactile, pl.camera, pl.grasp_learner, dry(task))
+            trials, nodes = self.learn_grasp(ctx, task, pl)
             metrics["learn_wall_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             seed = ctx.stream_seed("robot")
@@ -138,61 +140,56 @@ class CombinedExperiment:
             metrics["execute_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics["success"] and metrics.get("trials_to_converge") is not None
                                   and metrics["trials_to_converge"] <= 5)
-        ctx.save("trajectory_demo_frame", traj)
         ctx.save("trajectory_robot_frame", rtraj)
         for name, rec in episodes.items():
             save_arrays(ctx.path("data", f"episode_{name}.npz"), "combined_episode", rec.arrays,
                         {"policy": name, "hold_end": rec.hold_end, "n_approach": rec.n_approach,
                          "liftoff_t_s": rec.liftoff_t_s})
         if self.figures:
-            self._figures(ctx, task, demos, pl.demo_learner, traj, episodes)
+            self._figures(ctx, task, pl, traj, episodes, plan)
         return metrics
 
     # ------------------------------------------------------------------ stages (shared with compare)
-    def plan(self, task: TaskConfig) -> EpisodePlan:
-        """The episode plan: pickplace's execution settings, the hold of ``task.duration_s``, the force cap
-        (call :meth:`build_plugins` first: the cap is a fraction of the robot's limit)."""
-        return EpisodePlan.of(self.pp_, self.cw_, task, clock_ramp_s=self.clock_ramp_s,
-                              force_cap_n=self.force_cap_fraction * self.plan_limit_)
+    def plan(self, task: TaskConfig, robot: Robot) -> EpisodePlan:
+        """The episode plan: pickplace's execution settings, a hold of ``task.duration_s`` (at most
+        cup_water's ``hold_settle_s`` of waiting before the lift), commands capped at ``force_cap_fraction``
+        of the robot's grip-force limit."""
+        pp = self.pp_
+        return EpisodePlan(pp.approach_s, pp.contact_force_n, pp.release_clearance_m, pp.settle_s, task.duration_s,
+                           self.clock_ramp_s, self.force_cap_fraction * float(robot.grip_force_limit_n),
+                           self.cw_.hold_settle_s)
 
     def build_plugins(self, ctx: RunContext) -> Plugins:
         """The robot (``robot`` group), the demonstration's force source and learner, the fingertip,
-        the camera and the Hebbian learner, each built by name from its config node."""
-        demo_sensor = ctx.build("sensor", self.demo_sensor, path="experiment.demo_sensor")
-        if not isinstance(demo_sensor, ForceSource):
-            raise ConfigError(f"experiment.demo_sensor: {type(demo_sensor).__name__} is not a force source (it "
-                              f"needs calibrate() and measure()), e.g. name: nail_gls")
+        the camera and the Hebbian learner, each built by name from its config node and checked against
+        its protocol before any stage runs."""
+        demo = self.pp_.build_plugins(ctx, source_node=self.demo_sensor, source_key="experiment.demo_sensor",
+                                      flex=False, needed_by="combined")
         tactile = ctx.build("sensor", self.tactile, path="experiment.tactile")
         camera = ctx.build("sensor", self.vision, path="experiment.vision")
         grasp_learner = ctx.build("learner", self.grasp_learner, path="experiment.grasp_learner")
-        try:
-            check_plugins(tactile, camera, grasp_learner)
-        except ConfigError as exc:
-            raise ConfigError(f"combined: experiment.tactile, experiment.vision and experiment.grasp_learner are "
-                              f"cup_water's sensor, camera and learner; {exc}") from exc
-        demo_learner = ctx.build("learner")
-        if not (hasattr(demo_learner, "fit") and hasattr(demo_learner, "generate")):
-            raise ConfigError(f"learner: {type(demo_learner).__name__} cannot learn a trajectory from "
-                              f"demonstrations (fit, generate); combined needs one, e.g. learner=gmm_gmr")
-        robot = ctx.build("robot")
-        self.plan_limit_ = float(getattr(robot, "grip_force_limit_n", 20.0))
-        return Plugins(robot, demo_sensor, demo_learner, tactile, camera, grasp_learner)
+        check_plugins(tactile, camera, grasp_learner, keys=("experiment.tactile", "experiment.vision",
+                                                            "experiment.grasp_learner"), needed_by="combined")
+        return Plugins(demo.robot, demo.source, demo.learner, tactile, camera, grasp_learner)
 
-    def demonstrate(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[Trajectory, dict, Any]:
-        """Calibrate, demonstrate the empty cup and fit the trajectory (pickplace's stages).
+    def demonstrate(self, ctx: RunContext, task: TaskConfig, pl: Plugins
+                    ) -> tuple[Trajectory, dict, DemonstrationSet]:
+        """Calibrate, demonstrate the empty cup and learn the trajectory (pickplace's stages).
 
         Returns the trajectory (demonstrator's frame), its metrics and the demonstrations.
         """
-        report = self.pp_._calibrate(ctx, pl.demo_sensor, None)
-        demos, _ = self.pp_._demonstrate(ctx, dry(task), pl.demo_sensor, None)
-        pl.demo_learner.fit(demos)
-        traj = pl.demo_learner.generate()
-        metrics = {"gls_rms_n": report.get("rms_n"), **self.pp_._demo_metrics(demos),
-                   "gmr_force_rms_n": _gmr_force_rms(traj, demos, "force_n"),
-                   "n_components": (traj.meta or {}).get("n_components")}
+        report = self.pp_.calibrate(ctx, pl.demo_sensor, None)
+        demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None)
+        traj = self.pp_.learn(ctx, pl.demo_learner, demos)
+        metrics = {**calibration_metrics(report), **demo_metrics(demos), **learning_metrics(traj, demos)}
         return traj, metrics, demos
 
-    def robot_trajectory(self, robot: Any, task: TaskConfig, seed: int, traj: Trajectory
+    def learn_grasp(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[list[TrialRecord], ReceptorNodes]:
+        """cup_water's learning lifts on the empty cup until the Hebbian networks converge."""
+        return self.cw_.learn(pl.robot, pl.tactile, pl.camera, pl.grasp_learner, dry(task),
+                              ctx.stream_seed("learning"), ctx.progress)
+
+    def robot_trajectory(self, robot: Robot, task: TaskConfig, seed: int, traj: Trajectory
                          ) -> tuple[Trajectory, np.ndarray]:
         """``traj`` in the robot's frame for the cup of ``robot.reset(task, seed)``, and the cup's pose (6,).
 
@@ -204,7 +201,7 @@ class CombinedExperiment:
         rtraj = self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float), above_first=True)
         return rtraj, np.asarray(obs.object_pose, dtype=float)
 
-    def make_policy(self, name: str, pl: Plugins, nodes: Any) -> GripPolicy:
+    def make_policy(self, name: str, pl: Plugins, nodes: ReceptorNodes | None) -> GripPolicy:
         """A fresh grip policy ``name``; the Hebbian ones get their own copy of the learned networks."""
         if name == "fixed":
             return FixedGrip(self.fixed_grip_n)
@@ -218,15 +215,17 @@ class CombinedExperiment:
 
     def judge(self, rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup0: np.ndarray, pl: Plugins,
               policy: GripPolicy, trials: list[TrialRecord] | None) -> dict[str, Any]:
-        """An episode's metrics and its success (:func:`forcelfd.experiments._episode.held_and_placed`)."""
-        learner = getattr(policy, "learner", None)
-        m = episode_metrics(rec, task, rtraj, cup0, pickplace=self.pp_, cup_water=self.cw_,
-                            grip_force_limit_n=self.plan_limit_, learner=learner,
-                            trials=trials if learner is not None else None)
+        """An episode's metrics (pickplace's judge of the execution, cup_water's hold metrics of the carry,
+        :func:`forcelfd.experiments.episode.episode_metrics`) and its success (``held_and_placed``)."""
+        learner = policy.learner if isinstance(policy, HebbianGrip) else None
+        limit = float(pl.robot.grip_force_limit_n)
+        placing = self.pp_.judge(rec.execution_log(), cup0, rtraj, limit)
+        held = self.cw_.hold_metrics(task, learner, trials or [], rec.carry())
+        m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)
         return m
 
-    def replay_learning(self, pl: Plugins, trials: list[TrialRecord]) -> Any:
+    def replay_learning(self, pl: Plugins, trials: list[TrialRecord]) -> ReceptorNodes:
         """The Hebbian learner and receptor nodes of recorded learning trials (as the run that recorded them)."""
         nodes = None
         for rec in trials:
@@ -234,15 +233,14 @@ class CombinedExperiment:
         return nodes
 
     # ------------------------------------------------------------------ figures
-    def _figures(self, ctx: RunContext, task: TaskConfig, demos: Any, demo_learner: Any, traj: Trajectory,
-                 episodes: dict[str, EpisodeRecord]) -> None:
+    def _figures(self, ctx: RunContext, task: TaskConfig, pl: Plugins, traj: Trajectory,
+                 episodes: dict[str, EpisodeRecord], plan: EpisodePlan) -> None:
         from forcelfd.plots import compare as cplots
         from forcelfd.plots import gmm as gplots
         from forcelfd.plots import pickplace as pplots
 
-        trials = getattr(demo_learner, "trials_", None)
-        if trials is not None:
-            ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
+        if isinstance(pl.demo_learner, TrialsView):
+            ctx.save_figure(gplots.gmr_figure(pl.demo_learner.training_trials(), traj), "fig11_gmr")
         ctx.save_figure(pplots.execution_figure(episodes["combined"].execution_log()), "fig12_robot_execution")
         curves = {name: (rec["t_s"], rec["grip_n"]) for name, rec in episodes.items()}
         rec = episodes["combined"]
@@ -253,7 +251,7 @@ class CombinedExperiment:
         min_force = min_force_curve(rec, task)
         ctx.save_figure(cplots.episode_grip_figure(curves, (rec["t_s"], rec["nominal_grip_n"]),
                                                    (rec["t_s"], min_force), pour,
-                                                   self.plan_limit_ * self.force_cap_fraction),
+                                                   plan.force_cap_n),
                         "fig_combined_grip")
 
 

@@ -1,7 +1,7 @@
 """The ``compare`` experiment: the grip policies side by side over conditions and seeds.
 
 One run is one job of a Hydra multirun: one grip policy (``experiment.policy``: ``fixed``, ``lfd``,
-``hebbian``, ``combined``, see :mod:`forcelfd.experiments._episode`) under one condition
+``hebbian``, ``combined``, see :mod:`forcelfd.experiments.episode`) under one condition
 (``experiment.condition``: a named set of task overrides from ``experiment.conditions``, or
 ``random``: cup mass, friction and water drawn from ``experiment.random`` with the run's seed) with
 one seed. Every policy runs the ``combined`` experiment's episode (same demonstration, same learned
@@ -46,7 +46,7 @@ from hydra.experimental.callback import Callback
 
 from forcelfd import io
 from forcelfd.errors import ConfigError
-from forcelfd.experiments._episode import POLICIES, run_episode
+from forcelfd.experiments.episode import POLICIES, run_episode
 from forcelfd.experiments.combined import CombinedExperiment, Plugins
 from forcelfd.experiments.cup_water import TrialRecord, dry
 from forcelfd.io import load_arrays, save_arrays, write_json
@@ -119,7 +119,7 @@ class CompareExperiment(CombinedExperiment):
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = self.condition_task(ctx)
         pl = self.build_plugins(ctx)
-        plan = self.plan(task)
+        plan = self.plan(task, pl.robot)
         metrics: dict[str, Any] = {"policy": self.policy, "condition": self.condition, **_task_metrics(task)}
         with pl.robot:
             t0 = time.perf_counter()
@@ -180,7 +180,7 @@ class CompareExperiment(CombinedExperiment):
     def cached_learning(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> list[TrialRecord]:
         """The recorded Hebbian learning trials (the empty cup), from the cache when there."""
         def compute(path: Path | None) -> list[TrialRecord]:
-            trials, _ = self.cw_._learn(ctx, pl.robot, pl.tactile, pl.camera, pl.grasp_learner, dry(task))
+            trials, _ = self.learn_grasp(ctx, task, pl)
             if path is not None:
                 arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()
                           if key in _LEARNING_KEYS}

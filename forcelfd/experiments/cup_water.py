@@ -24,9 +24,15 @@
 
 Plugins come from the registry: ``ctx.build("robot")``, ``ctx.build("sensor")`` (the tactile
 sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor) and
-``ctx.build("learner")``. A backend may offer ``grasp_pose()`` (else the grasp is at the object's
-centre) and ``true_contacts`` (the physical contact state without its force-sensor noise, which is
-what the soft fingertip feels; else the observation's contacts are used).
+``ctx.build("learner")``, all built and checked against their protocols before the first stage
+(:class:`forcelfd.robot.Robot`, :class:`forcelfd.sources.ReceptorArray`,
+:class:`forcelfd.sources.VisionSensor`, :class:`forcelfd.learner.GripLearner`). The fingertip feels
+:meth:`forcelfd.robot.Robot.felt_contacts` (the physical contact state, without the force sensor's noise).
+
+Public stages, shared with ``combined``, ``compare`` and the Gymnasium environment:
+:meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
+learning), :meth:`~CupWaterExperiment.hold_metrics`; one trial's pieces :meth:`~CupWaterExperiment.start_trial`,
+:meth:`~CupWaterExperiment.plan_tick` and :meth:`~CupWaterExperiment.sense_tick`.
 
 Metrics (DESIGN section 6): ``trials_to_converge``, ``hold_force_n`` (mean grip force over
 ``force_window_s`` before the pour), ``min_hold_force_n`` (m·g/(2μ)), ``hold_force_after_water_n``
@@ -56,27 +62,26 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
+from forcelfd.contracts import require
 from forcelfd.errors import ConfigError
 from forcelfd.io import save_arrays
+from forcelfd.learner import GripLearner
 from forcelfd.params import param, to_plain
 from forcelfd.registry import register
-from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.runner import RunContext
-from forcelfd.sources import TactileSensor, VisionSensor
+from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "read_vision", "grasp_pose",
-           "sensed_contacts", "hold_row", "min_force_curve"]
+__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "check_robot",
+           "read_vision", "hold_row", "hold_forces", "min_force_curve"]
 
 log = logging.getLogger("forcelfd")
-
-DOWN_RPY = (math.pi, 0.0, 0.0)
-_LEARNER_API = ("select_receptors", "partial_fit", "start_hold", "step", "grip_force")
-_TACTILE_API = ("fit_nodes", "is_strain")
 
 
 @dataclasses.dataclass
@@ -147,11 +152,13 @@ class CupWaterExperiment:
         tactile = ctx.build("sensor")
         camera = _build_camera(ctx, self.vision)
         learner = ctx.build("learner")
+        check_robot(robot)
         check_plugins(tactile, camera, learner)
         with robot:
-            trials, nodes = self._learn(ctx, robot, tactile, camera, learner, learn_task)
-            hold = self._hold(ctx, robot, tactile, camera, learner, nodes, task)
-        metrics = self._metrics(task, learner, trials, hold)
+            trials, nodes = self.learn(robot, tactile, camera, learner, learn_task, ctx.stream_seed("learning"),
+                                       ctx.progress)
+            hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"))
+        metrics = self.hold_metrics(task, learner, trials, hold)
         self._save(ctx, tactile, learner, trials, hold, metrics)
         if self.figures:
             self._figures(ctx, tactile, learner, nodes, trials, hold, task)
@@ -159,12 +166,17 @@ class CupWaterExperiment:
 
     # --- learning -------------------------------------------------------------------------------
 
-    def _learn(self, ctx, robot, tactile, camera, learner, task: TaskConfig):
+    def learn(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, learner: GripLearner,
+              task: TaskConfig, seed: int, progress: Callable[..., Iterable] | None = None
+              ) -> tuple[list[TrialRecord], ReceptorNodes]:
+        """Learning lifts (section IV-B) on ``task`` (the empty cup) until ``learner`` converges, at most
+        ``max_trials``; trial ``k`` resets with ``seed + k``. Returns the recorded trials and the receptor
+        nodes fitted on the first (``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`)."""
         trials: list[TrialRecord] = []
         nodes = None
-        base_seed = ctx.stream_seed("learning")
-        for k in ctx.progress(range(self.max_trials), desc="learning trials", total=self.max_trials):
-            rec = self._trial(robot, tactile, camera, task, base_seed + k, learner=None)
+        ks = range(self.max_trials)
+        for k in (progress(ks, desc="learning trials", total=self.max_trials) if progress else ks):
+            rec = self.trial(robot, tactile, camera, task, seed + k, learner=None)
             nodes = learn_from_trial(tactile, learner, rec, nodes)
             trials.append(rec)
             log.info("learning trial %d: pick-up at %.3f N, weight change %.3g", k + 1,
@@ -180,7 +192,7 @@ class CupWaterExperiment:
         """Reset for a trial and bring the open hand to the grasp: the observation, the grasp and
         lift-top poses (6,) and the trial's state (``grip`` command in N, ``phase``, timers)."""
         obs = robot.reset(task, int(seed))
-        grasp = grasp_pose(robot, obs)
+        grasp = np.asarray(robot.grasp_pose(), dtype=np.float64)
         obs = self._approach(robot, obs, grasp)
         tactile.reset(int(seed))
         camera.reset(int(seed))
@@ -195,22 +207,24 @@ class CupWaterExperiment:
         """One tick of a trial: step with ``state["grip"]``, read the fingertip and the camera (noting the
         pick-up in ``state``); returns the observation, the contacts, the receptor volts and the row."""
         obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
-        contacts = sensed_contacts(robot, obs)
+        contacts = robot.felt_contacts(obs)
         volts = tactile.read(contacts)
         v = read_vision(camera, obs)
         if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
             state["t_pick"] = obs.t_s
         return obs, contacts, volts, hold_row(obs, contacts, volts, v, motor, state)
 
-    def _trial(self, robot, tactile, camera, task: TaskConfig, seed: int, learner=None, nodes=None) -> TrialRecord:
-        """A learning lift (``learner`` None) or the hold after learning, tick by tick."""
+    def trial(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, task: TaskConfig, seed: int,
+              learner: GripLearner | None = None, nodes: ReceptorNodes | None = None) -> TrialRecord:
+        """A learning lift (``learner`` None: the grip ramps regardless of the networks) or the hold after
+        learning (the networks drive the grip), tick by tick, on ``robot.reset(task, seed)``."""
         obs, grasp, top, state = self.start_trial(robot, tactile, camera, task, seed)
         rows: list[dict[str, Any]] = []
         dt = float(robot.control_dt_s)
-        hold_cap_n = float(getattr(robot, "grip_force_limit_n", math.inf))
+        hold_cap_n = float(robot.grip_force_limit_n)
         hold_end = None
         while True:
-            pose, motor = self._plan(state, grasp, top, obs, learner is not None, dt)
+            pose, motor = self.plan_tick(state, grasp, top, obs, learner is not None, dt)
             if pose is None:
                 break
             obs, contacts, volts, row = self.sense_tick(robot, tactile, camera, pose, motor, state)
@@ -234,9 +248,11 @@ class CupWaterExperiment:
                 break  # never lifted off: stop after as long as a hold would have taken
         return TrialRecord({k: np.array([r[k] for r in rows]) for k in rows[0]})
 
-    def _plan(self, state: dict, grasp: np.ndarray, top: np.ndarray, obs: RobotObservation, hold: bool,
-              dt: float) -> tuple[np.ndarray | None, float]:
-        """Pose and motor command of the next tick; updates ``state`` (phase, timers, learning ramp)."""
+    def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, obs: RobotObservation, hold: bool,
+                  dt: float) -> tuple[np.ndarray | None, float]:
+        """Pose (6,) and motor command (+1 while learning raises the grip, else 0) of the next tick, None as
+        the pose once a learning lift is over; updates ``state`` (phase, timers, the learning ramp's grip in N).
+        ``grasp``/``top``: the grasp and lift-top poses (6,); ``hold``: after learning; ``dt``: the tick (s)."""
         both = bool(obs.contacts) and all(c.in_contact for c in obs.contacts)
         if state["phase"] == 0:  # close with a light force until both fingertips settle on the cup
             state["touch_s"] = state["touch_s"] + dt if both else 0.0
@@ -286,41 +302,46 @@ class CupWaterExperiment:
 
     # --- hold after learning --------------------------------------------------------------------
 
-    def _hold(self, ctx, robot, tactile, camera, learner, nodes, task: TaskConfig) -> TrialRecord:
+    def hold(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, learner: GripLearner,
+             nodes: ReceptorNodes, task: TaskConfig, seed: int) -> TrialRecord:
+        """The hold after learning (section IV-C) on ``task`` with its water: the networks drive the grip."""
         learner.start_hold()
-        return self._trial(robot, tactile, camera, task, ctx.stream_seed("hold"), learner=learner, nodes=nodes)
+        return self.trial(robot, tactile, camera, task, seed, learner=learner, nodes=nodes)
 
     # --- metrics --------------------------------------------------------------------------------
 
-    def _metrics(self, task: TaskConfig, learner, trials: list[TrialRecord], hold: TrialRecord) -> dict[str, Any]:
+    def hold_metrics(self, task: TaskConfig, learner: GripLearner | None, trials: list[TrialRecord],
+                     hold: TrialRecord) -> dict[str, Any]:
+        """The metrics of the module doc for a hold record (``t_s``, ``grip_n``, ``grip_cmd_n``, ``slip_m_s``,
+        ``ee_z_m``, ``cup_z_m``, ``lifted``, ``both_contact``, ``S_p``, ``mass_kg``) and its ``success``; with
+        ``learner`` (after ``trials``) the learning metrics too (``trials_to_converge``, ...)."""
         t, grip = hold["t_s"], hold["grip_n"]
         i_lift = hold.liftoff_index
-        out: dict[str, Any] = {
-            "trials_to_converge": learner.trials_to_converge_,
-            "learning_trials": len(trials),
-            "pickup_force_n": [_pickup_force(r) for r in trials],
-            "selected_strain": [int(i) for i in learner.strain_idx_],
-            "selected_pvdf": [int(i) for i in learner.pvdf_idx_],
+        out: dict[str, Any] = {}
+        if learner is not None:
+            out.update(trials_to_converge=learner.trials_to_converge_, learning_trials=len(trials),
+                       pickup_force_n=[_pickup_force(r) for r in trials],
+                       selected_strain=[int(i) for i in learner.strain_idx_],
+                       selected_pvdf=[int(i) for i in learner.pvdf_idx_])
+        out.update({
             "min_hold_force_n": task.min_grip_force_n(with_water=False),
             "min_hold_force_after_water_n": task.min_grip_force_n(with_water=True),
-        }
+        })
         if i_lift is None:
             out.update(hold_force_n=None, hold_force_after_water_n=None, slip_mm=None, dropped=False,
                        lifted=False, slip_reaction_ms=None, slip_command_ms=None, slip_force_rise_ms=None,
                        slip_reaction_max_ms=None, success=False)
             return out
         t_hold = t - t[i_lift]
-        pour = task.water.start_s if task.water.mass_kg > 0 else t_hold[-1]
-        before = (t_hold >= pour - self.force_window_s) & (t_hold < pour)
-        after = t_hold >= t_hold[-1] - self.force_window_s
+        hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
         gap = hold["ee_z_m"] - hold["cup_z_m"]
         slide = np.abs(gap[i_lift:] - gap[i_lift])
         dropped = bool(slide.max() > self.drop_m or not hold["both_contact"][-1])
         react = self._slip_reactions(hold, t_hold, task)
         out.update(
             lifted=True,
-            hold_force_n=float(grip[before].mean()) if before.any() else None,
-            hold_force_after_water_n=float(grip[after].mean()),
+            hold_force_n=hold_n,
+            hold_force_after_water_n=after_n,
             slip_mm=float(slide.max() * 1e3),
             dropped=dropped,
             **react,
@@ -330,7 +351,7 @@ class CupWaterExperiment:
         out["hold_force_after_water_ratio"] = _ratio(out["hold_force_after_water_n"],
                                                     out["min_hold_force_after_water_n"])
         out["success"] = bool(  # the targets; the paper converged in five trials
-            out["trials_to_converge"] is not None and out["trials_to_converge"] <= 5 and not dropped
+            out.get("trials_to_converge") is not None and out["trials_to_converge"] <= 5 and not dropped
             and all(r is None or 1.0 <= r <= 1.3
                     for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
             and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))
@@ -375,7 +396,7 @@ class CupWaterExperiment:
         arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()}
         for k, h in enumerate(learner.history_):
             arrays.update({f"trial{k}.net.{key}": val for key, val in h.items()})
-        meta = {"receptors": list(tactile.receptor_names) if hasattr(tactile, "receptor_names") else [],
+        meta = {"receptors": list(tactile.receptor_names),
                 "selected_strain": metrics["selected_strain"], "selected_pvdf": metrics["selected_pvdf"]}
         save_arrays(ctx.path("data", "learning.npz"), "cup_water_learning", arrays, meta)
         save_arrays(ctx.path("data", "hold.npz"), "cup_water_hold", hold.arrays, meta)
@@ -417,9 +438,8 @@ def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
     """
     if nodes is None:
         nodes = tactile.fit_nodes(rec["volts"])
-        saturated = tactile.saturated(rec["volts"]) if hasattr(tactile, "saturated") else None
         learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
-                                 exclude=saturated)
+                                 exclude=tactile.saturated(rec["volts"]))
     learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
     return nodes
 
@@ -432,19 +452,21 @@ def _build_camera(ctx: RunContext, node: Any):
     return ctx.build("sensor", node)
 
 
-def check_plugins(tactile, camera, learner) -> None:
-    """Fail with a ConfigError naming the node unless the plugins can run the hold (tactile sensor with
-    receptor nodes, vision sensor, Hebbian grasp learner)."""
-    if not isinstance(tactile, TactileSensor) or not all(hasattr(tactile, a) for a in _TACTILE_API):
-        raise ConfigError(f"cup_water: sensor must be a tactile sensor with receptor nodes (e.g. sensor="
-                          f"soft_fingertip), got {type(tactile).__name__}")
-    if not isinstance(camera, VisionSensor):
-        raise ConfigError(f"cup_water: experiment.vision must be a vision sensor (e.g. name: vision), got "
-                          f"{type(camera).__name__}")
-    missing = [a for a in _LEARNER_API if not hasattr(learner, a)]
-    if missing:
-        raise ConfigError(f"cup_water: learner must be a Hebbian grasp learner (learner=hebbian); "
-                          f"{type(learner).__name__} lacks {', '.join(missing)}")
+def check_plugins(tactile: Any, camera: Any, learner: Any, *, keys: tuple[str, str, str] = (
+        "sensor", "experiment.vision", "learner"), needed_by: str = "cup_water") -> None:
+    """Fail with one ConfigError naming the config key, the plugin and what it lacks unless the plugins can
+    run the learning and the hold: a receptor array, a vision sensor and a grip learner (``keys``: their
+    config paths)."""
+    require(tactile, ReceptorArray, key=keys[0], needed_by=needed_by, example="name: soft_fingertip")
+    require(camera, VisionSensor, key=keys[1], needed_by=needed_by, example="name: vision")
+    require(learner, GripLearner, key=keys[2], needed_by=needed_by, example="name: hebbian")
+
+
+def check_robot(robot: Any, key: str = "robot") -> None:
+    """Fail with a ConfigError unless ``robot`` implements :class:`forcelfd.robot.Robot`."""
+    if not isinstance(robot, Robot):
+        raise ConfigError(f"{key}: plugin {type(robot).__module__}.{type(robot).__qualname__} is not a "
+                          f"forcelfd.robot.Robot (reset, step, close, grasp_pose, open_width_m), e.g. robot=panda")
 
 
 def read_vision(camera, obs: RobotObservation) -> int:
@@ -458,20 +480,6 @@ def read_vision(camera, obs: RobotObservation) -> int:
         raise ConfigError(f"experiment.vision: {type(camera).__name__}.read returned {v!r}; a vision sensor "
                           f"returns +1, 0 or -1")
     return int(v)
-
-
-def grasp_pose(robot, obs: RobotObservation) -> np.ndarray:
-    """The backend's grasp pose if it offers one, else the object's centre with the gripper pointing down."""
-    grasp = getattr(robot, "grasp_pose", None)
-    if callable(grasp):
-        return np.asarray(grasp(), dtype=np.float64)
-    return np.array([*obs.object_pose[:3], *DOWN_RPY])
-
-
-def sensed_contacts(robot, obs: RobotObservation):
-    """The physical contact state (without the backend's force-sensor noise) when the backend has it."""
-    true = getattr(robot, "true_contacts", None)
-    return true if true else obs.contacts
 
 
 def hold_row(obs: RobotObservation, contacts, volts: np.ndarray, vision: int, motor: float, state: dict) -> dict:
@@ -511,6 +519,16 @@ def _onsets(t_s: np.ndarray, fast: np.ndarray, quiet_s: float) -> np.ndarray:
         return idx
     gap = np.diff(t_s[idx], prepend=-np.inf)
     return idx[gap > quiet_s]
+
+
+def hold_forces(t_hold_s: np.ndarray, grip_n: np.ndarray, task: TaskConfig, window_s: float
+                ) -> tuple[float | None, float]:
+    """Mean grip force (N) over ``window_s`` before the pour (None if the hold ends first) and over the last
+    ``window_s`` of the hold; ``t_hold_s``: time since lift-off (s), ``grip_n``: the grip force then (N)."""
+    pour = task.water.start_s if task.water.mass_kg > 0 else t_hold_s[-1]
+    before = (t_hold_s >= pour - window_s) & (t_hold_s < pour)
+    after = t_hold_s >= t_hold_s[-1] - window_s
+    return (float(grip_n[before].mean()) if before.any() else None), float(grip_n[after].mean())
 
 
 def _ratio(value: float | None, reference: float) -> float | None:

@@ -14,6 +14,13 @@ Stages (figure 1 of the paper):
    runs on the robot (``panda``) with hybrid motion/force control: position control of the
    gripper, a 1-D force loop on the grip whenever the desired force asks for contact.
 5. **Report**: metrics, the paper's figures 5-12 and the data files.
+
+Every plugin is built and checked against its protocol before the first stage
+(:class:`forcelfd.sources.ForceSource`, :class:`forcelfd.learner.DemonstrationLearner`,
+:class:`forcelfd.robot.Robot`). The stages are public methods (:meth:`PickPlaceExperiment.calibrate`,
+:meth:`~PickPlaceExperiment.demonstrate`, :meth:`~PickPlaceExperiment.learn`,
+:meth:`~PickPlaceExperiment.execute`, :meth:`~PickPlaceExperiment.judge`) and functions
+(:func:`demo_metrics`, :func:`learning_metrics`) that ``combined`` and ``compare`` compose.
 """
 
 from __future__ import annotations
@@ -26,20 +33,53 @@ from typing import Any
 
 import numpy as np
 
+from forcelfd.contracts import require
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.experiments._episode import DemonstratedGrip, EpisodePlan, ExecutionLog, run_episode
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
+from forcelfd.experiments.episode import DemonstratedGrip, EpisodePlan, ExecutionLog, judge_execution, run_episode
 from forcelfd.experiments.frames import demo_to_robot
+from forcelfd.io import write_json
+from forcelfd.learner import DemonstrationLearner, MixtureView, SavableLearner, TrialsView
 from forcelfd.params import param
 from forcelfd.registry import register
-from forcelfd.io import write_json
+from forcelfd.robot import Robot
 from forcelfd.runner import RunContext, json_safe
-from forcelfd.sources import ForceMeasurement, ForceSource
+from forcelfd.sources import CalibrationView, ForceMeasurement, ForceSource, SavableSource
+from forcelfd.task import TaskConfig
 from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
 
 log = logging.getLogger("forcelfd")
 
-__all__ = ["PickPlaceExperiment", "build_demonstration", "ExecutionLog"]
+__all__ = ["PickPlaceExperiment", "DemoPlugins", "build_demonstration", "demo_metrics", "learning_metrics",
+           "learned_force_rms", "check_demo_plugins", "ExecutionLog"]
+
+
+@dataclasses.dataclass
+class DemoPlugins:
+    """The plugins of learning from demonstration, built by name from the config and checked.
+
+    ``source``: the demonstrator's force source; ``flex``: the thin-film sensors read alongside (None:
+    none); ``learner``: the demonstration learner; ``robot``: the backend that executes.
+    """
+
+    source: ForceSource
+    flex: ForceSource | None
+    learner: DemonstrationLearner
+    robot: Robot
+
+
+def check_demo_plugins(pl: DemoPlugins, *, keys: dict[str, str], needed_by: str) -> DemoPlugins:
+    """``pl`` if each plugin implements its protocol, else one ConfigError naming the config key (``keys``:
+    field -> config path), the plugin and the missing methods."""
+    require(pl.source, ForceSource, key=keys["source"], needed_by=needed_by, example="sensor=nail_gls")
+    if pl.flex is not None:
+        require(pl.flex, ForceSource, key=keys["flex"], needed_by=needed_by, example="name: flexiforce")
+    require(pl.learner, DemonstrationLearner, key=keys["learner"], needed_by=needed_by, example="learner=gmm_gmr")
+    if not isinstance(pl.robot, Robot):
+        raise ConfigError(f"{keys['robot']}: plugin {type(pl.robot).__module__}.{type(pl.robot).__qualname__} is "
+                          f"not a forcelfd.robot.Robot (reset, step, close, grasp_pose, open_width_m); {needed_by} "
+                          f"needs one, e.g. robot=panda")
+    return pl
 
 
 def build_demonstration(t_frames: np.ndarray, poses: np.ndarray, measured: list[ForceMeasurement],
@@ -92,40 +132,25 @@ class PickPlaceExperiment:
     # ------------------------------------------------------------------ stages
     def run(self, ctx: RunContext) -> dict:
         task = ctx.task()
-        source = ctx.build("sensor")
-        if not isinstance(source, ForceSource):
-            raise ConfigError(f"sensor: {ctx.cfg.sensor.name!r} is not a force source (it needs calibrate() and "
-                              f"measure()); pickplace needs one, e.g. sensor=nail_gls")
-        flex = ctx.build("sensor", self.flexiforce, path="experiment.flexiforce") if self.flexiforce else None
+        pl = self.build_plugins(ctx)
         metrics: dict[str, Any] = {}
         stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
-        for stage in stages:
-            getattr(stages, "set_postfix_str", lambda s: None)(stage)
-            t0 = time.perf_counter()
-            if stage == "calibrate":
-                report = self._calibrate(ctx, source, flex)
-                metrics["gls_rms_n"] = report.get("rms_n")
-                metrics["gls_rms_normal_n"] = report.get("rms_normal_n")
-                metrics["gls_rms_normal_pct_range"] = report.get("rms_normal_pct_range")
-                if report.get("rms_over_oracle") is not None:
-                    metrics["gls_rms_over_oracle"] = report["rms_over_oracle"]
-            elif stage == "demonstrate":
-                demos, views = self._demonstrate(ctx, task, source, flex)
-                metrics.update(self._demo_metrics(demos))
-            elif stage == "learn":
-                learner = ctx.build("learner")
-                learner.fit(demos)
-                traj = learner.generate()
-                ctx.save("trajectory_demo_frame", traj)
-                if hasattr(learner, "save"):
-                    learner.save(ctx.path("data", "learner.npz"))
-                metrics["gmr_force_rms_n"] = _gmr_force_rms(traj, demos, "force_n")
-                metrics["gmr_force_rms_vs_true_n"] = _gmr_force_rms(traj, demos, "true")
-                metrics["n_components"] = (traj.meta or {}).get("n_components")
-            else:
-                run_log, judged = self._execute(ctx, task, traj)
-                metrics.update(judged)
-            metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
+        with pl.robot:
+            for stage in stages:
+                getattr(stages, "set_postfix_str", lambda s: None)(stage)
+                t0 = time.perf_counter()
+                if stage == "calibrate":
+                    metrics.update(calibration_metrics(self.calibrate(ctx, pl.source, pl.flex)))
+                elif stage == "demonstrate":
+                    demos, views = self.demonstrate(ctx, task, pl.source, pl.flex)
+                    metrics.update(demo_metrics(demos))
+                elif stage == "learn":
+                    traj = self.learn(ctx, pl.learner, demos)
+                    metrics.update(learning_metrics(traj, demos))
+                else:
+                    run_log, judged = self.execute(ctx, task, pl.robot, traj)
+                    metrics.update(judged)
+                metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
                                   and not metrics.get("force_limit_hits"))
         if not metrics["success"]:
@@ -133,21 +158,41 @@ class PickPlaceExperiment:
             log.warning("pickplace: %s", metrics["message"])
         if self.figures:
             t0 = time.perf_counter()
-            self._figures(ctx, source, views, demos, learner, traj, run_log)
+            self._figures(ctx, pl.source, views, pl.learner, traj, run_log)
             metrics["figures_wall_s"] = time.perf_counter() - t0
         return metrics
 
-    def _calibrate(self, ctx: RunContext, source: Any, flex: Any) -> dict:
+    def build_plugins(self, ctx: RunContext, *, source_node: Any = None, source_key: str = "sensor",
+                      flex: bool = True, needed_by: str = "pickplace") -> DemoPlugins:
+        """The force source (``sensor`` group, or ``source_node`` at ``source_key``), the thin-film sensors
+        (``experiment.flexiforce``, when ``flex``), the learner and the robot, built and checked before any
+        stage runs (so a bad parameter or a missing method stops the run at once)."""
+        source = ctx.build("sensor", source_node, path=source_key)
+        flex_s = ctx.build("sensor", self.flexiforce, path="experiment.flexiforce") if flex and self.flexiforce \
+            else None
+        pl = DemoPlugins(source, flex_s, ctx.build("learner"), ctx.build("robot"))
+        return check_demo_plugins(pl, keys={"source": source_key, "flex": "experiment.flexiforce",
+                                            "learner": "learner", "robot": "robot"}, needed_by=needed_by)
+
+    def calibrate(self, ctx: RunContext, source: ForceSource, flex: ForceSource | None) -> dict:
+        """Calibrate the force source (and the thin-film sensors) per finger at the calibration station;
+        returns the source's JSON-safe report (``rms_n``, ...), also saved in the run's data folder."""
         seed = ctx.stream_seed("calibration")
         report = source.calibrate(fingers=FINGERS, seed=seed)
-        if hasattr(source, "save"):  # cache the fitted per-finger models in the run folder
+        if isinstance(source, SavableSource):  # cache the fitted per-finger models in the run folder
             source.save(ctx.path("data", "calibration", "models").parent)
         if flex is not None:
             flex.calibrate(fingers=FINGERS, seed=seed)
         write_json(ctx.path("data", "calibration_report.json"), json_safe(report))
         return report
 
-    def _demonstrate(self, ctx: RunContext, task, source: Any, flex: Any) -> tuple[DemonstrationSet, list[dict]]:
+    def demonstrate(self, ctx: RunContext, task: TaskConfig, source: ForceSource, flex: ForceSource | None
+                    ) -> tuple[DemonstrationSet, list[dict]]:
+        """``n_demos`` trials of the simulated human on ``task``, their forces measured by ``source``.
+
+        Returns the demonstrations (saved as ``data/demonstrations.npz``) and, per trial, what the figures
+        show: ``{"true": the performed trial, "nail": [ForceMeasurement per finger], "flex": ... or None}``.
+        """
         rng = ctx.rng("demonstrator")
         trials, views = [], []
         for i in ctx.progress(range(self.n_demos), desc="demonstrations", total=self.n_demos):
@@ -173,38 +218,35 @@ class PickPlaceExperiment:
         ctx.save("demonstrations", demos)
         return demos, views
 
-    @staticmethod
-    def _demo_metrics(demos: DemonstrationSet) -> dict:
-        est = np.concatenate([d.force_n[:, :, 0].ravel() for d in demos])
-        true = np.concatenate([d.extras["true_force_n"][:, :, 0].T.ravel() for d in demos])
-        out = {"demo_force_rms_n": float(np.sqrt(np.mean((est - true) ** 2))),
-               "demo_dropped_frames": int(sum(d.meta["dropped_frames"] for d in demos))}
-        if "flexiforce_n" in demos[0].extras:
-            flex = np.concatenate([d.extras["flexiforce_n"][:, :, 0].T.ravel() for d in demos])
-            out["flexiforce_rms_n"] = float(np.sqrt(np.mean((flex - true) ** 2)))
-        return out
+    def learn(self, ctx: RunContext, learner: DemonstrationLearner, demos: DemonstrationSet) -> Trajectory:
+        """Fit ``learner`` on ``demos`` and generate the desired trajectory (demonstrator's frame); both saved."""
+        learner.fit(demos)
+        traj = learner.generate()
+        ctx.save("trajectory_demo_frame", traj)
+        if isinstance(learner, SavableLearner):
+            learner.save(ctx.path("data", "learner.npz"))
+        return traj
 
     # ------------------------------------------------------------------ robot
-    def _execute(self, ctx: RunContext, task, traj: Trajectory) -> tuple[ExecutionLog, dict]:
-        """Map the trajectory into the robot's frame and run it with the demonstrated grip.
+    def execute(self, ctx: RunContext, task: TaskConfig, robot: Robot, traj: Trajectory
+                ) -> tuple[ExecutionLog, dict]:
+        """Map ``traj`` into the robot's frame and run it with the demonstrated grip; the log and its judging.
 
-        One execution path with ``combined`` and ``compare`` (:func:`forcelfd.experiments._episode.run_episode`):
+        One execution path with ``combined`` and ``compare`` (:func:`forcelfd.experiments.episode.run_episode`):
         an approach with the fingers open, then the trajectory on its own clock (no hold extension) with the
         grip force-controlled, with hysteresis, while the desired force asks for contact, the opening
         position-controlled otherwise, and the hand opening once the trajectory is over.
         """
-        robot = ctx.build("robot")
-        with robot:
-            seed = ctx.stream_seed("robot")
-            obs = robot.reset(task, seed)
-            rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float))
-            ctx.save("trajectory_robot_frame", rtraj)
-            cup0 = np.asarray(obs.object_pose, float)
-            plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
-                               hold_s=None, force_cap_n=math.inf)
-            rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
+        seed = ctx.stream_seed("robot")
+        obs = robot.reset(task, seed)
+        rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float))
+        ctx.save("trajectory_robot_frame", rtraj)
+        cup0 = np.asarray(obs.object_pose, float)
+        plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
+                           hold_s=None, force_cap_n=math.inf)
+        rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
         log_ = rec.execution_log()
-        return log_, self._judge(log_, cup0, rtraj, getattr(robot, "grip_force_limit_n", None))
+        return log_, self.judge(log_, cup0, rtraj, robot.grip_force_limit_n)
 
     def to_robot_frame(self, traj: Trajectory, grasp: np.ndarray, *, above_first: bool = False) -> Trajectory:
         """``traj`` (demonstrator's frame) mapped onto the robot's cup: the demonstrated grasp height lands
@@ -217,52 +259,33 @@ class PickPlaceExperiment:
         return demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
                              z_min_m=z_min)
 
-    def _judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, limit_n: float | None) -> dict:
-        """Lifted, placed and force-tracking metrics of one execution (``limit_n``: the robot's grip limit)."""
-        rise = run.cup_pose[:, 2] - cup0[2]
-        lifted = bool(rise.max() >= self.lift_fraction * self.demonstrator.lift_height_m)
-        last = run.cup_pose[-1]
-        place_err = float(np.linalg.norm(last[:2] - (cup0[:2] + _carry_xy(rtraj))))
-        upright = bool(np.hypot(last[3], last[4]) < 0.2)
-        on_table = bool(abs(last[2] - cup0[2]) < 0.01)
-        released = bool(not run.both_contact[-1])
-        placed = bool(lifted and place_err <= self.place_tolerance_m and upright and on_table and released)
-        held = run.both_contact & run.force_mode
-        err_true = run.true_grip_n[held] - run.desired_grip_n[held]
-        err_meas = run.measured_grip_n[held] - run.desired_grip_n[held]
-        peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
-        rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
-        return {
-            "lifted": lifted, "placed": placed, "place_error_m": place_err, "cup_rise_max_m": float(rise.max()),
-            "tracking_force_rms_n": rms,
-            "tracking_force_rms_sensor_n": float(np.sqrt(np.mean(err_meas**2))) if err_meas.size else None,
-            "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
-            "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
-            "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
-            "grip_force_limit_n": limit_n,
-        }
+    def judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, limit_n: float) -> dict:
+        """Lifted, placed and force-tracking metrics of one execution (``limit_n``: the robot's grip limit, N);
+        see :func:`forcelfd.experiments.episode.judge_execution`."""
+        return judge_execution(run, cup0, rtraj, lift_m=self.lift_fraction * self.demonstrator.lift_height_m,
+                               place_tolerance_m=self.place_tolerance_m, grip_force_limit_n=limit_n)
 
     # ------------------------------------------------------------------ figures
-    def _figures(self, ctx: RunContext, source: Any, views: list[dict], demos: DemonstrationSet, learner: Any,
+    def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict], learner: DemonstrationLearner,
                  traj: Trajectory, run: ExecutionLog) -> None:
         from forcelfd.plots import gmm as gplots
         from forcelfd.plots import nail as nplots
         from forcelfd.plots import pickplace as pplots
 
-        if hasattr(source, "segmentation_steps"):
+        if isinstance(source, CalibrationView) and source.calibration_:
             ctx.save_figure(nplots.segmentation_figure(source.segmentation_steps(FINGERS[0]),
                                                        title=f"{FINGERS[0]} finger"), "fig05_segmentation")
-        if getattr(source, "calibration_", None):
             ctx.save_figure(nplots.gls_validation_figure(source.calibration_), "fig06_gls_validation")
         v = views[0]
         truth = {f: (v["true"].t_s, v["true"].force_n[k]) for k, f in enumerate(FINGERS)}
         nail = dict(zip(FINGERS, v["nail"]))
         flex = dict(zip(FINGERS, v["flex"])) if v["flex"] else None
         ctx.save_figure(nplots.nail_vs_flexiforce_figure(truth, nail, flex), "fig07_nail_vs_flexiforce")
-        reg = getattr(learner, "regressor_", None)
-        trials = getattr(learner, "trials_", None)
-        if reg is not None and trials is not None:
-            ctx.save_figure(gplots.gmm_figure(trials, reg.weights_, reg.means_, reg.covariances_), "fig09_10_gmm")
+        if isinstance(learner, TrialsView):
+            trials = learner.training_trials()
+            if isinstance(learner, MixtureView):
+                mix = learner.mixture()
+                ctx.save_figure(gplots.gmm_figure(trials, mix.weights, mix.means, mix.covariances), "fig09_10_gmm")
             ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
         ctx.save_figure(pplots.execution_figure(run), "fig12_robot_execution")
 
@@ -282,13 +305,34 @@ def _failure_message(m: dict, task) -> str:
             f"place, upright and released")
 
 
-def _carry_xy(rtraj: Trajectory) -> np.ndarray:
-    """Horizontal displacement (m) of the gripper between grasp (first force peak half-rise) and release."""
-    f = rtraj.force_n[:, 0]
-    on = np.flatnonzero(f >= 0.5 * f.max())
-    if on.size == 0:
-        return np.zeros(2)
-    return rtraj.pose[on[-1], :2] - rtraj.pose[on[0], :2]
+def calibration_metrics(report: dict) -> dict:
+    """The run's metrics of a force source's calibration report (``gls_rms_n``: held-out RMS, N, ...)."""
+    out = {"gls_rms_n": report.get("rms_n"), "gls_rms_normal_n": report.get("rms_normal_n"),
+           "gls_rms_normal_pct_range": report.get("rms_normal_pct_range")}
+    if report.get("rms_over_oracle") is not None:
+        out["gls_rms_over_oracle"] = report["rms_over_oracle"]
+    return out
+
+
+def demo_metrics(demos: DemonstrationSet) -> dict:
+    """Error of the demonstrations' estimated normal force against the true one (N), the frames dropped,
+    and the thin-film sensors' error when they were read."""
+    est = np.concatenate([d.force_n[:, :, 0].ravel() for d in demos])
+    true = np.concatenate([d.extras["true_force_n"][:, :, 0].T.ravel() for d in demos])
+    out = {"demo_force_rms_n": float(np.sqrt(np.mean((est - true) ** 2))),
+           "demo_dropped_frames": int(sum(d.meta["dropped_frames"] for d in demos))}
+    if "flexiforce_n" in demos[0].extras:
+        flex = np.concatenate([d.extras["flexiforce_n"][:, :, 0].T.ravel() for d in demos])
+        out["flexiforce_rms_n"] = float(np.sqrt(np.mean((flex - true) ** 2)))
+    return out
+
+
+def learning_metrics(traj: Trajectory, demos: DemonstrationSet) -> dict:
+    """``gmr_force_rms_n`` / ``gmr_force_rms_vs_true_n``: the learned mean force against the demonstrated
+    (estimated / true) one (N, :func:`learned_force_rms`); ``n_components`` where the learner reports it."""
+    return {"gmr_force_rms_n": learned_force_rms(traj, demos, "force_n"),
+            "gmr_force_rms_vs_true_n": learned_force_rms(traj, demos, "true"),
+            "n_components": (traj.meta or {}).get("n_components")}
 
 
 def _on_frames(m: ForceMeasurement, t_frames: np.ndarray) -> ForceMeasurement:
@@ -309,8 +353,8 @@ def _tared(m: ForceMeasurement, tare_s: float) -> ForceMeasurement:
     return dataclasses.replace(m, force_n=m.force_n - zero)
 
 
-def _gmr_force_rms(traj: Trajectory, demos: DemonstrationSet, which: str) -> float:
-    """RMS (N) of the GMR mean normal force against the mean over trials of the demonstrated one.
+def learned_force_rms(traj: Trajectory, demos: DemonstrationSet, which: str) -> float:
+    """RMS (N) of the learned mean normal force against the mean over trials of the demonstrated one.
 
     ``which="force_n"``: the force the learner saw (estimated, mean of the fingers); ``"true"``: the
     true force. Each trial is taken from its own start and resampled onto the GMR's time stamps.

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from forcelfd.errors import DataError
-from forcelfd.experiments._episode import CombinedGrip, EpisodePlan, GripPolicy, _Clock, run_episode
+from forcelfd.experiments.episode import CombinedGrip, EpisodePlan, GripPolicy, TrajectoryClock, run_episode
 from forcelfd.runner import RunFailed, run_experiment
 from forcelfd.types import Trajectory
 
@@ -49,8 +49,8 @@ def test_combined_survives_the_water_and_follows_the_demonstration(compose, tmp_
     ("experiment.baselines=[combined]", "experiment.baselines: unknown baseline 'combined'"),
     ("experiment.pickplace.n_demos=0", r"experiment\.pickplace\.n_demos"),
     ("+experiment.cup_water.max_trial=3", r"experiment\.cup_water\.max_trial: unknown parameter"),
-    ("experiment.demo_sensor={name: soft_fingertip}", "experiment.demo_sensor: SoftFingertip is not a force source"),
-    ("experiment.grasp_learner.name=gmm_gmr", "grasp_learner are cup_water's .* must be a Hebbian grasp learner"),
+    ("experiment.demo_sensor={name: soft_fingertip}", r"experiment\.demo_sensor: plugin sensors\.soft_fingertip\.SoftFingertip lacks calibrate\(\), measure\(\)"),
+    ("experiment.grasp_learner.name=gmm_gmr", r"experiment\.grasp_learner: plugin learners\.gmm_gmr\.GMMGMRLearner lacks .*select_receptors\(\)"),
     ("task.water.start_s=5.0", r"pour ends at start_s \+ duration_s = 6.5 s, past the end of the hold"),
 ])
 def test_bad_configuration_fails_early_naming_it(compose, tmp_path, override, message):
@@ -58,19 +58,33 @@ def test_bad_configuration_fails_early_naming_it(compose, tmp_path, override, me
         run(compose, tmp_path, override)
 
 
-def test_overlay_lists_every_parameter(compose):
+def test_overlay_lists_every_parameter_and_composes_its_parents(compose):
     import yaml
 
     from conftest import REPO
     from forcelfd import registry
+    from forcelfd.params import to_plain
+
+    def params(name):
+        return {p.name for p in registry.get("experiment", name).parameters()}
 
     conf = yaml.safe_load((REPO / "conf/experiment/combined.yaml").read_text())
     exp = dict(conf["experiment"])
     assert exp.pop("name") == "combined"
-    assert set(exp) == {p.name for p in registry.get("experiment", "combined").parameters()}
+    assert set(exp) == params("combined")
+    # pickplace's and cup_water's settings come by composition, not copies: the overlay restates none of them
+    assert exp["pickplace"] == {} and set(exp["cup_water"]) == {"force_window_s"}
+    assert "learner" not in conf  # no parameter of one learner on the learner group
     cfg = compose(["+experiment=combined"])
+    assert set(cfg.experiment.pickplace) == params("pickplace")
+    assert set(cfg.experiment.cup_water) == params("cup_water")
+    assert cfg.experiment.cup_water.force_window_s == 1.5 and cfg.experiment.cup_water.max_trials == 8
     assert cfg.experiment.demo_sensor.name == "nail_gls" and cfg.learner.name == "gmm_gmr"
+    assert cfg.learner.n_components == 6
     assert cfg.task.water.start_s + cfg.task.water.duration_s <= cfg.task.duration_s
+    # another demonstration learner replaces the group whole: no GMM parameter is left on it
+    other = compose(["+experiment=combined", "learner=hebbian"])
+    assert to_plain(other.learner) == to_plain(compose(["learner=hebbian"]).learner)
 
 
 # --- the episode machinery -----------------------------------------------------------------------
@@ -92,7 +106,7 @@ def _arc(t_end=4.0, top_s=2.0):
 
 def _clock_run(hold_s, liftoff_at, ramp_s=0.5, dt=0.01):
     traj = _arc()
-    clock = _Clock(traj, EpisodePlan(hold_s=hold_s, clock_ramp_s=ramp_s, settle_s=0.5), dt)
+    clock = TrajectoryClock(traj, EpisodePlan(hold_s=hold_s, clock_ramp_s=ramp_s, settle_s=0.5), dt)
     t, times, taus, poses = 0.0, [], [], []
     while not clock.done:
         pose, _ = clock.desired()

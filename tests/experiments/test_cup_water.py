@@ -116,7 +116,7 @@ def test_one_tick_contact_jitter_is_no_slip_onset():
 
 
 def test_needs_a_hebbian_learner_and_a_camera(compose, tmp_path):
-    with pytest.raises(RunFailed, match="learner must be a Hebbian grasp learner"):
+    with pytest.raises(RunFailed, match=r"learner: plugin learners\.gmm_gmr\.GMMGMRLearner lacks .*partial_fit\(\)"):
         run(compose, tmp_path, "learner=gmm_gmr")
     with pytest.raises(RunFailed, match=r"experiment\.vision: SoftFingertip cannot read a robot observation"):
         run(compose, tmp_path, "experiment.vision={name: soft_fingertip}")
@@ -129,9 +129,10 @@ def test_overlay_lists_every_parameter_with_its_default(compose):
     from forcelfd import registry
 
     conf = yaml.safe_load((REPO / "conf/experiment/cup_water.yaml").read_text())
-    assert conf["defaults"] == [{"override /sensor": "soft_fingertip"}, {"override /learner": "hebbian"}]
-    exp = dict(conf["experiment"])
-    assert exp.pop("name") == "cup_water"
+    assert conf["defaults"] == ["/experiment_params/cup_water@experiment", {"override /sensor": "soft_fingertip"},
+                                {"override /learner": "hebbian"}]
+    assert conf["experiment"] == {"name": "cup_water"}
+    exp = yaml.safe_load((REPO / "conf/experiment_params/cup_water.yaml").read_text())
     assert exp == {p.name: p.default for p in registry.get("experiment", "cup_water").parameters()}
     cfg = compose(["+experiment=cup_water"])
     assert cfg.sensor.name == "soft_fingertip" and cfg.learner.name == "hebbian"

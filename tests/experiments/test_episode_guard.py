@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from forcelfd.experiments._episode import _set_down
+from forcelfd.experiments.episode import set_down
 from forcelfd.task import ObjectConfig, TaskConfig
 
 
@@ -18,8 +18,8 @@ def _obs(z_m: float, pitch_rad: float = 0.0, lifted: bool = True) -> SimpleNames
 def test_a_cup_back_on_the_table_is_set_down_and_one_held_above_it_is_not():
     task = TaskConfig(object=ObjectConfig(radius_m=0.03, height_m=0.1))
     rest = 0.05
-    assert _set_down(_obs(rest, lifted=False), task, rest)
-    assert not _set_down(_obs(rest + 0.02), task, rest)
+    assert set_down(_obs(rest, lifted=False), task, rest)
+    assert not set_down(_obs(rest + 0.02), task, rest)
 
 
 def test_a_tilted_cup_lands_on_its_rim_while_its_centre_is_still_high():
@@ -27,5 +27,5 @@ def test_a_tilted_cup_lands_on_its_rim_while_its_centre_is_still_high():
     rest, tilt = 0.05, 0.15
     rim_on_table = 0.05 * math.cos(tilt) + 0.03 * math.sin(tilt)  # centre height with the rim at z = 0
     assert rim_on_table > rest + 0.002  # the backend still reports it lifted
-    assert _set_down(_obs(rim_on_table, pitch_rad=tilt), task, rest)
-    assert not _set_down(_obs(rim_on_table + 0.01, pitch_rad=tilt), task, rest)
+    assert set_down(_obs(rim_on_table, pitch_rad=tilt), task, rest)
+    assert not set_down(_obs(rim_on_table + 0.01, pitch_rad=tilt), task, rest)

@@ -284,7 +284,7 @@ def test_recording_cli_calibrates_a_finger_entering_from_an_edge(tmp_path):
 
     from forcelfd import registry
     from forcelfd.errors import ConfigError, FileFormatError
-    from sensors.nail_recording import main
+    from sensors.nail_cli import main
 
     assert registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "left"})._pipeline() \
         .finger_enters_from == "left"

@@ -15,8 +15,9 @@ from forcelfd import registry
 from forcelfd.errors import DataError, FileFormatError
 from sensors.nail_camera import exposure_average
 from sensors.nail_gls import NotCalibratedError
+from sensors.nail_cli import main
 from sensors.nail_recording import (EXAMPLE_SESSIONS, ForceLog, FrameRecording, RecordedSession, load_session,
-                                    main, make_example, read_camera, read_force_log, read_video, synchronise,
+                                    make_example, read_camera, read_force_log, read_video, synchronise,
                                     write_force_log, write_frame_times, write_video)
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nail_recording"

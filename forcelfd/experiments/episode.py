@@ -38,9 +38,13 @@ once they stop raising the grip (at most ``grasp_wait_s``); the other policies n
   freezes, so the grip follows the
   demonstrated profile, scaled, through the rest of the place and the release.
 
-The episode's record converts to the ``pickplace`` execution log (placing, tracking) and to the
-``cup_water`` trial record of the carry (hold forces, slip, drop, slip reaction), so both parents'
-metric definitions apply unchanged.
+The episode's record converts to the ``pickplace`` execution log (:class:`ExecutionLog`, judged by
+:func:`judge_execution`: lifted, placed, tracking) and to the ``cup_water`` trial record of the carry
+(hold forces, slip, drop, slip reaction: ``CupWaterExperiment.hold_metrics``), so both parents' metric
+definitions apply unchanged; :func:`episode_metrics` adds the episode's own (force-limit breaches, peak).
+
+Imports go one way: this module uses ``cup_water``'s trial record; ``pickplace``, ``combined`` and
+``compare`` use this module.
 """
 
 from __future__ import annotations
@@ -49,28 +53,24 @@ import dataclasses
 import itertools
 import math
 from collections.abc import Callable, Iterable
-from types import SimpleNamespace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from forcelfd.errors import DataError
-from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, sensed_contacts
-from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.experiments.cup_water import TrialRecord
+from forcelfd.learner import GripLearner
+from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
 from forcelfd.types import Trajectory
 
-if TYPE_CHECKING:  # pickplace executes through this module
-    from forcelfd.experiments.pickplace import PickPlaceExperiment
-
-__all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "FixedGrip", "DemonstratedGrip", "HebbianGrip",
-           "CombinedGrip", "POLICIES", "run_episode", "episode_metrics", "held_and_placed"]
+__all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
+           "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "run_episode", "set_down", "judge_execution",
+           "carry_xy", "episode_metrics", "held_and_placed"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
 """Names of the grip policies, in the order tables list them."""
-
-_NO_LEARNER = SimpleNamespace(trials_to_converge_=None, strain_idx_=(), pvdf_idx_=())
-_LEARNING_KEYS = ("trials_to_converge", "learning_trials", "pickup_force_n", "selected_strain", "selected_pvdf")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,14 +89,6 @@ class EpisodePlan:
     clock_ramp_s: float = 0.5
     force_cap_n: float = 18.0
     grasp_wait_s: float = 4.0
-
-    @classmethod
-    def of(cls, pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, task: TaskConfig, *,
-           clock_ramp_s: float, force_cap_n: float) -> EpisodePlan:
-        """The plan of ``pickplace``'s execution settings with a hold of ``task.duration_s`` (and
-        ``cup_water``'s longest wait before the lift, ``hold_settle_s``)."""
-        return cls(pickplace.approach_s, pickplace.contact_force_n, pickplace.release_clearance_m,
-                   pickplace.settle_s, task.duration_s, clock_ramp_s, force_cap_n, cup_water.hold_settle_s)
 
 
 # --- grip policies ------------------------------------------------------------------------------
@@ -161,8 +153,8 @@ class HebbianGrip(GripPolicy):
 
     name = "hebbian"
 
-    def __init__(self, learner: Any, nodes: Any, tactile: Any, start_force_n: float, touch_settle_s: float,
-                 dt_s: float) -> None:
+    def __init__(self, learner: GripLearner, nodes: ReceptorNodes, tactile: ReceptorArray, start_force_n: float,
+                 touch_settle_s: float, dt_s: float) -> None:
         self.learner, self.nodes, self.tactile = learner, nodes, tactile
         self.start_force_n, self.touch_settle_s, self.dt_s = float(start_force_n), float(touch_settle_s), dt_s
 
@@ -283,7 +275,7 @@ class EpisodeRecord:
         return TrialRecord({k: self.arrays[k][: self.hold_end] for k in keys})
 
 
-def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
+def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
                 seed: int, camera: Any = None,
                 progress: Callable[..., Iterable] | None = None) -> EpisodeRecord:
     """Reset ``robot`` on ``task`` and execute ``rtraj`` with ``policy``'s grip; see the module doc.
@@ -312,9 +304,9 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         pose = start + (first - start) * (s**3 * (10 - 15 * s + 6 * s**2))
         pose[3:] = first[3:]
         obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
-        contacts = sensed_contacts(robot, obs)  # this tick's, for its row and the next tick's command
+        contacts = robot.felt_contacts(obs)  # this tick's, for its row and the next tick's command
         rows.append(_row(obs, contacts, policy, pose, 0.0, 0.0, False, 0.0, camera))
-    clock = _Clock(rtraj, plan, dt)
+    clock = TrajectoryClock(rtraj, plan, dt)
     force_mode = held = False
     liftoff = None
     floor_z = None  # once the cup is set down, the gripper lowers no further (a guarded place)
@@ -325,7 +317,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         if clock.done:
             break
         pose, nominal = clock.desired()
-        if floor_z is None and liftoff is not None and _set_down(obs, task, rest_z):
+        if floor_z is None and liftoff is not None and set_down(obs, task, rest_z):
             floor_z = float(obs.ee_pose[2])
         if floor_z is not None and pose[2] < floor_z:
             pose = pose.copy()
@@ -335,7 +327,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
         force_mode = nominal >= (0.5 if force_mode else 1.0) * plan.contact_force_n and not clock.finished
         held |= force_mode
         if liftoff is None:
-            liftoff = _liftoff(robot, obs, rows)
+            liftoff = robot.liftoff_t_s
         carrying = liftoff is not None and bool(obs.object_lifted)  # lifted off and not yet set down
         if force_mode:
             grip = policy.command(nominal, obs, contacts, carrying)
@@ -348,7 +340,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
             grip = 0.0
             cmd = RobotCommand(pose=pose, open_width_m=release_w if held else open_w)
         obs = robot.step(cmd)
-        contacts = sensed_contacts(robot, obs)
+        contacts = robot.felt_contacts(obs)
         rows.append(_row(obs, contacts, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
                          camera))
         clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s))
@@ -357,7 +349,7 @@ def run_episode(robot: Any, task: TaskConfig, rtraj: Trajectory, policy: GripPol
     return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name)
 
 
-class _Clock:
+class TrajectoryClock:
     """The trajectory's clock: runs, slows to a stop at the top of the carry, holds, speeds up again."""
 
     def __init__(self, rtraj: Trajectory, plan: EpisodePlan, dt: float) -> None:
@@ -423,7 +415,7 @@ class _Clock:
         self.t_s += self.rate * self.dt
 
 
-def _set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_m: float = 0.002) -> bool:
+def set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_m: float = 0.002) -> bool:
     """Whether the cup stands on the table again: not lifted, or its lowest rim point within ``contact_m``
     of where its base stood at the start (``rest_z_m``: the centre's height then, upright); a cup tilted in
     the hand touches down on its rim while its centre is still high."""
@@ -435,16 +427,6 @@ def _set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_
     obj = task.object
     bottom = float(obs.object_pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.radius_m * sin_tilt
     return bottom <= rest_z_m - 0.5 * obj.height_m + contact_m
-
-
-def _liftoff(robot: Any, obs: RobotObservation, rows: list[dict]) -> float | None:
-    """Lift-off time (s): the backend's hold clock if it has one, else the first lifted tick held by both."""
-    t = getattr(robot, "liftoff_t_s", None)
-    if t is not None:
-        return float(t)
-    if not hasattr(robot, "liftoff_t_s") and rows and rows[-1]["lifted"] and rows[-1]["both_contact"]:
-        return float(obs.t_s)
-    return None
 
 
 def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
@@ -467,10 +449,53 @@ def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pos
 # --- metrics --------------------------------------------------------------------------------------
 
 
-def episode_metrics(rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup0: np.ndarray, *,
-                    pickplace: PickPlaceExperiment, cup_water: CupWaterExperiment, grip_force_limit_n: float,
-                    learner: Any = None, trials: list[TrialRecord] | None = None) -> dict[str, Any]:
-    """Metrics of one episode: ``pickplace``'s placing and tracking, ``cup_water``'s hold of the carry.
+def judge_execution(run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, *, lift_m: float,
+                    place_tolerance_m: float, grip_force_limit_n: float) -> dict[str, Any]:
+    """Lifted, placed and force-tracking metrics of one execution (``pickplace``'s definitions).
+
+    ``cup0``: the cup's pose (6,) at reset; ``rtraj``: the executed trajectory (robot frame), whose carry
+    from grasp to release gives the place target; ``lift_m``: the rise (m) that counts as lifted;
+    ``place_tolerance_m``: 'placed' within this distance (m) of the target, upright, on the table and
+    released; ``grip_force_limit_n``: the robot's limit (N per finger), reported.
+    """
+    rise = run.cup_pose[:, 2] - cup0[2]
+    lifted = bool(rise.max() >= lift_m)
+    last = run.cup_pose[-1]
+    place_err = float(np.linalg.norm(last[:2] - (cup0[:2] + carry_xy(rtraj))))
+    upright = bool(np.hypot(last[3], last[4]) < 0.2)
+    on_table = bool(abs(last[2] - cup0[2]) < 0.01)
+    released = bool(not run.both_contact[-1])
+    placed = bool(lifted and place_err <= place_tolerance_m and upright and on_table and released)
+    held = run.both_contact & run.force_mode
+    err_true = run.true_grip_n[held] - run.desired_grip_n[held]
+    err_meas = run.measured_grip_n[held] - run.desired_grip_n[held]
+    peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
+    rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
+    return {
+        "lifted": lifted, "placed": placed, "place_error_m": place_err, "cup_rise_max_m": float(rise.max()),
+        "tracking_force_rms_n": rms,
+        "tracking_force_rms_sensor_n": float(np.sqrt(np.mean(err_meas**2))) if err_meas.size else None,
+        "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
+        "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
+        "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
+        "grip_force_limit_n": grip_force_limit_n,
+    }
+
+
+def carry_xy(rtraj: Trajectory) -> np.ndarray:
+    """Horizontal displacement (m) of the gripper between grasp (first force peak half-rise) and release."""
+    f = rtraj.force_n[:, 0]
+    on = np.flatnonzero(f >= 0.5 * f.max())
+    if on.size == 0:
+        return np.zeros(2)
+    return rtraj.pose[on[-1], :2] - rtraj.pose[on[0], :2]
+
+
+def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, Any], held: dict[str, Any],
+                    grip_force_limit_n: float) -> dict[str, Any]:
+    """Metrics of one episode: ``placing`` (:func:`judge_execution` of ``rec.execution_log()``), ``held``
+    (``CupWaterExperiment.hold_metrics`` of ``rec.carry()``: its ``success`` and ``lifted`` are dropped,
+    pickplace's ``lifted`` counts) and the episode's own, below.
 
     ``tracking_force_rms_n`` is the true grip force against the demonstrated (GMR) force over the
     force-controlled contact of the whole episode (pickplace's definition);
@@ -484,14 +509,8 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup
     single-tick contact transient is no squeeze) over the analytic minimum for the cup with all its
     water.
     """
-    m = dict(pickplace._judge(rec.execution_log(), cup0, rtraj, grip_force_limit_n))
-    held = cup_water._metrics(task, learner if learner is not None else _NO_LEARNER, trials or [], rec.carry())
-    held.pop("success", None)
-    held.pop("lifted", None)  # pickplace's: the cup rose by the share of the demonstrated lift
-    if learner is None:
-        for key in _LEARNING_KEYS:
-            held.pop(key, None)
-    m.update(held)
+    m = dict(placing)
+    m.update({k: v for k, v in held.items() if k not in ("success", "lifted")})
     a = rec.arrays
     contact = a["both_contact"] & a["force_mode"]
     before = contact.copy()
