@@ -163,3 +163,63 @@ def test_bad_input_fails_clearly(tmp_path, what, call, error, needle):
 
 def test_table_covers_at_least_twenty_cases():
     assert len(CASES) >= 20
+
+
+# --- a run's config: checked before any stage runs ---------------------------------------------------
+
+
+class _FitOnly:
+    """A demonstration learner that forgot generate()."""
+
+    def fit(self, demos):
+        return self
+
+
+@pytest.fixture
+def fit_only_learner():
+    registry.register("learner", "fit_only_test")(_FitOnly)
+    yield "fit_only_test"
+    registry.unregister("learner", "fit_only_test")
+
+
+RUN_CASES = [
+    # (what, overrides, error, needle)
+    ("seed not a number", ["+experiment=pickplace", "seed=minus_one"], ConfigError,
+     "seed: got 'minus_one', expected an integer >= 0"),
+    ("negative seed", ["+experiment=pickplace", "seed=-1"], ConfigError, "seed: got -1, expected an integer >= 0"),
+    ("fractional seed", ["+experiment=cup_water", "seed=1.5"], ConfigError, "seed: got 1.5"),
+    ("K = 0 before calibration", ["+experiment=pickplace", "learner.n_components=0"], ForcelfdError,
+     "learner.n_components"),
+    ("a learner without generate", ["+experiment=pickplace", "~learner", "+learner.name=fit_only_test"], ForcelfdError,
+     "learner: plugin test_bad_input._FitOnly lacks generate()"),
+    ("a grip learner as the demonstration learner", ["+experiment=combined", "learner=hebbian"], ForcelfdError,
+     "learner: plugin learners.hebbian.HebbianGraspLearner lacks generate()"),
+    ("a demonstration learner as the grip learner", ["+experiment=cup_water", "learner=gmm_gmr"], ForcelfdError,
+     "learner: plugin learners.gmm_gmr.GMMGMRLearner lacks"),
+    ("a bad robot parameter", ["+experiment=pickplace", "robot.hand_hz=33"], ForcelfdError, "robot.hand_hz: got 33"),
+    ("a bad flexiforce parameter", ["+experiment=pickplace", "+experiment.flexiforce.gain=2"], ForcelfdError,
+     "experiment.flexiforce.gain: unknown parameter"),
+]
+
+
+@pytest.mark.parametrize("what, overrides, error, needle", RUN_CASES, ids=[c[0] for c in RUN_CASES])
+def test_bad_run_config_fails_before_any_stage(compose, tmp_path, fit_only_learner, what, overrides, error, needle):
+    from forcelfd.runner import run_experiment
+
+    with pytest.raises(error) as info:
+        run_experiment(compose(overrides), tmp_path / "run", progress=False)
+    message = str(info.value)
+    assert needle in message, f"{what}: message does not name the problem: {message!r}"
+    assert "Traceback" not in message
+    # nothing ran: no calibration, no demonstration, no learning trial was written
+    assert not (tmp_path / "run" / "data").exists(), f"{what}: a stage ran before the check"
+
+
+def test_the_command_line_prints_one_line_for_a_bad_seed(tmp_path):
+    from conftest import run_cli
+
+    r = run_cli(["-m", "forcelfd", "+experiment=pickplace", "seed=minus_one", f"hydra.run.dir={tmp_path}"],
+                cwd=tmp_path)
+    assert r.returncode == 1
+    assert "forcelfd: seed: got 'minus_one', expected an integer >= 0" in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout

@@ -61,12 +61,13 @@ __all__ = ["CompareExperiment", "RandomConditions", "SummaryCallback", "SUMMARY_
 
 log = logging.getLogger("forcelfd")
 
-SUMMARY_COLUMNS = ("policy", "condition", "seed", "success", "hold_force_ratio", "hold_force_after_water_ratio",
+SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "success", "hold_force_ratio", "hold_force_after_water_ratio",
                    "slip_mm", "dropped", "placed", "force_limit_hits", "force_limit_breaches",
                    "tracking_force_rms_n", "wall_s")
-"""Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum)."""
+"""Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum;
+``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty when it has none)."""
 
-_TABLE_COLUMNS = ("policy", "condition", "seeds", "success_rate", "hold_force_ratio", "hold_force_after_water_ratio",
+_TABLE_COLUMNS = ("policy", "variant", "condition", "seeds", "success_rate", "hold_force_ratio", "hold_force_after_water_ratio",
                   "slip_mm", "drops", "force_limit_hits", "tracking_force_rms_n", "wall_s")
 
 
@@ -120,7 +121,9 @@ class CompareExperiment(CombinedExperiment):
         task = self.condition_task(ctx)
         pl = self.build_plugins(ctx)
         plan = self.plan(task, pl.robot)
-        metrics: dict[str, Any] = {"policy": self.policy, "condition": self.condition, **_task_metrics(task)}
+        metrics: dict[str, Any] = {"policy": self.policy, "condition": self.condition,
+                                   "demo_learner": str(ctx.cfg.learner.name), "demo_sensor": str(self.demo_sensor["name"]),
+                                   **_task_metrics(task)}
         with pl.robot:
             t0 = time.perf_counter()
             traj, demo_metrics = self.cached_demonstration(ctx, task, pl)
@@ -253,37 +256,55 @@ def _locked(path: Path) -> Iterator[None]:
 # --- the sweep's summary ------------------------------------------------------------------------
 
 
+_FIXED_AXES = ("seed", "experiment.policy", "experiment.condition")
+
+
 def _compare_jobs(sweep_dir: str | os.PathLike) -> Iterator[tuple[Path, dict[str, Any]]]:
-    """``(job folder, metrics)`` of each compare job under ``sweep_dir``, in path order; a job that failed
-    before it ran gets what it was (policy, condition, seed) from its overrides."""
+    """``(job folder, metrics)`` of each compare job under ``sweep_dir``, in job order; a job that failed
+    before it ran gets what it was (policy, condition, seed) from its overrides. ``metrics["variant"]``:
+    the job's values of the axes swept besides policy, condition and seed (``learner=promp``), "" if none."""
+    jobs = []
     for path in sorted(Path(sweep_dir).glob("*/metrics.json")):
         m = json.loads(path.read_text())
         if m.get("experiment") != "compare":
             continue
-        if "policy" not in m:
-            m = {**_job_overrides(path.parent), **m}
-        yield path.parent, m
+        overrides = _job_overrides(path.parent)
+        known = {"policy": overrides.get("experiment.policy"), "condition": overrides.get("experiment.condition"),
+                 "seed": int(overrides["seed"]) if str(overrides.get("seed", "")).isdigit() else None}
+        m = {**{k: v for k, v in known.items() if v is not None}, **m}
+        jobs.append((path.parent, m, overrides))
+    jobs.sort(key=lambda j: int(j[0].name) if j[0].name.isdigit() else 0)
+    values: dict[str, set[str]] = {}
+    for _, _, overrides in jobs:
+        for k, v in overrides.items():
+            values.setdefault(k, set()).add(v)
+    swept = [k for k, v in values.items() if len(v) > 1 and k not in _FIXED_AXES]
+    for folder, m, overrides in jobs:
+        m["variant"] = " ".join(f"{k}={overrides.get(k, '')}" for k in swept)
+        yield folder, m
 
 
 def summarize(sweep_dir: str | os.PathLike) -> tuple[list[dict], list[dict]]:
-    """Rows of the compare jobs under ``sweep_dir`` (one per ``*/metrics.json``), and per policy and condition.
+    """Rows of the compare jobs under ``sweep_dir`` (one per ``*/metrics.json``), and per policy, variant and
+    condition.
 
     Returns ``(rows, table)``: ``rows`` with :data:`SUMMARY_COLUMNS` (plus ``error`` for a failed job),
-    sorted by policy, condition (in sweep order) and seed; ``table`` the means over seeds.
+    sorted by policy, variant and condition (in sweep order) and seed; ``table`` the means over seeds.
     """
-    jobs = sorted(_compare_jobs(sweep_dir), key=lambda j: int(j[0].name) if j[0].name.isdigit() else 0)
     rows = []
-    for _, m in jobs:
+    for _, m in _compare_jobs(sweep_dir):
         row = {c: m.get(c) for c in SUMMARY_COLUMNS}
         if m.get("error"):
             row["error"] = m["error"]
         rows.append(row)
     cond_order = {c: i for i, c in enumerate(dict.fromkeys(r["condition"] for r in rows))}
-    rows.sort(key=lambda r: (_policy_rank(r["policy"]), cond_order.get(r["condition"], 0), r["seed"] or 0))
+    var_order = {v: i for i, v in enumerate(dict.fromkeys(r["variant"] for r in rows))}
+    rows.sort(key=lambda r: (_policy_rank(r["policy"]), var_order[r["variant"]], cond_order.get(r["condition"], 0),
+                             r["seed"] or 0))
     table = []
-    for (pol, cond) in dict.fromkeys((r["policy"], r["condition"]) for r in rows):
-        group = [r for r in rows if r["policy"] == pol and r["condition"] == cond]
-        table.append({"policy": pol, "condition": cond, "seeds": len(group),
+    for (pol, var, cond) in dict.fromkeys((r["policy"], r["variant"], r["condition"]) for r in rows):
+        group = [r for r in rows if r["policy"] == pol and r["variant"] == var and r["condition"] == cond]
+        table.append({"policy": pol, "variant": var, "condition": cond, "seeds": len(group),
                       "success_rate": float(np.mean([bool(r["success"]) for r in group])),
                       **{k: _mean(group, k) for k in ("hold_force_ratio", "hold_force_after_water_ratio", "slip_mm",
                                                       "tracking_force_rms_n", "wall_s")},
@@ -315,7 +336,8 @@ def write_summary(sweep_dir: str | os.PathLike) -> str:
     os.replace(tmp, sweep_dir / "compare.png")
     plt.close(fig)
     failed = sum(1 for r in rows if "error" in r)
-    text = format_table(table, list(_TABLE_COLUMNS))
+    columns_t = [c for c in _TABLE_COLUMNS if c != "variant" or any(r["variant"] for r in table)]
+    text = format_table(table, columns_t)
     note = f"\n{failed} job(s) failed: see their metrics.json" if failed else ""
     return f"\ncompare: {len(rows)} jobs -> {sweep_dir}/summary.csv, summary.json, compare.png\n{text}{note}"
 
@@ -330,19 +352,16 @@ class SummaryCallback(Callback):
         print(write_summary(config.hydra.sweep.dir), flush=True)
 
 
-def _job_overrides(folder: Path) -> dict[str, Any]:
-    """``policy``, ``condition`` and ``seed`` of a job from its Hydra overrides (for jobs that failed early)."""
+def _job_overrides(folder: Path) -> dict[str, str]:
+    """A job's Hydra overrides (``key -> value`` as written, e.g. ``{"learner": "promp", "seed": "1"}``)."""
     path = folder / ".hydra" / "overrides.yaml"
-    out: dict[str, Any] = {}
+    out: dict[str, str] = {}
     if path.is_file():
         import yaml
 
         for item in yaml.safe_load(path.read_text()) or []:
             key, _, value = str(item).partition("=")
-            if key in ("experiment.policy", "experiment.condition"):
-                out[key.split(".")[1]] = value
-            elif key == "seed":
-                out["seed"] = int(value)
+            out[key.lstrip("+~")] = value
     return out
 
 

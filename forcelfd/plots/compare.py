@@ -20,6 +20,7 @@ from forcelfd.errors import DataError  # noqa: E402
 __all__ = ["episode_grip_figure", "compare_figure"]
 
 _COLOURS = {"fixed": "tab:gray", "lfd": "tab:blue", "hebbian": "tab:orange", "combined": "tab:green"}
+_HATCHES = ("", "//", "..", "xx", "\\\\", "++")
 
 
 def episode_grip_figure(curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
@@ -75,7 +76,8 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
     Parameters
     ----------
     rows : sequence of mappings
-        One per (policy, condition, seed) with ``policy``, ``condition``, ``success`` and
+        One per (policy, variant, condition, seed) with ``policy``, ``condition``, ``success``, optionally
+        ``variant`` (the values of the sweep's other axes: one bar per policy and variant, hatched by variant), and
         ``hold_force_ratio`` / ``hold_force_after_water_ratio`` (None where not held) and
         ``tracking_force_rms_n``.
     policies : sequence of str, optional
@@ -84,33 +86,42 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
     if not rows:
         raise DataError("compare_figure: no rows")
     policies = list(policies or dict.fromkeys(r["policy"] for r in rows))
+    variants = list(dict.fromkeys(r.get("variant") or "" for r in rows))
+    series = [(p, v) for p in policies for v in variants if any(r["policy"] == p and (r.get("variant") or "") == v
+                                                               for r in rows)]
     conditions = list(dict.fromkeys(r["condition"] for r in rows))
     fig, axes = plt.subplots(1, 4, figsize=(16, 4), sharex=True)
-    width = 0.8 / max(len(policies), 1)
+    width = 0.8 / max(len(series), 1)
     x = np.arange(len(conditions))
     panels = [("success", "success rate", _rate), ("hold_force_ratio", "hold force / minimum, before water", _mean),
               ("hold_force_after_water_ratio", "hold force / minimum, after water", _mean),
               ("tracking_force_rms_n", "RMS grip vs demonstrated force (N)", _mean)]
     for ax, (key, label, stat) in zip(axes, panels):
-        for i, pol in enumerate(policies):
+        for i, (pol, var) in enumerate(series):
             vals, errs = [], []
             for c in conditions:
-                v = [r.get(key) for r in rows if r["policy"] == pol and r["condition"] == c]
+                v = [r.get(key) for r in rows
+                     if r["policy"] == pol and (r.get("variant") or "") == var and r["condition"] == c]
                 mean, err = stat(v)
                 vals.append(mean)
                 errs.append(err)
-            ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, yerr=errs, capsize=2,
-                   color=_COLOURS.get(pol), label=pol)
+            ax.bar(x + (i - (len(series) - 1) / 2) * width, vals, width, yerr=errs, capsize=2,
+                   color=_COLOURS.get(pol), hatch=_HATCHES[variants.index(var) % len(_HATCHES)],
+                   edgecolor="white" if var else None, label=f"{pol} {var}".strip())
         if key.endswith("ratio"):
             ax.axhline(1.0, color="k", lw=0.8, ls=":")
         ax.set_title(label, fontsize=10)
         ax.set_xticks(x, conditions, rotation=30, ha="right", fontsize=8)
         ax.grid(axis="y", alpha=0.3)
     axes[0].set_ylim(0, 1.05)
-    fig.suptitle("grip policies over conditions (bars: mean over seeds; whiskers: spread)")
     fig.tight_layout()
+    ncol = min(len(series), 4)
+    rows_legend = -(-len(series) // ncol)
+    fig.suptitle("grip policies over conditions (bars: mean over seeds; whiskers: spread)", y=1.0 + 0.065 * rows_legend,
+                 va="bottom")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper right", ncol=len(policies), fontsize=8, frameon=False)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.99), ncol=ncol, fontsize=8,
+               frameon=False)
     return fig
 
 

@@ -138,3 +138,41 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
         return {k: v for k, v in m.items() if not k.endswith("wall_s")}
 
     assert timeless(cached) == timeless(fresh)
+
+
+def test_summary_rows_name_the_other_swept_axes(tmp_path):
+    """A sweep over learners or force sources as well as policies: one row per (axis value, condition, seed)."""
+    ok = dict(success=True, hold_force_ratio=1.2, hold_force_after_water_ratio=1.1, slip_mm=0.5, dropped=False,
+              placed=True, force_limit_hits=0, force_limit_breaches=0, tracking_force_rms_n=0.3, wall_s=2.0)
+    num = 0
+    for learner, ratio in (("gmm_gmr6", 1.2), ("promp", 1.5)):
+        for seed in (0, 1):
+            d = _job(tmp_path, num, policy="lfd", condition="dry", seed=seed, **{**ok, "hold_force_ratio": ratio})
+            (d / ".hydra").mkdir()
+            (d / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(
+                ["+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry", f"seed={seed}",
+                 f"learner={learner}"]))
+            num += 1
+    rows, table = summarize(tmp_path)
+    assert [(r["variant"], r["seed"]) for r in rows] == [("learner=gmm_gmr6", 0), ("learner=gmm_gmr6", 1),
+                                                         ("learner=promp", 0), ("learner=promp", 1)]
+    assert {t["variant"]: t["hold_force_ratio"] for t in table} == {"learner=gmm_gmr6": 1.2, "learner=promp": 1.5}
+    text = write_summary(tmp_path)
+    assert "learner=promp" in text and "variant" in text
+    with open(tmp_path / "summary.csv") as f:
+        assert {r["variant"] for r in csv.DictReader(f)} == {"learner=gmm_gmr6", "learner=promp"}
+
+
+@pytest.mark.slow
+def test_a_sweep_compares_force_sources_of_the_demonstrations(tmp_path):
+    """The nail camera against the thin-film sensor as the demonstrations' force source, through the sweep."""
+    sweep = tmp_path / "sweep"
+    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry",
+                 "seed=0", "sensor=nail_gls_quick,flexiforce", "task.duration_s=3", "experiment.pickplace.n_demos=2",
+                 f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = json.loads((sweep / "summary.json").read_text())
+    assert [row["variant"] for row in rows] == ["sensor=nail_gls_quick", "sensor=flexiforce"]
+    assert all("error" not in row and row["placed"] for row in rows), rows
+    metrics = [json.loads(p.read_text()) for p in sorted(sweep.glob("*/metrics.json"))]
+    assert sorted(m["demo_sensor"] for m in metrics) == ["flexiforce", "nail_gls"]
