@@ -69,4 +69,18 @@ def _hydra_main(cfg: DictConfig) -> dict | None:
 def main() -> None:
     """Console entry point."""
     registry.discover()
+    _register_search_path()
     _hydra_main()
+
+
+def _register_search_path() -> None:
+    """Make sure Hydra runs the search-path plugin that adds installed plugin packages' ``conf/`` folders.
+
+    Hydra finds plugins by listing the ``hydra_plugins`` folders on ``sys.path``; an editable install of
+    forcelfd is not among them, so the plugin is registered here as well (registering it twice is harmless).
+    """
+    from hydra.core.plugins import Plugins
+
+    from hydra_plugins.forcelfd_searchpath import ForcelfdSearchPathPlugin
+
+    Plugins.instance().register(ForcelfdSearchPathPlugin)

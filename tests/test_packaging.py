@@ -1,6 +1,9 @@
 """The distribution ships every package of the source tree and the configs."""
 
-import tomllib
+try:  # Python 3.11+
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser as a package (the test extra)
+    import tomli as tomllib
 
 from conftest import REPO
 
