@@ -1,18 +1,11 @@
-"""Shared fixtures: Hydra composition of the project's configs."""
+"""Shared fixtures: Hydra composition of the project's configs (plain helpers live in ``tests/helpers.py``)."""
 
 from __future__ import annotations
-
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import matplotlib
 import pytest
 
 matplotlib.use("Agg")
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -31,10 +24,3 @@ def compose():
 
     yield _compose
     GlobalHydra.instance().clear()
-
-
-def run_cli(args, cwd=None, env=None, timeout=300):
-    """Run ``python <args>`` in a subprocess; returns CompletedProcess with text output."""
-    full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    return subprocess.run([sys.executable, *args], cwd=cwd, env=full_env, capture_output=True, text=True,
-                          timeout=timeout)

@@ -216,7 +216,7 @@ def test_bad_run_config_fails_before_any_stage(compose, tmp_path, fit_only_learn
 
 
 def test_the_command_line_prints_one_line_for_a_bad_seed(tmp_path):
-    from conftest import run_cli
+    from helpers import run_cli
 
     r = run_cli(["-m", "forcelfd", "+experiment=pickplace", "seed=minus_one", f"hydra.run.dir={tmp_path}"],
                 cwd=tmp_path)

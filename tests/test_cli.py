@@ -4,11 +4,12 @@ import json
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from conftest import REPO, run_cli
+from helpers import REPO, run_cli
 from forcelfd.app import experiment_overlays
 
 
@@ -43,12 +44,14 @@ def test_no_experiment_prints_help_not_traceback(tmp_path):
 
 def test_run_writes_metrics_and_cfg(tmp_path):
     out = tmp_path / "run"
+    t0 = time.perf_counter()
     r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[]", "seed=3", f"hydra.run.dir={out}"],
                 cwd=tmp_path)
+    elapsed_s = time.perf_counter() - t0
     assert r.returncode == 0, r.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["experiment"] == "check" and metrics["seed"] == 3 and metrics["success"] is True
-    assert metrics["wall_s"] >= 0
+    assert 0 < metrics["wall_s"] < elapsed_s  # the experiment's own time, within the process's
     assert (out / ".hydra" / "config.yaml").is_file()
     assert "task_min_grip_force_n" in r.stdout  # the summary table
 

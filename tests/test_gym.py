@@ -9,7 +9,7 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-from conftest import run_cli  # noqa: E402
+from helpers import run_cli  # noqa: E402
 from forcelfd.errors import ConfigError, DataError  # noqa: E402
 from forcelfd.runner import run_experiment  # noqa: E402
 

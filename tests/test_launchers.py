@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from conftest import run_cli
+from helpers import run_cli
 
 
 def test_slurm_launcher_config_composes_for_the_compare_sweep(compose):

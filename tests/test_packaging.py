@@ -5,7 +5,7 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # Python 3.10: the same parser as a package (the test extra)
     import tomli as tomllib
 
-from conftest import REPO
+from helpers import REPO
 
 
 def test_pyproject_lists_every_package():

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import REPO, run_cli
+from helpers import REPO, run_cli
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.learner import DemonstrationLearner, SavableLearner, TrialsView
 from forcelfd.registry import build, unregister

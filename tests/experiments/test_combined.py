@@ -61,7 +61,7 @@ def test_bad_configuration_fails_early_naming_it(compose, tmp_path, override, me
 def test_overlay_lists_every_parameter_and_composes_its_parents(compose):
     import yaml
 
-    from conftest import REPO
+    from helpers import REPO
     from forcelfd import registry
     from forcelfd.params import to_plain
 

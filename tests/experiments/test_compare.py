@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import run_cli
+from helpers import run_cli
 from forcelfd import registry
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.compare import SUMMARY_COLUMNS, limit_and_drop_counts, summarize, write_summary

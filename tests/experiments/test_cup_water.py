@@ -125,7 +125,7 @@ def test_needs_a_hebbian_learner_and_a_camera(compose, tmp_path):
 def test_overlay_lists_every_parameter_with_its_default(compose):
     import yaml
 
-    from conftest import REPO
+    from helpers import REPO
     from forcelfd import registry
 
     conf = yaml.safe_load((REPO / "conf/experiment/cup_water.yaml").read_text())

@@ -10,7 +10,7 @@ import yaml
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
-from conftest import REPO
+from helpers import REPO
 from forcelfd import registry
 from forcelfd.errors import ConfigError, DataError, FileFormatError
 from forcelfd.plots.gmm import gmm_figure, gmr_figure

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import REPO
+from helpers import REPO
 from forcelfd import registry
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.robot import RobotObservation
