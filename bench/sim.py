@@ -15,15 +15,22 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
 - ``floor: engine reads``: ``bare`` plus the engine calls any per-tick sensing needs (joint torques,
   contact points, link states, the cup's pose and velocity) without any arithmetic on them;
 - ``floor: + core types``: that plus building the observation the core's robot contract returns
-  (a ``RobotObservation`` with two ``ContactState``), from constants. The two floors bound what any
-  Python implementation of this contract can reach against ``bare``.
+  (a ``RobotObservation`` with two ``ContactState``), from constants, with the unchecked constructors
+  the backend uses for its own values (``trusted``). The two floors bound what any Python
+  implementation of this contract can reach against ``bare``;
+- ``floor: + arm command``: that plus the engine calls of this backend's arm control law each tick, as
+  ``robot.step`` makes them (inverse kinematics of the held pose with ``ik_iterations`` iterations,
+  the gravity torques of its solution, the arm's position servos): the least a control tick costs
+  with this controller, so ``control`` minus this peer is the backend's own Python.
 
 Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
 second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
-against ``bare``. ``in-loop`` is the share of a control tick spent advancing the physics (with
-``tick_mean`` that includes its per-step force reads), timed tick by tick inside the control loop
-itself: the ratio to bare stepping without drift between runs. Also reported: the CPU cost per
-control tick of the inverse kinematics call and of the contact sensing pass.
+against ``bare``; ``vs floor`` is the wall time per tick against ``floor: + core types`` at the same
+physics rate (for the control rows: the cost of control over that of sensing alone). ``in-loop`` is
+the share of a control tick spent advancing the physics (with ``tick_mean`` that includes its
+per-step force reads), timed tick by tick inside the control loop itself: the ratio to bare stepping
+without drift between runs. Also reported: the CPU cost per control tick of the inverse kinematics
+call (with the robot's iterations and residual threshold) and of the contact sensing pass.
 
 Usage::
 
@@ -46,11 +53,12 @@ from collections.abc import Callable  # noqa: E402
 import numpy as np  # noqa: E402
 import pybullet as p  # noqa: E402
 
+from bullet_floor import bare_ticks  # noqa: E402  (bench/bullet_floor.py)
 from forcelfd import registry  # noqa: E402
-from forcelfd.robot import RobotCommand  # noqa: E402
+from forcelfd.robot import RobotCommand, RobotObservation  # noqa: E402
 from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
+from forcelfd.types import ContactState  # noqa: E402
 from robots import _bullet_scene as bs  # noqa: E402
-from robots import panda  # noqa: E402
 from robots._bullet_control import substep_schedule  # noqa: E402
 
 
@@ -80,7 +88,6 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     wave = 0.03 * np.sin(2 * np.pi * np.arange(n_ticks) / n_ticks)
     move_cmds = [RobotCommand(pose=top + np.array([0, w, 0, 0, 0, 0]), grip_force_n=4.0) for w in wave]
     substeps = int(round(physics_hz / robot.arm_hz)) if abs(physics_hz / robot.arm_hz % 1) < 1e-9 else None
-    n_steps = int(round(seconds * physics_hz))
 
     def restore() -> None:
         p.restoreState(state, physicsClientId=cid)
@@ -108,35 +115,38 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             run.share = physics_s[0] / total
         return run
 
-    def bare(per_tick: bool):
+    def bare(per_tick: bool):  # the fingers hold the cup with their joint motors: no Python per step
+        stepper = bare_ticks(cid, sc.robot, physics_hz, robot.arm_hz, n_ticks, per_tick=per_tick and bool(substeps))
+
         def run():
-            if per_tick and substeps:
-                p.setPhysicsEngineParameter(fixedTimeStep=substeps / physics_hz, numSubSteps=substeps,
-                                            physicsClientId=cid)
-                calls = n_ticks
-            else:
-                p.setPhysicsEngineParameter(fixedTimeStep=1.0 / physics_hz, numSubSteps=1, physicsClientId=cid)
-                calls = n_steps
-            # the fingers hold the cup with their joint motors: no Python per step
-            p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL, targetVelocities=[-0.05] * 2,
-                                        forces=[4.0, 4.0], physicsClientId=cid)
-            step = p.stepSimulation
-            t0, c0 = time.perf_counter(), time.process_time()
-            for _ in range(calls):
-                step(physicsClientId=cid)
-            run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
+            run.elapsed = stepper()
         return run
 
-    def floor(observe: bool):
+    def floor(observe: bool, command: bool = False):
         """Bare stepping plus what any per-tick sensing must ask the engine (the joint torques, the
         contact points, the link states, the cup's pose and velocity), no arithmetic; with ``observe``
-        also the core's observation types built from constants: the least a tick of this contract costs."""
+        also the core's observation types built from constants: the least a tick of this contract costs;
+        with ``command`` also the engine calls of the arm's control law, as the robot makes them (inverse
+        kinematics of the held pose, gravity torques of its solution, the joints' position servos): the
+        least a tick of this controller costs."""
         obs_args = robot._observe(None)  # a real observation to copy the fields of
         contact = obs_args.contacts
         fields = [f.name for f in dataclasses.fields(contact[0])]
-        new_contact = panda._contact_state
+        obs_fields = {f.name: getattr(obs_args, f.name) for f in dataclasses.fields(obs_args)}
+        new_contact, new_obs = ContactState.trusted, RobotObservation.trusted  # as the backend builds them
 
         schedule = substep_schedule(physics_hz, robot.arm_hz, n_ticks).tolist()  # as the control clock
+        target, quat = top[:3].tolist(), p.getQuaternionFromEuler(top[3:].tolist())
+        kp, zeros, ones, iters = (robot.arm_position_gain,) * 7, (0.0,) * 9, (1.0,) * 7, robot.ik_iterations
+
+        def arm_command() -> list[float]:
+            q = p.calculateInverseKinematics(sc.robot, bs.EE_LINK, target, quat, maxNumIterations=iters,
+                                             residualThreshold=1e-10, physicsClientId=cid)[:7]
+            tau = p.calculateInverseDynamics(sc.robot, [*q, 0.0, 0.0], zeros, zeros, physicsClientId=cid)[:7]
+            p.setJointMotorControlArray(sc.robot, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q,
+                                        targetVelocities=zeros[:7], forces=bs.ARM_EFFORT_NM, positionGains=kp,
+                                        velocityGains=ones, physicsClientId=cid)
+            return [*tau, -4.0, -4.0]
 
         def run():
             torques = [0.0] * 7 + [-4.0, -4.0]
@@ -152,6 +162,8 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
                 if n != current:
                     engine(fixedTimeStep=n / physics_hz, numSubSteps=n, physicsClientId=cid)
                     current = n
+                if command:
+                    torques = arm_command()
                 motors(rob, joints, p.TORQUE_CONTROL, forces=torques, physicsClientId=cid)
                 step(physicsClientId=cid)
                 contacts(rob, cup, physicsClientId=cid)
@@ -159,9 +171,9 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
                 base(cup, physicsClientId=cid)
                 vel(cup, physicsClientId=cid)
                 if observe:
-                    cs = tuple(new_contact(*(getattr(c, k) for k in fields)) for c in contact)  # panda's fast path
-                    dataclasses.replace(obs_args, contacts=cs, ee_pose=np.array(obs_args.ee_pose),
-                                        object_pose=np.array(obs_args.object_pose))
+                    cs = tuple(new_contact(*(getattr(c, k) for k in fields)) for c in contact)
+                    new_obs(**{**obs_fields, "contacts": cs, "ee_pose": np.array(obs_args.ee_pose),
+                               "object_pose": np.array(obs_args.object_pose)})
             run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
@@ -171,6 +183,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         peers["bare"] = bare(True)
     peers["floor: engine reads"] = floor(False)
     peers["floor: + core types"] = floor(True)
+    peers["floor: + arm command"] = floor(True, command=True)
     peers["bare, 1 call/step"] = bare(False)
     best = {name: np.array([np.inf, np.inf]) for name in peers}  # (wall s, cpu s)
     share = {name: 0.0 for name in peers}
@@ -193,16 +206,18 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     n = 2000
     cpu = time.process_time
     ik = min(timed(lambda: [p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(top[:3]), quat,
-                                                         maxNumIterations=robot.ik_iterations, physicsClientId=cid)
+                                                         maxNumIterations=robot.ik_iterations, residualThreshold=1e-10,
+                                                         physicsClientId=cid)  # as the robot calls it
                             for _ in range(n)], cpu) for _ in range(repeats)) / n
     sense = min(timed(lambda: [robot._sense() for _ in range(n)], cpu) for _ in range(repeats)) / n
     observe = min(timed(lambda: [robot._observe(None) for _ in range(n)], cpu) for _ in range(repeats)) / n
     robot.close()
     rows = []
     ref = best.get("bare", best["bare, 1 call/step"])
+    floor_wall = best["floor: + core types"][0]
     for name, (wall, cpu) in best.items():
         rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref[0] / wall,
-                     cpu / n_ticks * 1e6, ref[1] / cpu, share[name]))
+                     cpu / n_ticks * 1e6, ref[1] / cpu, share[name], wall / floor_wall))
     return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
 
 
@@ -217,13 +232,14 @@ def main() -> None:
           f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
           f"{args.seconds:g} s simulated per run, control tick 0.01 s")
     print(f"{'physics Hz':>10}  {'peer':<26} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
-          f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8}")
+          f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8} {'vs floor':>8}")
     costs = []
     for hz in args.physics_hz:
         rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
         costs.append((hz, cost))
         for r in rows:
-            print(f"{r[0]:>10}  {r[1]:<26} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} {r[7]:>8.2f}")
+            print(f"{r[0]:>10}  {r[1]:<26} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
+                  f"{r[7]:>8.2f} {r[8]:>8.2f}")
     print()
     print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (cpu us per control tick; "
           f"observe = sensing + noise + the observation)")

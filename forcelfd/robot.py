@@ -3,7 +3,8 @@
 A backend (``robots/``) implements :class:`Robot`: ``reset`` for a task, ``step``
 with a :class:`RobotCommand`, a :class:`RobotObservation` out. Nobody outside the
 backend touches the physics engine, so a second backend (another simulator, a
-real arm) can implement the same protocol.
+real arm) can implement the same protocol. Optional capabilities are small protocols tested with
+``isinstance``: :class:`Renderable` (pictures of the scene, for ``experiment.video``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -18,7 +20,7 @@ from forcelfd.errors import DataError
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["RobotCommand", "RobotObservation", "Robot"]
+__all__ = ["RobotCommand", "RobotObservation", "Robot", "Renderable"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,6 +113,26 @@ class RobotObservation:
     force_samples_t_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     force_samples_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0, 3)))
 
+    @classmethod
+    def trusted(cls, *, t_s: float, contacts: tuple[ContactState, ...], ee_pose: np.ndarray,
+                object_pose: np.ndarray, object_velocity_m_s: np.ndarray, grip_force_cmd_n: float,
+                force_limited: bool, finger_width_m: float, object_mass_kg: float, object_lifted: bool,
+                force_limit_hits: int, force_samples_t_s: np.ndarray, force_samples_n: np.ndarray
+                ) -> RobotObservation:
+        """An observation built without the dataclass machinery, every field given (units as above).
+
+        For a backend's own per-tick values: about half the cost of ``RobotObservation(...)``, which sets
+        one frozen field at a time; the result equals the constructor's.
+        """
+        obs = object.__new__(cls)
+        obs.__dict__.update(t_s=t_s, contacts=contacts, ee_pose=ee_pose, object_pose=object_pose,
+                            object_velocity_m_s=object_velocity_m_s, grip_force_cmd_n=grip_force_cmd_n,
+                            force_limited=force_limited, finger_width_m=finger_width_m,
+                            object_mass_kg=object_mass_kg, object_lifted=object_lifted,
+                            force_limit_hits=force_limit_hits, force_samples_t_s=force_samples_t_s,
+                            force_samples_n=force_samples_n)
+        return obs
+
     @property
     def grip_force_n(self) -> float:
         """Measured grip force: mean normal force over the fingertips (N)."""
@@ -180,3 +202,16 @@ class Robot(abc.ABC):
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@runtime_checkable
+class Renderable(Protocol):
+    """A backend that can picture its scene: what ``experiment.video`` records.
+
+    ``render(width_px, height_px)`` returns an RGB image of shape (height_px, width_px, 3), dtype uint8,
+    of the scene as it is after the last :meth:`Robot.step`, from a camera fixed in the world (the same
+    view all episode long), without a display. It must not change the simulation.
+    """
+
+    def render(self, width_px: int, height_px: int) -> np.ndarray:
+        ...

@@ -200,6 +200,21 @@ class ContactState:
         object.__setattr__(self, "contact_point_m",
                            as_array("ContactState.contact_point_m", self.contact_point_m, (3,)))
 
+    @classmethod
+    def trusted(cls, t_s: float, normal_force_n: float, tangential_force_n: float, slip_velocity_m_s: float,
+                in_contact: bool, finger: str, contact_point_m: np.ndarray) -> ContactState:
+        """A ContactState from values its producer has already checked, without validation (for backends).
+
+        The caller guarantees what :meth:`__post_init__` would enforce: floats, finite, forces and slip
+        >= 0 (N, m/s), ``in_contact`` a bool, ``contact_point_m`` a float64 array of shape (3,) (m).
+        Users build the checked way, ``ContactState(...)``.
+        """
+        cs = object.__new__(cls)
+        cs.__dict__.update(t_s=t_s, normal_force_n=normal_force_n, tangential_force_n=tangential_force_n,
+                           slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
+                           contact_point_m=contact_point_m)
+        return cs
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Trajectory:

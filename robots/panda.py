@@ -100,6 +100,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import _bullet_scene as bs
 from robots._bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
+from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots._quiet import c_output_silenced
 
@@ -116,21 +117,10 @@ _NO_TIMES = np.zeros(0)
 _NO_TIMES.flags.writeable = False
 _HOLD_TOL_M2 = (5e-5) ** 2
 """Squared position error (m²) under which an unchanged pose target needs no new IK."""
-
-
-_CONTACT_FIELDS = tuple(f.name for f in dataclasses.fields(ContactState))
-
-
-def _contact_state(t_s: float, normal_n: float, tangential_n: float, slip_m_s: float, in_contact: bool,
-                   finger: str, point_m: np.ndarray) -> ContactState:
-    """A ContactState from values already checked here (finite, >= 0, float; point (3,) float64).
-
-    Skips the per-field validation of ``ContactState.__post_init__``, which would cost about a fifth
-    of a control tick; ``tests/robots/test_panda.py`` checks the result equals the validated one.
-    """
-    cs = object.__new__(ContactState)
-    cs.__dict__.update(zip(_CONTACT_FIELDS, (t_s, normal_n, tangential_n, slip_m_s, in_contact, finger, point_m)))
-    return cs
+_ZEROS9 = (0.0,) * 9
+_ONES7 = (1.0,) * 7
+_ARM_LIMITS = tuple(zip(bs.ARM_LOWER.tolist(), bs.ARM_UPPER.tolist()))
+"""Per arm joint (lower, upper) limit (rad), as floats for the per-tick clamp."""
 
 
 @register("robot", "panda")
@@ -255,7 +245,10 @@ class PandaRobot(Robot):
         for j in bs.FINGER_JOINTS:
             sc.client.resetJointState(sc.robot, j, width / 2)
         # controller state
-        self._q_cmd = q
+        self._q_cmd = q.tolist()
+        self._rpy: bytes | None = None  # the orientation target (float64 bytes) self._quat was computed for
+        self._quat: tuple | None = None
+        self._arm_kp = (self.arm_position_gain,) * 7
         self._last_pose: bytes | None = None
         self._hybrid_ref = None
         self._hybrid_sel = None
@@ -278,7 +271,7 @@ class PandaRobot(Robot):
                                self.water_splash_s, self.water_jitter)
         self._water_kg = 0.0
         self._mass_kg = task.object.mass_kg
-        self._set_arm_targets(q, None)
+        self._set_arm_targets(self._q_cmd, None)
         self._drive_fingers_width(width)
         self._last_sense: bs.FingerSense | None = None
         self._true = None
@@ -377,12 +370,11 @@ class PandaRobot(Robot):
         The servos get the new joint angles and, as velocity feed-forward, the change since the last
         tick over the tick, so the arm moves smoothly within a tick instead of in 100 Hz jerks.
         """
-        sc, cid = self._scene, self._cid
         hybrid = 1.0 in cmd.force_selection.tolist()
         if not hybrid:
             self._hybrid_ref = None
-        pose = cmd.pose
-        key = pose.tobytes()
+        key = cmd.pose.tobytes()
+        pose = cmd.pose.tolist()
         if not hybrid and not self._last_clipped and key == self._last_pose:
             e = self._ee_pos
             if (e[0] - pose[0]) ** 2 + (e[1] - pose[1]) ** 2 + (e[2] - pose[2]) ** 2 < _HOLD_TOL_M2:
@@ -390,30 +382,58 @@ class PandaRobot(Robot):
                     self._set_arm_targets(self._q_cmd, None)
                 return
         self._last_pose = key
+        quat = self._quat_of(key[24:], pose[3:])
         if hybrid:
-            ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=cid)
-            p_ee, R_ee = np.asarray(ls[4]), bs.quat_to_matrix(ls[5])
-            sel = cmd.force_selection
-            if self._hybrid_ref is None or not np.array_equal(sel, self._hybrid_sel):
-                self._hybrid_ref, self._hybrid_sel = (p_ee, R_ee), sel.copy()  # start from where the arm is
-            w_err = cmd.wrench_n - bs.gripper_wrench(sc, p_ee, R_ee, self._substeps)
-            gains = np.array([self.arm_force_gain] * 3 + [self.arm_torque_gain] * 3)
-            self._hybrid_ref = admittance_step(*self._hybrid_ref, p_ee, R_ee, w_err, gains, self.control_dt_s, sel,
-                                               (_MAX_LEAD_M, _MAX_LEAD_RAD))
-            R_des = bs.quat_to_matrix(p.getQuaternionFromEuler(pose[3:]))
-            p_cmd, R_cmd = hybrid_target(p_ee, R_ee, pose[:3], R_des, *self._hybrid_ref, sel)
-            quat = bs.matrix_to_quat(R_cmd)
+            p_cmd, quat = self._hybrid_target(cmd, quat)
             self._last_pose = None  # the force directions change every tick
         else:
-            p_cmd, quat = pose[:3], p.getQuaternionFromEuler(pose[3:])
-        q_ik = np.asarray(p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(p_cmd), quat,
-                                                       maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
-                                                       physicsClientId=cid)[:7])
-        q_prev = self._q_cmd
-        q = np.clip(q_ik, q_prev - self._max_step, q_prev + self._max_step)
-        self._last_clipped = bool(np.any(np.abs(q - q_ik) > 1e-9))
-        q = np.clip(q, bs.ARM_LOWER, bs.ARM_UPPER)
-        self._set_arm_targets(q, (q - q_prev) / self.control_dt_s)
+            p_cmd = pose[:3]
+        q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
+                                            maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
+                                            physicsClientId=self._cid)
+        self._set_arm_targets(*self._joint_step(q_ik))
+
+    def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:
+        """(x, y, z, w) quaternion of the roll-pitch-yaw target ``rpy`` (rad), computed again only when its
+        bytes change (a pure function of them)."""
+        if rpy_bytes != self._rpy:
+            self._rpy, self._quat = rpy_bytes, p.getQuaternionFromEuler(rpy)
+        return self._quat
+
+    def _hybrid_target(self, cmd: RobotCommand, quat_des: tuple) -> tuple[list[float], list[float]]:
+        """Position (m) and (x, y, z, w) quaternion to send to the IK this hybrid tick (see :func:`hybrid_target`)."""
+        sc = self._scene
+        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=self._cid)
+        p_ee, R_ee = np.asarray(ls[4]), bs.quat_to_matrix(ls[5])
+        sel = cmd.force_selection
+        if self._hybrid_ref is None or not np.array_equal(sel, self._hybrid_sel):
+            self._hybrid_ref, self._hybrid_sel = (p_ee, R_ee), sel.copy()  # start from where the arm is
+        w_err = cmd.wrench_n - bs.gripper_wrench(sc, p_ee, R_ee, self._substeps)
+        gains = np.array([self.arm_force_gain] * 3 + [self.arm_torque_gain] * 3)
+        self._hybrid_ref = admittance_step(*self._hybrid_ref, p_ee, R_ee, w_err, gains, self.control_dt_s, sel,
+                                           (_MAX_LEAD_M, _MAX_LEAD_RAD))
+        p_cmd, R_cmd = hybrid_target(p_ee, R_ee, cmd.pose[:3], bs.quat_to_matrix(quat_des), *self._hybrid_ref, sel)
+        return p_cmd.tolist(), bs.matrix_to_quat(R_cmd)
+
+    def _joint_step(self, q_ik: tuple) -> tuple[list[float], list[float]]:
+        """This tick's arm joint targets (rad) from the IK solution, and their change over the tick (rad/s).
+
+        Each joint moves at most ``max_joint_speed_rad_s`` from its last target and stays within its limits:
+        ``numpy.clip`` written out on floats, with its comparisons (a tie gives the bound, NaN passes), so the
+        targets are the same to the bit; sets ``_last_clipped`` when the speed limit cut in (> 1e-9 rad).
+        """
+        step, dt = self._max_step, self.control_dt_s
+        q, velocity, clipped = [], [], False
+        for qi, qp, (lo, hi) in zip(q_ik, self._q_cmd, _ARM_LIMITS):
+            c = qp - step if qi <= qp - step else qi
+            c = qp + step if c >= qp + step else c
+            clipped = clipped or abs(c - qi) > 1e-9
+            c = lo if c <= lo else c
+            c = hi if c >= hi else c
+            q.append(c)
+            velocity.append((c - qp) / dt)
+        self._last_clipped = clipped
+        return q, velocity
 
     def _apply_torques(self, fingers: tuple[float, float] | None) -> None:
         """This tick's joint torques in one call: the arm's gravity compensation and torque-driven fingers."""
@@ -428,16 +448,16 @@ class PandaRobot(Robot):
             p.setJointMotorControlArray(self._scene.robot, self._torque_joints, p.TORQUE_CONTROL,
                                         forces=self._torques, physicsClientId=self._cid)
 
-    def _set_arm_targets(self, q: np.ndarray, velocity: np.ndarray | None) -> None:
+    def _set_arm_targets(self, q: list[float], velocity: list[float] | None) -> None:
+        """Arm joint position targets (rad) with velocity feed-forward (rad/s; None: hold), and their gravity torques."""
         self._q_cmd = q
         self._moving = velocity is not None
+        rob, cid = self._scene.robot, self._cid
         if self.gravity_compensation:
-            self._tau_g = p.calculateInverseDynamics(self._scene.robot, [*q, 0.0, 0.0], [0.0] * 9, [0.0] * 9,
-                                                     physicsClientId=self._cid)[:7]
-        p.setJointMotorControlArray(self._scene.robot, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(q),
-                                    targetVelocities=[0.0] * 7 if velocity is None else list(velocity),
-                                    forces=bs.ARM_EFFORT_NM, positionGains=[self.arm_position_gain] * 7,
-                                    velocityGains=[1.0] * 7, physicsClientId=self._cid)
+            self._tau_g = p.calculateInverseDynamics(rob, [*q, 0.0, 0.0], _ZEROS9, _ZEROS9, physicsClientId=cid)[:7]
+        p.setJointMotorControlArray(rob, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q,
+                                    targetVelocities=_ZERO7 if velocity is None else velocity, forces=bs.ARM_EFFORT_NM,
+                                    positionGains=self._arm_kp, velocityGains=_ONES7, physicsClientId=cid)
 
     def _hand_loop(self, cmd: RobotCommand) -> None:
         """The 50 Hz grip force loop: desired and measured force → commanded finger force (N)."""
@@ -592,18 +612,18 @@ class PandaRobot(Robot):
         lifted = cup_pos[2] - self._scene.cup_rest_z_m > self.liftoff_height_m
         if lifted and self.liftoff_t_s is None and sense.both_touch:
             self.liftoff_t_s = t
-        measured = sense.force_n + self._noise_draw()
+        measured = (sense.force_n + self._noise_draw()).tolist()
         if samples:
             s_meas = np.asarray(samples) + np.stack([self._noise_draw() for _ in samples])
             self._hand_meas.extend(np.clip(s_meas[:, :, 0], 0, None).mean(axis=1).tolist())
             t_samples = t - (len(samples) - 1 - np.arange(len(samples))) * 1e-3
         else:
             s_meas, t_samples = _NO_SAMPLES, _NO_TIMES
-            self._hand_meas.append(0.5 * (max(measured[0, 0], 0.0) + max(measured[1, 0], 0.0)))
+            self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
         self._true = (t, sense)
-        return RobotObservation(
+        return RobotObservation.trusted(
             t_s=t, contacts=self._contacts(t, sense, measured),
             ee_pose=np.array([*ls[4], *p.getEulerFromQuaternion(ls[5])]),
             object_pose=np.array([*cup_pos, *p.getEulerFromQuaternion(cup_orn)]),
@@ -612,16 +632,18 @@ class PandaRobot(Robot):
             force_limit_hits=self._force_limit_hits, force_samples_t_s=t_samples, force_samples_n=s_meas)
 
     @staticmethod
-    def _contacts(t: float, sense: bs.FingerSense, force: np.ndarray) -> tuple[ContactState, ...]:
-        f = force.tolist()
-        check = f[0][0] + f[0][1] + f[0][2] + f[1][0] + f[1][1] + f[1][2] + sense.slip_m_s[0] + sense.slip_m_s[1]
-        if not math.isfinite(check + sum(sense.point_m.ravel().tolist())):
-            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {f}, slip "
-                            f"{sense.slip_m_s}); the physics diverged")
-        return tuple(
-            _contact_state(t, max(f[i][0], 0.0), math.hypot(f[i][1], f[i][2]), sense.slip_m_s[i],
-                           sense.n_points[i] > 0, bs.FINGER_NAMES[i], sense.point_m[i])
-            for i in (0, 1))
+    def _contacts(t: float, sense: bs.FingerSense, force: list[list[float]]) -> tuple[ContactState, ...]:
+        """Both fingertips' contact states at ``t`` (s) from ``force`` (2 × [normal, shear x, shear y], N) and
+        ``sense``'s slip and contact points; checked finite here, so built unchecked."""
+        (l0, l1, l2), (r0, r1, r2) = force
+        slip, points, n = sense.slip_m_s, sense.point_m, sense.n_points
+        check = l0 + l1 + l2 + r0 + r1 + r2 + slip[0] + slip[1]
+        if not math.isfinite(check + sum(points.ravel().tolist())):
+            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {force}, slip "
+                            f"{slip}); the physics diverged")
+        left, right = bs.FINGER_NAMES
+        return (ContactState.trusted(t, max(l0, 0.0), math.hypot(l1, l2), slip[0], n[0] > 0, left, points[0]),
+                ContactState.trusted(t, max(r0, 0.0), math.hypot(r1, r2), slip[1], n[1] > 0, right, points[1]))
 
     @property
     def true_contacts(self) -> tuple[ContactState, ...]:
@@ -629,12 +651,23 @@ class PandaRobot(Robot):
         if self._true is None:
             return ()
         t, sense = self._true
-        return self._contacts(t, sense, sense.force_n)
+        return self._contacts(t, sense, sense.force_n.tolist())
 
     @property
     def water_mass_kg(self) -> float:
         """Water in the cup now (kg)."""
         return self._water_kg
+
+    def render(self, width_px: int, height_px: int) -> np.ndarray:
+        """RGB image (height_px, width_px, 3) uint8 of the scene now from a fixed camera, the water poured so
+        far drawn in the cup (:class:`robots._bullet_render.SceneCamera`; no display needed)."""
+        if self._scene is None:
+            raise DataError("render: the robot is not reset (call reset(task, seed) first) or was closed")
+        cam = getattr(self, "_camera", None)
+        if cam is None or cam.scene is not self._scene:
+            obj = self._task.object
+            cam = self._camera = SceneCamera(self._scene, obj.radius_m, obj.height_m)
+        return cam.render(width_px, height_px, self._water_kg)
 
     # ------------------------------------------------------------------ scripted primitive
     def grasp_and_lift(self, task: TaskConfig, seed: int,

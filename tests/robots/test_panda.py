@@ -18,7 +18,7 @@ import yaml
 
 from forcelfd import registry
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.robot import Robot, RobotCommand
+from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.task import G_M_S2, ObjectConfig, TaskConfig, WaterConfig, min_grip_force_n
 from forcelfd.types import ContactState
 
@@ -122,12 +122,24 @@ def test_physics_client_is_closed_on_exit_and_on_error():
 
 
 def test_fast_contact_state_equals_the_validated_one():
-    from robots.panda import _contact_state
-
     args = (0.5, 2.0, 0.3, 0.01, True, "left", np.array([0.0, 0.001, 0.05]))
-    fast, slow = _contact_state(*args), ContactState(*args)
+    fast, slow = ContactState.trusted(*args), ContactState(*args)
     for f in dataclasses.fields(ContactState):
         np.testing.assert_array_equal(getattr(fast, f.name), getattr(slow, f.name))
+        assert type(getattr(fast, f.name)) is type(getattr(slow, f.name))
+
+
+def test_trusted_observation_equals_the_constructed_one():
+    with make(start="around") as robot:
+        obs = robot.reset(cup_task(), seed=0)
+        obs = robot.step(RobotCommand(pose=robot.grasp_pose(), grip_force_n=2.0))
+    fields = {f.name: getattr(obs, f.name) for f in dataclasses.fields(RobotObservation)}
+    built = RobotObservation(**fields)
+    assert type(obs) is RobotObservation and obs.__dict__.keys() == built.__dict__.keys()
+    for name, value in fields.items():
+        assert getattr(built, name) is value
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        obs.t_s = 0.0
 
 
 def test_same_seed_same_trajectories_other_seed_other_noise():

@@ -1,0 +1,113 @@
+"""Pictures of the ``panda`` scene: a fixed camera, PyBullet's TinyRenderer, the water made visible.
+
+:class:`SceneCamera` renders one RGB image of a built scene (:mod:`robots._bullet_scene`) with
+``getCameraImage`` and the CPU renderer (``ER_TINY_RENDERER``), which runs in DIRECT mode without a
+display or a GPU. The camera is fixed in the world, in front of the robot and to its side, aimed
+just behind the cup's start, so the arm, the hand, the cup and a carry away from the robot stay in
+view; the sky in the top right is left for an overlay.
+
+The water is drawn, not simulated: the cup is recoloured a light glass grey and a blue column,
+slightly wider than the cup, rises inside it from its base to the level of the water poured so far
+(the water's volume over the cup's cross-section, 1000 kg/m³). The visual bodies have no collision
+shape and no mass: they are invisible to the physics (no contact, no force, no change to the
+simulation), are created on the first picture of a scene (a run that renders nothing adds nothing)
+and are moved, never rebuilt: one column per level step (``LEVEL_STEPS`` of the cup's height),
+parked out of sight when not shown.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from robots._bullet_scene import Scene
+
+__all__ = ["SceneCamera", "water_level", "LEVEL_STEPS"]
+
+LEVEL_STEPS = 40
+"""Resolution of the drawn water level: steps over the cup's height."""
+WATER_RGBA = (0.1, 0.35, 1.0, 1.0)
+GLASS_RGBA = (0.86, 0.89, 0.93, 1.0)
+_PARKED = (0.0, 0.0, -10.0)
+"""Where hidden visual bodies wait: under the table, far outside the camera's view."""
+WATER_DENSITY_KG_M3 = 1000.0
+
+
+def water_level(water_kg: float, radius_m: float, height_m: float) -> float:
+    """Fill of a cylindrical cup of ``radius_m``, ``height_m`` holding ``water_kg`` of water: its level
+    over the cup's height, 0 to 1."""
+    if water_kg <= 0 or radius_m <= 0 or height_m <= 0:
+        return 0.0
+    level_m = water_kg / (WATER_DENSITY_KG_M3 * math.pi * radius_m * radius_m)
+    return min(level_m / height_m, 1.0)
+
+
+class SceneCamera:
+    """A fixed camera on one built scene; :meth:`render` gives an RGB image of its current state.
+
+    Parameters
+    ----------
+    scene
+        The built scene (the robot's cup, robot and client).
+    radius_m, height_m
+        The cup's size (m).
+    target_m
+        Point the camera looks at (m, world frame); by default just behind the cup's start, above the
+        table: the arm on the left, the cup and a carry along +x (towards the camera's right) in view.
+    distance_m, yaw_deg, pitch_deg
+        The camera's distance to ``target_m`` (m) and its direction (PyBullet's convention: yaw about
+        the vertical, pitch below the horizontal negative); ``fov_deg``: the vertical field of view;
+        ``shadow``: cast shadows (about twice the rendering time).
+    """
+
+    def __init__(self, scene: Scene, radius_m: float, height_m: float, target_m=None, *, distance_m: float = 1.1,
+                 yaw_deg: float = 30.0, pitch_deg: float = -15.0, fov_deg: float = 50.0, shadow: bool = False) -> None:
+        self.scene = scene
+        self.radius_m, self.height_m = float(radius_m), float(height_m)
+        self.fov_deg, self.shadow = float(fov_deg), bool(shadow)
+        cid = scene.cid
+        if target_m is None:
+            cup = p.getBasePositionAndOrientation(scene.cup, physicsClientId=cid)[0]
+            target_m = (cup[0] - 0.05, cup[1] + 0.05, 0.18)
+        self.view = p.computeViewMatrixFromYawPitchRoll(list(target_m), distance_m, yaw_deg, pitch_deg, 0.0, 2,
+                                                        physicsClientId=cid)
+        self._columns: dict[int, int] = {}
+        self._shown: int | None = None
+        p.changeVisualShape(scene.cup, -1, rgbaColor=list(GLASS_RGBA), physicsClientId=cid)
+
+    def _column(self, step: int) -> int:
+        """The visual body of the water column ``step`` level steps high (created on first use)."""
+        if step not in self._columns:
+            cid = self.scene.cid
+            shape = p.createVisualShape(p.GEOM_CYLINDER, radius=1.04 * self.radius_m,
+                                        length=self.height_m * step / LEVEL_STEPS, rgbaColor=list(WATER_RGBA),
+                                        physicsClientId=cid)
+            self._columns[step] = p.createMultiBody(0.0, -1, shape, basePosition=list(_PARKED), physicsClientId=cid)
+        return self._columns[step]
+
+    def _show_water(self, water_kg: float) -> None:
+        """Put the column of the current level inside the cup, standing on its base; the others parked."""
+        cid = self.scene.cid
+        step = int(round(water_level(water_kg, self.radius_m, self.height_m) * LEVEL_STEPS))
+        if self._shown is not None and step != self._shown:
+            p.resetBasePositionAndOrientation(self._columns[self._shown], _PARKED, (0, 0, 0, 1), physicsClientId=cid)
+        self._shown = step if step > 0 else None
+        if step == 0:
+            return
+        pos, orn = p.getBasePositionAndOrientation(self.scene.cup, physicsClientId=cid)
+        axis = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
+        centre = np.asarray(pos) + axis * (0.5 * self.height_m * (step / LEVEL_STEPS - 1.0))
+        p.resetBasePositionAndOrientation(self._column(step), centre.tolist(), orn, physicsClientId=cid)
+
+    def render(self, width_px: int, height_px: int, water_kg: float = 0.0) -> np.ndarray:
+        """RGB image (height_px, width_px, 3) uint8 of the scene now, the water drawn at ``water_kg``."""
+        cid = self.scene.cid
+        w, h = int(width_px), int(height_px)
+        self._show_water(water_kg)
+        proj = p.computeProjectionMatrixFOV(self.fov_deg, w / h, 0.05, 5.0, physicsClientId=cid)
+        img = p.getCameraImage(w, h, self.view, proj, renderer=p.ER_TINY_RENDERER, shadow=int(self.shadow),
+                               lightDirection=[0.6, -0.4, 1.0], flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid)
+        rgba = np.asarray(img[2], dtype=np.uint8).reshape(h, w, 4)
+        return np.ascontiguousarray(rgba[:, :, :3])
