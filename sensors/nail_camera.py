@@ -41,7 +41,7 @@ import numpy as np
 from forcelfd.errors import DataError
 
 __all__ = ["FingerModel", "Illumination", "SensorModel", "make_finger", "render_frames", "asymmetric_lag",
-           "exposure_average", "pose_track", "frame_times", "BACKGROUND_DN", "finger_seed", "entry_pose"]
+           "exposure_average", "ltv_lag", "pose_track", "frame_times", "BACKGROUND_DN", "finger_seed", "entry_pose"]
 
 #: Neutral grey backdrop of both stations (DN, before illumination). The pipeline uses it as white reference.
 BACKGROUND_DN = 70.0
@@ -238,7 +238,7 @@ def make_finger(name: str, seed: int, size: int, *, n_fields: int = 10, nonlinea
 
 # --- time: dynamics, exposure, frames ----------------------------------------------------------
 
-def _ltv_lag(t_s: np.ndarray, x: np.ndarray, tau: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def ltv_lag(t_s: np.ndarray, x: np.ndarray, tau: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """First-order lag with a time constant per sample: ``s_k = a_k s_{k-1} + (1 - a_k) x_k``.
 
     Vectorised as a product-scan in log space, in chunks short enough not to underflow.
@@ -287,10 +287,10 @@ def asymmetric_lag(t_s: np.ndarray, force_n: np.ndarray, tau_load_s: float, tau_
     tau = np.full_like(x, 0.5 * (tl + tu))
     s = x
     for _ in range(n_iter):
-        s = _ltv_lag(t_s, x, tau, x[0])
+        s = ltv_lag(t_s, x, tau, x[0])
         prev = np.vstack([x[:1], s[:-1]])
         tau = np.where(np.abs(x) > np.abs(prev), tl, tu)
-    return _ltv_lag(t_s, x, tau, x[0])
+    return ltv_lag(t_s, x, tau, x[0])
 
 
 def frame_times(t_s: np.ndarray, fps: float, exposure_s: float) -> np.ndarray:

@@ -106,7 +106,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     print()
     row = {"finger": args.finger, "validate": m["validate_session"], **m}
     print(format_table([row], ["finger", "validate", "n_frames", "n_invalid", "rms_n", "rms_normal_n",
-                               "rms_shear_x_n", "rms_shear_y_n", "rms_normal_pct_range", "train_rms_n"]))
+                               "rms_shear_x_n", "rms_shear_y_n", "rms_normal_pct_range", "train_rms_n",
+                               "lag_tau_s"]))
     print("\nwrote " + ", ".join(str(p) for p in written))
     return 0
 

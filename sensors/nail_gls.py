@@ -35,12 +35,15 @@ pipeline then registers the distal part of the fingertip, :mod:`sensors.nail_pip
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from forcelfd.errors import ConfigError, DataError, FileFormatError, ForcelfdError
 from forcelfd.params import param
@@ -51,6 +54,7 @@ from sensors.gls import GLSForceEstimator
 from sensors.gls_metrics import AXES, force_metrics, pad_axes
 from sensors.nail_camera import (FingerModel, Illumination, SensorModel, asymmetric_lag, exposure_average,
                                  finger_seed, frame_times, make_finger, pose_track, render_frames)
+from sensors.nail_lag import LagFit, fit_lagged_gls
 from sensors.nail_pipeline import NailPipeline, check_frames
 
 __all__ = ["NailGLSSource", "NotCalibratedError", "calibration_trajectory", "force_metrics"]
@@ -115,6 +119,16 @@ def _pad_cov(cov: np.ndarray) -> np.ndarray:
 
 # --- the plugin ------------------------------------------------------------------------------------
 
+def one_blas_thread(method: Callable[..., Any]) -> Callable[..., Any]:
+    """Run ``method`` with one BLAS thread: calibration is many small matrix products and solves (P x P, a few
+    hundred frames), which a second thread only slows down (3x on a busy 2-core machine)."""
+    @functools.wraps(method)
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        with threadpool_limits(limits=1, user_api="blas"):
+            return method(*args, **kwargs)
+    return wrapped
+
+
 @register("sensor", "nail_gls")
 @dataclasses.dataclass
 class NailGLSSource:
@@ -178,8 +192,11 @@ class NailGLSSource:
     sigma: Literal["diag", "full"] = param("full", doc="GLS residual covariance: 'diag' or 'full'")
     shrinkage: float | Literal["auto"] = param("auto", ge=0, le=1,
                                                doc="shrinkage of a full Sigma ('auto' = Ledoit-Wolf)")
-    lag_compensation: bool = param(True, doc="invert the coloration lag (tau = mean of load/unload): fit on "
-                                   "the lagged force, add tau df/dt to estimates")
+    lag_compensation: bool = param(True, doc="invert the coloration lag: fit on the lagged force, add tau df/dt "
+                                   "to estimates (false: none, as lag_tau_s = 0)")
+    lag_tau_s: float | Literal["auto"] = param("auto", ge=0, le=5, unit="s",
+                                               doc="coloration time constant inverted: 'auto' = fitted per finger on "
+                                               "the calibration sets, a number = fixed, 0 = no compensation")
     lag_window_s: float = param(0.3, gt=0, unit="s", doc="window of the slope estimate for lag compensation")
     oracle: bool = param(True, doc="also report an oracle GLS given the simulator's true linear model")
 
@@ -213,10 +230,11 @@ class NailGLSSource:
                             max_saturated_frac=self.max_saturated_frac, hsv_of=self.hsv_of,
                             finger_enters_from=self.finger_enters_from)
 
-    def _estimator(self) -> GLSForceEstimator:
-        tau = 0.5 * (self.tau_load_s + self.tau_unload_s) if self.lag_compensation else 0.0
-        return GLSForceEstimator(sigma=self.sigma, shrinkage=self.shrinkage, lag_tau_s=tau,
-                                 lag_window_s=self.lag_window_s)
+    def _lag_setting(self) -> float | str:
+        """The coloration time constant asked for: "auto" (fit it), or a fixed number of seconds (0: none)."""
+        if not self.lag_compensation:
+            return 0.0
+        return "auto" if self.lag_tau_s == "auto" else float(self.lag_tau_s)
 
     def _sensor(self) -> SensorModel:
         return SensorModel(read_noise_dn=self.read_noise_dn, shot_noise=self.shot_noise,
@@ -303,13 +321,9 @@ class NailGLSSource:
         cam["force_t_s"], cam["force_reading_n"] = t, reading
         cam["label_n"] = exposure_average(t, reading, cam["t_s"], self.exposure_s)
         cam["true_n"] = exposure_average(t, applied, cam["t_s"], self.exposure_s)
-        if self.lag_compensation:   # the force the colour follows, by the model to be inverted
-            tau = self._estimator().lag_tau_s
-            cam["fit_n"] = exposure_average(t, asymmetric_lag(t, reading, tau, tau), cam["t_s"], self.exposure_s)
-        else:
-            cam["fit_n"] = cam["label_n"]
         return cam
 
+    @one_blas_thread
     def calibrate(self, fingers: Sequence[str] = ("index", "thumb"), seed: int = 0) -> dict:
         """Calibrate each finger at the calibration station; returns a JSON-safe report.
 
@@ -317,7 +331,11 @@ class NailGLSSource:
         are fitted on all but the last, and the last (held out) validates. The report holds per
         finger and overall ``rms_n`` (N, all axes), ``rms_normal_n``, per-axis RMS and % of range,
         frame counts and, with ``oracle``, ``oracle_rms_n`` (the better of the two oracles of
-        :meth:`_oracle`: ``oracle_noise_rms_n``, ``oracle_total_rms_n``) and ``rms_over_oracle``.
+        :meth:`_oracle`: ``oracle_noise_rms_n``, ``oracle_total_rms_n``) and ``rms_over_oracle``;
+        ``lag_tau_s`` (s) is the coloration time constant inverted, per finger (with
+        ``lag_tau_source``: fitted, fixed or none, and the search's held-out-block RMS
+        ``lag_cv_rms_n``, ``lag_cv_rms_uncompensated_n``) and overall (the mean over fingers).
+        With ``lag_tau_s = "auto"`` it is fitted on the fit sets alone (:mod:`sensors.nail_lag`).
         Validation traces are kept in ``calibration_[finger]`` (``t_s``, ``true_n``, ``estimated_n``,
         ``valid``, ``frame``) for the figures.
         """
@@ -328,13 +346,16 @@ class NailGLSSource:
             finger = self._finger(name, seed)
             sets = [self.calibration_set(finger, seed, k) for k in range(self.calib_n_sets)]
             train, held = sets[:-1], sets[-1]
-            pipe, est, est_val = self._fit_sets(name, train, held)
+            for s in sets:
+                s["force_n"] = s["force_reading_n"]
+            pipe, est, est_val, lag = self._fit_sets(name, train, held)
             m = force_metrics(held["label_n"], est_val, held["valid"])
             m["n_train_frames"] = int(sum(s["valid"].sum() for s in train))
             m["n_features"] = int(est.n_features_in_)
             m["rms_vs_applied_n"] = force_metrics(held["true_n"], est_val, held["valid"])["rms_n"]
+            m.update(lag.summary())
             if self.oracle:
-                for kind, oracle in self._oracle(finger, pipe, train).items():
+                for kind, oracle in self._oracle(finger, pipe, train, est).items():
                     pred = oracle.predict(held["h"], t_s=held["t_s"])
                     rms = force_metrics(held["label_n"], pred, held["valid"])["rms_n"]
                     m[f"oracle_{kind}_rms_n"] = rms
@@ -350,12 +371,14 @@ class NailGLSSource:
         return self.report_
 
     def _fit_sets(self, name: str, train: list[dict], held: dict
-                  ) -> tuple[NailPipeline, GLSForceEstimator, np.ndarray]:
+                  ) -> tuple[NailPipeline, GLSForceEstimator, np.ndarray, LagFit]:
         """Fit the pipeline's reference and the GLS model on ``train``, estimate ``held``'s force.
 
-        Each set holds ``frames``, ``t_s`` and ``fit_n`` (the force the model is fitted to); the
-        colour vectors ``h`` and ``valid`` are added to every set. Returns the pipeline, the
-        estimator and the held-out estimate ``(M, d)`` (N).
+        Each set holds ``frames``, ``t_s`` and the force log ``force_t_s``, ``force_n``; the
+        colour vectors ``h`` and ``valid`` are added to every set. The GLS model and its coloration
+        time constant come from :func:`sensors.nail_lag.fit_lagged_gls` on the training sets'
+        arrays alone (``held`` is not seen). Returns the pipeline, the estimator, the held-out
+        estimate ``(M, d)`` (N) and the :class:`~sensors.nail_lag.LagFit`.
         """
         pipe = self._pipeline()
         fitted = pipe.fit_transform(np.concatenate([s["frames"] for s in train]))
@@ -365,15 +388,18 @@ class NailGLSSource:
             s["h"], s["valid"] = fitted.h[part], fitted.valid[part]
         res = pipe.transform(held["frames"])
         held["h"], held["valid"], held["reason"] = res.h, res.valid, res.reason
-        H = np.concatenate([s["h"][s["valid"]] for s in train])
-        F = np.concatenate([s["fit_n"][s["valid"]] for s in train])
-        if H.shape[0] == 0:
+        if not any(s["valid"].any() for s in train):
             raise DataError(f"calibration of {name!r}: no valid frame in the training sets")
-        est = self._estimator().fit(H, F)
-        return pipe, est, est.predict(held["h"], t_s=held["t_s"])
+        lag = fit_lagged_gls([s["h"] for s in train], [s["t_s"] for s in train], [s["force_t_s"] for s in train],
+                             [s["force_n"] for s in train], valid=[s["valid"] for s in train],
+                             exposure_s=self.exposure_s, lag_tau_s=self._lag_setting(), sigma=self.sigma,
+                             shrinkage=self.shrinkage, lag_window_s=self.lag_window_s)
+        est = lag.estimator
+        return pipe, est, est.predict(held["h"], t_s=held["t_s"]), lag
 
     # --- recorded sessions -------------------------------------------------------------------
 
+    @one_blas_thread
     def calibrate_recorded(self, sessions: Sequence[Any], finger: str = "index", validate: int | str = -1) -> dict:
         """Calibrate ``finger`` on recorded sessions, as :meth:`calibrate` does on simulated sets.
 
@@ -390,7 +416,8 @@ class NailGLSSource:
 
         Each frame's force label is the log's mean over the frame's exposure (``exposure_s``
         centred on its time stamp); frames whose exposure the log does not cover are left out.
-        With ``lag_compensation`` the model is fitted to the lagged force, as in :meth:`calibrate`.
+        The model is fitted to the lagged force, its time constant ``lag_tau_s`` fitted on the
+        training sessions (``"auto"``) or fixed, as in :meth:`calibrate`.
         A log of the normal force alone gives a normal-only model (shear 0 with infinite variance
         in estimates). Returns the report of :meth:`calibrate` (no oracle: there is no true model)
         with, per finger, ``train_rms_n``, ``axes`` and ``sessions`` (per session: role, frames,
@@ -405,19 +432,19 @@ class NailGLSSource:
                             f"(the model is fitted on all but one and validated on the held-out one)")
         names = [s.name for s in sessions]
         held_at = self._session_index(names, validate)
-        tau = self._estimator().lag_tau_s
-        sets = [synchronise(s, self.exposure_s, lag_tau_s=tau) for s in sessions]
+        sets = [synchronise(s, self.exposure_s) for s in sessions]
         for s, sess in zip(sets, sessions):
             if s["frames"].shape[1] != self.image_size_px:
                 raise DataError(f"session {sess.name!r}: frames of {s['frames'].shape[1]} px, but image_size_px is "
                                 f"{self.image_size_px}; read the video with size_px={self.image_size_px}")
         n_axes = min(s["label_n"].shape[1] for s in sets)
         for s in sets:
-            s["label_n"], s["fit_n"] = s["label_n"][:, :n_axes], s["fit_n"][:, :n_axes]
+            s["label_n"], s["force_n"] = s["label_n"][:, :n_axes], s["force_n"][:, :n_axes]
         held = sets[held_at]
         train = [s for k, s in enumerate(sets) if k != held_at]
-        pipe, est, est_val = self._fit_sets(name, train, held)
+        pipe, est, est_val, lag = self._fit_sets(name, train, held)
         m = force_metrics(held["label_n"], est_val, held["valid"])
+        m.update(lag.summary())
         train_est = np.concatenate([est.predict(s["h"], t_s=s["t_s"]) for s in train])
         m["train_rms_n"] = force_metrics(np.concatenate([s["label_n"] for s in train]), train_est,
                                          np.concatenate([s["valid"] for s in train]))["rms_n"]
@@ -483,7 +510,7 @@ class NailGLSSource:
             raise NotCalibratedError(f"finger {finger!r} is not calibrated (calibrated: {known}); call "
                                      f"calibrate(fingers=[...], seed=...) or load(folder) first")
 
-    def _oracle(self, finger: FingerModel, pipe: NailPipeline, train: list[dict],
+    def _oracle(self, finger: FingerModel, pipe: NailPipeline, train: list[dict], fitted: GLSForceEstimator,
                 stride: int = 2) -> dict[str, GLSForceEstimator]:
         """GLS estimators given the simulator's true linearised model (Lin et al. eq. 1 at its best).
 
@@ -493,7 +520,8 @@ class NailGLSSource:
         noise-free colour vectors are the noise (its mean joins ``a*``). Two oracles use it:
         ``"noise"`` weights by the full noise covariance, ``"total"`` by the full covariance of
         everything the linear model leaves (noise, nonlinearity, lag), the best weighting a GLS
-        with this model can have. Both invert the coloration lag as the fitted model does.
+        with this model can have. Both invert the coloration lag as the ``fitted`` model does
+        (its time constant).
         Every ``stride``-th training frame is used.
         """
         clean_light = dataclasses.replace(self.illumination("calib"), flicker=0.0)
@@ -515,7 +543,7 @@ class NailGLSSource:
         a, B = coef[0] + noise.mean(axis=0), coef[1:].T
         ridge = 1e-9 * np.eye(noise.shape[1])
         total = H_noisy - a - F_eff @ B.T
-        lag = {k: v for k, v in self._estimator().get_params().items() if k.startswith("lag")}
+        lag = {k: v for k, v in fitted.get_params().items() if k.startswith("lag")}
         return {"noise": GLSForceEstimator.from_model(a, B, np.cov(noise, rowvar=False) + ridge, **lag),
                 "total": GLSForceEstimator.from_model(a, B, total.T @ total / total.shape[0] + ridge, **lag)}
 
@@ -533,6 +561,8 @@ class NailGLSSource:
             out[key] = pooled(key)
         pct = [m["rms_normal_pct_range"] for m in per_finger.values() if m.get("rms_normal_pct_range")]
         out["rms_normal_pct_range"] = float(np.mean(pct)) if pct else None
+        taus = [m["lag_tau_s"] for m in per_finger.values() if m.get("lag_tau_s") is not None]
+        out["lag_tau_s"] = float(np.mean(taus)) if taus else None     # mean over fingers (s)
         if out.get("oracle_rms_n"):
             out["rms_over_oracle"] = out["rms_n"] / out["oracle_rms_n"]
         return out
@@ -643,14 +673,40 @@ class NailGLSSource:
             cal = self.calibration_.get(name, {})
             extras.update({f"validation.{k}": v for k, v in cal.items()})
             recorded = self.recorded_.get(name)
+            report = self.report_.get("fingers", {}).get(name, {})
             meta = {"finger": name, "subject_seed": None if recorded else self.subject_seed_, "source": "nail_gls",
-                    "config": self._fingerprint(), "report": self.report_.get("fingers", {}).get(name, {}),
-                    "recorded": recorded}
+                    "config": self._fingerprint(), "report": report, "recorded": recorded,
+                    "lag": {"lag_tau_s": float(est.lag_tau_s),
+                            "lag_tau_source": report.get("lag_tau_source", "fixed" if est.lag_tau_s else "none")}}
             paths.append(est.save(Path(folder) / f"gls_{name}.npz", extras=extras, meta=meta))
         return paths
 
+    def _loaded_lag(self, path: Path, est: GLSForceEstimator, meta: dict) -> dict[str, Any]:
+        """The coloration time constant a loaded model inverts, and where it came from.
+
+        ``lag_tau_s = "auto"``: the one saved with the model (fitted at its calibration). A model
+        file saved before the time constant was fitted (no ``lag`` entry) keeps the ``lag_tau_s``
+        its estimator was fitted with (``lag_tau_source = "saved"``), with a warning to
+        recalibrate. A fixed ``lag_tau_s`` (or ``lag_compensation = false``) replaces it.
+        """
+        setting = self._lag_setting()
+        saved = meta.get("lag")
+        if setting != "auto":
+            return {"lag_tau_s": float(setting), "lag_tau_source": "fixed" if setting else "none"}
+        if isinstance(saved, dict) and saved.get("lag_tau_s") is not None:
+            return {"lag_tau_s": float(saved["lag_tau_s"]), "lag_tau_source": str(saved.get("lag_tau_source", "fitted"))}
+        tau = float(est.lag_tau_s)
+        warnings.warn(f"{path}: a model saved before the coloration time constant was fitted per finger; it keeps "
+                      f"the lag_tau_s it was fitted with ({tau:g} s). Recalibrate to fit it from the calibration "
+                      f"data, or set sensor.lag_tau_s to your finger's value", UserWarning, stacklevel=3)
+        return {"lag_tau_s": tau, "lag_tau_source": "saved"}
+
     def load(self, folder: str | os.PathLike, fingers: Sequence[str] = ("index", "thumb")) -> dict:
-        """Load the fingers saved by :meth:`save`; returns their calibration report."""
+        """Load the fingers saved by :meth:`save`; returns their calibration report.
+
+        The coloration time constant is the one saved with each model (``lag_tau_s = "auto"``)
+        or the fixed ``lag_tau_s``; see :meth:`_loaded_lag`.
+        """
         per_finger = {}
         for name in self._check_fingers(fingers):
             path = Path(folder) / f"gls_{name}.npz"
@@ -664,10 +720,13 @@ class NailGLSSource:
             pipe = self._pipeline().set_state({k[9:]: v for k, v in extras.items() if k.startswith("pipeline.")})
             if pipe.n_features != est.n_features_in_:
                 raise FileFormatError(f"{path}: pipeline regions and GLS model disagree in size")
-            est.set_params(**{k: v for k, v in self._estimator().get_params().items() if k.startswith("lag")})
+            lag = self._loaded_lag(path, est, meta)
+            est.set_params(lag_tau_s=lag["lag_tau_s"], lag_window_s=self.lag_window_s)
             self.pipelines_[name], self.estimators_[name] = pipe, est
             self.calibration_[name] = {k[11:]: v for k, v in extras.items() if k.startswith("validation.")}
-            per_finger[name] = meta.get("report", {})
+            per_finger[name] = dict(meta.get("report", {}))
+            if per_finger[name]:
+                per_finger[name].update(lag)
             if recorded:                      # calibrated on recordings: no simulated finger
                 self.fingers_.pop(name, None)
                 self.recorded_[name] = dict(recorded)

@@ -514,8 +514,9 @@ def synchronise(session: RecordedSession, exposure_s: float, lag_tau_s: float = 
     cover are left out. With ``lag_tau_s > 0`` also the label of the log through a first-order
     lag of that time constant (what the coloration follows, for lag compensation).
 
-    Returns ``t_s`` (M,), ``frames`` (M, S, S, 3), ``label_n`` and ``fit_n`` (M, d) N, and
-    ``n_outside`` (frames left out). Raises :class:`DataError` naming both files when no frame
+    Returns ``t_s`` (M,), ``frames`` (M, S, S, 3), ``label_n`` and ``fit_n`` (M, d) N,
+    ``n_outside`` (frames left out) and the log itself, ``force_t_s`` (T,) s and ``force_n``
+    (T, d) N (from which :func:`sensors.nail_lag.fit_lagged_gls` fits the coloration lag). Raises :class:`DataError` naming both files when no frame
     lies inside the log.
     """
     v, log = session.video, session.force
@@ -536,7 +537,7 @@ def synchronise(session: RecordedSession, exposure_s: float, lag_tau_s: float = 
     if lag_tau_s > 0:
         fit = exposure_average(log.t_s, asymmetric_lag(log.t_s, log.force_n, lag_tau_s, lag_tau_s), t, exposure_s)
     return {"t_s": t, "frames": v.frames[inside], "label_n": label, "fit_n": fit,
-            "n_outside": int((~inside).sum())}
+            "n_outside": int((~inside).sum()), "force_t_s": log.t_s, "force_n": log.force_n}
 
 
 # --- the simulated example -------------------------------------------------------------------------

@@ -69,6 +69,10 @@ finger_enters_from: none      # image border the finger reaches in from (a camer
 # --- GLS estimator
 sigma: full                   # residual covariance: "full" (HSV channels of a region share pixel noise) or "diag"
 shrinkage: auto               # 1, shrinkage of a full Sigma to its diagonal, [0, 1], or "auto" (Ledoit-Wolf)
-lag_compensation: true        # invert the coloration lag: fit on the lagged force, add tau df/dt to estimates
+lag_compensation: true        # invert the coloration lag: fit on the lagged force, add tau df/dt to estimates (false = lag_tau_s 0)
+lag_tau_s: auto               # s, coloration time constant inverted: auto = fitted per finger on the calibration
+                              # (fit) sets alone, minimising the lag-inverted GLS's held-out-block RMS (the final
+                              # validation set is not seen); a number = a known finger's value, fixed; 0 = none.
+                              # Saved with each model (a model saved without it keeps the tau it was fitted with)
 lag_window_s: 0.3             # s, window of the slope estimate for lag compensation
 oracle: true                  # also report an oracle GLS given the simulator's true linearised model (costs time)

@@ -107,13 +107,13 @@ def test_occluder_and_bad_poses():
 
 
 def test_time_varying_lag_matches_the_recursion():
-    from sensors.nail_camera import _ltv_lag
+    from sensors.nail_camera import ltv_lag
 
     rng = np.random.default_rng(0)
     t = np.cumsum(rng.uniform(0.0005, 0.0015, 2000))
     x = rng.normal(size=(t.size, 2))
     tau = rng.choice([0.0004, 0.05], size=x.shape)      # fast samples force several chunks
-    s = _ltv_lag(t, x, tau, x[0])
+    s = ltv_lag(t, x, tau, x[0])
     ref = np.empty_like(x)
     ref[0] = x[0]
     for k in range(1, t.size):
