@@ -44,3 +44,5 @@ experiment:
   fixed_grip_n: 3.0       # N, grip of the fixed policy (when a baseline)
   baselines: [lfd, hebbian]  # the same episode with one parent's grip alone (fixed, lfd, hebbian); [] = none
   figures: true
+  video: false            # true: figures/combined.mp4 of the combined episode (fixed camera, water level, grip
+                          #   forces on each frame) + figures/combined_keyframes.png; about 2 s wall per simulated s

@@ -23,3 +23,5 @@ reaction_band_s: 0.2    # s, window before a slip onset the force rise is measur
 reaction_rise_frac: 0.02  # a rise of the true grip force by this fraction of its onset value is the reaction
 drop_m: 0.02            # m, a slide this large relative to the hand counts as a drop
 figures: true           # draw figs. 7, 8, 9
+video: false            # true: figures/cup_water.mp4 of the hold after learning (fixed camera, water level,
+                        #   grip forces on each frame) + figures/cup_water_keyframes.png; about 2 s wall per simulated s

@@ -14,7 +14,12 @@ settle_s: 0.5               # s, after the trajectory, before judging the place
 frame_yaw_rad: 0.0          # rad, demonstrator frame about the vertical in the robot's world
 lift_fraction: 0.5          # 'lifted' once the cup rose this share of the demonstrated lift
 place_tolerance_m: 0.02     # m, 'placed' within this distance of the demonstrated place
+lift_force_tolerance: 0.1   # force-gated lift (Lin et al.): the arm holds after the grasp until the measured
+                            #   grip is within this fraction of the learned force; 1 = no gate
+force_gate_s: 2.0           # s, the run ends, unsuccessful, if the grip has not got there in this long
 figures: true
+video: false                # true: figures/pickplace.mp4 of the robot's execution (fixed camera, grip forces on
+                            #   each frame) + figures/pickplace_keyframes.png; about 2 s wall per simulated s
 demonstrator:               # the simulated human (forcelfd/experiments/demonstrator.py)
   margin_mean: 0.25         # grip safety margin over the slip limit (humans: 10-40 %)
   lift_height_m: 0.10       # m

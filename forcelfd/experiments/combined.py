@@ -42,8 +42,8 @@ from forcelfd import registry
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, learn_from_trial, min_force_curve
 from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
-                                          FixedGrip, GripPolicy, HebbianGrip, episode_metrics, held_and_placed,
-                                          run_episode)
+                                          FixedGrip, GripPolicy, HebbianGrip, episode_metrics, film_episode,
+                                          held_and_placed, run_episode)
 from forcelfd.experiments.pickplace import calibration_metrics, demo_metrics, learning_metrics
 from forcelfd.io import save_arrays
 from forcelfd.learner import DemonstrationLearner, GripLearner, TrialsView
@@ -54,6 +54,7 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import ForceSource, ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import TaskConfig
 from forcelfd.types import DemonstrationSet, Trajectory
+from forcelfd.video import require_renderable, run_recorder
 
 __all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
 
@@ -102,6 +103,10 @@ class CombinedExperiment:
     baselines: list[str] = param(["lfd", "hebbian"], doc="policies also run on the same episode for comparison "
                                  "(fixed, lfd, hebbian); [] = none")
     figures: bool = param(True, doc="draw the figures")
+    video: bool = param(False, doc="record the combined episode (not the learning lifts nor the baselines): "
+                        "figures/combined.mp4 (a fixed camera, the water level, the grip forces on each frame) and "
+                        "figures/combined_keyframes.png; needs a robot that renders (robot=panda: about 2 s of "
+                        "wall time per simulated second)")
 
     def __post_init__(self) -> None:
         self.pp_ = _nested("pickplace", self.pickplace)
@@ -114,6 +119,8 @@ class CombinedExperiment:
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
         pl = self.build_plugins(ctx)
+        if self.video:
+            require_renderable(pl.robot, needed_by="combined")
         plan = self.plan(task, pl.robot)
         metrics: dict[str, Any] = {}
         with pl.robot:
@@ -130,8 +137,15 @@ class CombinedExperiment:
             episodes = {}
             for name in ("combined", *self.baselines):
                 policy = self.make_policy(name, pl, nodes)
-                episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed,
-                                             camera=pl.camera if name == "combined" else None)
+                if self.video and name == "combined":
+                    film = run_recorder(ctx, "combined", pl.robot, "combined")
+                    with film:  # closed (the MP4 moved into place) after the episode, dropped on an error
+                        episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed, camera=pl.camera,
+                                                     on_tick=film_episode(film, task))
+                    metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
+                else:
+                    episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed,
+                                                 camera=pl.camera if name == "combined" else None)
                 m = self.judge(episodes[name], task, rtraj, cup0, pl, policy, trials)
                 if name == "combined":
                     metrics.update(m)
@@ -151,13 +165,13 @@ class CombinedExperiment:
 
     # ------------------------------------------------------------------ stages (shared with compare)
     def plan(self, task: TaskConfig, robot: Robot) -> EpisodePlan:
-        """The episode plan: pickplace's execution settings, a hold of ``task.duration_s`` (at most
-        cup_water's ``hold_settle_s`` of waiting before the lift), commands capped at ``force_cap_fraction``
-        of the robot's grip-force limit."""
+        """The episode plan: pickplace's execution settings (its force-gated lift included), a hold of
+        ``task.duration_s`` (at most cup_water's ``hold_settle_s`` of waiting before the Hebbian policy lifts),
+        commands capped at ``force_cap_fraction`` of the robot's grip-force limit."""
         pp = self.pp_
         return EpisodePlan(pp.approach_s, pp.contact_force_n, pp.release_clearance_m, pp.settle_s, task.duration_s,
                            self.clock_ramp_s, self.force_cap_fraction * float(robot.grip_force_limit_n),
-                           self.cw_.hold_settle_s)
+                           self.cw_.hold_settle_s, pp.lift_gate_tolerance(), pp.force_gate_s)
 
     def build_plugins(self, ctx: RunContext) -> Plugins:
         """The robot (``robot`` group), the demonstration's force source and learner, the fingertip,

@@ -76,10 +76,11 @@ from forcelfd.registry import register
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.runner import RunContext
 from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
-from forcelfd.task import G_M_S2, TaskConfig
+from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
+from forcelfd.video import VideoRecorder, require_renderable, run_recorder
 
 __all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "check_robot",
-           "read_vision", "hold_row", "hold_forces", "min_force_curve"]
+           "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
 log = logging.getLogger("forcelfd")
 
@@ -144,6 +145,10 @@ class CupWaterExperiment:
                                       "fraction of its value at the slip onset is the reaction")
     drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand is a drop")
     figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
+    video: bool = param(False, doc="record the hold after learning (from the fingers closing on the cup to the "
+                        "end of the hold; not the learning lifts): figures/cup_water.mp4 (a fixed camera, the water "
+                        "level, the grip forces on each frame) and figures/cup_water_keyframes.png; needs a robot "
+                        "that renders (robot=panda: about 2 s of wall time per simulated second)")
 
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
@@ -154,11 +159,22 @@ class CupWaterExperiment:
         learner = ctx.build("learner")
         check_robot(robot)
         check_plugins(tactile, camera, learner)
+        if self.video:
+            require_renderable(robot, needed_by="cup_water")
+        film = None
         with robot:
             trials, nodes = self.learn(robot, tactile, camera, learner, learn_task, ctx.stream_seed("learning"),
                                        ctx.progress)
-            hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"))
+            if self.video:
+                film = run_recorder(ctx, "cup_water", robot, "cup_water: hold")
+                with film:  # closed (the MP4 moved into place) after the hold, dropped on an error
+                    hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"),
+                                     on_tick=film_trial(film, task))
+            else:
+                hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"))
         metrics = self.hold_metrics(task, learner, trials, hold)
+        if film is not None:
+            metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
         self._save(ctx, tactile, learner, trials, hold, metrics)
         if self.figures:
             self._figures(ctx, tactile, learner, nodes, trials, hold, task)
@@ -215,9 +231,12 @@ class CupWaterExperiment:
         return obs, contacts, volts, hold_row(obs, contacts, volts, v, motor, state)
 
     def trial(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, task: TaskConfig, seed: int,
-              learner: GripLearner | None = None, nodes: ReceptorNodes | None = None) -> TrialRecord:
+              learner: GripLearner | None = None, nodes: ReceptorNodes | None = None,
+              on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> TrialRecord:
         """A learning lift (``learner`` None: the grip ramps regardless of the networks) or the hold after
-        learning (the networks drive the grip), tick by tick, on ``robot.reset(task, seed)``."""
+        learning (the networks drive the grip), tick by tick, on ``robot.reset(task, seed)``. ``on_tick``:
+        called after every tick of the trial (from the grasp pose on) with the observation and the tick's
+        row (the :class:`TrialRecord` columns), e.g. :func:`film_trial`; it must not touch the robot."""
         obs, grasp, top, state = self.start_trial(robot, tactile, camera, task, seed)
         rows: list[dict[str, Any]] = []
         dt = float(robot.control_dt_s)
@@ -239,6 +258,8 @@ class CupWaterExperiment:
             elif learner is not None:
                 row.update(S_p=0.0, S_s=0.0, S_m=0.0, w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
             rows.append(row)
+            if on_tick is not None:
+                on_tick(obs, row)
             if learner is not None and hold_end is None and obs.object_lifted and state["phase"] >= 1:
                 hold_end = obs.t_s + task.duration_s
             if hold_end is not None and obs.t_s >= hold_end - 1e-9:
@@ -303,10 +324,12 @@ class CupWaterExperiment:
     # --- hold after learning --------------------------------------------------------------------
 
     def hold(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, learner: GripLearner,
-             nodes: ReceptorNodes, task: TaskConfig, seed: int) -> TrialRecord:
-        """The hold after learning (section IV-C) on ``task`` with its water: the networks drive the grip."""
+             nodes: ReceptorNodes, task: TaskConfig, seed: int,
+             on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> TrialRecord:
+        """The hold after learning (section IV-C) on ``task`` with its water: the networks drive the grip
+        (``on_tick``: see :meth:`trial`)."""
         learner.start_hold()
-        return self.trial(robot, tactile, camera, task, seed, learner=learner, nodes=nodes)
+        return self.trial(robot, tactile, camera, task, seed, learner=learner, nodes=nodes, on_tick=on_tick)
 
     # --- metrics --------------------------------------------------------------------------------
 
@@ -533,6 +556,35 @@ def hold_forces(t_hold_s: np.ndarray, grip_n: np.ndarray, task: TaskConfig, wind
 
 def _ratio(value: float | None, reference: float) -> float | None:
     return None if value is None else float(value / reference)
+
+
+def film_trial(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObservation, dict[str, Any]], None]:
+    """A :meth:`CupWaterExperiment.trial` ``on_tick`` hook that feeds ``recorder`` every tick: the time, the
+    grip force commanded (desired) and sensed (measured), the least force that holds the cup with the water
+    poured so far (m·g/(2μ), as :func:`min_force_curve`), the water, and the key moments of the trial from
+    its record: ``grasp`` (both fingertips on the cup), ``lift`` (the cup off the table), ``pour`` (the
+    first water), ``poured`` (all of it)."""
+    seen: set[str] = set()
+    empty_kg, mu, full_kg = task.object.mass_kg, task.object.lateral_friction, task.water.mass_kg
+
+    def on_tick(obs: RobotObservation, row: dict[str, Any]) -> None:
+        mass = row["mass_kg"] if row["mass_kg"] > 0 else empty_kg
+        water = max(0.0, mass - empty_kg)
+        key = None
+        if "grasp" not in seen and row["both_contact"]:
+            key = "grasp"
+        elif "grasp" in seen and "lift" not in seen and row["lifted"]:
+            key = "lift"
+        elif "lift" in seen and "pour" not in seen and water > 1e-6:
+            key = "pour"
+        elif "pour" in seen and "poured" not in seen and water >= full_kg - 1e-9:
+            key = "poured"
+        if key is not None:
+            seen.add(key)
+        notes = [f"water {1000 * water:4.0f} g"] if full_kg > 0 else []
+        recorder.tick(row["t_s"], row["grip_cmd_n"], obs.grip_force_n, min_grip_force_n(mass, mu), notes, key)
+
+    return on_tick
 
 
 def min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:

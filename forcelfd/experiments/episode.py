@@ -19,7 +19,10 @@ until ``hold_s`` after lift-off (``task.duration_s``, the hold clock the robot p
 and the clock speeds up again to place and release. Every policy gets the same extension, so their
 episodes differ only in the grip. A policy may also hold the clock where the lift starts until it is
 ready (:meth:`GripPolicy.ready`): the Hebbian networks alone, like the arm in ``cup_water``, lift
-once they stop raising the grip (at most ``grasp_wait_s``); the other policies never wait.
+once they stop raising the grip (at most ``grasp_wait_s``). The others, with a plan's
+``lift_force_tolerance`` (Lin et al.'s force-gated lift), hold there until the measured grip reaches
+the learned force within that fraction, and end the episode at the grasp if it has not after
+``force_gate_s``.
 
 **Grip policies** (the force per finger sent while force-controlled, capped at ``force_cap_n``):
 
@@ -63,11 +66,13 @@ from forcelfd.learner import GripLearner
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
+from forcelfd.task import min_grip_force_n
 from forcelfd.types import Trajectory
+from forcelfd.video import VideoRecorder
 
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
            "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "run_episode", "set_down", "judge_execution",
-           "carry_xy", "episode_metrics", "held_and_placed"]
+           "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed", "film_episode"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
 """Names of the grip policies, in the order tables list them."""
@@ -78,7 +83,10 @@ class EpisodePlan:
     """How an episode runs (times in s, forces in N per finger, widths in m).
 
     ``hold_s``: the hold at the top of the carry lasts until this long after lift-off; None runs the
-    trajectory on its own clock with no hold (``pickplace``).
+    trajectory on its own clock with no hold (``pickplace``). ``lift_force_tolerance``: Lin et al.'s
+    force-gated lift: the arm holds its pose where the lift starts until the measured grip reaches the
+    learned force within this fraction (a policy with ``force_gated``); if it has not after
+    ``force_gate_s``, the episode ends there (:attr:`EpisodeRecord.lift_gate`). None: no gate.
     """
 
     approach_s: float = 1.5
@@ -89,6 +97,8 @@ class EpisodePlan:
     clock_ramp_s: float = 0.5
     force_cap_n: float = 18.0
     grasp_wait_s: float = 4.0
+    lift_force_tolerance: float | None = None
+    force_gate_s: float = 2.0
 
 
 # --- grip policies ------------------------------------------------------------------------------
@@ -98,6 +108,8 @@ class GripPolicy:
     """A grip force per finger (N) for each force-controlled tick; ``last_`` holds what to record."""
 
     name = "policy"
+    force_gated = True
+    """Whether the lift waits for the measured grip to reach the learned force (:class:`EpisodePlan`)."""
 
     def start(self, seed: int) -> None:
         """Begin an episode."""
@@ -152,6 +164,7 @@ class HebbianGrip(GripPolicy):
     """
 
     name = "hebbian"
+    force_gated = False  # the networks time the lift: once they stop raising the grip
 
     def __init__(self, learner: GripLearner, nodes: ReceptorNodes, tactile: ReceptorArray, start_force_n: float,
                  touch_settle_s: float, dt_s: float) -> None:
@@ -194,6 +207,7 @@ class CombinedGrip(HebbianGrip):
     """The demonstrated grip as the nominal, with the networks adapting a gain on it while carrying."""
 
     name = "combined"
+    force_gated = True  # the demonstration times the lift, once its force is reached
 
     def start(self, seed: int) -> None:
         super().start(seed)
@@ -249,7 +263,10 @@ class EpisodeRecord:
     ``ee_z_m``, ``cup_z_m``, ``S_p``, ``S_m``, ``gain``, ``clock_s`` (trajectory time), ``vision``
     (the camera's state, 0 without a camera). ``n_approach``: ticks of the approach;
     ``hold_end``: first tick after the hold at the top of the carry; ``liftoff_t_s``: the robot's
-    lift-off time (None if never).
+    lift-off time (None if never); ``lift_gate``: the force-gated lift, if the plan has one
+    (``target_n``: the learned force the grip had to reach within the tolerance, ``force_n``: the measured
+    grip when the lift started or the gate gave up, ``waited_s``: the time held at the grasp for it,
+    ``timed_out``: the grip never got there and the episode ended at the grasp).
     """
 
     arrays: dict[str, np.ndarray]
@@ -257,6 +274,7 @@ class EpisodeRecord:
     hold_end: int
     liftoff_t_s: float | None
     policy: str
+    lift_gate: dict[str, Any] | None = None
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
@@ -276,11 +294,13 @@ class EpisodeRecord:
 
 
 def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
-                seed: int, camera: Any = None,
-                progress: Callable[..., Iterable] | None = None) -> EpisodeRecord:
+                seed: int, camera: Any = None, progress: Callable[..., Iterable] | None = None,
+                on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> EpisodeRecord:
     """Reset ``robot`` on ``task`` and execute ``rtraj`` with ``policy``'s grip; see the module doc.
 
     ``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`, to show the ticks as they run.
+    ``on_tick``: called after every tick (approach included) with the observation and the tick's row of
+    the record (the :class:`EpisodeRecord` columns), e.g. :func:`film_episode`; it must not touch the robot.
 
     Raises
     ------
@@ -306,7 +326,11 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
         obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
         contacts = robot.felt_contacts(obs)  # this tick's, for its row and the next tick's command
         rows.append(_row(obs, contacts, policy, pose, 0.0, 0.0, False, 0.0, camera))
+        if on_tick is not None:
+            on_tick(obs, rows[-1])
     clock = TrajectoryClock(rtraj, plan, dt)
+    gated = plan.lift_force_tolerance is not None and policy.force_gated
+    gate: dict[str, Any] | None = None
     force_mode = held = False
     liftoff = None
     floor_z = None  # once the cup is set down, the gripper lowers no further (a guarded place)
@@ -343,10 +367,57 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
         contacts = robot.felt_contacts(obs)
         rows.append(_row(obs, contacts, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
                          camera))
-        clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s))
+        if on_tick is not None:
+            on_tick(obs, rows[-1])
+        reached = True
+        if gated and clock.at_lift:  # Lin et al.: hold the pose until the learned force is reached
+            target = (1.0 - plan.lift_force_tolerance) * nominal
+            reached = obs.grip_force_n >= target
+            gate = gate or {"target_n": nominal, "t0_s": float(obs.t_s)}
+            gate.update(force_n=float(obs.grip_force_n), waited_s=float(obs.t_s) - gate["t0_s"], timed_out=False)
+            if not reached and gate["waited_s"] >= plan.force_gate_s - 1e-9:
+                gate["timed_out"] = True
+                break
+        clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s) and reached, can_time_out=not gated)
     arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
     hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
-    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name)
+    if gate is not None:
+        gate.pop("t0_s")
+    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name, gate)
+
+
+def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObservation, dict[str, Any]], None]:
+    """A :func:`run_episode` ``on_tick`` hook that feeds ``recorder`` every tick: the time, the grip force
+    sent (desired) and sensed (measured), the least force that holds the cup with the water poured so far
+    (m·g/(2μ)), the water, and the key moments of the episode from its record: ``approach`` (the first
+    tick), ``grasp`` (first force-controlled tick with both fingertips on the cup), ``lift`` (the cup off
+    the table, held), ``pour`` (the first water in the cup), ``place`` (the cup, lifted before, on the
+    table again), ``release`` (the hand opening after the carry)."""
+    seen: set[str] = set()
+    empty_kg, mu = task.object.mass_kg, task.object.lateral_friction
+
+    def on_tick(obs: RobotObservation, row: dict[str, Any]) -> None:
+        mass = row["mass_kg"] if row["mass_kg"] > 0 else empty_kg
+        water = max(0.0, mass - empty_kg)
+        key = None
+        if not seen:
+            key = "approach"
+        elif "grasp" not in seen and row["force_mode"] and row["both_contact"]:
+            key = "grasp"
+        elif "grasp" in seen and "lift" not in seen and row["lifted"] and row["both_contact"]:
+            key = "lift"
+        elif "lift" in seen and "pour" not in seen and water > 1e-6:
+            key = "pour"
+        elif "lift" in seen and "place" not in seen and not row["lifted"]:
+            key = "place"
+        elif "lift" in seen and "release" not in seen and not row["force_mode"]:
+            key = "release"
+        if key is not None:
+            seen.add(key)
+        notes = [f"water {1000 * water:4.0f} g"] if task.water.mass_kg > 0 else []
+        recorder.tick(row["t_s"], row["grip_cmd_n"], row["measured_grip_n"], min_grip_force_n(mass, mu), notes, key)
+
+    return on_tick
 
 
 class TrajectoryClock:
@@ -369,6 +440,11 @@ class TrajectoryClock:
         self.hold_end: int | None = None
 
     @property
+    def at_lift(self) -> bool:
+        """Held where the lift starts, waiting for the policy (the path is at rest there)."""
+        return not self.lift_released and self.t_s >= self.t_lift
+
+    @property
     def done(self) -> bool:
         """Past the trajectory and the settling time after it."""
         return self.t_s > self.t_end
@@ -386,12 +462,15 @@ class TrajectoryClock:
         pose, force = self.rtraj.at(min(self.t_s, float(self.rtraj.t_s[-1])))
         return pose, max(float(force[0]), 0.0)
 
-    def tick(self, t_now: float, liftoff: float | None, n_rows: int, ready: bool = True) -> None:
+    def tick(self, t_now: float, liftoff: float | None, n_rows: int, ready: bool = True,
+             can_time_out: bool = True) -> None:
+        """Advance one tick at ``t_now`` (s); at the lift's start wait until ``ready`` (or, if
+        ``can_time_out``, ``grasp_wait_s``)."""
         ramp = self.plan.clock_ramp_s
         step = self.dt / ramp if ramp > 0 else 1.0
-        if not self.lift_released and self.t_s >= self.t_lift:  # at the lift's start (the path is at rest)
+        if self.at_lift:
             self._wait_t0 = t_now if self._wait_t0 is None else self._wait_t0
-            if ready or t_now - self._wait_t0 >= self.plan.grasp_wait_s:
+            if ready or (can_time_out and t_now - self._wait_t0 >= self.plan.grasp_wait_s):
                 self.lift_released = True
             else:
                 return
@@ -491,6 +570,16 @@ def carry_xy(rtraj: Trajectory) -> np.ndarray:
     return rtraj.pose[on[-1], :2] - rtraj.pose[on[0], :2]
 
 
+def lift_gate_metrics(rec: EpisodeRecord) -> dict[str, Any]:
+    """The force-gated lift's metrics (``lift_gate_*``: target and reached force in N, wait in s, timed out);
+    empty without a gate."""
+    g = rec.lift_gate
+    if g is None:
+        return {}
+    return {"lift_gate_target_n": g["target_n"], "lift_gate_force_n": g["force_n"], "lift_gate_wait_s": g["waited_s"],
+            "lift_gate_timed_out": g["timed_out"]}
+
+
 def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, Any], held: dict[str, Any],
                     grip_force_limit_n: float) -> dict[str, Any]:
     """Metrics of one episode: ``placing`` (:func:`judge_execution` of ``rec.execution_log()``), ``held``
@@ -511,6 +600,7 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
     """
     m = dict(placing)
     m.update({k: v for k, v in held.items() if k not in ("success", "lifted")})
+    m.update(lift_gate_metrics(rec))
     a = rec.arrays
     contact = a["both_contact"] & a["force_mode"]
     before = contact.copy()
@@ -551,7 +641,7 @@ def held_and_placed(m: dict[str, Any], *, max_force_ratio: float, max_slip_mm: f
     and after the water) and the episode's peak force at most ``max_force_ratio`` times the analytic
     minimum (the peak against the cup with all its water)."""
     ratios = [m.get("hold_force_ratio"), m.get("hold_force_after_water_ratio"), m.get("peak_force_ratio")]
-    return bool(m.get("lifted") and m.get("placed") and not m.get("dropped")
+    return bool(m.get("lifted") and m.get("placed") and not m.get("dropped") and not m.get("lift_gate_timed_out")
                 and m.get("slip_mm") is not None and m["slip_mm"] < max_slip_mm
                 and not m.get("force_limit_hits") and not m.get("force_limit_breaches")
                 and all(r is None or r <= max_force_ratio for r in ratios))

@@ -36,7 +36,8 @@ import numpy as np
 from forcelfd.contracts import require
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
-from forcelfd.experiments.episode import DemonstratedGrip, EpisodePlan, ExecutionLog, judge_execution, run_episode
+from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, ExecutionLog, film_episode, judge_execution,
+                                          lift_gate_metrics, run_episode)
 from forcelfd.experiments.frames import demo_to_robot
 from forcelfd.io import write_json
 from forcelfd.learner import DemonstrationLearner, MixtureView, SavableLearner, TrialsView
@@ -47,6 +48,7 @@ from forcelfd.runner import RunContext, json_safe
 from forcelfd.sources import CalibrationView, ForceMeasurement, ForceSource, SavableSource
 from forcelfd.task import TaskConfig
 from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
+from forcelfd.video import VideoRecorder, require_renderable, run_recorder
 
 log = logging.getLogger("forcelfd")
 
@@ -127,12 +129,22 @@ class PickPlaceExperiment:
     frame_yaw_rad: float = param(0.0, ge=-3.1416, le=3.1416, unit="rad", doc="demonstrator frame yaw in the robot's")
     lift_fraction: float = param(0.5, gt=0.0, le=1.0, doc="'lifted' once the cup rose this share of the demo's lift")
     place_tolerance_m: float = param(0.02, gt=0.0, unit="m", doc="'placed' within this distance of the target")
+    lift_force_tolerance: float = param(0.1, ge=0.0, le=1.0, doc="force-gated lift (Lin et al.): the arm holds its "
+                                        "pose after the grasp until the measured grip is within this fraction of "
+                                        "the learned force; 1 = no gate")
+    force_gate_s: float = param(2.0, gt=0.0, le=30.0, unit="s", doc="the run ends, unsuccessful, if the grip has not "
+                                "reached the learned force this long after the lift should have started")
     figures: bool = param(True, doc="draw the figures")
+    video: bool = param(False, doc="record the robot's execution: figures/pickplace.mp4 (a fixed camera, the "
+                        "grip forces written on each frame) and figures/pickplace_keyframes.png; needs a robot "
+                        "that renders (robot=panda: about 2 s of wall time per simulated second)")
 
     # ------------------------------------------------------------------ stages
     def run(self, ctx: RunContext) -> dict:
         task = ctx.task()
         pl = self.build_plugins(ctx)
+        if self.video:
+            require_renderable(pl.robot, needed_by="pickplace")
         metrics: dict[str, Any] = {}
         stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
         with pl.robot:
@@ -148,11 +160,15 @@ class PickPlaceExperiment:
                     traj = self.learn(ctx, pl.learner, demos)
                     metrics.update(learning_metrics(traj, demos))
                 else:
-                    run_log, judged = self.execute(ctx, task, pl.robot, traj)
+                    film = run_recorder(ctx, "pickplace", pl.robot, "pickplace") \
+                        if self.video else None
+                    run_log, judged = self.execute(ctx, task, pl.robot, traj, film=film)
                     metrics.update(judged)
+                    if film is not None:
+                        metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
                 metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
-                                  and not metrics.get("force_limit_hits"))
+                                  and not metrics.get("force_limit_hits") and not metrics.get("lift_gate_timed_out"))
         if not metrics["success"]:
             metrics["message"] = _failure_message(metrics, task)
             log.warning("pickplace: %s", metrics["message"])
@@ -228,9 +244,10 @@ class PickPlaceExperiment:
         return traj
 
     # ------------------------------------------------------------------ robot
-    def execute(self, ctx: RunContext, task: TaskConfig, robot: Robot, traj: Trajectory
-                ) -> tuple[ExecutionLog, dict]:
-        """Map ``traj`` into the robot's frame and run it with the demonstrated grip; the log and its judging.
+    def execute(self, ctx: RunContext, task: TaskConfig, robot: Robot, traj: Trajectory,
+                film: VideoRecorder | None = None) -> tuple[ExecutionLog, dict]:
+        """Map ``traj`` into the robot's frame and run it with the demonstrated grip; the log and its judging
+        (``film``: record the episode into it and close it, see :func:`forcelfd.video.run_recorder`).
 
         One execution path with ``combined`` and ``compare`` (:func:`forcelfd.experiments.episode.run_episode`):
         an approach with the fingers open, then the trajectory on its own clock (no hold extension) with the
@@ -243,10 +260,20 @@ class PickPlaceExperiment:
         ctx.save("trajectory_robot_frame", rtraj)
         cup0 = np.asarray(obs.object_pose, float)
         plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
-                           hold_s=None, force_cap_n=math.inf)
-        rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
+                           hold_s=None, force_cap_n=math.inf, lift_force_tolerance=self.lift_gate_tolerance(),
+                           force_gate_s=self.force_gate_s)
+        if film is None:
+            rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
+        else:
+            with film:  # closed (the MP4 moved into place) after the episode, dropped on an error
+                rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
+                                  on_tick=film_episode(film, task))
         log_ = rec.execution_log()
-        return log_, self.judge(log_, cup0, rtraj, robot.grip_force_limit_n)
+        return log_, {**self.judge(log_, cup0, rtraj, robot.grip_force_limit_n), **lift_gate_metrics(rec)}
+
+    def lift_gate_tolerance(self) -> float | None:
+        """The plan's ``lift_force_tolerance``: None (no gate) when ``lift_force_tolerance`` is 1."""
+        return None if self.lift_force_tolerance >= 1.0 else self.lift_force_tolerance
 
     def to_robot_frame(self, traj: Trajectory, grasp: np.ndarray, *, above_first: bool = False) -> Trajectory:
         """``traj`` (demonstrator's frame) mapped onto the robot's cup: the demonstrated grasp height lands
@@ -294,6 +321,10 @@ def _failure_message(m: dict, task) -> str:
     """Why a run did not succeed, in one sentence a user can act on."""
     need = task.min_grip_force_n()
     limit = m.get("grip_force_limit_n")
+    if m.get("lift_gate_timed_out"):
+        return (f"the grip reached only {m['lift_gate_force_n']:.2f} N of the learned {m['lift_gate_target_n']:.2f} N "
+                f"per finger in {m['lift_gate_wait_s']:.1f} s at the grasp, so the arm did not lift "
+                f"(experiment.lift_force_tolerance, experiment.force_gate_s)")
     if m.get("force_limit_hits"):
         return (f"the grip hit the robot's force limit of {limit:g} N per finger in {m['force_limit_hits']} ticks; "
                 f"this cup ({task.object.mass_kg:g} kg, friction {task.object.lateral_friction:g}) needs at least "
@@ -311,6 +342,7 @@ def calibration_metrics(report: dict) -> dict:
            "gls_rms_normal_pct_range": report.get("rms_normal_pct_range")}
     if report.get("rms_over_oracle") is not None:
         out["gls_rms_over_oracle"] = report["rms_over_oracle"]
+    out["gls_lag_tau_s"] = report.get("lag_tau_s")
     return out
 
 

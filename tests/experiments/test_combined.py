@@ -221,3 +221,48 @@ def test_a_non_finite_grip_never_reaches_the_robot(compose):
                            traj.force_n)
         with pytest.raises(DataError, match="nan grip policy: non-finite grip force nan"):
             run_episode(robot, task, rtraj, _NaNGrip(), EpisodePlan(approach_s=0.2), seed=0)
+
+
+class _HalfGrip(GripPolicy):
+    """Commands half the learned force: the force-gated lift must not start."""
+
+    name = "half"
+
+    def command(self, nominal_n, obs, contacts, carrying):
+        return 0.5 * nominal_n
+
+
+def _gated_episode(compose, policy, tolerance=0.1, gate_s=1.0):
+    from forcelfd import registry
+    from forcelfd.task import task_from_config
+
+    cfg = compose(["+experiment=pickplace"])
+    task = task_from_config(cfg.task)
+    robot = registry.build("robot", cfg.robot)
+    with robot:
+        robot.reset(task, 0)
+        grasp = robot.grasp_pose()
+        traj = _arc(t_end=3.0, top_s=1.5)
+        lift = (traj.pose - traj.pose[0]) * [0, 0, 1, 0, 0, 0]
+        rtraj = Trajectory(traj.t_s, np.tile(grasp, (traj.t_s.size, 1)) + lift, 3.0 * traj.force_n)  # 6 N peak
+        plan = EpisodePlan(approach_s=0.3, hold_s=None, lift_force_tolerance=tolerance, force_gate_s=gate_s)
+        return run_episode(robot, task, rtraj, policy, plan, seed=0)
+
+
+def test_the_lift_waits_for_the_learned_force_and_a_weak_grip_ends_the_episode_at_the_grasp(compose):
+    from forcelfd.experiments.episode import DemonstratedGrip, lift_gate_metrics
+
+    ok = _gated_episode(compose, DemonstratedGrip())
+    gate = lift_gate_metrics(ok)
+    assert gate["lift_gate_timed_out"] is False
+    assert gate["lift_gate_force_n"] >= 0.9 * gate["lift_gate_target_n"] > 0.5
+    assert ok["cup_z_m"].max() - ok["cup_z_m"][0] > 0.05  # lifted
+
+    weak = _gated_episode(compose, _HalfGrip())
+    gate = lift_gate_metrics(weak)
+    assert gate["lift_gate_timed_out"] is True and gate["lift_gate_wait_s"] == pytest.approx(1.0, abs=0.02)
+    assert gate["lift_gate_force_n"] < 0.9 * gate["lift_gate_target_n"]
+    grasp_z = weak["desired_pose"][weak.n_approach, 2]
+    assert weak["desired_pose"][weak.n_approach:, 2].max() - grasp_z < 0.003  # held where the lift starts
+    assert weak["ee_z_m"][weak.n_approach:].max() - grasp_z < 0.003 and not weak["lifted"].any()
+    assert weak["t_s"].size < ok["t_s"].size

@@ -64,3 +64,7 @@ def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
     # a cup the hand cannot hold within its force limit: success false, no crash
     heavy, _ = small_run(["task.object.mass_kg=3.0", "robot.grip_force_limit_n=5", "experiment.figures=false"], "h")
     assert heavy["success"] is False and not heavy["placed"]
+    # Lin et al.'s force-gated lift: the arm never lifts a cup the grip cannot reach the learned force on
+    assert heavy["lift_gate_timed_out"] is True and not heavy["lifted"]
+    assert heavy["lift_gate_force_n"] < 0.9 * heavy["lift_gate_target_n"]
+    assert "did not lift" in heavy["message"] and f"{heavy['lift_gate_target_n']:.2f} N" in heavy["message"]
