@@ -21,13 +21,16 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Mapping
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from forcelfd.errors import DataError
 from forcelfd.types import DemonstrationSet, Trajectory
 
-__all__ = ["DemonstrationLearner", "SavableLearner", "TrialsView", "MixtureView", "Mixture", "GripLearner"]
+__all__ = ["DemonstrationLearner", "SavableLearner", "TrialsView", "MixtureView", "Mixture", "TaskFrame",
+           "FrameConditioned", "demo_frames", "GripLearner"]
 
 
 @runtime_checkable
@@ -83,6 +86,49 @@ class MixtureView(Protocol):
 
     def mixture(self) -> Mixture:
         """The fitted components."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TaskFrame:
+    """A frame of the task (where the object stands, where it must go) in the world: its origin
+    ``position_m`` (3,) m and its rotation ``yaw_rad`` (rad) about the vertical.
+
+    Demonstrations record theirs in ``Demonstration.meta["frames"]`` as ``{name: {"position_m": [x, y, z],
+    "yaw_rad": yaw}}`` (JSON-safe; :func:`demo_frames` reads them back).
+    """
+
+    position_m: np.ndarray
+    yaw_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        pos = np.asarray(self.position_m, dtype=np.float64)
+        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(self.yaw_rad):
+            raise DataError(f"TaskFrame: expected a finite position_m (3,) m and yaw_rad, got {self.position_m!r}, "
+                             f"{self.yaw_rad!r}")
+        object.__setattr__(self, "position_m", pos)
+        object.__setattr__(self, "yaw_rad", float(self.yaw_rad))
+
+    def to_meta(self) -> dict:
+        """The JSON-safe form stored in a demonstration's metadata."""
+        return {"position_m": [float(v) for v in self.position_m], "yaw_rad": self.yaw_rad}
+
+
+def demo_frames(meta: Mapping) -> dict[str, TaskFrame]:
+    """The task frames a demonstration's ``meta["frames"]`` records (empty if none)."""
+    return {name: TaskFrame(np.asarray(f["position_m"], dtype=np.float64), float(f.get("yaw_rad", 0.0)))
+            for name, f in dict(meta.get("frames") or {}).items()}
+
+
+@runtime_checkable
+class FrameConditioned(Protocol):
+    """A demonstration learner that adapts its trajectory to new task frames (a task-parameterised model):
+    the experiment passes the frames of the task at hand, in the same world as the demonstrations' frames."""
+
+    frame_names: tuple[str, ...]
+    """The frames it needs, e.g. ``("object", "place")``; each demonstration records them in its meta."""
+
+    def generate_at(self, frames: Mapping[str, TaskFrame], t_s: np.ndarray | None = None) -> Trajectory:
+        """The trajectory (as :meth:`DemonstrationLearner.generate`) for the task whose frames are ``frames``."""
 
 
 @runtime_checkable
