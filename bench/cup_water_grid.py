@@ -57,9 +57,11 @@ def misses(m: dict) -> list[str]:
     return out
 
 
-def run_point(args: tuple[tuple[float, float, float], list[str], str]) -> dict:
-    """One whole experiment at a grid point (in a worker process)."""
-    (mass, mu, water), extra, folder = args
+def run_point(args: tuple) -> dict:
+    """One whole experiment at a grid point (in a worker process): ``(point, extra overrides, folder)``, and
+    optionally the experiment overlay as a fourth item (default ``cup_water``; e.g. ``cup_water_paper``)."""
+    (mass, mu, water), extra, folder, *rest = args
+    experiment = rest[0] if rest else "cup_water"
     import logging
 
     logging.getLogger("forcelfd").setLevel(logging.WARNING)
@@ -69,7 +71,7 @@ def run_point(args: tuple[tuple[float, float, float], list[str], str]) -> dict:
     from forcelfd.app import config_dir
     from forcelfd.runner import RunFailed, run_experiment
 
-    overrides = ["+experiment=cup_water", "experiment.figures=false", f"task.object.mass_kg={mass}",
+    overrides = [f"+experiment={experiment}", "experiment.figures=false", f"task.object.mass_kg={mass}",
                  f"task.object.lateral_friction={mu}", f"task.water.mass_kg={water}", *extra]
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):

@@ -19,8 +19,14 @@ All weights start at zero. Each tick the outputs are computed from the current w
 weight is updated from those same values.
 
 Grip increments (:meth:`HebbianGraspLearner.grip_force`): the paper increases or decreases the grip
-"discretely by a sign of the controller output" without giving the increment. Here the increase per
-tick is ``grip_step_n + grip_step_frac * F`` (mostly relative, so the same rule serves a cup that
+"discretely by a sign of the controller output" without giving the increment. ``grip_rule = "sign"``
+is that rule: ``+-sign_step_n`` per tick by ``sign(S^m)``, up and down alike. The paper gives neither
+the increment nor its hand's force resolution, so the step is sized for its timing: in its fig. 7 the
+fingertip touches at 0.9 s and holds the cup from 1.8 s, about 1 s of rise; at the 100 Hz control
+tick that is 100 steps, and the heaviest empty cup of bench/cup_water_grid.py (0.3 kg, friction 0.4)
+needs m g / (2 mu) = 3.68 N per finger from the 0.3 N the fingers close with: (3.68 - 0.3) / 100 =
+0.034 N, rounded to ``sign_step_n = 0.035`` N. The default ``grip_rule = "relative"`` departs from the
+paper: the increase per tick is ``grip_step_n + grip_step_frac * F`` (mostly relative, so the same rule serves a cup that
 needs 0.5 N and one that needs 6 N) and the decrease is ``grip_down_ratio`` times that (a slow
 release). A fixed increment with a sign rule is a relay: in a loop with a few ticks of lag (hand loop,
 actuator, rubber) it limit-cycles with an amplitude of about the increment times the lag. A fixed
@@ -62,7 +68,23 @@ cup of the grid gets five to seven. And the PVDF film is the one whose *node* (i
 own maximum, what the network sees) is largest while sliding, not the one with the most volts: a
 film with a large gain whose maximum comes from the touch answers the grip's own force changes, and
 in the hold its node then fires when the grip rises quickly, which raises the grip further (a
-runaway seen with some receptor placements).
+runaway seen with some receptor placements). That film is the paper's criterion itself: its film #3
+"largely responds to slippage", i.e. while the camera sees the pick-up fail (``v = -1``).
+
+The volt scale. The paper's 1.5 V is an output of its amplifiers into its A/D converter; the project's
+volts are those of the simulated chain (sensors/soft_fingertip.py: 8 V/N nominal strain sensitivity
+times a random log-normal gain and the receptor's geometry over the rubber's modulus, clipped at
++-10 V, 12 bits). Two scales map by the ratio of what the strongest gauge outputs at the same typical
+grip, the pick-up of a learning lift: ``k = V_project / V_paper``, and 1.5 V on the paper's scale is
+``1.5 k`` project volts. On the project side that gauge gives 4.6 V at the default cup's pick-up
+(0.2 kg, friction 0.7, 1.55 N; 6.0 V at the lift's peak), 1.5-3 V per newton of grip over the grid.
+The paper prints no volts for its gauges (nor its gain, A/D range or grip in newtons), so ``k`` rests
+on one assumption: its chain, like the project's, puts the strongest gauge a few volts into a +-10 V
+range at pick-up, ``k = 1``, and 1.5 paper volts are 1.5 project volts (15 % of the rail), which
+conf/learner/hebbian_paper.yaml uses. The project's 0.8 V is then the paper's rule at about half its
+threshold. At 1.5 V the designer keeps 4 (0.1 kg cup, friction 1.0) to 9 (0.3 kg, friction 0.4) of
+the 12 gauges on the default placement, at 0.8 V 6 to 9; with another reading of the paper's scale,
+set ``strain_threshold_v = 1.5 * 4.6 / V_paper`` with ``V_paper`` its strongest gauge at pick-up.
 """
 
 from __future__ import annotations
@@ -106,6 +128,12 @@ class HebbianGraspLearner:
                                   "the current grip force)")
     grip_down_ratio: float = param(0.06, gt=0.0, le=1.0, doc="decrease per tick when S^m < 0, as a fraction of the "
                                    "increase (a slow release)")
+    grip_rule: Literal["relative", "sign"] = param("relative", doc="grip step per tick: relative (grip_step_n + "
+                                                   "grip_step_frac of the force up, grip_down_ratio of that down) "
+                                                   "or sign (the paper: +-sign_step_n by the sign of S^m)")
+    sign_step_n: float = param(0.035, gt=0.0, le=5.0, unit="N", doc="grip_rule sign: the fixed step per tick, up "
+                               "or down (0.035 N: 0.3 N to the 3.68 N of a 0.3 kg cup at friction 0.4 in 1 s "
+                               "at 100 Hz)")
     converge_tol: float = param(0.05, gt=0.0, lt=1.0, doc="converged when a trial changes w^s by less than "
                                 "this fraction of its norm")
     hold_pickup: Literal["unseen", "learned"] = param("unseen", doc="after learning (v = 0) the instant of "
@@ -284,8 +312,11 @@ class HebbianGraspLearner:
     def grip_force(self, current_n: float, s_m: float) -> float:
         """The next grip-force command (N): one increment in the direction of ``sign(S^m)``, never below 0.
 
-        Up by ``grip_step_n + grip_step_frac * current_n``, down by ``grip_down_ratio`` times that.
+        ``grip_rule = "relative"``: up by ``grip_step_n + grip_step_frac * current_n``, down by
+        ``grip_down_ratio`` times that. ``"sign"`` (the paper's rule): up or down by ``sign_step_n``.
         """
+        if self.grip_rule == "sign":
+            return max(0.0, float(current_n) + self.sign_step_n * float(np.sign(s_m)))
         step = self.grip_step_n + self.grip_step_frac * max(float(current_n), 0.0)
         if s_m < 0:
             step = -step * self.grip_down_ratio

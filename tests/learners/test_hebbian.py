@@ -108,6 +108,49 @@ def test_grip_increments_scale_with_the_force_and_release_slowly():
     assert fixed.grip_force(0.02, -1.0) == 0.0
 
 
+
+def test_relative_rule_is_the_default_and_ignores_sign_step_n():
+    """grip_rule relative (the default) is the rule above, whatever sign_step_n says."""
+    assert HebbianGraspLearner().grip_rule == "relative"
+    a, b = HebbianGraspLearner(), HebbianGraspLearner(grip_rule="relative", sign_step_n=1.0)
+    for current, s_m in ((0.0, 1.0), (0.3, 0.2), (2.0, -1.0), (5.0, 3.0), (1.0, 0.0), (0.001, -1.0)):
+        assert a.grip_force(current, s_m) == b.grip_force(current, s_m)
+        up = 0.005 + 0.09 * current
+        expected = current + (up if s_m > 0 else -0.06 * up if s_m < 0 else 0.0)
+        assert a.grip_force(current, s_m) == max(0.0, expected)
+
+
+def test_sign_rule_steps_a_fixed_amount_by_the_sign_of_s_m():
+    """The paper's rule: up or down by sign_step_n whatever the force or |S^m|, nothing at S^m = 0, never below 0."""
+    learner = HebbianGraspLearner(grip_rule="sign")
+    assert learner.sign_step_n == pytest.approx(0.035)
+    for current in (0.3, 1.0, 5.0):
+        for s_m in (1e-6, 0.4, 7.0):
+            assert learner.grip_force(current, s_m) == pytest.approx(current + 0.035)
+            assert learner.grip_force(current, -s_m) == pytest.approx(current - 0.035)
+        assert learner.grip_force(current, 0.0) == current
+    assert learner.grip_force(0.02, -1.0) == 0.0
+    assert HebbianGraspLearner(grip_rule="sign", sign_step_n=0.1).grip_force(1.0, 1.0) == pytest.approx(1.1)
+
+
+def test_sign_step_reaches_the_heaviest_empty_cup_in_about_a_second():
+    """The default step: from the 0.3 N closing force to a 0.3 kg cup's m g / (2 mu) at mu = 0.4 (3.68 N)
+    within the paper's ~1 s of rise (fig. 7), i.e. 100 ticks at 100 Hz, and not much sooner."""
+    learner = HebbianGraspLearner(grip_rule="sign")
+    need = 0.3 * 9.81 / (2 * 0.4)
+    f, ticks = 0.3, 0
+    while f < need:
+        f, ticks = learner.grip_force(f, 1.0), ticks + 1
+    assert 90 <= ticks <= 100
+
+
+def test_paper_preset_lists_valid_parameters():
+    conf = yaml.safe_load((REPO / "conf/learner/hebbian_paper.yaml").read_text())
+    assert conf.pop("defaults") == ["hebbian", "_self_"]
+    assert conf == {"grip_rule": "sign", "sign_step_n": 0.035, "strain_threshold_v": 1.5, "hold_pickup": "learned"}
+    learner = registry.build("learner", {"name": "hebbian", **conf})
+    assert learner.grip_rule == "sign" and learner.hold_pickup == "learned"
+
 def test_designer_and_auto_selection_and_ablations():
     volts, vision, _ = synthetic_lift()
     designer = HebbianGraspLearner().select_receptors(volts, IS_STRAIN, vision)
@@ -226,6 +269,10 @@ def test_bad_config_fails_clearly():
         registry.build("learner", {"name": "hebbian", "strain_threshold_v": 80})
     with pytest.raises(ConfigError, match=r"learner\.selection"):
         registry.build("learner", {"name": "hebbian", "selection": "random"})
+    with pytest.raises(ConfigError, match=r"learner\.grip_rule"):
+        registry.build("learner", {"name": "hebbian", "grip_rule": "fixed"})
+    with pytest.raises(ConfigError, match=r"learner\.sign_step_n: got 0"):
+        registry.build("learner", {"name": "hebbian", "sign_step_n": 0})
 
 
 def test_bad_input_fails_clearly():

@@ -1,0 +1,323 @@
+"""Every departure from the two papers, measured: the paper presets, the project defaults, and each
+departure switched on alone from the paper or off alone from the default.
+
+    python bench/ablation.py --quick          # smoke run: 3 cup_water conditions x 1 seed, 2 pickplace seeds
+    python bench/ablation.py                  # 27 cup_water conditions x 3 seeds, 10 pickplace seeds
+    python bench/ablation.py --only cup_water --workers 2 --out ablation.json
+
+cup_water (Tada, Hosoda & Asada), the grid of bench/cup_water_grid.py (cup 0.1 / 0.2 / 0.3 kg x friction
+0.4 / 0.7 / 1.0 x water 0.05 / 0.1 / 0.2 kg) per seed; the paper is ``+experiment=cup_water_paper``, the
+default ``+experiment=cup_water``; the departures:
+
+- ``step``: the grip's step per tick, relative to the force with a slow release (project) or a fixed
+  +-0.035 N by the sign of S^m (paper): ``learner.grip_rule``;
+- ``threshold``: the strain gauges kept, maximum output above 0.8 V (project) or 1.5 V (paper):
+  ``learner.strain_threshold_v``;
+- ``S^a``: the hold with S^a = 0 (project) or the learned S^a (paper): ``learner.hold_pickup``;
+- ``settle``: the arm lifts once the networks settle, at most 4 s (project), or at once (paper):
+  ``experiment.hold_settle_s``;
+- ``hand``: the grip loop at 100 Hz inverting the actuator lag (project) or 50 Hz without (Lin et al.'s
+  BarrettHand): ``robot.hand_hz``, ``robot.grip_lag_compensation``.
+
+Columns: success rate (the cup_water targets), mean trials to converge, mean hold-force ratio before and
+after the water (against m g / (2 mu)), mean and worst slip (mm), drops, failed runs.
+
+pickplace (Lin et al.), over seeds; the paper is ``+experiment=pickplace_paper``, the default
+``+experiment=pickplace`` (K = 4 in both); the departures:
+
+- ``tare``: the nail-camera estimate zeroed on its fingers-free start (``experiment.tare_s`` 0.3 s) or not (0);
+- ``carry``: a 0.15 m sideways carry in the demonstration or the paper's four stages, placed back where it
+  stood (``experiment.demonstrator.transport_m``);
+- ``landing``: the executed trajectory's heights bent smoothly onto the grasp height over a 5 mm band
+  (``forcelfd.experiments.frames.demo_to_robot(landing_m=0.005)``) or a hard clamp (``landing_m=0``). The
+  experiment has no parameter for it yet: the bench uses ``experiment.landing_m`` once the experiment
+  declares it, and until then sets the band by wrapping ``demo_to_robot`` in its worker; the paper rows
+  start with the band off (``PICKPLACE_PAPER_EXTRA``), since ``pickplace_paper.yaml`` cannot say it yet.
+
+Columns: success rate, mean GLS calibration RMS (N), mean and worst force-tracking RMS (N), lifted and
+placed rates, failed runs.
+
+Jobs run in ``--workers`` processes (default 2: both cores); each job prints one progress line to stderr,
+and the wall time is printed at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import io
+import json
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import cup_water_grid  # noqa: E402  (bench/cup_water_grid.py: the grid and one run per grid point)
+
+# (row name, overlay, overrides): the paper, each departure on alone, the default, each departure off alone
+CUP_WATER_PAPER, CUP_WATER_DEFAULT = "cup_water_paper", "cup_water"
+CUP_WATER_DEPARTURES = {  # name: (project's overrides, paper's overrides)
+    "step": (["learner.grip_rule=relative"], ["learner.grip_rule=sign"]),
+    "threshold": (["learner.strain_threshold_v=0.8"], ["learner.strain_threshold_v=1.5"]),
+    "S^a": (["learner.hold_pickup=unseen"], ["learner.hold_pickup=learned"]),
+    "settle": (["experiment.hold_settle_s=4.0"], ["experiment.hold_settle_s=0.0"]),
+    "hand": (["robot.hand_hz=100.0", "robot.grip_lag_compensation=true"],
+             ["robot.hand_hz=50.0", "robot.grip_lag_compensation=false"]),
+}
+PICKPLACE_PAPER, PICKPLACE_DEFAULT = "pickplace_paper", "pickplace"
+LANDING = "bench.landing_m"  # a pseudo-override, handled by run_pickplace (no experiment parameter yet)
+PICKPLACE_DEPARTURES = {
+    "tare": (["experiment.tare_s=0.3"], ["experiment.tare_s=0.0"]),
+    "carry": (["experiment.demonstrator.transport_m=0.15"], ["experiment.demonstrator.transport_m=0.0"]),
+    "landing": ([f"{LANDING}=0.005"], [f"{LANDING}=0.0"]),
+}
+PICKPLACE_PAPER_EXTRA = [f"{LANDING}=0.0"]  # pickplace_paper.yaml cannot switch the landing band off yet
+QUICK_POINTS = [(0.1, 1.0, 0.05), (0.2, 0.7, 0.1), (0.3, 0.4, 0.2)]  # light/grippy, default, heavy/slippery
+
+
+def variants(paper: str, default: str, departures: dict, paper_extra: list[str] = ()
+             ) -> list[tuple[str, str, list[str]]]:
+    """The rows: ``(name, overlay, overrides)`` for the paper, the paper with each project departure, the
+    default and the default with each departure undone (the paper's setting). ``paper_extra``: overrides
+    every paper row starts with (what the paper's overlay cannot say yet)."""
+    rows = [("paper", paper, list(paper_extra))]
+    rows += [(f"paper + {name}", paper, [*paper_extra, *project]) for name, (project, _) in departures.items()]
+    rows.append(("default", default, []))
+    rows += [(f"default - {name}", default, paper_) for name, (_, paper_) in departures.items()]
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------- jobs
+
+def _quiet_threads() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_cup_water(job: dict) -> dict:
+    """One cup_water run of a row at a grid point and seed (in a worker): cup_water_grid.run_point."""
+    folder = Path(job["folder"]) / f"{job['row_id']}-s{job['seed']}"
+    m = cup_water_grid.run_point((job["point"], [*job["overrides"], f"seed={job['seed']}"], str(folder),
+                                  job["overlay"]))
+    return {**m, "row": job["row"], "seed": job["seed"]}
+
+
+def _landing_switch(landing_m: float | None) -> list[str]:
+    """Set the landing band for this process; returns the override to use instead where the experiment
+    declares ``landing_m`` (then nothing is patched)."""
+    from forcelfd.experiments import frames, pickplace
+
+    if landing_m is not None and "landing_m" in {f.name for f in dataclasses.fields(pickplace.PickPlaceExperiment)}:
+        pickplace.demo_to_robot = frames.demo_to_robot
+        return [f"experiment.landing_m={landing_m}"]
+    if landing_m is None:
+        pickplace.demo_to_robot = frames.demo_to_robot
+    else:
+        def demo_to_robot(*args, **kwargs):
+            return frames.demo_to_robot(*args, **{**kwargs, "landing_m": landing_m})
+        pickplace.demo_to_robot = demo_to_robot
+    return []
+
+
+def run_pickplace(job: dict) -> dict:
+    """One pickplace run of a row and seed (in a worker)."""
+    import logging
+
+    logging.getLogger("forcelfd").setLevel(logging.WARNING)
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from forcelfd.app import config_dir
+    from forcelfd.runner import RunFailed, run_experiment
+
+    landing = [o for o in job["overrides"] if o.startswith(LANDING + "=")]
+    overrides = [o for o in job["overrides"] if not o.startswith(LANDING + "=")]
+    overrides += _landing_switch(float(landing[-1].split("=", 1)[1]) if landing else None)
+    overrides = [f"+experiment={job['overlay']}", "experiment.figures=false", *job.get("extra", []), *overrides,
+                 f"seed={job['seed']}"]
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    t0 = time.perf_counter()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            m = run_experiment(cfg, Path(job["folder"]) / f"{job['row_id']}-s{job['seed']}", progress=False)
+    except RunFailed as exc:
+        m = {"error": str(exc).splitlines()[0]}
+    finally:
+        _landing_switch(None)
+    return {**m, "row": job["row"], "seed": job["seed"], "run_s": time.perf_counter() - t0}
+
+
+def _run_job(job: dict) -> dict:
+    _quiet_threads()
+    return (run_cup_water if job["kind"] == "cup_water" else run_pickplace)(job)
+
+
+def run_jobs(jobs: list[dict], workers: int) -> list[dict]:
+    """Every job, in ``workers`` processes (0 or 1: here), one progress line each to stderr."""
+    out, t0 = [], time.perf_counter()
+
+    def note(m: dict) -> None:
+        out.append(m)
+        done = len(out)
+        eta = (time.perf_counter() - t0) / done * (len(jobs) - done)
+        where = f"m{m['mass_kg']} mu{m['mu']} w{m['water_kg']} " if "mass_kg" in m else ""
+        print(f"[{done:4d}/{len(jobs)}] {m['row']:<22} {where}seed {m['seed']}: "
+              f"{'error' if 'error' in m else ('pass' if m.get('success') else 'fail')} "
+              f"({m.get('run_s', 0.0):.1f} s; {time.perf_counter() - t0:.0f} s elapsed, ~{eta:.0f} s left)",
+              file=sys.stderr, flush=True)
+
+    if workers > 1:
+        _quiet_threads()
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            for m in pool.imap_unordered(_run_job, jobs, chunksize=1):
+                note(m)
+    else:
+        for job in jobs:
+            note(_run_job(job))
+    return out
+
+
+def make_jobs(kind: str, rows: list[tuple[str, str, list[str]]], seeds, folder: str, points=None,
+              extra: list[str] = ()) -> list[dict]:
+    """One job per (row, [grid point,] seed)."""
+    jobs = []
+    for i, (name, overlay, overrides) in enumerate(rows):
+        for seed in seeds:
+            for pt in (points if kind == "cup_water" else [None]):
+                job = {"kind": kind, "row": name, "row_id": f"{kind}{i:02d}", "overlay": overlay, "seed": seed,
+                       "overrides": [*extra, *overrides] if kind == "cup_water" else list(overrides),
+                       "extra": list(extra), "folder": folder}
+                if pt is not None:
+                    job["point"] = pt
+                    job["row_id"] += f"-m{pt[0]}-mu{pt[1]}-w{pt[2]}"
+                jobs.append(job)
+    return jobs
+
+
+# --------------------------------------------------------------------------------------------- tables
+
+def _mean(values) -> float | None:
+    vals = [float(v) for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return sum(vals) / len(vals) if vals else None
+
+
+def _max(values) -> float | None:
+    vals = [float(v) for v in values if v is not None]
+    return max(vals) if vals else None
+
+
+def _f(value, spec: str) -> str:
+    """``value`` formatted by ``spec``, or a dash as wide."""
+    return format(value, spec) if value is not None else "-".rjust(int("".join(c for c in spec.split(".")[0]
+                                                                           if c.isdigit()) or 1))
+
+
+def summarise(rows: list[dict], order: list[str], kind: str) -> list[dict]:
+    """One summary per row name, in ``order``."""
+    out = []
+    for name in order:
+        runs = [m for m in rows if m["row"] == name]
+        ok = [m for m in runs if "error" not in m]
+        s = {"row": name, "runs": len(runs), "errors": len(runs) - len(ok),
+             "success_rate": sum(bool(m.get("success")) for m in ok) / len(runs) if runs else None}
+        if kind == "cup_water":
+            s.update(trials=_mean(m.get("trials_to_converge") for m in ok),
+                     unconverged=sum(m.get("trials_to_converge") is None for m in ok),
+                     ratio=_mean(m.get("hold_force_ratio") for m in ok if not m.get("dropped")),
+                     after=_mean(m.get("hold_force_after_water_ratio") for m in ok if not m.get("dropped")),
+                     slip_mm=_mean(m.get("slip_mm") for m in ok if not m.get("dropped")),
+                     slip_max_mm=_max(m.get("slip_mm") for m in ok if not m.get("dropped")),
+                     drops=sum(bool(m.get("dropped")) or not m.get("lifted", False) for m in ok))
+        else:
+            s.update(gls_rms_n=_mean(m.get("gls_rms_n") for m in ok),
+                     tracking_rms_n=_mean(m.get("tracking_force_rms_n") for m in ok),
+                     tracking_max_n=_max(m.get("tracking_force_rms_n") for m in ok),
+                     lifted=_mean(float(bool(m.get("lifted"))) for m in ok),
+                     placed=_mean(float(bool(m.get("placed"))) for m in ok),
+                     place_error_mm=_mean(None if m.get("place_error_m") is None else 1e3 * m["place_error_m"]
+                                          for m in ok))
+        out.append(s)
+    return out
+
+
+def print_cup_water(summary: list[dict]) -> None:
+    print(f"{'cup_water':<22} {'runs':>4} | {'success':>7} {'trials':>6} {'unconv':>6} {'ratio':>6} {'after':>6} "
+          f"{'slip mm':>7} {'max mm':>7} {'drops':>5} {'errors':>6}")
+    for s in summary:
+        print(f"{s['row']:<22} {s['runs']:4d} | {_f(s['success_rate'], '7.0%')} {_f(s['trials'], '6.2f')} "
+              f"{s['unconverged']:6d} {_f(s['ratio'], '6.3f')} {_f(s['after'], '6.3f')} {_f(s['slip_mm'], '7.2f')} "
+              f"{_f(s['slip_max_mm'], '7.2f')} {s['drops']:5d} {s['errors']:6d}")
+    print("  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)")
+
+
+def print_pickplace(summary: list[dict]) -> None:
+    print(f"{'pickplace':<22} {'runs':>4} | {'success':>7} {'gls N':>6} {'track N':>7} {'max N':>6} "
+          f"{'lifted':>6} {'placed':>6} {'err mm':>6} {'errors':>6}")
+    for s in summary:
+        print(f"{s['row']:<22} {s['runs']:4d} | {_f(s['success_rate'], '7.0%')} {_f(s['gls_rms_n'], '6.3f')} "
+              f"{_f(s['tracking_rms_n'], '7.4f')} {_f(s['tracking_max_n'], '6.4f')} {_f(s['lifted'], '6.0%')} "
+              f"{_f(s['placed'], '6.0%')} {_f(s['place_error_mm'], '6.2f')} {s['errors']:6d}")
+
+
+# ----------------------------------------------------------------------------------------------- main
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="smoke run: 3 cup_water conditions x 1 seed, "
+                        "2 pickplace seeds")
+    parser.add_argument("--only", choices=("cup_water", "pickplace"), default=None, help="one experiment only")
+    parser.add_argument("--seeds", type=int, default=None, help="cup_water seeds (default 3; --quick 1)")
+    parser.add_argument("--pickplace-seeds", type=int, default=None, help="pickplace seeds (default 10; --quick 2)")
+    parser.add_argument("--placement", action="store_true", help="cup_water: each seed also draws its own "
+                        "receptor placement (sensor.placement_seed = seed): a new fingertip per seed")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2: both cores)")
+    parser.add_argument("--out", type=Path, default=None, help="write every run's metrics and the summaries (JSON)")
+    parser.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
+    args = parser.parse_args(argv)
+    seeds = range(args.seeds if args.seeds is not None else (1 if args.quick else 3))
+    pp_seeds = range(args.pickplace_seeds if args.pickplace_seeds is not None else (2 if args.quick else 10))
+    points = QUICK_POINTS if args.quick else cup_water_grid.grid(corners=False)
+    cw_rows = variants(CUP_WATER_PAPER, CUP_WATER_DEFAULT, CUP_WATER_DEPARTURES)
+    pp_rows = variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES, PICKPLACE_PAPER_EXTRA)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = str(args.keep or tmp)
+        jobs = []
+        if args.only in (None, "cup_water"):
+            cw_jobs = make_jobs("cup_water", cw_rows, seeds, folder, points)
+            if args.placement:
+                for j in cw_jobs:
+                    j["overrides"].append(f"sensor.placement_seed={j['seed']}")
+            jobs += cw_jobs
+        if args.only in (None, "pickplace"):
+            jobs += make_jobs("pickplace", pp_rows, pp_seeds, folder)
+        print(f"{len(jobs)} runs on {args.workers} workers", file=sys.stderr, flush=True)
+        runs = run_jobs(jobs, args.workers)
+    wall = time.perf_counter() - t0
+    result = {"runs": runs, "wall_s": wall}
+    cw = [m for m in runs if "mass_kg" in m]
+    pp = [m for m in runs if "mass_kg" not in m]
+    if cw:
+        result["cup_water"] = summarise(cw, [r[0] for r in cw_rows], "cup_water")
+        print(f"\ncup_water: {len(points)} conditions x {len(seeds)} seeds per row")
+        print_cup_water(result["cup_water"])
+    if pp:
+        result["pickplace"] = summarise(pp, [r[0] for r in pp_rows], "pickplace")
+        print(f"\npickplace: {len(pp_seeds)} seeds per row")
+        print_pickplace(result["pickplace"])
+    cpu = sum(m.get("run_s", 0.0) for m in runs)
+    print(f"\n{len(runs)} runs in {wall:.0f} s wall ({cpu:.0f} s in the runs, {args.workers} workers)")
+    if args.out:
+        args.out.write_text(json.dumps(result, indent=1, default=str))
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""bench/ablation.py: its rows switch exactly one departure each, its landing switch restores, one tiny run."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+import yaml
+
+from helpers import REPO
+
+
+@pytest.fixture
+def bench(monkeypatch):
+    """bench/ablation.py as a module (its folder on sys.path for cup_water_grid, only meanwhile)."""
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(var, "1")
+    monkeypatch.syspath_prepend(str(REPO / "bench"))
+    spec = importlib.util.spec_from_file_location("bench_ablation", REPO / "bench" / "ablation.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _get(cfg, dotted: str):
+    node = cfg
+    for part in dotted.split("."):
+        node = node[part]
+    return node
+
+
+@pytest.mark.parametrize("which", ["cup_water", "pickplace"])
+def test_each_row_flips_its_departure_alone(bench, compose, which):
+    paper, default, deps = ((bench.CUP_WATER_PAPER, bench.CUP_WATER_DEFAULT, bench.CUP_WATER_DEPARTURES)
+                            if which == "cup_water" else
+                            (bench.PICKPLACE_PAPER, bench.PICKPLACE_DEFAULT, bench.PICKPLACE_DEPARTURES))
+    rows = bench.variants(paper, default, deps)
+    assert [r[0] for r in rows] == ["paper", *[f"paper + {d}" for d in deps], "default",
+                                    *[f"default - {d}" for d in deps]]
+    base = {"paper": compose([f"+experiment={paper}"]), "default": compose([f"+experiment={default}"])}
+    for name, (project, paper_) in deps.items():
+        for ov in project + paper_:
+            key, value = ov.split("=", 1)
+            if key == bench.LANDING:
+                continue
+            # the project's overrides give the default's value, the paper's the paper preset's
+            side, other = ("default", "paper") if ov in project else ("paper", "default")
+            assert _get(base[side], key) == yaml.safe_load(value), (name, ov)
+            assert _get(base[other], key) != yaml.safe_load(value), (name, ov)
+        for ov in project:
+            if not ov.startswith(bench.LANDING):
+                compose([f"+experiment={paper}", ov])
+        for ov in paper_:
+            if not ov.startswith(bench.LANDING):
+                compose([f"+experiment={default}", ov])
+
+
+def test_pickplace_paper_rows_start_with_the_landing_band_off(bench):
+    rows = bench.variants(bench.PICKPLACE_PAPER, bench.PICKPLACE_DEFAULT, bench.PICKPLACE_DEPARTURES,
+                          bench.PICKPLACE_PAPER_EXTRA)
+    assert bench.PICKPLACE_PAPER_EXTRA == [f"{bench.LANDING}=0.0"]
+    for name, overlay, overrides in rows:
+        if name.startswith("paper"):
+            assert overlay == bench.PICKPLACE_PAPER and overrides[:1] == bench.PICKPLACE_PAPER_EXTRA
+        else:
+            assert overlay == bench.PICKPLACE_DEFAULT and len(overrides) <= 1
+    assert dict((n, o) for n, _, o in rows)["paper + landing"][-1] == f"{bench.LANDING}=0.005"  # the last wins
+
+
+def test_landing_switch_wraps_and_restores(bench):
+    from forcelfd.experiments import frames, pickplace
+
+    assert bench._landing_switch(0.0) == [] or bench._landing_switch(0.0) == ["experiment.landing_m=0.0"]
+    bench._landing_switch(None)
+    assert pickplace.demo_to_robot is frames.demo_to_robot
+
+
+def test_summaries_count_successes_and_drops(bench):
+    runs = [{"row": "paper", "success": True, "trials_to_converge": 3, "hold_force_ratio": 1.1,
+             "hold_force_after_water_ratio": 1.2, "slip_mm": 1.0, "dropped": False, "lifted": True, "mass_kg": 0.1},
+            {"row": "paper", "success": False, "trials_to_converge": None, "hold_force_ratio": 1.0,
+             "hold_force_after_water_ratio": 0.0, "slip_mm": 40.0, "dropped": True, "lifted": True, "mass_kg": 0.1},
+            {"row": "paper", "error": "boom", "mass_kg": 0.1}]
+    (s,) = bench.summarise(runs, ["paper"], "cup_water")
+    assert s["runs"] == 3 and s["errors"] == 1 and s["success_rate"] == pytest.approx(1 / 3)
+    assert s["drops"] == 1 and s["unconverged"] == 1 and s["ratio"] == 1.1 and s["slip_mm"] == 1.0
+    bench.print_cup_water([s])
+
+
+@pytest.mark.slow
+def test_one_cup_water_job_in_process(bench, tmp_path):
+    jobs = bench.make_jobs("cup_water", [("paper", bench.CUP_WATER_PAPER, [])], [0], str(tmp_path),
+                           [(0.2, 0.7, 0.1)], extra=["experiment.max_trials=2", "task.duration_s=4",
+                                                      "task.water.start_s=1", "task.water.duration_s=1"])
+    (m,) = bench.run_jobs(jobs, workers=0)
+    assert "error" not in m and m["row"] == "paper" and m["seed"] == 0 and m["mass_kg"] == 0.2
