@@ -29,10 +29,7 @@ pickplace (Lin et al.), over seeds; the paper is ``+experiment=pickplace_paper``
 - ``carry``: a 0.15 m sideways carry in the demonstration or the paper's four stages, placed back where it
   stood (``experiment.demonstrator.transport_m``);
 - ``landing``: the executed trajectory's heights bent smoothly onto the grasp height over a 5 mm band
-  (``forcelfd.experiments.frames.demo_to_robot(landing_m=0.005)``) or a hard clamp (``landing_m=0``). The
-  experiment has no parameter for it yet: the bench uses ``experiment.landing_m`` once the experiment
-  declares it, and until then sets the band by wrapping ``demo_to_robot`` in its worker; the paper rows
-  start with the band off (``PICKPLACE_PAPER_EXTRA``), since ``pickplace_paper.yaml`` cannot say it yet.
+  (``experiment.landing_m`` 0.005) or a hard clamp (0).
 
 Columns: success rate, mean GLS calibration RMS (N), mean and worst force-tracking RMS (N), lifted and
 placed rates, failed runs.
@@ -45,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import io
 import json
 import math
@@ -70,13 +66,11 @@ CUP_WATER_DEPARTURES = {  # name: (project's overrides, paper's overrides)
              ["robot.hand_hz=50.0", "robot.grip_lag_compensation=false"]),
 }
 PICKPLACE_PAPER, PICKPLACE_DEFAULT = "pickplace_paper", "pickplace"
-LANDING = "bench.landing_m"  # a pseudo-override, handled by run_pickplace (no experiment parameter yet)
 PICKPLACE_DEPARTURES = {
     "tare": (["experiment.tare_s=0.3"], ["experiment.tare_s=0.0"]),
     "carry": (["experiment.demonstrator.transport_m=0.15"], ["experiment.demonstrator.transport_m=0.0"]),
-    "landing": ([f"{LANDING}=0.005"], [f"{LANDING}=0.0"]),
+    "landing": (["experiment.landing_m=0.005"], ["experiment.landing_m=0.0"]),
 }
-PICKPLACE_PAPER_EXTRA = [f"{LANDING}=0.0"]  # pickplace_paper.yaml cannot switch the landing band off yet
 QUICK_POINTS = [(0.1, 1.0, 0.05), (0.2, 0.7, 0.1), (0.3, 0.4, 0.2)]  # light/grippy, default, heavy/slippery
 
 
@@ -107,23 +101,6 @@ def run_cup_water(job: dict) -> dict:
     return {**m, "row": job["row"], "seed": job["seed"]}
 
 
-def _landing_switch(landing_m: float | None) -> list[str]:
-    """Set the landing band for this process; returns the override to use instead where the experiment
-    declares ``landing_m`` (then nothing is patched)."""
-    from forcelfd.experiments import frames, pickplace
-
-    if landing_m is not None and "landing_m" in {f.name for f in dataclasses.fields(pickplace.PickPlaceExperiment)}:
-        pickplace.demo_to_robot = frames.demo_to_robot
-        return [f"experiment.landing_m={landing_m}"]
-    if landing_m is None:
-        pickplace.demo_to_robot = frames.demo_to_robot
-    else:
-        def demo_to_robot(*args, **kwargs):
-            return frames.demo_to_robot(*args, **{**kwargs, "landing_m": landing_m})
-        pickplace.demo_to_robot = demo_to_robot
-    return []
-
-
 def run_pickplace(job: dict) -> dict:
     """One pickplace run of a row and seed (in a worker)."""
     import logging
@@ -135,11 +112,8 @@ def run_pickplace(job: dict) -> dict:
     from forcelfd.app import config_dir
     from forcelfd.runner import RunFailed, run_experiment
 
-    landing = [o for o in job["overrides"] if o.startswith(LANDING + "=")]
-    overrides = [o for o in job["overrides"] if not o.startswith(LANDING + "=")]
-    overrides += _landing_switch(float(landing[-1].split("=", 1)[1]) if landing else None)
-    overrides = [f"+experiment={job['overlay']}", "experiment.figures=false", *job.get("extra", []), *overrides,
-                 f"seed={job['seed']}"]
+    overrides = [f"+experiment={job['overlay']}", "experiment.figures=false", *job.get("extra", []),
+                 *job["overrides"], f"seed={job['seed']}"]
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
@@ -149,8 +123,6 @@ def run_pickplace(job: dict) -> dict:
             m = run_experiment(cfg, Path(job["folder"]) / f"{job['row_id']}-s{job['seed']}", progress=False)
     except RunFailed as exc:
         m = {"error": str(exc).splitlines()[0]}
-    finally:
-        _landing_switch(None)
     return {**m, "row": job["row"], "seed": job["seed"], "run_s": time.perf_counter() - t0}
 
 
@@ -285,7 +257,7 @@ def main(argv: list[str] | None = None) -> dict:
     pp_seeds = range(args.pickplace_seeds if args.pickplace_seeds is not None else (2 if args.quick else 10))
     points = QUICK_POINTS if args.quick else cup_water_grid.grid(corners=False)
     cw_rows = variants(CUP_WATER_PAPER, CUP_WATER_DEFAULT, CUP_WATER_DEPARTURES)
-    pp_rows = variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES, PICKPLACE_PAPER_EXTRA)
+    pp_rows = variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         folder = str(args.keep or tmp)

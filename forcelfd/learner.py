@@ -11,7 +11,8 @@ Two families, one protocol each, beside the sensor protocols of :mod:`forcelfd.s
 Optional capabilities a learner may offer (experiments test them with ``isinstance`` and
 skip what a learner lacks): :class:`SavableLearner` (files) and, for the figures of
 Lin et al. (figs. 9-11), :class:`TrialsView` (the trials as the learner saw them) and
-:class:`MixtureView` (the Gaussian components over ``[t, pose, force]``).
+:class:`MixtureView` (the Gaussian components over ``[t, pose, force]``); a task-parameterised learner
+offers :class:`FrameConditioned` (the trajectory for new task frames) and :class:`FramesFigure`.
 
 Experiments check a configured plugin with :func:`forcelfd.contracts.require` before any
 stage runs, so a missing method stops the run with one line naming it.
@@ -30,7 +31,7 @@ from forcelfd.errors import DataError
 from forcelfd.types import DemonstrationSet, Trajectory
 
 __all__ = ["DemonstrationLearner", "SavableLearner", "TrialsView", "MixtureView", "Mixture", "TaskFrame",
-           "FrameConditioned", "demo_frames", "GripLearner"]
+           "FrameConditioned", "FramesFigure", "demo_frames", "GripLearner"]
 
 
 @runtime_checkable
@@ -129,6 +130,15 @@ class FrameConditioned(Protocol):
 
     def generate_at(self, frames: Mapping[str, TaskFrame], t_s: np.ndarray | None = None) -> Trajectory:
         """The trajectory (as :meth:`DemonstrationLearner.generate`) for the task whose frames are ``frames``."""
+
+
+@runtime_checkable
+class FramesFigure(Protocol):
+    """A frame-conditioned learner that draws its frames: the demonstrations as each frame sees them and the
+    trajectory adapted to new frames (``pickplace`` saves it as ``figures/<learner>_frames.png``)."""
+
+    def frames_figure(self, frames: Mapping[str, TaskFrame] | None = None):
+        """A matplotlib Figure for ``frames`` (default: the learner's own default frames)."""
 
 
 @runtime_checkable

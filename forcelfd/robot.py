@@ -4,7 +4,8 @@ A backend (``robots/``) implements :class:`Robot`: ``reset`` for a task, ``step`
 with a :class:`RobotCommand`, a :class:`RobotObservation` out. Nobody outside the
 backend touches the physics engine, so a second backend (another simulator, a
 real arm) can implement the same protocol. Optional capabilities are small protocols tested with
-``isinstance``: :class:`Renderable` (pictures of the scene, for ``experiment.video``).
+``isinstance``: :class:`Renderable` (pictures of the scene, for ``experiment.video``), :class:`TableReach`
+(which table poses the arm can grasp at and carry to: checked before an experiment's first stage).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from forcelfd.errors import DataError
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["RobotCommand", "RobotObservation", "Robot", "Renderable"]
+__all__ = ["RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,4 +215,18 @@ class Renderable(Protocol):
     """
 
     def render(self, width_px: int, height_px: int) -> np.ndarray:
+        ...
+
+
+@runtime_checkable
+class TableReach(Protocol):
+    """A backend that says which table poses it can grasp an object at, or set one down at.
+
+    ``check_reach(xy_m, yaw_rad, key=...)`` returns None for a pose ``[x, y]`` m (the robot's table coordinates,
+    the task's) and yaw (rad) the arm reaches with the grasp and the carry above it, and otherwise raises a
+    :class:`forcelfd.errors.ConfigError` that names ``key`` (e.g. ``task.object.xy_m``), the value and the
+    accepted region. Experiments call it before their first stage for the task's object and place.
+    """
+
+    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str) -> None:
         ...

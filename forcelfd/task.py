@@ -4,16 +4,25 @@ This is core config (``conf/task/*.yaml``), shared by every robot backend and
 experiment. Override paths the project keeps: ``task.object.mass_kg``,
 ``task.object.lateral_friction``, ``task.object.radius_m``, ``task.water.mass_kg``
 (0 = no water), ``task.water.start_s``, ``task.water.duration_s``.
+
+Poses on the table (the robot's table coordinates: table top z = 0, x away from the robot's base):
+``task.object.xy_m`` / ``task.object.yaw_rad`` (where the object stands at pick-up) and ``task.place.xy_m`` /
+``task.place.yaw_rad`` (where it must be set down; null = carried as demonstrated, see
+:meth:`TaskConfig.place_pose`). Whether a robot reaches them is the robot's to say
+(:class:`forcelfd.robot.TableReach`); here they are only checked to be numbers on the table.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+
+import numpy as np
 
 from forcelfd.errors import ConfigError
 from forcelfd.params import param, validate
 
-__all__ = ["ObjectConfig", "WaterConfig", "TaskConfig", "task_from_config", "min_grip_force_n", "G_M_S2"]
+__all__ = ["ObjectConfig", "PlaceConfig", "WaterConfig", "TaskConfig", "task_from_config", "min_grip_force_n", "G_M_S2"]
 
 G_M_S2 = 9.81
 """Gravitational acceleration (m/s²)."""
@@ -28,6 +37,33 @@ class ObjectConfig:
     radius_m: float = param(0.03, gt=0.005, le=0.04, unit="m", doc="cylinder radius (the hand opens to 0.08 m)")
     height_m: float = param(0.10, gt=0.01, le=0.5, unit="m", doc="cylinder height")
     lateral_friction: float = param(0.7, gt=0.0, le=2.0, doc="Coulomb friction coefficient finger-object")
+    xy_m: list[float] = param([0.5, 0.0], ge=-1.0, le=1.0, unit="m",
+                              doc="where the object stands on the table, [x, y] (robot's table coordinates)")
+    yaw_rad: float = param(0.0, ge=-math.pi, le=math.pi, unit="rad",
+                           doc="the object's rotation about the vertical (the grasp turns with it)")
+
+    def __post_init__(self) -> None:
+        _check_xy("task.object.xy_m", self.xy_m)
+
+
+@dataclasses.dataclass(frozen=True)
+class PlaceConfig:
+    """Where the object must be set down; null fields: carried as demonstrated (:meth:`TaskConfig.place_pose`)."""
+
+    xy_m: list[float] | None = param(None, ge=-1.0, le=1.0, unit="m",
+                                     doc="place target on the table, [x, y]; null = the object's position plus "
+                                         "the demonstrated carry")
+    yaw_rad: float | None = param(None, ge=-math.pi, le=math.pi, unit="rad",
+                                  doc="the object's yaw when set down; null = its yaw at pick-up")
+
+    def __post_init__(self) -> None:
+        if self.xy_m is not None:
+            _check_xy("task.place.xy_m", self.xy_m)
+
+
+def _check_xy(key: str, xy) -> None:
+    if len(xy) != 2:
+        raise ConfigError(f"{key}: expected [x, y] in m, got {list(xy)!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +83,7 @@ class TaskConfig:
     name: str = param("cup", doc="task name")
     duration_s: float = param(16.0, gt=0.0, le=600.0, unit="s", doc="length of the hold after lift-off")
     object: ObjectConfig = dataclasses.field(default_factory=ObjectConfig)
+    place: PlaceConfig = dataclasses.field(default_factory=PlaceConfig)
     water: WaterConfig = dataclasses.field(default_factory=WaterConfig)
 
     def __post_init__(self) -> None:
@@ -55,6 +92,18 @@ class TaskConfig:
             raise ConfigError(
                 f"task.water: the pour ends at start_s + duration_s = {w.start_s + w.duration_s:g} s, past "
                 f"the end of the hold task.duration_s = {self.duration_s:g} s; pour earlier or hold longer")
+
+    def place_pose(self, carry_m: float = 0.0) -> tuple[np.ndarray, float]:
+        """The place target ``(xy (2,) m, yaw rad)``: ``task.place`` where set, else the object's position moved
+        ``carry_m`` along the object's x axis (its yaw) and the object's yaw (the demonstrated carry)."""
+        obj_xy = np.asarray(self.object.xy_m, dtype=np.float64)
+        if self.place.xy_m is not None:
+            xy = np.asarray(self.place.xy_m, dtype=np.float64)
+        else:
+            yaw = self.object.yaw_rad
+            xy = obj_xy + carry_m * np.array([math.cos(yaw), math.sin(yaw)])
+        yaw = self.object.yaw_rad if self.place.yaw_rad is None else float(self.place.yaw_rad)
+        return xy, float(yaw)
 
     def total_mass_kg(self, with_water: bool = True) -> float:
         """Object mass plus (optionally) all the water (kg)."""

@@ -530,6 +530,10 @@ class TPGMMLearner:
                 "n_trials": len(self.trials_), "duration_s": self.duration_s_, "time_origin": "trial start",
                 "frame_names": list(self.frame_names), "outputs": list(OUTPUT_NAMES)}
 
+    def frames_figure(self, frames: Mapping[str, TaskFrame] | None = None):
+        """:func:`frames_figure` of this learner (:class:`forcelfd.learner.FramesFigure`)."""
+        return frames_figure(self, frames)
+
     # ------------------------------------------------------------------------------ save/load
 
     def save(self, path: str | os.PathLike):

@@ -3,7 +3,8 @@
 Frames and numbers (world frame, metres):
 
 - The table top is the plane z = 0; the Panda's base stands on it at the origin.
-- The cup is a solid cylinder standing on the table at ``cup_xy`` (its centre at z = height/2).
+- The cup is a solid cylinder standing on the table at ``cup_xy`` turned ``cup_yaw_rad`` about the vertical
+  (its centre at z = height/2).
 - The end effector is the Panda's ``panda_grasptarget`` link (between the fingertip pads). With
   roll-pitch-yaw (π, 0, 0) the gripper points down and the fingers close along world y.
 
@@ -64,7 +65,7 @@ def connect(gui: bool) -> BulletClient:
 
 
 def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: int, task,
-                cup_xy_m: np.ndarray, table_friction: float) -> Scene:
+                cup_xy_m: np.ndarray, table_friction: float, cup_yaw_rad: float = 0.0) -> Scene:
     """Reset ``client``'s world and build table, robot and cup for ``task`` (a TaskConfig)."""
     cid = client._client
     client.resetSimulation()
@@ -96,7 +97,8 @@ def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: i
     cup = client.createMultiBody(
         obj.mass_kg, client.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h),
         client.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=[0.2, 0.5, 0.9, 1]),
-        basePosition=[float(cup_xy_m[0]), float(cup_xy_m[1]), h / 2])
+        basePosition=[float(cup_xy_m[0]), float(cup_xy_m[1]), h / 2],
+        baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, float(cup_yaw_rad)]))
     client.changeDynamics(cup, -1, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
                           restitution=0.0)
     ixx = (3 * r * r + h * h) / 12.0
@@ -118,7 +120,7 @@ def solve_ik(scene: Scene, pos: np.ndarray, quat, iterations: int = 200) -> np.n
     if np.linalg.norm(got - pos) > 2e-3 or np.any(q < ARM_LOWER - 1e-3) or np.any(q > ARM_UPPER + 1e-3):
         raise ConfigError(f"robot: the pose {np.round(pos, 3).tolist()} m is out of the Panda's reach "
                           f"(inverse kinematics ends {np.linalg.norm(got - pos) * 1e3:.1f} mm away or past a "
-                          f"joint limit); move robot.cup_xy_m closer to (0.5, 0)")
+                          f"joint limit); move task.object.xy_m (or task.place.xy_m) closer to (0.5, 0)")
     return q
 
 

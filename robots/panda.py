@@ -55,9 +55,16 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   needs ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
   :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
 
-Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``cup_xy_m``, gripper pointing down
+Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``task.object.xy_m`` turned by
+``task.object.yaw_rad``, plus the seeded ``cup_xy_jitter_m``; gripper pointing down
 with roll-pitch-yaw (π, 0, 0), fingers closing along world y). Friction: Bullet multiplies the two
 bodies' lateral frictions, so the task's μ is set on the fingers and 1.0 on the cup.
+
+Reach (:meth:`PandaRobot.check_reach`, :class:`forcelfd.robot.TableReach`): the arm grasps at the table
+and carries above it within ``REACH_RADIUS_M`` = 0.35-0.75 m of its base at bearings within
+``REACH_BEARING_RAD`` (45°) of +x and with the grasp turned within ``REACH_YAW_RAD`` (1 rad) about the
+vertical: where its inverse kinematics reaches the grasp height and 0.2 m with every yaw in that range
+(measured from 0.30 to 0.80 m; the limits leave a margin). ``reset`` checks ``task.object``.
 
 Water (``task.water``): the hold clock starts at lift-off (the cup risen ``liftoff_height_m`` above
 its resting height with both fingertips on it, :attr:`PandaRobot.liftoff_t_s`); ``task.water.start_s``
@@ -104,7 +111,14 @@ from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots._quiet import c_output_silenced
 
-__all__ = ["PandaRobot", "LiftLog"]
+__all__ = ["PandaRobot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD"]
+
+REACH_RADIUS_M = (0.35, 0.75)
+"""Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
+REACH_BEARING_RAD = math.radians(45.0)
+"""Largest bearing (rad) of a grasp or place from the base's +x axis."""
+REACH_YAW_RAD = 1.0
+"""Largest turn (rad) of the grasp about the vertical (the wrist's range with the hand pointing down)."""
 
 _NOISE_BLOCK = 512
 _TORQUE_JOINTS = (*bs.ARM_JOINTS, *bs.FINGER_JOINTS)
@@ -159,8 +173,10 @@ class PandaRobot(Robot):
                                    doc="admittance along force-controlled rotations")
     gravity_compensation: bool = param(True, doc="feed the arm's gravity torques forward to the joints")
     table_friction: float = param(0.5, gt=0.0, le=2.0, doc="cup-table Coulomb coefficient")
-    cup_xy_m: list[float] = param([0.5, 0.0], ge=-1.0, le=1.0, unit="m", doc="cup position on the table")
-    cup_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m", doc="seeded uniform jitter of the cup position")
+    cup_xy_m: list[float] | None = param(None, doc="removed: the cup's position is the task's, task.object.xy_m "
+                                         "(set, it stops the run naming the new key)")
+    cup_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m",
+                                   doc="seeded uniform jitter of the cup position around task.object.xy_m")
     grasp_depth_m: float = param(0.025, ge=0.0, le=0.2, unit="m", doc="grasp point below the cup's rim")
     approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
     start: Literal["above", "around"] = param("above", doc="reset pose: above the cup or fingers around it")
@@ -176,8 +192,9 @@ class PandaRobot(Robot):
         if self.sensor_1khz and abs(self.physics_hz / 1000.0 - round(self.physics_hz / 1000.0)) > 1e-9:
             raise ConfigError(f"robot.physics_hz: got {self.physics_hz:g} Hz; sensor_1khz needs a multiple of "
                               f"1000 Hz so that each millisecond ends on a physics step")
-        if len(self.cup_xy_m) != 2:
-            raise ConfigError(f"robot.cup_xy_m: expected [x, y] in m, got {self.cup_xy_m!r}")
+        if self.cup_xy_m is not None:
+            raise ConfigError(f"robot.cup_xy_m: got {self.cup_xy_m!r}; the cup's position moved to the task: set "
+                              f"task.object.xy_m=[x, y] (m, the robot's table coordinates) instead")
         self.control_dt_s = 1.0 / self.arm_hz
         self._hand_every = int(round(ratio))
         self._client = None
@@ -224,8 +241,10 @@ class PandaRobot(Robot):
             raise ConfigError(f"task.object.radius_m: got {r:g} m; the Panda hand opens to "
                               f"{2 * bs.FINGER_MAX_M:g} m, so the cup radius must be at most "
                               f"{bs.FINGER_MAX_M - 0.002:g} m to pass between the fingers")
+        self.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
         rng_cup = np.random.default_rng([seed, 3])
-        cup_xy = np.asarray(self.cup_xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
+        cup_xy = np.asarray(task.object.xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
+        cup_yaw = float(task.object.yaw_rad)
         self._task = task
         self._noise_rng = np.random.default_rng([seed, 1])
         self._water_rng = np.random.default_rng([seed, 2])
@@ -233,9 +252,10 @@ class PandaRobot(Robot):
         self._noise_i = 0
         sc = self._scene = bs.build_scene(self._client, physics_hz=self.physics_hz,
                                           solver_iterations=self.solver_iterations, task=task, cup_xy_m=cup_xy,
+                                          cup_yaw_rad=cup_yaw,
                                           table_friction=self.table_friction)
         self._cid = sc.cid
-        self.cup_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, 0.0])
+        self.cup_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, cup_yaw])
         grasp = self.grasp_pose()
         if self.start == "around":
             start, width = grasp, 2 * (r + clearance)
@@ -296,16 +316,36 @@ class PandaRobot(Robot):
         """Gripper pose (6,) that puts the fingertip pads around the cup, ``grasp_depth_m`` below its rim.
 
         Without ``task``, for the cup of the last reset (its actual, possibly jittered, position);
-        with ``task``, for that task's cup at the nominal ``cup_xy_m``.
+        with ``task``, for that task's cup at its nominal ``task.object.xy_m``. The orientation is the nominal
+        one (pointing down, fingers along world y) whatever the object's yaw: a trajectory turns it.
         """
         if task is None:
             if self._task is None:
                 raise DataError("grasp_pose: call reset(task, seed) first or pass the task")
             task, xy = self._task, self.cup_pose0[:2]
         else:
-            xy = np.asarray(self.cup_xy_m, float)
+            xy = np.asarray(task.object.xy_m, float)
         z = max(task.object.height_m - self.grasp_depth_m, bs.FINGERTIP_BELOW_EE_M + 0.004)
         return np.array([xy[0], xy[1], z, *bs.DOWN_RPY])
+
+    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:
+        """None if the arm grasps (or sets down) an object at ``xy_m`` [x, y] m turned ``yaw_rad`` and carries it
+        above there (:class:`forcelfd.robot.TableReach`); else a ConfigError naming ``key`` (the position's config
+        path; ``yaw_key``, default ``key`` with ``xy_m`` -> ``yaw_rad``, the yaw's), the value and the region."""
+        xy = np.asarray(xy_m, dtype=np.float64).reshape(-1)
+        lo, hi = REACH_RADIUS_M
+        region = (f"the Panda grasps and carries within {lo:g}-{hi:g} m of its base (the origin) at bearings "
+                  f"within +-{math.degrees(REACH_BEARING_RAD):.0f} deg of +x, e.g. [0.5, 0.0]")
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise ConfigError(f"{key}: got {list(np.atleast_1d(xy_m))!r}, expected [x, y] in m; {region}")
+        r, bearing = float(np.hypot(*xy)), float(math.atan2(xy[1], xy[0]))
+        if not (lo <= r <= hi and abs(bearing) <= REACH_BEARING_RAD):
+            raise ConfigError(f"{key}: got [{xy[0]:g}, {xy[1]:g}] m ({r:.3f} m from the base, bearing "
+                              f"{math.degrees(bearing):.0f} deg), out of the robot's reach: {region}")
+        if not (math.isfinite(yaw_rad) and abs(yaw_rad) <= REACH_YAW_RAD):
+            name = yaw_key or key.replace("xy_m", "yaw_rad")
+            raise ConfigError(f"{name}: got {yaw_rad:g} rad, out of the robot's reach: the Panda's wrist turns the "
+                              f"grasp within [-{REACH_YAW_RAD:g}, {REACH_YAW_RAD:g}] rad about the vertical")
 
     def pregrasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
         """The grasp pose raised by ``approach_height_m`` (6,): where ``start="above"`` resets to."""

@@ -184,9 +184,9 @@ def fit_only_learner():
 
 RUN_CASES = [
     # (what, overrides, error, needle)
-    ("seed not a number", ["+experiment=pickplace", "seed=minus_one"], ConfigError,
+    ("seed not a number", ["+experiment=pickplace", "seed=minus_one"], ForcelfdError,
      "seed: got 'minus_one', expected an integer >= 0"),
-    ("negative seed", ["+experiment=pickplace", "seed=-1"], ConfigError, "seed: got -1, expected an integer >= 0"),
+    ("negative seed", ["+experiment=pickplace", "seed=-1"], ForcelfdError, "seed: got -1, expected an integer >= 0"),
     ("fractional seed", ["+experiment=cup_water", "seed=1.5"], ConfigError, "seed: got 1.5"),
     ("K = 0 before calibration", ["+experiment=pickplace", "learner.n_components=0"], ForcelfdError,
      "learner.n_components"),
@@ -199,6 +199,24 @@ RUN_CASES = [
     ("a bad robot parameter", ["+experiment=pickplace", "robot.hand_hz=33"], ForcelfdError, "robot.hand_hz: got 33"),
     ("a bad flexiforce parameter", ["+experiment=pickplace", "+experiment.flexiforce.gain=2"], ForcelfdError,
      "experiment.flexiforce.gain: unknown parameter"),
+    ("an object out of the robot's reach", ["+experiment=pickplace", "task.object.xy_m=[0.9,0.0]"], ForcelfdError,
+     "task.object.xy_m: got [0.9, 0] m (0.900 m from the base, bearing 0 deg), out of the robot's reach"),
+    ("a target out of the robot's reach", ["+experiment=pickplace", "task.place.xy_m=[0.3,0.4]"], ForcelfdError,
+     "task.place.xy_m: got [0.3, 0.4] m (0.500 m from the base, bearing 53 deg)"),
+    ("an object position of one number", ["+experiment=pickplace", "task.object.xy_m=[0.5]"], ForcelfdError,
+     "task.object.xy_m: expected [x, y] in m, got [0.5]"),
+    ("a yaw the wrist cannot turn to", ["+experiment=pickplace", "task.object.yaw_rad=2.0"], ForcelfdError,
+     "task.object.yaw_rad: got 2 rad, out of the robot's reach"),
+    ("a yaw beyond a turn", ["+experiment=combined", "task.place.yaw_rad=7"], ForcelfdError,
+     "task.place.yaw_rad: got 7.0 rad, expected a value in [-3.14159, 3.14159] rad"),
+    ("a negative demonstration spread", ["+experiment=pickplace", "experiment.demo_spread_m=-0.05"], ForcelfdError,
+     "experiment.demo_spread_m: got -0.05 m, expected a value in [0, 0.2] m"),
+    ("demonstrations spread out of reach", ["+experiment=pickplace", "experiment.demo_spread_m=0.15"], ForcelfdError,
+     "experiment.demo_spread_m = 0.15 m around its target: got [0.8, 0] m"),
+    ("the removed robot.cup_xy_m", ["+experiment=pickplace", "robot.cup_xy_m=[0.45,0.0]"], ForcelfdError,
+     "robot.cup_xy_m: got [0.45, 0.0]; the cup's position moved to the task: set task.object.xy_m"),
+    ("an unknown object key", ["+experiment=pickplace", "+task.object.colour=red"], ForcelfdError,
+     "task.object.colour: unknown parameter"),
 ]
 
 

@@ -1,4 +1,4 @@
-"""bench/ablation.py: its rows switch exactly one departure each, its landing switch restores, one tiny run."""
+"""bench/ablation.py: its rows switch exactly one departure each, one tiny run."""
 
 from __future__ import annotations
 
@@ -41,38 +41,22 @@ def test_each_row_flips_its_departure_alone(bench, compose, which):
     for name, (project, paper_) in deps.items():
         for ov in project + paper_:
             key, value = ov.split("=", 1)
-            if key == bench.LANDING:
-                continue
             # the project's overrides give the default's value, the paper's the paper preset's
             side, other = ("default", "paper") if ov in project else ("paper", "default")
             assert _get(base[side], key) == yaml.safe_load(value), (name, ov)
             assert _get(base[other], key) != yaml.safe_load(value), (name, ov)
         for ov in project:
-            if not ov.startswith(bench.LANDING):
-                compose([f"+experiment={paper}", ov])
+            compose([f"+experiment={paper}", ov])
         for ov in paper_:
-            if not ov.startswith(bench.LANDING):
-                compose([f"+experiment={default}", ov])
+            compose([f"+experiment={default}", ov])
 
 
-def test_pickplace_paper_rows_start_with_the_landing_band_off(bench):
-    rows = bench.variants(bench.PICKPLACE_PAPER, bench.PICKPLACE_DEFAULT, bench.PICKPLACE_DEPARTURES,
-                          bench.PICKPLACE_PAPER_EXTRA)
-    assert bench.PICKPLACE_PAPER_EXTRA == [f"{bench.LANDING}=0.0"]
-    for name, overlay, overrides in rows:
-        if name.startswith("paper"):
-            assert overlay == bench.PICKPLACE_PAPER and overrides[:1] == bench.PICKPLACE_PAPER_EXTRA
-        else:
-            assert overlay == bench.PICKPLACE_DEFAULT and len(overrides) <= 1
-    assert dict((n, o) for n, _, o in rows)["paper + landing"][-1] == f"{bench.LANDING}=0.005"  # the last wins
-
-
-def test_landing_switch_wraps_and_restores(bench):
-    from forcelfd.experiments import frames, pickplace
-
-    assert bench._landing_switch(0.0) == [] or bench._landing_switch(0.0) == ["experiment.landing_m=0.0"]
-    bench._landing_switch(None)
-    assert pickplace.demo_to_robot is frames.demo_to_robot
+def test_pickplace_paper_rows_run_the_paper_overlay_and_switch_the_landing_band(bench):
+    rows = dict((n, (ov, o)) for n, ov, o in bench.variants(bench.PICKPLACE_PAPER, bench.PICKPLACE_DEFAULT,
+                                                            bench.PICKPLACE_DEPARTURES))
+    assert rows["paper"] == (bench.PICKPLACE_PAPER, [])
+    assert rows["paper + landing"] == (bench.PICKPLACE_PAPER, ["experiment.landing_m=0.005"])
+    assert rows["default - landing"] == (bench.PICKPLACE_DEFAULT, ["experiment.landing_m=0.0"])
 
 
 def test_summaries_count_successes_and_drops(bench):

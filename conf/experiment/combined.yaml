@@ -39,6 +39,7 @@ experiment:
                           #   s, averaging window of the hold forces: the combined hold is 6 s, not 16
   clock_ramp_s: 0.5       # s, the trajectory's clock slows to the hold and speeds up after it over this long
   force_cap_fraction: 0.75 # no grip command above this share of robot.grip_force_limit_n (margin for contact transients)
+  still_grasp: true       # the hand stays where it closed on the cup until the lift (not the GMR's mm wobble)
   max_force_ratio: 1.6    # success: hold forces at most this many times the analytic minimum
   max_slip_mm: 3.0        # mm, success: slip of the cup while held below this
   fixed_grip_n: 3.0       # N, grip of the fixed policy (when a baseline)

@@ -28,8 +28,8 @@ arm_torque_gain: 0.01         # rad/(N*m*s), admittance along force-controlled r
 gravity_compensation: true    # feed the arm's gravity torques forward (removes the servo's sag)
 # --- scene (table top z = 0, robot base at the origin)
 table_friction: 0.5           # Coulomb coefficient cup-table
-cup_xy_m: [0.5, 0.0]          # m, cup position on the table
-cup_xy_jitter_m: 0.0          # m, seeded uniform jitter of the cup position
+cup_xy_m: null                # removed: the cup's position is the task's, task.object.xy_m (set, it stops the run)
+cup_xy_jitter_m: 0.0          # m, seeded uniform jitter of the cup position around task.object.xy_m
 grasp_depth_m: 0.025          # m, grasp point (fingertip pad centre) below the cup's rim
 approach_height_m: 0.1        # m, pre-grasp height above the grasp pose
 start: above                  # reset pose: "above" (hand open above the cup) or "around" (fingers open around it)

@@ -7,6 +7,12 @@ object:
   radius_m: 0.03          # m
   height_m: 0.10          # m
   lateral_friction: 0.7   # Coulomb coefficient finger-cup
+  xy_m: [0.5, 0.0]        # m, where the cup stands on the table (the robot's table coordinates)
+  yaw_rad: 0.0            # rad, its rotation about the vertical (the grasp turns with it)
+place:                    # where the cup must be set down
+  xy_m: null              # m, [x, y]; null = the cup's position + the demonstrated carry
+                          #   (experiment.demonstrator.transport_m along the cup's yaw)
+  yaw_rad: null           # rad; null = the cup's yaw
 water:
   mass_kg: 0.0            # kg, 0 = no water
   start_s: 12.0           # s after the hold starts (Tada et al.: 12-14 s)

@@ -96,6 +96,9 @@ class CombinedExperiment:
     force_cap_fraction: float = param(0.75, gt=0.0, le=1.0, doc="no grip command above this fraction of the "
                                       "robot's grip_force_limit_n: the margin for contact transients (a "
                                       "stick-slip event reads up to 1.3x the held grip for one tick)")
+    still_grasp: bool = param(True, doc="between closing on the cup and the lift the hand stays where it closed "
+                              "(the GMR mean's millimetre wobble there slides the fingertips over the standing cup, "
+                              "a real slip the Hebbian networks answer by raising the grip); every policy alike")
     max_force_ratio: float = param(1.6, ge=1.0, le=100.0, doc="success: hold forces at most this many times "
                                    "the analytic minimum")
     max_slip_mm: float = param(3.0, gt=0.0, le=100.0, unit="mm", doc="success: slip of the cup while held below this")
@@ -119,6 +122,7 @@ class CombinedExperiment:
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
         pl = self.build_plugins(ctx)
+        self.pp_.check_reach(pl.robot, task)
         if self.video:
             require_renderable(pl.robot, needed_by="combined")
         plan = self.plan(task, pl.robot)
@@ -171,7 +175,7 @@ class CombinedExperiment:
         pp = self.pp_
         return EpisodePlan(pp.approach_s, pp.contact_force_n, pp.release_clearance_m, pp.settle_s, task.duration_s,
                            self.clock_ramp_s, self.force_cap_fraction * float(robot.grip_force_limit_n),
-                           self.cw_.hold_settle_s, pp.lift_gate_tolerance(), pp.force_gate_s)
+                           self.cw_.hold_settle_s, pp.lift_gate_tolerance(), pp.force_gate_s, self.still_grasp)
 
     def build_plugins(self, ctx: RunContext) -> Plugins:
         """The robot (``robot`` group), the demonstration's force source and learner, the fingertip,
@@ -194,7 +198,7 @@ class CombinedExperiment:
         """
         report = self.pp_.calibrate(ctx, pl.demo_sensor, None)
         demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None)
-        traj = self.pp_.learn(ctx, pl.demo_learner, demos)
+        traj = self.pp_.learn(ctx, pl.demo_learner, demos, task)
         metrics = {**calibration_metrics(report), **demo_metrics(demos), **learning_metrics(traj, demos)}
         return traj, metrics, demos
 
@@ -233,7 +237,7 @@ class CombinedExperiment:
         :func:`forcelfd.experiments.episode.episode_metrics`) and its success (``held_and_placed``)."""
         learner = policy.learner if isinstance(policy, HebbianGrip) else None
         limit = float(pl.robot.grip_force_limit_n)
-        placing = self.pp_.judge(rec.execution_log(), cup0, rtraj, limit)
+        placing = self.pp_.judge(rec.execution_log(), cup0, self.pp_.place_target(task)[0], limit)
         held = self.cw_.hold_metrics(task, learner, trials or [], rec.carry())
         m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)

@@ -61,7 +61,7 @@ __all__ = ["CompareExperiment", "RandomConditions", "SummaryCallback", "SUMMARY_
 
 log = logging.getLogger("forcelfd")
 
-SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "success", "hold_force_ratio", "hold_force_after_water_ratio",
+SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "configuration", "success", "hold_force_ratio", "hold_force_after_water_ratio",
                    "slip_mm", "dropped", "placed", "force_limit_hits", "force_limit_breaches",
                    "tracking_force_rms_n", "wall_s")
 """Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum;
@@ -120,6 +120,7 @@ class CompareExperiment(CombinedExperiment):
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = self.condition_task(ctx)
         pl = self.build_plugins(ctx)
+        self.pp_.check_reach(pl.robot, task)
         plan = self.plan(task, pl.robot)
         metrics: dict[str, Any] = {"policy": self.policy, "condition": self.condition,
                                    "demo_learner": str(ctx.cfg.learner.name), "demo_sensor": str(self.demo_sensor["name"]),
@@ -139,6 +140,7 @@ class CompareExperiment(CombinedExperiment):
             policy = self.make_policy(self.policy, pl, nodes)
             rec = run_episode(pl.robot, task, rtraj, policy, plan, seed)
             metrics.update(self.judge(rec, task, rtraj, cup0, pl, policy, trials))
+            metrics["configuration"] = policy.describe(plan)
             metrics["episode_wall_s"] = time.perf_counter() - t0
         metrics["force_cap_n"] = plan.force_cap_n
         metrics["holdable"] = holdable(task, plan.force_cap_n)
@@ -160,6 +162,7 @@ class CompareExperiment(CombinedExperiment):
     # ------------------------------------------------------------------ products, cached per seed and cup
     def _key(self, ctx: RunContext, task: TaskConfig, what: str) -> str:
         cfg = {"what": what, "seed": int(ctx.seed), "object": dataclasses.asdict(dry(task).object),
+               "place": dataclasses.asdict(task.place),
                "robot": to_plain(ctx.cfg.robot), "learner": to_plain(ctx.cfg.learner),
                "experiment": {k: to_plain(getattr(self, k)) for k in ("demo_sensor", "tactile", "vision",
                                                                      "grasp_learner", "pickplace", "cup_water")}}
@@ -339,6 +342,9 @@ def write_summary(sweep_dir: str | os.PathLike) -> str:
     columns_t = [c for c in _TABLE_COLUMNS if c != "variant" or any(r["variant"] for r in table)]
     text = format_table(table, columns_t)
     note = f"\n{failed} job(s) failed: see their metrics.json" if failed else ""
+    configs = dict.fromkeys((r["policy"], r.get("configuration")) for r in rows if r.get("configuration"))
+    if configs:
+        note += "\nconfigurations:" + "".join(f"\n  {pol}: {cfg}" for pol, cfg in configs)
     return f"\ncompare: {len(rows)} jobs -> {sweep_dir}/summary.csv, summary.json, compare.png\n{text}{note}"
 
 

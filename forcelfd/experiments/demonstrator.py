@@ -8,9 +8,13 @@ force), is held with a safety margin of 10-40 % over the slip limit, scales with
 the load during vertical acceleration, and is released only after the cup is
 back on the table.
 
-The demonstrator's frame: the table top is z = 0, the cup's axis stands at the
-origin, the fingers close along y (index at +y, thumb at -y), the cup is carried
-along +x. Poses are fingertip centres (m) and roll-pitch-yaw of the hand (rad).
+The demonstrator's frame: the table top is z = 0; by default the cup's axis stands at the
+origin, the fingers close along y (index at +y, thumb at -y) and the cup is carried
+``transport_m`` along +x. ``perform(..., object_pose=(x, y, yaw), place_pose=(x, y, yaw))``
+puts the cup elsewhere on the table and the target elsewhere: the hand follows the object
+(it reaches from the object's -x side, its fingers close along the object's y axis, its yaw
+is the object's plus the human's own turn) and carries it on a straight arc to the place,
+turning it to the place's yaw. Poses are fingertip centres (m) and roll-pitch-yaw of the hand (rad).
 """
 
 from __future__ import annotations
@@ -79,12 +83,28 @@ def min_jerk(t: np.ndarray, knots_s: np.ndarray, values: np.ndarray) -> np.ndarr
     return values[k] + (values[k + 1] - values[k]) * blend[:, None]
 
 
+def _rot2(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def _second_derivative(x: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(np.gradient(x, dt), dt)
 
 
-def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator) -> TrueDemonstration:
-    """One pick-and-place trial of ``task``'s cup, with this trial's variability drawn from ``rng``."""
+def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator, *,
+            object_pose=None, place_pose=None) -> TrueDemonstration:
+    """One pick-and-place trial of ``task``'s cup, with this trial's variability drawn from ``rng``.
+
+    ``object_pose``: ``(x, y, yaw)`` (m, m, rad) of the cup on the demonstrator's table (default: the
+    origin, yaw 0); ``place_pose``: where it is set down (default: ``transport_m`` along the object's
+    x axis, the object's yaw). The random draws do not depend on the poses.
+    """
+    ox, oy, oyaw = (0.0, 0.0, 0.0) if object_pose is None else (float(v) for v in object_pose)
+    if place_pose is None:
+        px, py, pyaw = None, None, oyaw
+    else:
+        px, py, pyaw = (float(v) for v in place_pose)
     durations = np.array([cfg.reach_s, cfg.grasp_s, cfg.lift_s, cfg.transport_s, cfg.place_s, cfg.release_s])
     durations = durations * np.exp(rng.normal(0.0, cfg.timing_sd, durations.size))
     edges = np.concatenate([[0.0], np.cumsum(durations)])
@@ -94,11 +114,19 @@ def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator)
 
     r = task.object.radius_m
     jitter = rng.normal(0.0, cfg.position_sd_m, (7, 3))
-    zg, lift, dx = cfg.grasp_height_m, cfg.lift_height_m, cfg.transport_m
+    zg, lift = cfg.grasp_height_m, cfg.lift_height_m
+    # the carry in the object's frame (x along its yaw): by default transport_m along +x
+    if px is None:
+        dx, dy = cfg.transport_m, 0.0
+    else:
+        c, s = np.cos(oyaw), np.sin(oyaw)
+        dx, dy = c * (px - ox) + s * (py - oy), -s * (px - ox) + c * (py - oy)
     # hand midpoint waypoints: start, pre-grasp, (close), lifted (half-way across), carried, placed,
     # (open), retreat: the carry is an arc, so the task has the paper's four stages
-    mid = np.array([[-0.15, 0.0, zg + 0.08], [0.0, 0.0, zg], [0.0, 0.0, zg], [0.45 * dx, 0.0, zg + lift],
-                    [0.55 * dx, 0.0, zg + lift], [dx, 0.0, zg], [dx, 0.0, zg], [dx, 0.0, zg + 0.03]])
+    mid = np.array([[-0.15, 0.0, zg + 0.08], [0.0, 0.0, zg], [0.0, 0.0, zg], [0.45 * dx, 0.45 * dy, zg + lift],
+                    [0.55 * dx, 0.55 * dy, zg + lift], [dx, dy, zg], [dx, dy, zg], [dx, dy, zg + 0.03]])
+    if object_pose is not None:  # the object's frame on the table
+        mid[:, :2] = mid[:, :2] @ _rot2(oyaw).T + [ox, oy]
     mid[[0, 3, 4, 6, 7]] += jitter[:5]
     mid[[2, 5]] += jitter[5:7] * [0.3, 0.3, 0.0]  # contact points hug the cup
     knots = np.array([0.0, edges[1], edges[2], edges[3], edges[4], edges[5], edges[6], edges[6] + 0.5])
@@ -108,11 +136,17 @@ def perform(task: TaskConfig, cfg: DemonstratorConfig, rng: np.random.Generator)
     ap_knots = np.array([0.0, edges[1], edges[1] + durations[1] / 3, edges[5] + durations[5] / 2, edges[6]])
     aperture = min_jerk(t, ap_knots, np.array([[half_open], [half_open], [r], [r], [half_open]]))[:, 0]
     yaw = min_jerk(t, knots, np.array([[0.0], [0.0], [0.0], [0.05], [0.12], [0.12], [0.1], [0.1]]))[:, 0]
+    # the object's yaw, turned from the pick-up's to the place's over the carry (the hand's own turn on top)
+    share = np.array([[0.0], [0.0], [0.0], [0.45], [0.55], [1.0], [1.0], [1.0]])
+    turn = min_jerk(t, knots, oyaw + share * (pyaw - oyaw))[:, 0]
     rpy = np.stack([np.zeros_like(t), 0.1 * np.ones_like(t), yaw + rng.normal(0, 0.01)], axis=1)
+    if object_pose is not None or place_pose is not None:
+        rpy[:, 2] += turn
 
     pose = np.empty((2, t.size, 6))
+    across = np.stack([-np.sin(turn), np.cos(turn), np.zeros_like(t)], axis=1)  # the object's y axis
     for i, sign in enumerate((1.0, -1.0)):  # index at +y, thumb at -y of the midpoint
-        pose[i, :, :3] = p_mid + sign * np.stack([np.zeros_like(t), aperture, np.zeros_like(t)], axis=1)
+        pose[i, :, :3] = p_mid + sign * aperture[:, None] * across
         pose[i, :, 3:] = rpy
 
     # load: the cup's weight moves from the table to the fingers between lift start and lift-off,

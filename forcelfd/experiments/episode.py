@@ -87,6 +87,9 @@ class EpisodePlan:
     force-gated lift: the arm holds its pose where the lift starts until the measured grip reaches the
     learned force within this fraction (a policy with ``force_gated``); if it has not after
     ``force_gate_s``, the episode ends there (:attr:`EpisodeRecord.lift_gate`). None: no gate.
+    ``still_grasp``: from closing on the cup until the lift starts the hand stays where it closed instead of
+    following the learned path's wobble there (about a millimetre down and sideways in the GMR mean), which
+    slides the fingertips over a cup that the table still holds: a real slip the tactile networks react to.
     """
 
     approach_s: float = 1.5
@@ -99,6 +102,7 @@ class EpisodePlan:
     grasp_wait_s: float = 4.0
     lift_force_tolerance: float | None = None
     force_gate_s: float = 2.0
+    still_grasp: bool = False
 
 
 # --- grip policies ------------------------------------------------------------------------------
@@ -122,6 +126,18 @@ class GripPolicy:
         """Whether the lift may start at ``t_s`` (s); the trajectory waits at the grasp until then."""
         return True
 
+    def describe(self, plan: EpisodePlan) -> str:
+        """How this policy runs the episode under ``plan``, in a few words (the compare summary's
+        ``configuration``)."""
+        gate = (f"lift once the grip is within {100 * plan.lift_force_tolerance:.0f} % of the learned force"
+                if self.force_gated and plan.lift_force_tolerance is not None else "")
+        still = "hand still from closing to the lift" if plan.still_grasp else ""
+        return "; ".join(x for x in (self.grip_text(), gate, still) if x)
+
+    def grip_text(self) -> str:
+        """What sets the grip force."""
+        return self.name
+
 
 class FixedGrip(GripPolicy):
     """A constant grip force whenever the trajectory asks for contact."""
@@ -134,11 +150,17 @@ class FixedGrip(GripPolicy):
     def command(self, nominal_n, obs, contacts, carrying):
         return self.force_n
 
+    def grip_text(self) -> str:
+        return f"{self.force_n:g} N whenever in contact"
+
 
 class DemonstratedGrip(GripPolicy):
     """The demonstrated (GMR) grip force: learning from demonstration alone."""
 
     name = "lfd"
+
+    def grip_text(self) -> str:
+        return "the demonstrated (learned) force"
 
     def command(self, nominal_n, obs, contacts, carrying):
         return nominal_n
@@ -165,6 +187,10 @@ class HebbianGrip(GripPolicy):
 
     name = "hebbian"
     force_gated = False  # the networks time the lift: once they stop raising the grip
+
+    def grip_text(self) -> str:
+        return (f"the Hebbian networks after learning from {self.start_force_n:g} N (one increment a tick by "
+                f"sign S^m), lift once they stop raising it")
 
     def __init__(self, learner: GripLearner, nodes: ReceptorNodes, tactile: ReceptorArray, start_force_n: float,
                  touch_settle_s: float, dt_s: float) -> None:
@@ -208,6 +234,9 @@ class CombinedGrip(HebbianGrip):
 
     name = "combined"
     force_gated = True  # the demonstration times the lift, once its force is reached
+
+    def grip_text(self) -> str:
+        return "the demonstrated force times a gain >= 1 the Hebbian networks raise while the cup is carried"
 
     def start(self, seed: int) -> None:
         super().start(seed)
@@ -330,6 +359,7 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
             on_tick(obs, rows[-1])
     clock = TrajectoryClock(rtraj, plan, dt)
     gated = plan.lift_force_tolerance is not None and policy.force_gated
+    grasp_pose: np.ndarray | None = None
     gate: dict[str, Any] | None = None
     force_mode = held = False
     liftoff = None
@@ -341,6 +371,11 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
         if clock.done:
             break
         pose, nominal = clock.desired()
+        if plan.still_grasp and held and clock.t_s <= clock.t_lift:
+            # between closing on the cup and the lift the hand stays where it closed: the learned path's
+            # wobble there (a millimetre down and sideways) would slide the fingertips over a cup the table holds
+            grasp_pose = pose if grasp_pose is None else grasp_pose
+            pose = grasp_pose
         if floor_z is None and liftoff is not None and set_down(obs, task, rest_z):
             floor_z = float(obs.ee_pose[2])
         if floor_z is not None and pose[2] < floor_z:
@@ -528,19 +563,20 @@ def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pos
 # --- metrics --------------------------------------------------------------------------------------
 
 
-def judge_execution(run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, *, lift_m: float,
+def judge_execution(run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, *, lift_m: float,
                     place_tolerance_m: float, grip_force_limit_n: float) -> dict[str, Any]:
     """Lifted, placed and force-tracking metrics of one execution (``pickplace``'s definitions).
 
-    ``cup0``: the cup's pose (6,) at reset; ``rtraj``: the executed trajectory (robot frame), whose carry
-    from grasp to release gives the place target; ``lift_m``: the rise (m) that counts as lifted;
+    ``cup0``: the cup's pose (6,) at reset; ``target_xy``: where the cup had to be set down (2,) m, the
+    task's place (``place_error_m`` is measured from it, ``place_target_xy_m`` reports it); ``lift_m``: the rise (m) that counts as lifted;
     ``place_tolerance_m``: 'placed' within this distance (m) of the target, upright, on the table and
     released; ``grip_force_limit_n``: the robot's limit (N per finger), reported.
     """
     rise = run.cup_pose[:, 2] - cup0[2]
     lifted = bool(rise.max() >= lift_m)
     last = run.cup_pose[-1]
-    place_err = float(np.linalg.norm(last[:2] - (cup0[:2] + carry_xy(rtraj))))
+    target = np.asarray(target_xy, dtype=np.float64).reshape(2)
+    place_err = float(np.linalg.norm(last[:2] - target))
     upright = bool(np.hypot(last[3], last[4]) < 0.2)
     on_table = bool(abs(last[2] - cup0[2]) < 0.01)
     released = bool(not run.both_contact[-1])
@@ -551,7 +587,8 @@ def judge_execution(run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, *, l
     peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
     rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
     return {
-        "lifted": lifted, "placed": placed, "place_error_m": place_err, "cup_rise_max_m": float(rise.max()),
+        "lifted": lifted, "placed": placed, "place_error_m": place_err,
+        "place_target_xy_m": [float(v) for v in target], "cup_rise_max_m": float(rise.max()),
         "tracking_force_rms_n": rms,
         "tracking_force_rms_sensor_n": float(np.sqrt(np.mean(err_meas**2))) if err_meas.size else None,
         "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,

@@ -1,10 +1,12 @@
 """Mapping a learned trajectory from the demonstrator's frame to the robot's (Lin et al. II-D).
 
-The demonstration is recorded relative to the cup (table top z = 0, cup axis at the
-origin); the robot executes it relative to where its cup stands. The fingertip
-midpoint becomes the gripper's tool centre point, the demonstrated hand yaw is
-applied about the vertical on top of the gripper's nominal orientation, and the
-thumb/index normal force becomes the grip force per finger.
+The demonstration is recorded on the demonstrator's table (table top z = 0); the robot
+executes it in its world, the demonstrator's coordinates turned about the vertical and
+offset by ``cup_base_m`` (``pickplace``: no horizontal offset, the tables share their
+coordinates; heights anchored at the grasp). The fingertip midpoint becomes the gripper's
+tool centre point, the demonstrated hand yaw (its change from the trajectory's start, plus
+``start_yaw_rad``) is applied about the vertical on top of the gripper's nominal
+orientation, and the thumb/index normal force becomes the grip force per finger.
 """
 
 from __future__ import annotations
@@ -35,15 +37,16 @@ def soft_floor(z: np.ndarray, floor: float, band: float) -> np.ndarray:
 
 
 def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_rad: float = 0.0,
-                  z_min_m: float | None = None, landing_m: float = 0.005) -> Trajectory:
-    """``traj`` (demonstrator frame, relative to the cup's base) in the robot's world frame.
+                  z_min_m: float | None = None, landing_m: float = 0.005, start_yaw_rad: float = 0.0) -> Trajectory:
+    """``traj`` (demonstrator frame) in the robot's world frame: ``R(frame_yaw_rad) p + cup_base_m``.
 
     Parameters
     ----------
     traj : Trajectory
         Desired fingertip-midpoint pose and finger force in the demonstrator's frame.
     cup_base_m : array (3,)
-        Centre of the cup's base on the robot's table, world frame (m).
+        Where the demonstrator's origin lands in the robot's world (m): the cup's base when the
+        demonstration is recorded relative to the cup.
     gripper_rpy_rad : array (3,)
         Nominal gripper orientation for a side grasp of an upright cup (rad).
     frame_yaw_rad : float
@@ -55,6 +58,10 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
         (:func:`soft_floor`), so the cup sets down gently instead of hitting a clamp at speed.
     landing_m : float
         Width of that landing band (m).
+    start_yaw_rad : float
+        Yaw (rad, demonstrator's frame) the trajectory's first pose stands for, e.g. the yaw of the
+        object it grasps: the gripper's yaw is its nominal one plus the trajectory's change of yaw since
+        its start plus this (plus ``frame_yaw_rad``).
 
     Returns
     -------
@@ -69,6 +76,8 @@ def demo_to_robot(traj: Trajectory, *, cup_base_m, gripper_rpy_rad, frame_yaw_ra
     pose[:, :3] = traj.pose[:, :3] @ R.T + base
     pose[:, 3:] = rpy0
     pose[:, 5] += traj.pose[:, 5] - traj.pose[0, 5] + frame_yaw_rad
+    if start_yaw_rad:
+        pose[:, 5] += start_yaw_rad
     if z_min_m is not None:
         pose[:, 2] = soft_floor(pose[:, 2], z_min_m, landing_m)
     # position covariance rotates with the frame; orientation covariance keeps its yaw variance

@@ -5,14 +5,26 @@ Stages (figure 1 of the paper):
 1. **Calibrate** the demonstrator's index finger and thumb at the calibration station with the
    configured force source (``sensor``; ``nail_gls``: three sets, fit on two, validate on one).
 2. **Demonstrate**: a simulated human (:mod:`forcelfd.experiments.demonstrator`) picks and places
-   the cup ``n_demos`` times; two cameras track the fingertips at 30 fps and the force source
+   the cup ``n_demos`` times, with the cup at ``demo_object_xy_m`` and the target ``demonstrator.transport_m``
+   further along +x (the paper's single pose), or each trial's cup and target drawn, seeded, within
+   ``demo_spread_m`` of those; each demonstration records its frames (the object at pick-up, the place
+   target) in ``meta["frames"]``; two cameras track the fingertips at 30 fps and the force source
    estimates the fingertip forces from what it sees at the demonstration station. The learner
    never sees the true force; the FlexiForce sensors on the cup are read alongside.
 3. **Learn**: the learner (``gmm_gmr``) fits ``[t, pose, force]`` and generates the desired
-   motion + force trajectory with its covariances.
+   motion + force trajectory with its covariances: a frame-conditioned learner
+   (:class:`forcelfd.learner.FrameConditioned`, ``tp_gmm``) for the task's frames (``task.object``,
+   ``task.place``), any other one as demonstrated (a world-frame model replays the demonstrated poses).
 4. **Execute**: the trajectory, mapped into the robot's frame (:mod:`forcelfd.experiments.frames`),
    runs on the robot (``panda``) with hybrid motion/force control: position control of the
-   gripper, a 1-D force loop on the grip whenever the desired force asks for contact.
+   gripper, a 1-D force loop on the grip whenever the desired force asks for contact. The cup is
+   judged placed against the task's target (``task.place``, :meth:`TaskConfig.place_pose`).
+
+Worlds. The demonstrator's table and the robot's share their coordinates up to ``frame_yaw_rad`` (a
+rotation about the vertical through the robot's base): the task's poses, in the robot's table
+coordinates, are the demonstrator's rotated by it; heights are anchored at the grasp (the demonstrated
+grasp height lands on the robot's grasp pose). Demonstrations, their frames and the frames a
+frame-conditioned learner is asked for are all in the demonstrator's coordinates.
 5. **Report**: metrics, the paper's figures 5-12 and the data files.
 
 Every plugin is built and checked against its protocol before the first stage
@@ -38,12 +50,13 @@ from forcelfd.errors import ConfigError, DataError
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
 from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, ExecutionLog, film_episode, judge_execution,
                                           lift_gate_metrics, run_episode)
-from forcelfd.experiments.frames import demo_to_robot
+from forcelfd.experiments.frames import demo_to_robot, rot_z
 from forcelfd.io import write_json
-from forcelfd.learner import DemonstrationLearner, MixtureView, SavableLearner, TrialsView
+from forcelfd.learner import (DemonstrationLearner, FrameConditioned, FramesFigure, MixtureView, SavableLearner,
+                              TaskFrame, TrialsView, demo_frames)
 from forcelfd.params import param
 from forcelfd.registry import register
-from forcelfd.robot import Robot
+from forcelfd.robot import Robot, TableReach
 from forcelfd.runner import RunContext, json_safe
 from forcelfd.sources import CalibrationView, ForceMeasurement, ForceSource, SavableSource
 from forcelfd.task import TaskConfig
@@ -53,7 +66,7 @@ from forcelfd.video import VideoRecorder, require_renderable, run_recorder
 log = logging.getLogger("forcelfd")
 
 __all__ = ["PickPlaceExperiment", "DemoPlugins", "build_demonstration", "demo_metrics", "learning_metrics",
-           "learned_force_rms", "check_demo_plugins", "ExecutionLog"]
+           "learned_force_rms", "check_demo_plugins", "ExecutionLog", "mean_frames"]
 
 
 @dataclasses.dataclass
@@ -126,9 +139,19 @@ class PickPlaceExperiment:
     release_clearance_m: float = param(0.02, ge=0.0, le=0.1, unit="m",
                                        doc="finger gap from the cup on release (wider than on approach)")
     settle_s: float = param(0.5, ge=0.0, le=5.0, unit="s", doc="time after the trajectory before judging the place")
-    frame_yaw_rad: float = param(0.0, ge=-3.1416, le=3.1416, unit="rad", doc="demonstrator frame yaw in the robot's")
+    frame_yaw_rad: float = param(0.0, ge=-3.1416, le=3.1416, unit="rad",
+                                 doc="the demonstrator's table rotated about the vertical through the robot's base "
+                                     "into the robot's (the task's poses are the robot's)")
+    demo_object_xy_m: list[float] = param([0.5, 0.0], ge=-1.0, le=1.0, unit="m",
+                                          doc="where the demonstrations' cup stands (robot's table coordinates); "
+                                              "the target is demonstrator.transport_m further along +x")
+    demo_spread_m: float = param(0.0, ge=0.0, le=0.2, unit="m",
+                                 doc="each demonstration's cup and target drawn, seeded, uniformly within this "
+                                     "radius of demo_object_xy_m and its target (0: the paper's single pose)")
     lift_fraction: float = param(0.5, gt=0.0, le=1.0, doc="'lifted' once the cup rose this share of the demo's lift")
     place_tolerance_m: float = param(0.02, gt=0.0, unit="m", doc="'placed' within this distance of the target")
+    landing_m: float = param(0.005, ge=0.0, le=0.05, unit="m", doc="the executed path's heights within this band "
+                             "over the grasp height are bent smoothly onto it (0 = a hard clamp, the paper's replay)")
     lift_force_tolerance: float = param(0.1, ge=0.0, le=1.0, doc="force-gated lift (Lin et al.): the arm holds its "
                                         "pose after the grasp until the measured grip is within this fraction of "
                                         "the learned force; 1 = no gate")
@@ -139,10 +162,15 @@ class PickPlaceExperiment:
                         "grip forces written on each frame) and figures/pickplace_keyframes.png; needs a robot "
                         "that renders (robot=panda: about 2 s of wall time per simulated second)")
 
+    def __post_init__(self) -> None:
+        if len(self.demo_object_xy_m) != 2:
+            raise ConfigError(f"experiment.demo_object_xy_m: expected [x, y] in m, got {self.demo_object_xy_m!r}")
+
     # ------------------------------------------------------------------ stages
     def run(self, ctx: RunContext) -> dict:
         task = ctx.task()
         pl = self.build_plugins(ctx)
+        self.check_reach(pl.robot, task)
         if self.video:
             require_renderable(pl.robot, needed_by="pickplace")
         metrics: dict[str, Any] = {}
@@ -157,7 +185,7 @@ class PickPlaceExperiment:
                     demos, views = self.demonstrate(ctx, task, pl.source, pl.flex)
                     metrics.update(demo_metrics(demos))
                 elif stage == "learn":
-                    traj = self.learn(ctx, pl.learner, demos)
+                    traj = self.learn(ctx, pl.learner, demos, task)
                     metrics.update(learning_metrics(traj, demos))
                 else:
                     film = run_recorder(ctx, "pickplace", pl.robot, "pickplace") \
@@ -174,7 +202,7 @@ class PickPlaceExperiment:
             log.warning("pickplace: %s", metrics["message"])
         if self.figures:
             t0 = time.perf_counter()
-            self._figures(ctx, pl.source, views, pl.learner, traj, run_log)
+            self._figures(ctx, pl.source, views, pl.learner, traj, run_log, task)
             metrics["figures_wall_s"] = time.perf_counter() - t0
         return metrics
 
@@ -189,6 +217,66 @@ class PickPlaceExperiment:
         pl = DemoPlugins(source, flex_s, ctx.build("learner"), ctx.build("robot"))
         return check_demo_plugins(pl, keys={"source": source_key, "flex": "experiment.flexiforce",
                                             "learner": "learner", "robot": "robot"}, needed_by=needed_by)
+
+    def check_reach(self, robot: Robot, task: TaskConfig) -> None:
+        """Stop, naming the key, if a robot that says where it reaches (:class:`forcelfd.robot.TableReach`) cannot
+        reach the task's object (``task.object``), its target (``task.place``) or the demonstrated poses
+        (``experiment.demo_object_xy_m`` and its target, ``experiment.demo_spread_m`` around them: what a
+        world-frame learner replays). Called before the first stage."""
+        if not isinstance(robot, TableReach):
+            return
+        robot.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
+        xy, yaw = self.place_target(task)
+        key = "task.place.xy_m" if task.place.xy_m is not None else "task.place.xy_m (null: task.object.xy_m + the " \
+            "demonstrated carry experiment.demonstrator.transport_m)"
+        robot.check_reach(xy, yaw, key=key, yaw_key="task.place.yaw_rad")
+        ring = [(0.0, 0.0)] + [(math.cos(a), math.sin(a)) for a in np.linspace(0.0, 2 * math.pi, 16, endpoint=False)]
+        for centre, name in zip(self.demo_centres(), ("experiment.demo_object_xy_m", "its target")):
+            for k, (c, s) in enumerate(ring):
+                where = name if k == 0 else f"experiment.demo_spread_m = {self.demo_spread_m:g} m around {name}"
+                robot.check_reach(centre + self.demo_spread_m * np.array([c, s]), 0.0, key=where,
+                                  yaw_key="the demonstrations' yaw")
+                if self.demo_spread_m == 0.0:
+                    break
+
+    def demo_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the demonstrations' cup stands and where it is set down without spread ((2,) m each, the robot's
+        table coordinates): ``demo_object_xy_m`` and ``demonstrator.transport_m`` further along +x."""
+        obj = np.asarray(self.demo_object_xy_m, dtype=np.float64)
+        return obj, obj + np.array([self.demonstrator.transport_m, 0.0])
+
+    def place_target(self, task: TaskConfig) -> tuple[np.ndarray, float]:
+        """The task's place target ``(xy (2,) m, yaw rad)`` in the robot's table coordinates: ``task.place``, or
+        the object's position and yaw moved on by the demonstrated carry (:meth:`TaskConfig.place_pose`)."""
+        return task.place_pose(self.demonstrator.transport_m)
+
+    def task_frames(self, task: TaskConfig) -> dict[str, TaskFrame]:
+        """The task's frames in the demonstrator's coordinates (what a frame-conditioned learner is asked for):
+        ``object`` (the cup's base at pick-up and its yaw) and ``place`` (the target on the table)."""
+        place_xy, place_yaw = self.place_target(task)
+        return {"object": self._demo_frame(task.object.xy_m, task.object.yaw_rad),
+                "place": self._demo_frame(place_xy, place_yaw)}
+
+    def _demo_frame(self, xy_robot, yaw_robot: float) -> TaskFrame:
+        """A table pose of the robot's world as a frame of the demonstrator's (rotated back by ``frame_yaw_rad``)."""
+        xy = rot_z(-self.frame_yaw_rad)[:2, :2] @ np.asarray(xy_robot, dtype=np.float64)
+        return TaskFrame(np.array([xy[0], xy[1], 0.0]), float(yaw_robot) - self.frame_yaw_rad)
+
+    def demo_poses(self, rng: np.random.Generator) -> list[dict[str, TaskFrame]]:
+        """Each demonstration's frames (``object``, ``place``; the demonstrator's coordinates): the centres of
+        :meth:`demo_centres`, each moved, with ``demo_spread_m`` > 0, uniformly within that disc (drawn from
+        ``rng``, object then place per trial)."""
+        out = []
+        for _ in range(self.n_demos):
+            poses = []
+            for centre in self.demo_centres():
+                if self.demo_spread_m > 0:
+                    r = self.demo_spread_m * math.sqrt(rng.uniform())
+                    a = rng.uniform(0.0, 2 * math.pi)
+                    centre = centre + r * np.array([math.cos(a), math.sin(a)])
+                poses.append(self._demo_frame(centre, 0.0))
+            out.append(dict(zip(("object", "place"), poses)))
+        return out
 
     def calibrate(self, ctx: RunContext, source: ForceSource, flex: ForceSource | None) -> dict:
         """Calibrate the force source (and the thin-film sensors) per finger at the calibration station;
@@ -210,9 +298,12 @@ class PickPlaceExperiment:
         show: ``{"true": the performed trial, "nail": [ForceMeasurement per finger], "flex": ... or None}``.
         """
         rng = ctx.rng("demonstrator")
+        demo_poses = self.demo_poses(ctx.rng("demo_poses"))
         trials, views = [], []
         for i in ctx.progress(range(self.n_demos), desc="demonstrations", total=self.n_demos):
-            true = perform(task, self.demonstrator, rng)
+            frames = demo_poses[i]
+            true = perform(task, self.demonstrator, rng, object_pose=_table_pose(frames["object"]),
+                           place_pose=_table_pose(frames["place"]))
             seed = ctx.stream_seed(f"demo{i}")
             nail = [source.measure(f, true.t_s, true.force_n[k], seed + k) for k, f in enumerate(FINGERS)]
             t_frames = nail[0].t_s
@@ -227,21 +318,39 @@ class PickPlaceExperiment:
                 extras["flexiforce_n"] = np.stack([_resample(t_frames, m.t_s, np.nan_to_num(m.force_n))
                                                    for m in flex_m], axis=1)
             meta = {"object": task.object.name, "demonstrator": "simulated", "seed": int(ctx.seed), "trial": i,
-                    "margin": true.margin}
+                    "margin": true.margin, "frames": {name: f.to_meta() for name, f in frames.items()}}
             trials.append(build_demonstration(t_frames, poses, measured, meta, extras))
             views.append({"true": true, "nail": nail, "flex": flex_m})
         demos = DemonstrationSet(tuple(trials), meta={"task": "pickplace", "object": task.object.name})
         ctx.save("demonstrations", demos)
         return demos, views
 
-    def learn(self, ctx: RunContext, learner: DemonstrationLearner, demos: DemonstrationSet) -> Trajectory:
-        """Fit ``learner`` on ``demos`` and generate the desired trajectory (demonstrator's frame); both saved."""
+    def learn(self, ctx: RunContext, learner: DemonstrationLearner, demos: DemonstrationSet,
+              task: TaskConfig | None = None) -> Trajectory:
+        """Fit ``learner`` on ``demos`` and generate the desired trajectory (demonstrator's frame); both saved.
+
+        With a ``task`` and a frame-conditioned learner (:class:`forcelfd.learner.FrameConditioned`), the trajectory
+        is generated for the task's frames (:meth:`task_frames`); otherwise as the learner learned it
+        (``generate()``: a world-frame learner replays the demonstrated poses). ``meta["frames"]`` of the result
+        names the frames it is for (the demonstrations' mean frames for the latter).
+        """
         learner.fit(demos)
-        traj = learner.generate()
+        traj = self.generate(learner, demos, task)
         ctx.save("trajectory_demo_frame", traj)
         if isinstance(learner, SavableLearner):
             learner.save(ctx.path("data", "learner.npz"))
         return traj
+
+    def generate(self, learner: DemonstrationLearner, demos: DemonstrationSet, task: TaskConfig | None = None
+                 ) -> Trajectory:
+        """The fitted ``learner``'s trajectory for ``task`` (see :meth:`learn`), ``meta["frames"]`` set."""
+        if task is not None and isinstance(learner, FrameConditioned):
+            frames = self.task_frames(task)
+            traj = learner.generate_at(frames)
+        else:
+            frames = mean_frames(demos)
+            traj = learner.generate()
+        return dataclasses.replace(traj, meta={**traj.meta, "frames": {n: f.to_meta() for n, f in frames.items()}})
 
     # ------------------------------------------------------------------ robot
     def execute(self, ctx: RunContext, task: TaskConfig, robot: Robot, traj: Trajectory,
@@ -269,32 +378,38 @@ class PickPlaceExperiment:
                 rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
                                   on_tick=film_episode(film, task))
         log_ = rec.execution_log()
-        return log_, {**self.judge(log_, cup0, rtraj, robot.grip_force_limit_n), **lift_gate_metrics(rec)}
+        target = self.place_target(task)[0]
+        return log_, {**self.judge(log_, cup0, target, robot.grip_force_limit_n), **lift_gate_metrics(rec)}
 
     def lift_gate_tolerance(self) -> float | None:
         """The plan's ``lift_force_tolerance``: None (no gate) when ``lift_force_tolerance`` is 1."""
         return None if self.lift_force_tolerance >= 1.0 else self.lift_force_tolerance
 
     def to_robot_frame(self, traj: Trajectory, grasp: np.ndarray, *, above_first: bool = False) -> Trajectory:
-        """``traj`` (demonstrator's frame) mapped onto the robot's cup: the demonstrated grasp height lands
-        on ``grasp`` (the backend's grasp pose, (6,)) and the gripper never goes below it; with
-        ``above_first`` never below the trajectory's first pose either."""
-        anchor = grasp[:3] - np.array([0.0, 0.0, self.demonstrator.grasp_height_m])
+        """``traj`` (demonstrator's coordinates) in the robot's world: positions turned by ``frame_yaw_rad`` about
+        the vertical through the base (the tables share their coordinates), heights anchored so that the
+        demonstrated grasp height lands on ``grasp`` (the backend's grasp pose, (6,)), and the gripper never
+        below it; with ``above_first`` never below the trajectory's first pose either. The gripper keeps the
+        grasp's orientation, turned by the trajectory's change of yaw from its start plus the yaw of the object
+        frame the trajectory is for (``meta["frames"]["object"]``, 0 without)."""
+        anchor = np.array([0.0, 0.0, float(grasp[2]) - self.demonstrator.grasp_height_m])
         z_min = float(grasp[2])
         if above_first:
             z_min = max(z_min, float(traj.pose[0, 2] + anchor[2]))
+        start_yaw = float(((traj.meta or {}).get("frames") or {}).get("object", {}).get("yaw_rad", 0.0))
         return demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
-                             z_min_m=z_min)
+                             z_min_m=z_min, landing_m=self.landing_m, start_yaw_rad=start_yaw)
 
-    def judge(self, run: ExecutionLog, cup0: np.ndarray, rtraj: Trajectory, limit_n: float) -> dict:
-        """Lifted, placed and force-tracking metrics of one execution (``limit_n``: the robot's grip limit, N);
-        see :func:`forcelfd.experiments.episode.judge_execution`."""
-        return judge_execution(run, cup0, rtraj, lift_m=self.lift_fraction * self.demonstrator.lift_height_m,
+    def judge(self, run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, limit_n: float) -> dict:
+        """Lifted, placed (against ``target_xy`` (2,) m, the task's place: :meth:`place_target`) and force-tracking
+        metrics of one execution (``limit_n``: the robot's grip limit, N); see
+        :func:`forcelfd.experiments.episode.judge_execution`."""
+        return judge_execution(run, cup0, target_xy, lift_m=self.lift_fraction * self.demonstrator.lift_height_m,
                                place_tolerance_m=self.place_tolerance_m, grip_force_limit_n=limit_n)
 
     # ------------------------------------------------------------------ figures
     def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict], learner: DemonstrationLearner,
-                 traj: Trajectory, run: ExecutionLog) -> None:
+                 traj: Trajectory, run: ExecutionLog, task: TaskConfig | None = None) -> None:
         from forcelfd.plots import gmm as gplots
         from forcelfd.plots import nail as nplots
         from forcelfd.plots import pickplace as pplots
@@ -315,6 +430,10 @@ class PickPlaceExperiment:
                 ctx.save_figure(gplots.gmm_figure(trials, mix.weights, mix.means, mix.covariances), "fig09_10_gmm")
             ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
         ctx.save_figure(pplots.execution_figure(run), "fig12_robot_execution")
+        if isinstance(learner, FramesFigure):  # a frame-conditioned learner's view of its frames
+            frames = self.task_frames(task) if task is not None and isinstance(learner, FrameConditioned) else None
+            name = str((traj.meta or {}).get("learner") or "learner")
+            ctx.save_figure(learner.frames_figure(frames), f"{name}_frames")
 
 
 def _failure_message(m: dict, task) -> str:
@@ -332,8 +451,10 @@ def _failure_message(m: dict, task) -> str:
     if not m.get("lifted"):
         return (f"the cup was not lifted (rose {1000 * m.get('cup_rise_max_m', 0):.0f} mm); the learned grip peaked at "
                 f"{m.get('peak_desired_grip_n', 0):.2f} N per finger against the {need:.2f} N the cup needs")
-    return (f"the cup was lifted but not placed within {m.get('place_error_m', 0) * 1000:.0f} mm of the demonstrated "
-            f"place, upright and released")
+    target = m.get("place_target_xy_m") or [float("nan")] * 2
+    return (f"the cup was lifted but not placed upright and released within experiment.place_tolerance_m of the "
+            f"target task.place [{target[0]:.3f}, {target[1]:.3f}] m (it stood {m.get('place_error_m', 0) * 1000:.0f} "
+            f"mm away)")
 
 
 def calibration_metrics(report: dict) -> dict:
@@ -365,6 +486,19 @@ def learning_metrics(traj: Trajectory, demos: DemonstrationSet) -> dict:
     return {"gmr_force_rms_n": learned_force_rms(traj, demos, "force_n"),
             "gmr_force_rms_vs_true_n": learned_force_rms(traj, demos, "true"),
             "n_components": (traj.meta or {}).get("n_components")}
+
+
+def mean_frames(demos: DemonstrationSet) -> dict[str, TaskFrame]:
+    """The mean of the demonstrations' frames (``meta["frames"]``: origin and yaw per name; names every trial has)."""
+    per = [demo_frames(d.meta) for d in demos]
+    names = [n for n in (per[0] if per else {}) if all(n in f for f in per)]
+    return {n: TaskFrame(np.mean([f[n].position_m for f in per], axis=0), float(np.mean([f[n].yaw_rad for f in per])))
+            for n in names}
+
+
+def _table_pose(frame: TaskFrame) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a frame on the table."""
+    return float(frame.position_m[0]), float(frame.position_m[1]), frame.yaw_rad
 
 
 def _on_frames(m: ForceMeasurement, t_frames: np.ndarray) -> ForceMeasurement:

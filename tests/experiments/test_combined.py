@@ -266,3 +266,32 @@ def test_the_lift_waits_for_the_learned_force_and_a_weak_grip_ends_the_episode_a
     assert weak["desired_pose"][weak.n_approach:, 2].max() - grasp_z < 0.003  # held where the lift starts
     assert weak["ee_z_m"][weak.n_approach:].max() - grasp_z < 0.003 and not weak["lifted"].any()
     assert weak["t_s"].size < ok["t_s"].size
+
+
+def test_the_hand_stays_where_it_closed_until_the_lift(compose):
+    """still_grasp: the learned path's wobble between closing and lift is not replayed (it slid the fingertips
+    over the standing cup, a real slip the Hebbian networks answered by tripling the grip)."""
+    from forcelfd import registry
+    from forcelfd.experiments.episode import DemonstratedGrip
+    from forcelfd.task import task_from_config
+
+    cfg = compose(["+experiment=pickplace"])
+    task = task_from_config(cfg.task)
+    robot = registry.build("robot", cfg.robot)
+    with robot:
+        robot.reset(task, 0)
+        grasp = robot.grasp_pose()
+        traj = _arc(t_end=3.0, top_s=1.5)
+        pose = np.tile(grasp, (traj.t_s.size, 1)) + (traj.pose - traj.pose[0]) * [0, 0, 1, 0, 0, 0]
+        wobble = np.where(traj.t_s < 0.5, 1.0, 0.0) * np.sin(2 * np.pi * traj.t_s / 0.25)
+        pose[:, 0] += 0.002 * wobble  # +-2 mm sideways while the hand should be closing on the cup
+        pose[:, 2] -= 0.001 * np.abs(wobble)
+        rtraj = Trajectory(traj.t_s, pose, 3.0 * traj.force_n)
+        recs = {still: run_episode(robot, task, rtraj, DemonstratedGrip(),
+                                   EpisodePlan(approach_s=0.3, hold_s=None, still_grasp=still), seed=0)
+                for still in (False, True)}
+    for still, rec in recs.items():
+        closing = rec["force_mode"] & (rec["clock_s"] < 0.45)
+        closing[np.flatnonzero(closing)[:1]] = False  # the first force-controlled tick sets the pose kept
+        spread = np.ptp(rec["desired_pose"][closing, 0])
+        assert (spread < 1e-12) if still else (spread > 1e-3), (still, spread)

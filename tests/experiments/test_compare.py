@@ -176,3 +176,13 @@ def test_a_sweep_compares_force_sources_of_the_demonstrations(tmp_path):
     assert all("error" not in row and row["placed"] for row in rows), rows
     metrics = [json.loads(p.read_text()) for p in sorted(sweep.glob("*/metrics.json"))]
     assert sorted(m["demo_sensor"] for m in metrics) == ["flexiforce", "nail_gls"]
+
+
+@pytest.mark.slow
+def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(compose, tmp_path):
+    """A fair baseline: the Hebbian policy in the nominal condition holds 1.0-1.3x the least force before the
+    water (cup_water: 1.14x), and the job says how each policy ran."""
+    m = run_experiment(compose([*NO_CACHE, "experiment.policy=hebbian", "experiment.condition=nominal", "seed=0"]),
+                       tmp_path, progress=False)
+    assert 1.0 <= m["hold_force_ratio"] <= 1.3 and not m["dropped"] and m["placed"], m
+    assert "Hebbian networks" in m["configuration"] and "hand still" in m["configuration"]

@@ -31,8 +31,9 @@ def test_pickplace_paper_changes_only_the_departures(compose):
     paper, default = compose(["+experiment=pickplace_paper"]), compose(["+experiment=pickplace"])
     assert paper.experiment.name == "pickplace" and paper.learner.n_components == 4
     assert paper.experiment.tare_s == 0.0 and paper.experiment.demonstrator.transport_m == 0.0
+    assert paper.experiment.landing_m == 0.0 and default.experiment.landing_m == 0.005
     for key in default.experiment:
-        if key not in ("tare_s", "demonstrator"):
+        if key not in ("tare_s", "demonstrator", "landing_m"):
             assert paper.experiment[key] == default.experiment[key], key
     assert paper.learner == default.learner and paper.robot == default.robot and paper.sensor == default.sensor
 
