@@ -29,8 +29,10 @@ Episode
     raising the grip (an action <= 0, then 0.1 s) or after ``experiment.hold_settle_s``, and holds
     it; the robot pours the water ``task.water.start_s`` after lift-off. The episode is truncated
     ``task.duration_s`` after lift-off and terminated when the cup is dropped (it slides more than
-    ``experiment.drop_m`` relative to the hand, or no finger touches it) or is not lifted
-    ``0.5 s`` after the lift motion ends.
+    ``experiment.drop_m`` relative to the hand, or no finger touches it), is not lifted
+    ``0.5 s`` after the lift motion ends, or is crushed (a fragile object, ``task=box``: the true grip
+    above ``task.object.crush_force_n`` for ``task.object.crush_window_s``). Any of the project's objects
+    (``overrides=["task=box"]``; pass ``mass_kg=None, lateral_friction=None`` to keep the object's own).
 
 Observation (``Dict``)
     ``receptors_v`` (R,) float32: the tactile sensor's outputs (V; the soft fingertip's 24
@@ -62,7 +64,8 @@ Reward, per tick
     ``held``, ``vision``, ``motor`` (+1 while a learning ramp raises the grip), ``mass_kg``. The
     reset's info adds ``task`` (the cup drawn and the episode's seed) and ``closing`` (the sensor
     record of the closing ticks before the first observation, which starts without contact). The
-    last step's info adds ``outcome`` (``"held"``, ``"dropped"``, ``"not lifted"``, ``"learned"``)
+    last step's info adds ``outcome`` (``"held"``, ``"dropped"``, ``"not lifted"``, ``"crushed"``: the true
+    grip stood above ``task.object.crush_force_n`` for ``task.object.crush_window_s``, ``"learned"``)
     and ``episode``: the cup_water hold metrics (DESIGN section 6: ``hold_force_n``,
     ``hold_force_ratio``, ``hold_force_after_water_ratio``, ``slip_mm``, ``dropped``, ...), the
     return and the length.
@@ -221,6 +224,7 @@ class CupGraspEnv(gymnasium.Env):
         self._grasp, self._top, self._dt = grasp, top, float(self.robot.control_dt_s)
         self._t_liftoff = self._hold_end = self._gap0 = None
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
+        self._below_crush_t = float(obs.t_s)  # the last tick the grip stood at or below the crush limit
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
         while True:  # the fingers close with a light force until both settle on the cup
@@ -292,6 +296,12 @@ class CupGraspEnv(gymnasium.Env):
         self._hist["grip_n"].append(row["grip_n"])
         if self._mode == "learn":
             return reward, None
+        limit = self._task_now.object.crush_force_n  # a fragile object: task.object.crush_force_n
+        if limit is not None:
+            if row["grip_n"] <= limit:
+                self._below_crush_t = row["t_s"]
+            elif row["t_s"] - self._below_crush_t >= self._task_now.object.crush_window_s - 1e-9:
+                return reward - self.params.drop_penalty, "crushed"
         if self._t_liftoff is not None:
             touching = any(c.in_contact for c in self._contacts)
             if self._slide_max > exp.drop_m or not touching:
@@ -340,7 +350,7 @@ class CupGraspEnv(gymnasium.Env):
         task, window = self._task_now, self.experiment.force_window_s
         out: dict[str, Any] = {
             "outcome": outcome, "return": float(self._return), "length": self._length,
-            "lifted": self._t_liftoff is not None, "dropped": outcome == "dropped",
+            "lifted": self._t_liftoff is not None, "dropped": outcome == "dropped", "crushed": outcome == "crushed",
             "slip_mm": float(self._slide_max * 1e3),
             "min_hold_force_n": task.min_grip_force_n(with_water=False),
             "min_hold_force_after_water_n": task.min_grip_force_n(with_water=True),

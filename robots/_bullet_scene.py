@@ -1,10 +1,12 @@
-"""PyBullet scene of the ``panda`` backend: Franka Panda + hand, a table and a cylindrical cup; sensing.
+"""PyBullet scene of the ``panda`` backend: Franka Panda + hand, a table and the object (a cup); sensing.
 
 Frames and numbers (world frame, metres):
 
 - The table top is the plane z = 0; the Panda's base stands on it at the origin.
-- The cup is a solid cylinder standing on the table at ``cup_xy`` turned ``cup_yaw_rad`` about the vertical
-  (its centre at z = height/2).
+- The object ("the cup" below, whatever ``task.object`` is) stands on the table at ``cup_xy`` turned
+  ``cup_yaw_rad`` about the vertical (its centre at z = height/2): a solid cylinder of ``radius_m``, or with
+  ``task.object.shape = box`` a box of ``depth_m`` x ``2 radius_m`` x ``height_m`` along its x, y, z axes, whose
+  two faces normal to its y axis the fingers close on (at yaw 0 the fingers close along world y).
 - The end effector is the Panda's ``panda_grasptarget`` link (between the fingertip pads). With
   roll-pitch-yaw (π, 0, 0) the gripper points down and the fingers close along world y.
 
@@ -94,15 +96,25 @@ def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: i
 
     obj = task.object
     r, h = obj.radius_m, obj.height_m
+    if obj.shape == "box":  # gripped on the two faces normal to its y axis, 2 r apart
+        d = obj.box_depth_m
+        box_half = [d / 2, r, h / 2]
+        collision = client.createCollisionShape(p.GEOM_BOX, halfExtents=box_half)
+        visual = client.createVisualShape(p.GEOM_BOX, halfExtents=box_half, rgbaColor=[0.85, 0.65, 0.3, 1])
+        w = 2 * r
+        inertia = ((w * w + h * h) / 12.0, (d * d + h * h) / 12.0, (d * d + w * w) / 12.0)
+    else:
+        collision = client.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h)
+        visual = client.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=[0.2, 0.5, 0.9, 1])
+        ixx = (3 * r * r + h * h) / 12.0
+        inertia = (ixx, ixx, r * r / 2.0)
     cup = client.createMultiBody(
-        obj.mass_kg, client.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h),
-        client.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=[0.2, 0.5, 0.9, 1]),
+        obj.mass_kg, collision, visual,
         basePosition=[float(cup_xy_m[0]), float(cup_xy_m[1]), h / 2],
         baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, float(cup_yaw_rad)]))
     client.changeDynamics(cup, -1, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
                           restitution=0.0)
-    ixx = (3 * r * r + h * h) / 12.0
-    return Scene(client, cid, robot, table, cup, h / 2, (ixx, ixx, r * r / 2.0))
+    return Scene(client, cid, robot, table, cup, h / 2, inertia)
 
 
 def solve_ik(scene: Scene, pos: np.ndarray, quat, iterations: int = 200) -> np.ndarray:

@@ -239,8 +239,9 @@ class PandaRobot(Robot):
         clearance = min(self.finger_clearance_m, bs.FINGER_MAX_M - r)
         if clearance < 0.002:
             raise ConfigError(f"task.object.radius_m: got {r:g} m; the Panda hand opens to "
-                              f"{2 * bs.FINGER_MAX_M:g} m, so the cup radius must be at most "
-                              f"{bs.FINGER_MAX_M - 0.002:g} m to pass between the fingers")
+                              f"{2 * bs.FINGER_MAX_M:g} m, so the object's half grip width (a cylinder's radius, "
+                              f"a box's half-width) must be at most {bs.FINGER_MAX_M - 0.002:g} m to pass between "
+                              f"the fingers")
         self.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
         rng_cup = np.random.default_rng([seed, 3])
         cup_xy = np.asarray(task.object.xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m

@@ -3,10 +3,14 @@ name: cup
 duration_s: 16.0          # s, length of the hold after lift-off
 object:
   name: cup
+  shape: cylinder         # cylinder | box
   mass_kg: 0.2            # kg, empty cup
-  radius_m: 0.03          # m
+  radius_m: 0.03          # m, the cup's radius: half the grip width
+  depth_m: null           # m, box only (a cylinder's depth is its diameter)
   height_m: 0.10          # m
   lateral_friction: 0.7   # Coulomb coefficient finger-cup
+  crush_force_n: null     # N per finger; null = the cup is never crushed
+  crush_window_s: 0.1     # s, a grip above crush_force_n this long crushes the object
   xy_m: [0.5, 0.0]        # m, where the cup stands on the table (the robot's table coordinates)
   yaw_rad: 0.0            # rad, its rotation about the vertical (the grasp turns with it)
 place:                    # where the cup must be set down

@@ -24,8 +24,9 @@ Metrics: those of ``cup_water`` over the carry (``trials_to_converge``, ``hold_f
 ``lifted``, ``placed``, ``force_limit_hits``), the demonstration's (``gls_rms_n``,
 ``gmr_force_rms_n``), ``tracking_force_rms_before_water_n`` and per baseline ``<policy>_<key>``.
 ``success``: converged within five trials, lifted, carried through the pour without a drop, placed
-and released, slip < ``max_slip_mm``, no force-limit hit, hold forces at most ``max_force_ratio``
-times the analytic minimum.
+and released, not crushed (``crushed``, ``crush_t_s``: the episode's true grip force against
+``task.object.crush_force_n``, with a ``message``), slip < ``max_slip_mm``, no force-limit hit, hold
+forces at most ``max_force_ratio`` times the analytic minimum.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ __all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
 
 log = logging.getLogger("forcelfd")
 
-BASELINE_KEYS = ("success", "lifted", "placed", "dropped", "slip_mm", "hold_force_after_water_ratio",
+BASELINE_KEYS = ("success", "lifted", "placed", "dropped", "crushed", "slip_mm", "hold_force_after_water_ratio",
                  "tracking_force_rms_n", "tracking_force_rms_before_water_n", "force_limit_hits")
 """Metrics reported for each baseline episode, as ``<policy>_<key>``."""
 
@@ -237,7 +238,7 @@ class CombinedExperiment:
         :func:`forcelfd.experiments.episode.episode_metrics`) and its success (``held_and_placed``)."""
         learner = policy.learner if isinstance(policy, HebbianGrip) else None
         limit = float(pl.robot.grip_force_limit_n)
-        placing = self.pp_.judge(rec.execution_log(), cup0, self.pp_.place_target(task)[0], limit)
+        placing = self.pp_.judge(rec.execution_log(), cup0, self.pp_.place_target(task)[0], limit, task)
         held = self.cw_.hold_metrics(task, learner, trials or [], rec.carry())
         m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)

@@ -62,13 +62,14 @@ __all__ = ["CompareExperiment", "RandomConditions", "SummaryCallback", "SUMMARY_
 log = logging.getLogger("forcelfd")
 
 SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "configuration", "success", "hold_force_ratio", "hold_force_after_water_ratio",
-                   "slip_mm", "dropped", "placed", "force_limit_hits", "force_limit_breaches",
+                   "slip_mm", "dropped", "crushed", "placed", "force_limit_hits", "force_limit_breaches",
                    "tracking_force_rms_n", "wall_s")
 """Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum;
-``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty when it has none)."""
+``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty when it has none;
+``crushed``: the grip crushed the object, ``task.object.crush_force_n``)."""
 
 _TABLE_COLUMNS = ("policy", "variant", "condition", "seeds", "success_rate", "hold_force_ratio", "hold_force_after_water_ratio",
-                  "slip_mm", "drops", "force_limit_hits", "tracking_force_rms_n", "wall_s")
+                  "slip_mm", "drops", "crushes", "force_limit_hits", "tracking_force_rms_n", "wall_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -227,7 +228,7 @@ def holdable(task: TaskConfig, force_cap_n: float, headroom: float = 1.05) -> bo
 
 
 def _task_metrics(task: TaskConfig) -> dict[str, float]:
-    return {"mass_kg": task.object.mass_kg, "lateral_friction": task.object.lateral_friction,
+    return {"object": task.object.name, "mass_kg": task.object.mass_kg, "lateral_friction": task.object.lateral_friction,
             "water_mass_kg": task.water.mass_kg, "water_start_s": task.water.start_s,
             "water_duration_s": task.water.duration_s}
 
@@ -312,6 +313,7 @@ def summarize(sweep_dir: str | os.PathLike) -> tuple[list[dict], list[dict]]:
                       **{k: _mean(group, k) for k in ("hold_force_ratio", "hold_force_after_water_ratio", "slip_mm",
                                                       "tracking_force_rms_n", "wall_s")},
                       "drops": int(sum(bool(r["dropped"]) for r in group)),
+                      "crushes": int(sum(bool(r["crushed"]) for r in group)),
                       "force_limit_hits": int(sum(r["force_limit_hits"] or 0 for r in group))})
     return rows, table
 
@@ -391,7 +393,8 @@ def limit_and_drop_counts(sweep_dir: str | os.PathLike) -> dict[str, dict[str, A
     ``clamped_jobs`` (jobs in which the robot clamped a command at its limit); ``max_held_over_limit``
     and ``max_grip_over_limit`` (largest held / raw measured grip over the limit);
     ``holdable`` / ``unholdable`` (jobs whose cup with all its water can / cannot be held within the
-    command cap, see :func:`holdable`) and ``drops_holdable`` / ``drops_unholdable``.
+    command cap, see :func:`holdable`) and ``drops_holdable`` / ``drops_unholdable``; ``crushes`` (jobs whose
+    grip crushed the object: ``task.object.crush_force_n``).
     """
     out: dict[str, dict[str, Any]] = {}
     for _, m in _compare_jobs(sweep_dir):
@@ -399,7 +402,7 @@ def limit_and_drop_counts(sweep_dir: str | os.PathLike) -> dict[str, dict[str, A
             c = out.setdefault(key, {"jobs": 0, "errors": 0, "nonfinite": 0, "breach_jobs": 0, "breach_ticks": 0,
                                      "spike_jobs": 0, "spike_ticks": 0, "clamped_jobs": 0, "max_held_over_limit": 0.0,
                                      "max_grip_over_limit": 0.0, "holdable": 0, "unholdable": 0, "drops_holdable": 0,
-                                     "drops_unholdable": 0, "error_messages": []})
+                                     "drops_unholdable": 0, "crushes": 0, "error_messages": []})
             c["jobs"] += 1
             if m.get("error"):
                 c["errors"] += 1
@@ -419,4 +422,5 @@ def limit_and_drop_counts(sweep_dir: str | os.PathLike) -> dict[str, dict[str, A
             kind = "holdable" if m.get("holdable") else "unholdable"
             c[kind] += 1
             c[f"drops_{kind}"] += int(bool(m.get("dropped")))
+            c["crushes"] += int(bool(m.get("crushed")))
     return out

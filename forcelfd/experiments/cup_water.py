@@ -53,8 +53,12 @@ slide of the cup relative to the hand after lift-off), ``dropped``. Reactions to
 - ``slip_reaction_max_ms``: the largest ``slip_reaction_ms``-type latency over every slip onset after
   lift-off (a slip as above after at least ``reaction_band_s`` without one).
 
+``crushed`` / ``crush_t_s``: the hold's true grip force stood above the object's crush limit
+(``task.object.crush_force_n``) for longer than ``task.object.crush_window_s``
+(:meth:`forcelfd.task.TaskConfig.crush_metrics`; a ``message`` says so).
+
 ``success``: converged within 5 trials, hold force 1.0-1.3x the minimum before and after the
-water, no drop, ``slip_mm`` < 3 and ``slip_reaction_ms`` < 60.
+water, no drop, not crushed, ``slip_mm`` < 3 and ``slip_reaction_ms`` < 60.
 """
 
 from __future__ import annotations
@@ -209,6 +213,8 @@ class CupWaterExperiment:
         lift-top poses (6,) and the trial's state (``grip`` command in N, ``phase``, timers)."""
         obs = robot.reset(task, int(seed))
         grasp = np.asarray(robot.grasp_pose(), dtype=np.float64)
+        if task.object.shape == "box":  # the fingers close on its flat faces: the hand turns with the box's yaw
+            grasp[5] += float(obs.object_pose[5])
         obs = self._approach(robot, obs, grasp)
         tactile.reset(int(seed))
         camera.reset(int(seed))
@@ -350,10 +356,13 @@ class CupWaterExperiment:
             "min_hold_force_n": task.min_grip_force_n(with_water=False),
             "min_hold_force_after_water_n": task.min_grip_force_n(with_water=True),
         })
+        crush = task.crush_metrics(t, grip)
+        if crush["crushed"]:
+            out["message"] = task.crush_message(crush["crush_t_s"], float(np.max(grip)))
         if i_lift is None:
             out.update(hold_force_n=None, hold_force_after_water_n=None, slip_mm=None, dropped=False,
                        lifted=False, slip_reaction_ms=None, slip_command_ms=None, slip_force_rise_ms=None,
-                       slip_reaction_max_ms=None, success=False)
+                       slip_reaction_max_ms=None, **crush, success=False)
             return out
         t_hold = t - t[i_lift]
         hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
@@ -367,6 +376,7 @@ class CupWaterExperiment:
             hold_force_after_water_n=after_n,
             slip_mm=float(slide.max() * 1e3),
             dropped=dropped,
+            **crush,
             **react,
             slip_ticks_after_liftoff=int((hold["slip_m_s"][i_lift:] > self.slip_onset_m_s).sum()),
         )
@@ -375,6 +385,7 @@ class CupWaterExperiment:
                                                     out["min_hold_force_after_water_n"])
         out["success"] = bool(  # the targets; the paper converged in five trials
             out.get("trials_to_converge") is not None and out["trials_to_converge"] <= 5 and not dropped
+            and not crush["crushed"]
             and all(r is None or 1.0 <= r <= 1.3
                     for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
             and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))

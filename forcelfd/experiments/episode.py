@@ -360,6 +360,7 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     clock = TrajectoryClock(rtraj, plan, dt)
     gated = plan.lift_force_tolerance is not None and policy.force_gated
     grasp_pose: np.ndarray | None = None
+    still_offset = np.zeros(6)
     gate: dict[str, Any] | None = None
     force_mode = held = False
     liftoff = None
@@ -371,11 +372,8 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
         if clock.done:
             break
         pose, nominal = clock.desired()
-        if plan.still_grasp and held and clock.t_s <= clock.t_lift:
-            # between closing on the cup and the lift the hand stays where it closed: the learned path's
-            # wobble there (a millimetre down and sideways) would slide the fingertips over a cup the table holds
-            grasp_pose = pose if grasp_pose is None else grasp_pose
-            pose = grasp_pose
+        if plan.still_grasp and held:
+            pose, grasp_pose, still_offset = _still_grasp(pose, grasp_pose, still_offset, clock)
         if floor_z is None and liftoff is not None and set_down(obs, task, rest_z):
             floor_z = float(obs.ee_pose[2])
         if floor_z is not None and pose[2] < floor_z:
@@ -453,6 +451,22 @@ def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotOb
         recorder.tick(row["t_s"], row["grip_cmd_n"], row["measured_grip_n"], min_grip_force_n(mass, mu), notes, key)
 
     return on_tick
+
+
+def _still_grasp(pose: np.ndarray, grasp_pose: np.ndarray | None, offset: np.ndarray, clock: TrajectoryClock
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pose to command with the hand kept where it closed on the cup (``EpisodePlan.still_grasp``).
+
+    Until the lift starts the hand stays at ``grasp_pose`` (the learned path's wobble there, about a
+    millimetre down and sideways, would slide the fingertips over a cup the table holds); from the lift on the
+    learned path resumes with the difference faded out over ``clock_ramp_s`` of trajectory time (minimum jerk),
+    so the hand never jumps. Returns the pose, the grasp pose kept and that difference (6,)."""
+    if clock.t_s <= clock.t_lift:
+        grasp_pose = pose if grasp_pose is None else grasp_pose
+        return grasp_pose, grasp_pose, grasp_pose - pose
+    ramp = max(clock.plan.clock_ramp_s, clock.dt)
+    s = min((clock.t_s - clock.t_lift) / ramp, 1.0)
+    return pose + offset * (1.0 - s**3 * (10 - 15 * s + 6 * s * s)), grasp_pose, offset
 
 
 class TrajectoryClock:
@@ -539,7 +553,7 @@ def set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_m
     cos_tilt = min(max(math.cos(roll) * math.cos(pitch), -1.0), 1.0)  # the cup's axis against the vertical
     sin_tilt = math.sqrt(1.0 - cos_tilt * cos_tilt)
     obj = task.object
-    bottom = float(obs.object_pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.radius_m * sin_tilt
+    bottom = float(obs.object_pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.half_extent_m * sin_tilt
     return bottom <= rest_z_m - 0.5 * obj.height_m + contact_m
 
 
@@ -564,8 +578,13 @@ def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pos
 
 
 def judge_execution(run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, *, lift_m: float,
-                    place_tolerance_m: float, grip_force_limit_n: float) -> dict[str, Any]:
+                    place_tolerance_m: float, grip_force_limit_n: float,
+                    task: TaskConfig | None = None) -> dict[str, Any]:
     """Lifted, placed and force-tracking metrics of one execution (``pickplace``'s definitions).
+
+    With ``task``, also whether the grip crushed the object (``crushed``, ``crush_t_s``:
+    :meth:`forcelfd.task.TaskConfig.crush_metrics` of the run's true grip force) and ``crush_force_n``
+    (the object's crush limit, None without).
 
     ``cup0``: the cup's pose (6,) at reset; ``target_xy``: where the cup had to be set down (2,) m, the
     task's place (``place_error_m`` is measured from it, ``place_target_xy_m`` reports it); ``lift_m``: the rise (m) that counts as lifted;
@@ -586,6 +605,8 @@ def judge_execution(run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, 
     err_meas = run.measured_grip_n[held] - run.desired_grip_n[held]
     peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
     rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
+    crush = {} if task is None else {**task.crush_metrics(run.t_s, run.true_grip_n),
+                                     "crush_force_n": task.object.crush_force_n}
     return {
         "lifted": lifted, "placed": placed, "place_error_m": place_err,
         "place_target_xy_m": [float(v) for v in target], "cup_rise_max_m": float(rise.max()),
@@ -594,7 +615,7 @@ def judge_execution(run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, 
         "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
         "peak_desired_grip_n": peak, "force_limit_hits": int(run.force_limited.sum()),
         "robot_sim_s": float(run.t_s[-1]) if run.t_s.size else 0.0,
-        "grip_force_limit_n": grip_force_limit_n,
+        "grip_force_limit_n": grip_force_limit_n, **crush,
     }
 
 
@@ -633,10 +654,12 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
     a command; ``max_grip_n``: the largest raw measured grip force (N).
     ``peak_force_ratio``: the largest true grip force of the episode (its 0.1 s running mean: a
     single-tick contact transient is no squeeze) over the analytic minimum for the cup with all its
-    water.
+    water. ``crushed`` / ``crush_t_s``: the object crushed over the whole episode (the true grip force
+    against ``task.object.crush_force_n``, :meth:`forcelfd.task.TaskConfig.crush_metrics`), with a
+    ``message`` when it was.
     """
     m = dict(placing)
-    m.update({k: v for k, v in held.items() if k not in ("success", "lifted")})
+    m.update({k: v for k, v in held.items() if k not in ("success", "lifted", "crushed", "crush_t_s", "message")})
     m.update(lift_gate_metrics(rec))
     a = rec.arrays
     contact = a["both_contact"] & a["force_mode"]
@@ -653,6 +676,9 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
     m["peak_force_ratio"] = float(_peak(a["t_s"], a["grip_n"]) / task.min_grip_force_n(with_water=True))
     m["max_grip_cmd_n"] = float(a["grip_cmd_n"].max())
     m["final_gain"] = float(a["gain"][-1])
+    m.update(task.crush_metrics(a["t_s"], a["grip_n"]), crush_force_n=task.object.crush_force_n)
+    if m["crushed"]:
+        m["message"] = task.crush_message(m["crush_t_s"], _peak(a["t_s"], a["grip_n"]))
     m["policy"] = rec.policy
     return m
 
@@ -674,11 +700,12 @@ def _peak(t_s: np.ndarray, force_n: np.ndarray, window_s: float = 0.1) -> float:
 
 def held_and_placed(m: dict[str, Any], *, max_force_ratio: float, max_slip_mm: float) -> bool:
     """Success of an episode: lifted, carried through the pour without a drop, placed and released, the
-    slip under ``max_slip_mm``, no force-limit hit or breach, and a gentle grip: the hold force (before
+    object not crushed, the slip under ``max_slip_mm``, no force-limit hit or breach, and a gentle grip: the hold force (before
     and after the water) and the episode's peak force at most ``max_force_ratio`` times the analytic
     minimum (the peak against the cup with all its water)."""
     ratios = [m.get("hold_force_ratio"), m.get("hold_force_after_water_ratio"), m.get("peak_force_ratio")]
     return bool(m.get("lifted") and m.get("placed") and not m.get("dropped") and not m.get("lift_gate_timed_out")
+                and not m.get("crushed")
                 and m.get("slip_mm") is not None and m["slip_mm"] < max_slip_mm
                 and not m.get("force_limit_hits") and not m.get("force_limit_breaches")
                 and all(r is None or r <= max_force_ratio for r in ratios))

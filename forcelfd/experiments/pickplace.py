@@ -18,7 +18,9 @@ Stages (figure 1 of the paper):
 4. **Execute**: the trajectory, mapped into the robot's frame (:mod:`forcelfd.experiments.frames`),
    runs on the robot (``panda``) with hybrid motion/force control: position control of the
    gripper, a 1-D force loop on the grip whenever the desired force asks for contact. The cup is
-   judged placed against the task's target (``task.place``, :meth:`TaskConfig.place_pose`).
+   judged placed against the task's target (``task.place``, :meth:`TaskConfig.place_pose`). ``success``: lifted,
+   placed, no force-limit hit, the force-gated lift not timed out, and the object not crushed (``crushed``,
+   ``crush_t_s``: the execution's true grip force against ``task.object.crush_force_n``, with a ``message``).
 
 Worlds. The demonstrator's table and the robot's share their coordinates up to ``frame_yaw_rad`` (a
 rotation about the vertical through the robot's base): the task's poses, in the robot's table
@@ -195,7 +197,7 @@ class PickPlaceExperiment:
                     if film is not None:
                         metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
                 metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
-        metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed")
+        metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed") and not metrics.get("crushed")
                                   and not metrics.get("force_limit_hits") and not metrics.get("lift_gate_timed_out"))
         if not metrics["success"]:
             metrics["message"] = _failure_message(metrics, task)
@@ -379,7 +381,7 @@ class PickPlaceExperiment:
                                   on_tick=film_episode(film, task))
         log_ = rec.execution_log()
         target = self.place_target(task)[0]
-        return log_, {**self.judge(log_, cup0, target, robot.grip_force_limit_n), **lift_gate_metrics(rec)}
+        return log_, {**self.judge(log_, cup0, target, robot.grip_force_limit_n, task), **lift_gate_metrics(rec)}
 
     def lift_gate_tolerance(self) -> float | None:
         """The plan's ``lift_force_tolerance``: None (no gate) when ``lift_force_tolerance`` is 1."""
@@ -400,12 +402,13 @@ class PickPlaceExperiment:
         return demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
                              z_min_m=z_min, landing_m=self.landing_m, start_yaw_rad=start_yaw)
 
-    def judge(self, run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, limit_n: float) -> dict:
+    def judge(self, run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, limit_n: float,
+              task: TaskConfig | None = None) -> dict:
         """Lifted, placed (against ``target_xy`` (2,) m, the task's place: :meth:`place_target`) and force-tracking
-        metrics of one execution (``limit_n``: the robot's grip limit, N); see
-        :func:`forcelfd.experiments.episode.judge_execution`."""
+        metrics of one execution (``limit_n``: the robot's grip limit, N), with ``task`` whether the grip crushed
+        the object (``crushed``, ``crush_t_s``); see :func:`forcelfd.experiments.episode.judge_execution`."""
         return judge_execution(run, cup0, target_xy, lift_m=self.lift_fraction * self.demonstrator.lift_height_m,
-                               place_tolerance_m=self.place_tolerance_m, grip_force_limit_n=limit_n)
+                               place_tolerance_m=self.place_tolerance_m, grip_force_limit_n=limit_n, task=task)
 
     # ------------------------------------------------------------------ figures
     def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict], learner: DemonstrationLearner,
@@ -440,6 +443,8 @@ def _failure_message(m: dict, task) -> str:
     """Why a run did not succeed, in one sentence a user can act on."""
     need = task.min_grip_force_n()
     limit = m.get("grip_force_limit_n")
+    if m.get("crushed"):
+        return task.crush_message(m.get("crush_t_s"))
     if m.get("lift_gate_timed_out"):
         return (f"the grip reached only {m['lift_gate_force_n']:.2f} N of the learned {m['lift_gate_target_n']:.2f} N "
                 f"per finger in {m['lift_gate_wait_s']:.1f} s at the grasp, so the arm did not lift "

@@ -38,7 +38,9 @@ def test_combined_survives_the_water_and_follows_the_demonstration(compose, tmp_
     # the Hebbian networks alone hold the cup but do not follow the demonstrated force profile
     assert not m["hebbian_dropped"]
     assert m["tracking_force_rms_before_water_n"] < 0.3 * m["hebbian_tracking_force_rms_before_water_n"]
-    assert m["tracking_force_rms_n"] < 0.5 * m["hebbian_tracking_force_rms_n"]
+    # over the whole episode too (the water's gain included); the fair Hebbian baseline (the hand still from
+    # closing to the lift) tracks closer than before: 0.40 against 0.73 N at seed 0
+    assert m["tracking_force_rms_n"] < 0.6 * m["hebbian_tracking_force_rms_n"]
     for name in ("fig11_gmr", "fig12_robot_execution", "fig_combined_grip"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 10_000
     for name in ("combined", "lfd", "hebbian"):

@@ -1,0 +1,24 @@
+# A heavier bottle, gripped across a narrower width (forcelfd.task.TaskConfig); python -m forcelfd ... task=bottle
+name: bottle
+duration_s: 16.0          # s, length of the hold after lift-off
+object:
+  name: bottle
+  shape: cylinder         # cylinder | box
+  mass_kg: 0.5            # kg, empty bottle
+  radius_m: 0.025         # m, the bottle's radius: half the grip width (0.05 m across)
+  depth_m: null           # m, box only (a cylinder's depth is its diameter)
+  height_m: 0.20          # m
+  lateral_friction: 0.6   # Coulomb coefficient finger-bottle
+  crush_force_n: null     # N per finger; null = the bottle is never crushed
+  crush_window_s: 0.1     # s, a grip above crush_force_n this long crushes the object
+  xy_m: [0.5, 0.0]        # m, where the bottle stands on the table (the robot's table coordinates)
+  yaw_rad: 0.0            # rad, its rotation about the vertical (the grasp turns with it)
+place:                    # where the bottle must be set down
+  xy_m: null              # m, [x, y]; null = the bottle's position + the demonstrated carry
+                          #   (experiment.demonstrator.transport_m along its yaw)
+  yaw_rad: null           # rad; null = the bottle's yaw
+water:
+  mass_kg: 0.0            # kg, 0 = no water
+  start_s: 12.0           # s after the hold starts
+  duration_s: 2.0         # s
+  impact_n: 0.3           # N, peak force of the falling water
