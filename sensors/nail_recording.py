@@ -469,8 +469,15 @@ def read_camera(device: int | str = 0, *, duration_s: float | None = None, n_fra
     return FrameRecording(frames=np.stack(frames), t_s=np.asarray(stamps), source=name, time_source="clock")
 
 
+MAX_CONTAINER_FPS = 1000.0
+"""Frame rates above this (Hz) are written as this: OpenCV's AVI header rounds the frame period, and at a few
+thousand frames per second the container's frame count comes out short (3 of 5 frames at 2028 fps). The
+frames' own times travel in the sidecar, so only a player's pace changes."""
+
+
 def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path:
-    """Write BGR frames ``(N, H, W, 3)`` uint8 as a video (MJPG ``.avi`` or ``mp4v`` ``.mp4``), atomically."""
+    """Write BGR frames ``(N, H, W, 3)`` uint8 as a video (MJPG ``.avi`` or ``mp4v`` ``.mp4``), atomically; the
+    container's rate is ``fps`` (Hz), at most :data:`MAX_CONTAINER_FPS`."""
     path = Path(path)
     codec = VIDEO_CODECS.get(path.suffix.lower())
     if codec is None:
@@ -483,7 +490,7 @@ def write_video(path: str | os.PathLike, frames: np.ndarray, fps: float) -> Path
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     h, w = frames.shape[1:3]
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*codec), float(fps), (w, h))
+    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*codec), min(float(fps), MAX_CONTAINER_FPS), (w, h))
     try:
         if not writer.isOpened():
             raise FileFormatError(f"{path}: OpenCV cannot write a {codec} video here")

@@ -18,7 +18,8 @@ def test_every_experiment_overlay_composes(compose):
     assert "check" in names
     for name in names:
         cfg = compose([f"+experiment={name}"])
-        assert cfg.experiment.name == name
+        # an overlay runs the experiment of its name, or is a preset of one (cup_water_paper runs cup_water)
+        assert cfg.experiment.name == name or name.startswith(f"{cfg.experiment.name}_"), name
         for group in ("sensor", "learner", "robot", "task"):
             assert "name" in cfg[group], f"{name}: group {group} has no plugin name"
         assert isinstance(cfg.seed, int)

@@ -18,7 +18,7 @@ from sensors.nail_gls import NotCalibratedError
 from sensors.nail_cli import main
 from sensors.nail_recording import (EXAMPLE_SESSIONS, ForceLog, FrameRecording, RecordedSession, load_session,
                                     make_example, read_camera, read_force_log, read_video, synchronise,
-                                    write_force_log, write_frame_times, write_video)
+                                    sidecar_path, write_force_log, write_frame_times, write_video)
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nail_recording"
 CALIB = [(EXAMPLE / f"calib_{k}.avi", EXAMPLE / f"calib_{k}.force.csv") for k in (1, 2, 3)]
@@ -286,6 +286,16 @@ def test_camera_reader_and_record_cli(tmp_path):
     assert back.time_source == "sidecar rec.frames.csv" and back.frames.shape == (5, 32, 32, 3)
     with pytest.raises(FileFormatError, match="camera .*nope.avi: cannot be opened"):
         read_camera(str(tmp_path / "nope.avi"), n_frames=1)
+
+
+def test_a_fast_camera_writes_every_frame(tmp_path):
+    """A record of a source read faster than any camera (here a file: thousands of frames per second) keeps
+    every frame: the AVI header once rounded the frame period and counted 3 of 5 frames at 2028 fps."""
+    frames = _frames(5)
+    for fps in (2027.66, 2845.0, 1e5):
+        path = write_video(tmp_path / "fast.avi", frames, fps)
+        write_frame_times(sidecar_path(path), np.arange(5) / fps)
+        assert read_video(path).frames.shape[0] == 5, fps
 
 
 # --- synchronisation -------------------------------------------------------------------------------
