@@ -34,7 +34,7 @@ from forcelfd.registry import register
 from forcelfd.types import FORCE_DIM, POSE_DIM, DemonstrationSet, Trajectory
 from learners.gmr import GMMRegressor
 
-__all__ = ["GMMGMRLearner", "dtw_path", "dtw_warp", "trial_signal"]
+__all__ = ["GMMGMRLearner", "check_components", "dtw_path", "dtw_warp", "trial_signal"]
 
 FILE_KIND = "gmm_gmr_learner"
 OUTPUT_NAMES = ("x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "normal_n", "shear_x_n", "shear_y_n")
@@ -50,6 +50,17 @@ def _same_turns(ys: list[np.ndarray]) -> list[np.ndarray]:
         y[:, ang] -= 2 * np.pi * np.round((y[:, ang].mean(0) - ref) / (2 * np.pi))
         out.append(y)
     return out
+
+
+def check_components(n_components: int | str, bic_range: list[int]) -> None:
+    """Fail with a ConfigError naming the key unless ``n_components`` is an int >= 1, 'bic' or 'cv' and
+    ``bic_range`` is ``[lo, hi]`` with 1 <= lo <= hi (the choice of K shared by the mixture learners)."""
+    k = n_components
+    if isinstance(k, bool) or not (k in ("bic", "cv") or (isinstance(k, int) and k >= 1)):
+        raise ConfigError(f"learner.n_components: got {k!r}, expected an int in [1, inf), 'bic' or 'cv'")
+    r = list(bic_range)
+    if len(r) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in r) or not 1 <= r[0] <= r[1]:
+        raise ConfigError(f"learner.bic_range: got {bic_range!r}, expected [lo, hi] with 1 <= lo <= hi")
 
 
 def trial_signal(pose: np.ndarray, force_n: np.ndarray, fingers: tuple[str, ...], finger: str) -> np.ndarray:
@@ -145,12 +156,7 @@ class GMMGMRLearner:
     n_out: int = param(500, ge=2, doc="samples of the generated trajectory")
 
     def __post_init__(self) -> None:
-        k = self.n_components
-        if isinstance(k, bool) or not (k in ("bic", "cv") or (isinstance(k, int) and k >= 1)):
-            raise ConfigError(f"learner.n_components: got {k!r}, expected an int in [1, inf), 'bic' or 'cv'")
-        r = list(self.bic_range)
-        if len(r) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in r) or not 1 <= r[0] <= r[1]:
-            raise ConfigError(f"learner.bic_range: got {self.bic_range!r}, expected [lo, hi] with 1 <= lo <= hi")
+        check_components(self.n_components, self.bic_range)
 
     # ------------------------------------------------------------------------------------ fit
 

@@ -79,7 +79,7 @@ from forcelfd.learner import Mixture, TaskFrame, demo_frames
 from forcelfd.params import describe, param
 from forcelfd.registry import register
 from forcelfd.types import FORCE_DIM, POSE_DIM, DemonstrationSet, Trajectory
-from learners.gmm_gmr import OUTPUT_NAMES, trial_signal
+from learners.gmm_gmr import OUTPUT_NAMES, check_components, trial_signal
 from learners.gmr import GMMRegressor
 
 __all__ = ["TPGMMLearner", "frame_transform", "frames_figure", "FRAME_NAMES"]
@@ -292,12 +292,7 @@ class TPGMMLearner:
     n_out: int = param(500, ge=2, doc="samples of the generated trajectory")
 
     def __post_init__(self) -> None:
-        k = self.n_components
-        if isinstance(k, bool) or not (k in ("bic", "cv") or (isinstance(k, int) and k >= 1)):
-            raise ConfigError(f"learner.n_components: got {k!r}, expected an int in [1, inf), 'bic' or 'cv'")
-        r = list(self.bic_range)
-        if len(r) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in r) or not 1 <= r[0] <= r[1]:
-            raise ConfigError(f"learner.bic_range: got {self.bic_range!r}, expected [lo, hi] with 1 <= lo <= hi")
+        check_components(self.n_components, self.bic_range)
         if self.frame_pooling not in ("product", "geometric"):
             raise ConfigError(f"learner.frame_pooling: got {self.frame_pooling!r}, expected 'product' or "
                               f"'geometric'")

@@ -1,6 +1,7 @@
 """The combined experiment: GMR force from demonstration as the nominal grip, Hebbian adaptation on top,
 and the episode machinery it shares with compare (clock with the hold extension, grip policies)."""
 
+import contextlib
 import math
 from types import SimpleNamespace
 
@@ -208,16 +209,22 @@ class _NaNGrip(GripPolicy):
         return float("nan")
 
 
-def test_a_non_finite_grip_never_reaches_the_robot(compose):
+@contextlib.contextmanager
+def _robot_at_the_cup(compose, experiment):
+    """The experiment's robot, reset on its task: ``(robot, task, grasp pose (6,))``."""
     from forcelfd import registry
     from forcelfd.task import task_from_config
 
-    cfg = compose(["+experiment=combined"])
+    cfg = compose([f"+experiment={experiment}"])
     task = task_from_config(cfg.task)
     robot = registry.build("robot", cfg.robot)
     with robot:
         robot.reset(task, 0)
-        grasp = robot.grasp_pose()
+        yield robot, task, robot.grasp_pose()
+
+
+def test_a_non_finite_grip_never_reaches_the_robot(compose):
+    with _robot_at_the_cup(compose, "combined") as (robot, task, grasp):
         traj = _arc(t_end=1.5, top_s=0.8)
         rtraj = Trajectory(traj.t_s, np.tile(grasp, (traj.t_s.size, 1)) + traj.pose * [0, 0, 0.2, 0, 0, 0],
                            traj.force_n)
@@ -235,15 +242,7 @@ class _HalfGrip(GripPolicy):
 
 
 def _gated_episode(compose, policy, tolerance=0.1, gate_s=1.0):
-    from forcelfd import registry
-    from forcelfd.task import task_from_config
-
-    cfg = compose(["+experiment=pickplace"])
-    task = task_from_config(cfg.task)
-    robot = registry.build("robot", cfg.robot)
-    with robot:
-        robot.reset(task, 0)
-        grasp = robot.grasp_pose()
+    with _robot_at_the_cup(compose, "pickplace") as (robot, task, grasp):
         traj = _arc(t_end=3.0, top_s=1.5)
         lift = (traj.pose - traj.pose[0]) * [0, 0, 1, 0, 0, 0]
         rtraj = Trajectory(traj.t_s, np.tile(grasp, (traj.t_s.size, 1)) + lift, 3.0 * traj.force_n)  # 6 N peak
@@ -273,16 +272,9 @@ def test_the_lift_waits_for_the_learned_force_and_a_weak_grip_ends_the_episode_a
 def test_the_hand_stays_where_it_closed_until_the_lift(compose):
     """still_grasp: the learned path's wobble between closing and lift is not replayed (it slid the fingertips
     over the standing cup, a real slip the Hebbian networks answered by tripling the grip)."""
-    from forcelfd import registry
     from forcelfd.experiments.episode import DemonstratedGrip
-    from forcelfd.task import task_from_config
 
-    cfg = compose(["+experiment=pickplace"])
-    task = task_from_config(cfg.task)
-    robot = registry.build("robot", cfg.robot)
-    with robot:
-        robot.reset(task, 0)
-        grasp = robot.grasp_pose()
+    with _robot_at_the_cup(compose, "pickplace") as (robot, task, grasp):
         traj = _arc(t_end=3.0, top_s=1.5)
         pose = np.tile(grasp, (traj.t_s.size, 1)) + (traj.pose - traj.pose[0]) * [0, 0, 1, 0, 0, 0]
         wobble = np.where(traj.t_s < 0.5, 1.0, 0.0) * np.sin(2 * np.pi * traj.t_s / 0.25)
