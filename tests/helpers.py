@@ -15,3 +15,41 @@ def run_cli(args, cwd=None, env=None, timeout=300):
     full_env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
     return subprocess.run([sys.executable, *args], cwd=cwd, env=full_env, capture_output=True, text=True,
                           timeout=timeout)
+
+
+REDUCED_NAIL = ["sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false"]
+"""The nail camera's own reduced run (conf/sensor/nail_gls_quick.yaml's values), for fast pickplace runs."""
+
+
+def config_runner(tmp_path_factory, base: list[str]):
+    """``run(overrides, name) -> (metrics, run folder)``: the project's config composed from ``base +
+    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from forcelfd.app import config_dir
+    from forcelfd.runner import run_experiment
+
+    def run(overrides, name):
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+            cfg = compose("config", overrides=[*base, *overrides])
+        GlobalHydra.instance().clear()
+        out = tmp_path_factory.mktemp(name)
+        return run_experiment(cfg, out, progress=False), out
+
+    return run
+
+
+def load_bench(monkeypatch, script: str):
+    """``bench/<script>.py`` as a module, with one BLAS/OpenMP thread and ``bench/`` on ``sys.path`` (for its
+    shared helpers) only while the test runs."""
+    import importlib.util
+
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.setenv(var, "1")
+    monkeypatch.syspath_prepend(str(REPO / "bench"))
+    spec = importlib.util.spec_from_file_location(f"bench_{script}", REPO / "bench" / f"{script}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

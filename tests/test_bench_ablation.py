@@ -2,24 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 
 import pytest
 import yaml
 
-from helpers import REPO
+from helpers import load_bench
 
 
 @pytest.fixture
 def bench(monkeypatch):
     """bench/ablation.py as a module (its folder on sys.path for cup_water_grid, only meanwhile)."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        monkeypatch.setenv(var, "1")
-    monkeypatch.syspath_prepend(str(REPO / "bench"))
-    spec = importlib.util.spec_from_file_location("bench_ablation", REPO / "bench" / "ablation.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench(monkeypatch, "ablation")
 
 
 def _get(cfg, dotted: str):

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import pytest
 
-from helpers import REPO
+from helpers import load_bench
 
 pytest.importorskip("gymnasium")
 
@@ -15,13 +14,7 @@ pytest.importorskip("gymnasium")
 @pytest.fixture
 def bench(monkeypatch):
     """bench/gym.py as a module (``bench_gym``; its folder on sys.path for ``bullet_floor``, only meanwhile)."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # restored afterwards
-        monkeypatch.setenv(var, "1")
-    monkeypatch.syspath_prepend(str(REPO / "bench"))
-    spec = importlib.util.spec_from_file_location("bench_gym", REPO / "bench" / "gym.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench(monkeypatch, "gym")
 
 
 def test_measure_in_one_process_gives_positive_finite_rates(bench):

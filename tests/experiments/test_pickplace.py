@@ -6,28 +6,14 @@ import numpy as np
 import pytest
 
 from forcelfd import io
-from forcelfd.runner import run_experiment
+from helpers import REDUCED_NAIL, config_runner
 
-SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false",
-         "experiment.n_demos=2"]
+SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2"]
 
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import config_dir
-
-    def run(overrides, name):
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("config", overrides=SMALL + overrides)
-        out = tmp_path_factory.mktemp(name)
-        return run_experiment(cfg, out, progress=False), out
-
-    yield run
-    GlobalHydra.instance().clear()
+    return config_runner(tmp_path_factory, SMALL)
 
 
 @pytest.mark.slow

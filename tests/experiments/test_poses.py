@@ -8,12 +8,12 @@ import pytest
 from forcelfd import io, registry
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.demonstrator import DemonstratorConfig, perform
-from forcelfd.experiments.pickplace import PickPlaceExperiment, mean_frames
+from forcelfd.experiments.pickplace import mean_frames
 from forcelfd.learner import demo_frames
-from forcelfd.runner import run_experiment
 from forcelfd.task import task_from_config
+from helpers import REDUCED_NAIL, config_runner
 
-SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false"]
+SMALL = ["+experiment=pickplace", *REDUCED_NAIL]
 
 
 # --- the task's poses -------------------------------------------------------------------------------
@@ -151,20 +151,7 @@ def test_a_spread_beyond_the_robots_reach_stops_before_any_stage():
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import config_dir
-
-    def go(overrides, name):
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("config", overrides=SMALL + overrides)
-        out = tmp_path_factory.mktemp(name)
-        return run_experiment(cfg, out, progress=False), out
-
-    yield go
-    GlobalHydra.instance().clear()
+    return config_runner(tmp_path_factory, SMALL)
 
 
 MOVED = ["experiment.n_demos=6", "experiment.demo_spread_m=0.08", "task.object.xy_m=[0.45,0.08]",
