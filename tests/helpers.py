@@ -53,3 +53,12 @@ def load_bench(monkeypatch, script: str):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+COMBINED_SMALL = ["+experiment=combined", *REDUCED_NAIL, "experiment.pickplace.n_demos=2"]
+"""The combined experiment's reduced run (tests/experiments/test_combined.py; test_determinism.py repeats it)."""
+
+COMPARE_HEBBIAN = ["+experiment=compare", "experiment.cache_dir=null", "experiment.policy=hebbian",
+                   "experiment.condition=nominal", "seed=0"]
+"""One job of the compare sweep, the Hebbian baseline (tests/experiments/test_compare.py; test_determinism.py
+repeats it)."""

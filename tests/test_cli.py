@@ -2,8 +2,6 @@
 
 import json
 import re
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -36,43 +34,80 @@ def test_experiment_not_in_defaults(compose):
     assert compose([]).get("experiment") is None
 
 
-def test_no_experiment_prints_help_not_traceback(tmp_path):
-    r = run_cli(["-m", "forcelfd", f"hydra.run.dir={tmp_path}"], cwd=tmp_path)
-    assert r.returncode == 2
-    assert "Choose an experiment with +experiment=NAME" in r.stdout and "check" in r.stdout
-    assert "Traceback" not in r.stdout + r.stderr
+@pytest.fixture
+def app(monkeypatch, capfd, tmp_path):
+    """``app(*args) -> (exit code, stdout, stderr)``: ``python -m forcelfd <args>`` in this process, through the
+    console entry point ``forcelfd.app.main`` (what ``python -m forcelfd`` runs) with ``sys.argv`` set, from
+    ``tmp_path``; the exit code from its ``sys.exit`` (0 when it returns). The command in a fresh interpreter:
+    test_tiny_multirun, tests/test_bad_input.py's bad seed, the sweeps and the tutorials."""
+    import logging
+    import sys
+
+    from hydra.core.global_hydra import GlobalHydra
+
+    from forcelfd.app import main
+
+    monkeypatch.chdir(tmp_path)
+    root = logging.getLogger()
+
+    def run(*args):
+        monkeypatch.setattr(sys, "argv", ["forcelfd", *args])
+        handlers, level = root.handlers[:], root.level
+        code = 0
+        capfd.readouterr()
+        try:
+            main()
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+        finally:  # Hydra's job logging: its handlers (console, the run's log file) go with the run
+            for handler in root.handlers:
+                if handler not in handlers:
+                    handler.close()
+            root.handlers[:] = handlers
+            root.setLevel(level)
+            GlobalHydra.instance().clear()
+        out, err = capfd.readouterr()
+        return code, out, err
+
+    return run
 
 
-def test_run_writes_metrics_and_cfg(tmp_path):
-    out = tmp_path / "run"
+def test_no_experiment_prints_help_not_traceback(app, tmp_path):
+    code, out, err = app(f"hydra.run.dir={tmp_path}")
+    assert code == 2
+    assert "Choose an experiment with +experiment=NAME" in out and "check" in out
+    assert "Traceback" not in out + err
+
+
+def test_run_writes_metrics_and_cfg(app, tmp_path):
+    out_dir = tmp_path / "run"
     t0 = time.perf_counter()
-    r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[]", "seed=3", f"hydra.run.dir={out}"],
-                cwd=tmp_path)
+    code, out, err = app("+experiment=check", "experiment.kinds=[]", "seed=3", f"hydra.run.dir={out_dir}")
     elapsed_s = time.perf_counter() - t0
-    assert r.returncode == 0, r.stderr
-    metrics = json.loads((out / "metrics.json").read_text())
+    assert code == 0, err
+    metrics = json.loads((out_dir / "metrics.json").read_text())
     assert metrics["experiment"] == "check" and metrics["seed"] == 3 and metrics["success"] is True
-    assert 0 < metrics["wall_s"] < elapsed_s  # the experiment's own time, within the process's
-    assert (out / ".hydra" / "config.yaml").is_file()
-    assert "task_min_grip_force_n" in r.stdout  # the summary table
+    assert 0 < metrics["wall_s"] < elapsed_s  # the experiment's own time, within the app's
+    assert (out_dir / ".hydra" / "config.yaml").is_file()
+    assert "task_min_grip_force_n" in out  # the summary table
 
 
-def test_failure_is_one_clear_paragraph(tmp_path):
-    out = tmp_path / "run"
-    r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[sensor]", "sensor.name=no_such_sensor",
-                 f"hydra.run.dir={out}"], cwd=tmp_path)
-    assert r.returncode == 1
-    assert "unknown sensor plugin 'no_such_sensor'" in r.stderr and "Known sensor plugins" in r.stderr
-    assert "Traceback" not in r.stdout + r.stderr
-    assert "Traceback" in (out / "traceback.txt").read_text()
-    assert json.loads((out / "metrics.json").read_text())["success"] is False
+def test_failure_is_one_clear_paragraph(app, tmp_path):
+    out_dir = tmp_path / "run"
+    code, out, err = app("+experiment=check", "experiment.kinds=[sensor]", "sensor.name=no_such_sensor",
+                         f"hydra.run.dir={out_dir}")
+    assert code == 1
+    assert "unknown sensor plugin 'no_such_sensor'" in err and "Known sensor plugins" in err
+    assert "Traceback" not in out + err
+    assert "Traceback" in (out_dir / "traceback.txt").read_text()
+    assert json.loads((out_dir / "metrics.json").read_text())["success"] is False
 
 
-def test_bad_task_value_names_key_value_and_range(tmp_path):
-    r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[]", "task.object.mass_kg=-0.2",
-                 f"hydra.run.dir={tmp_path / 'run'}"], cwd=tmp_path)
-    assert r.returncode == 1
-    assert "task.object.mass_kg: got -0.2 kg, expected a value in (0, 10] kg" in r.stderr
+def test_bad_task_value_names_key_value_and_range(app, tmp_path):
+    code, _, err = app("+experiment=check", "experiment.kinds=[]", "task.object.mass_kg=-0.2",
+                       f"hydra.run.dir={tmp_path / 'run'}")
+    assert code == 1
+    assert "task.object.mass_kg: got -0.2 kg, expected a value in (0, 10] kg" in err
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
@@ -85,31 +120,30 @@ def test_tiny_multirun(tmp_path, launcher):
     assert seeds == [0, 1]
 
 
-def test_cfg_job_prints_composed_config(tmp_path):
-    r = run_cli(["-m", "forcelfd", "+experiment=check", "--cfg", "job"], cwd=tmp_path)
-    assert r.returncode == 0 and "experiment:" in r.stdout and "mass_kg: 0.2" in r.stdout
+def test_cfg_job_prints_composed_config(app):
+    code, out, _ = app("+experiment=check", "--cfg", "job")
+    assert code == 0 and "experiment:" in out and "mass_kg: 0.2" in out
 
 
-def test_plugin_listing(tmp_path):
-    r = run_cli(["-m", "forcelfd.plugins"], cwd=tmp_path)
-    assert r.returncode == 0, r.stderr
-    header = r.stdout.splitlines()[0].split()
+def test_plugin_listing(capsys):
+    """In process, through ``forcelfd.plugins.main`` (what ``python -m forcelfd.plugins`` calls; that command in
+    a fresh interpreter is the tutorials' and the broken plugin's, below)."""
+    from forcelfd.plugins import main
+
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    header = out.splitlines()[0].split()
     assert header == ["kind", "name", "source", "description"]
-    assert re.search(r"^experiment\s+check\s+built-in\s+Build every configured plugin", r.stdout, re.M)
-    r = run_cli(["-m", "forcelfd.plugins", "--kind", "experiment"], cwd=tmp_path)
-    assert all(line.startswith(("experiment", "kind", "-")) for line in r.stdout.splitlines())
-    r = run_cli(["-m", "forcelfd.plugins", "--kind", "nope"], cwd=tmp_path)
-    assert r.returncode == 2 and "unknown plugin kind 'nope'" in r.stderr
+    assert re.search(r"^experiment\s+check\s+built-in\s+Build every configured plugin", out, re.M)
+    assert main(["--kind", "experiment"]) == 0
+    assert all(line.startswith(("experiment", "kind", "-")) for line in capsys.readouterr().out.splitlines())
+    assert main(["--kind", "nope"]) == 2 and "unknown plugin kind 'nope'" in capsys.readouterr().err
 
 
-def test_broken_third_party_plugin_warns_and_app_survives(tmp_path):
-    site = tmp_path / "site"
-    dist = site / "broken_plugin-1.0.dist-info"
-    dist.mkdir(parents=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-plugin\nVersion: 1.0\n")
-    (dist / "entry_points.txt").write_text("[forcelfd.plugins]\nbroken = broken_plugin\n")
-    (site / "broken_plugin.py").write_text("raise ImportError('needs libfoo')\n")
-    r = run_cli(["-m", "forcelfd.plugins"], cwd=tmp_path, env={"PYTHONPATH": str(site)})
+@pytest.mark.xdist_group("plugin_site")
+def test_broken_third_party_plugin_warns_and_app_survives(plugin_listing):
+    """A package whose entry point fails to import, beside the installed tutorials (conftest's plugin_site)."""
+    r = plugin_listing
     assert r.returncode == 0
     assert "broken-plugin" in r.stderr and "needs libfoo" in r.stderr
     assert "check" in r.stdout
@@ -124,16 +158,16 @@ def _readme_block(name: str) -> str:
 
 
 @pytest.mark.slow
-def test_readme_plugin_tutorial_installs_and_registers(tmp_path):
+@pytest.mark.xdist_group("plugin_site")
+def test_readme_plugin_tutorial_installs_and_registers(plugin_site, plugin_listing, tmp_path):
+    """The example installed for real (conftest's plugin_site, one pip run with the learner tutorial's) and
+    listed by ``python -m forcelfd.plugins`` (one listing of all the installed plugins)."""
     example = REPO / "examples" / "forcelfd-loadcell"
     for rel in ("pyproject.toml", "forcelfd_loadcell/__init__.py", "forcelfd_loadcell/conf/sensor/loadcell.yaml"):
         assert _readme_block(rel) == (example / rel).read_text(), f"README's {rel} differs from the example"
-    target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--target", str(target), str(example)], check=True, capture_output=True, cwd=tmp_path)
-    env = {"PYTHONPATH": str(target)}
-    r = run_cli(["-m", "forcelfd.plugins", "--kind", "sensor"], cwd=tmp_path, env=env)
+    r = plugin_listing
     assert re.search(r"^sensor\s+loadcell\s+forcelfd-loadcell\s+Load cell on the object", r.stdout, re.M), r.stdout
+    env = {"PYTHONPATH": str(plugin_site[0])}
     out = tmp_path / "run"
     r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[sensor]", "sensor=loadcell",
                  "sensor.noise_n=0.1", f"hydra.run.dir={out}"], cwd=tmp_path, env=env)

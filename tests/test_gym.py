@@ -11,7 +11,6 @@ gym = pytest.importorskip("gymnasium")
 
 from helpers import run_cli  # noqa: E402
 from forcelfd.errors import ConfigError, DataError  # noqa: E402
-from forcelfd.runner import run_experiment  # noqa: E402
 
 import forcelfd.gym as fgym  # noqa: E402
 
@@ -129,16 +128,17 @@ def test_learning_lift_raises_the_grip_regardless_of_the_action(short_env):
 
 
 @pytest.mark.slow
-def test_hebbian_policy_reaches_the_cup_water_hold_force_ratio(compose, tmp_path):
+@pytest.mark.xdist_group("cup_water_default")
+def test_hebbian_policy_reaches_the_cup_water_hold_force_ratio(shared_run):
     """Tada et al.'s learner through the environment holds like in the cup_water experiment.
 
     Tolerance: over seeds 0-5 the hold-force ratio (hold force / m g (2 mu)) has a standard
     deviation of about 0.024, in the experiment (1.09-1.16) and through the environment (1.09-1.16)
     alike; the difference of two independent runs then has an SD of about 0.034, and 0.1 is three of
-    them. Both also meet the experiment's target band 1.0-1.3.
+    them. Both also meet the experiment's target band 1.0-1.3. The experiment's run is the default one that
+    tests/experiments/test_cup_water.py judges (same xdist group; its figures change none of its metrics).
     """
-    metrics = run_experiment(compose(["+experiment=cup_water", "experiment.figures=false"]), tmp_path,
-                             progress=False)
+    metrics, _ = shared_run(["+experiment=cup_water"])
     e = fgym.CupGraspEnv(mass_kg=None, lateral_friction=None, water_kg=None)  # the experiment's cup
     try:
         policy = fgym.HebbianPolicy(e).learn(e, seed=0)

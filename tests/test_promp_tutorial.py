@@ -3,13 +3,12 @@
 import importlib.util
 import json
 import re
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from helpers import REPO, run_cli
+from helpers import REDUCED_NAIL, REPO, run_cli
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.learner import DemonstrationLearner, SavableLearner, TrialsView
 from forcelfd.registry import build, unregister
@@ -156,16 +155,18 @@ def test_readme_shows_the_package_files_verbatim():
 
 
 @pytest.mark.slow
-def test_tutorial_installs_lists_and_picks_and_places(tmp_path):
-    target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                    "--target", str(target), str(EXAMPLE)], check=True, capture_output=True, cwd=tmp_path)
-    env = {"PYTHONPATH": str(target)}
-    r = run_cli(["-m", "forcelfd.plugins", "--kind", "learner"], cwd=tmp_path, env=env)
+@pytest.mark.xdist_group("plugin_site")
+def test_tutorial_installs_lists_and_picks_and_places(plugin_site, plugin_listing, tmp_path):
+    """Installed for real (conftest's plugin_site, one pip run with the sensor tutorial's), listed by
+    ``python -m forcelfd.plugins`` (one listing of all the installed plugins), and run from the command line."""
+    r = plugin_listing
     assert re.search(r"^learner\s+promp\s+forcelfd-promp\s+ProMP learner", r.stdout, re.M), r.stdout + r.stderr
+    env = {"PYTHONPATH": str(plugin_site[0])}
     out = tmp_path / "run"
+    # the nail camera's reduced run (REDUCED_NAIL, conf/sensor/nail_gls_quick.yaml's values): the demonstrations
+    # the learner gets are three as by default, their force estimate a few 0.01 N less accurate
     r = run_cli(["-m", "forcelfd", "+experiment=pickplace", "learner=promp", "experiment.figures=false",
-                 f"hydra.run.dir={out}"], cwd=tmp_path, env=env)
+                 *REDUCED_NAIL, f"hydra.run.dir={out}"], cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["lifted"] and metrics["placed"] and metrics["success"], metrics

@@ -12,10 +12,10 @@ from forcelfd.errors import DataError
 from forcelfd.experiments.episode import CombinedGrip, EpisodePlan, GripPolicy, TrajectoryClock, run_episode
 from forcelfd.runner import RunFailed, run_experiment
 from forcelfd.types import Trajectory
+from helpers import COMBINED_SMALL
 
 # the nail camera's own reduced run (conf/sensor/nail_gls.yaml) and two demonstrations
-SMALL = ["+experiment=combined", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false",
-         "experiment.pickplace.n_demos=2"]
+SMALL = COMBINED_SMALL
 CUP_WATER_KEYS = ("trials_to_converge", "hold_force_n", "min_hold_force_n", "hold_force_after_water_n",
                   "min_hold_force_after_water_n", "slip_mm", "dropped")
 
@@ -25,8 +25,10 @@ def run(compose, tmp_path, *overrides):
 
 
 @pytest.mark.slow
-def test_combined_survives_the_water_and_follows_the_demonstration(compose, tmp_path):
-    m = run(compose, tmp_path)
+@pytest.mark.xdist_group("combined_small")
+def test_combined_survives_the_water_and_follows_the_demonstration(shared_run):
+    """The reduced run (SMALL); tests/experiments/test_determinism.py repeats it (same xdist group)."""
+    m, tmp_path = shared_run(SMALL)
     for key in (*CUP_WATER_KEYS, "tracking_force_rms_n", "lifted", "placed", "experiment", "seed", "wall_s"):
         assert key in m, key
     # combined: carried through the pour without a drop, placed, gentle

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import run_cli
+from helpers import COMPARE_HEBBIAN, run_cli
 from forcelfd import registry
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.compare import SUMMARY_COLUMNS, limit_and_drop_counts, summarize, write_summary
@@ -110,25 +110,31 @@ def test_summary_has_one_row_per_job_and_names_failed_ones(tmp_path):
 def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, compose):
     """A reduced run of bench/force_limit_sweep.py (which runs 100 conditions) through the compare sweep: every
     policy on seeded random cups and pours with the robot's limit lowered to 8 N, so that the networks'
-    squeeze meets the command cap; the summary, and the cached products changing nothing."""
+    squeeze meets the command cap; the summary, and the cached products changing nothing.
+
+    Two seeds (8 jobs on the two joblib workers, which still share each seed's products under the cache's lock):
+    both draw cups every policy can hold within the cap (the third seed of the old range(100, 103) added a
+    third such cup and nothing else), so combined's no-drop and lfd's drops are judged on every cup of the
+    sweep."""
     sweep = tmp_path / "sweep"
     limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2"]
-    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=range(100,103)",
+    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=range(100,102)",
                  *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     # the Hydra callback's summary: one row per job, the table printed
-    assert "compare: 12 jobs" in r.stdout and "success_rate" in r.stdout
+    assert "compare: 8 jobs" in r.stdout and "success_rate" in r.stdout
     rows = json.loads((sweep / "summary.json").read_text())
-    assert len(rows) == 12 and [r_["policy"] for r_ in rows[::3]] == ["fixed", "lfd", "hebbian", "combined"]
+    assert len(rows) == 8 and [r_["policy"] for r_ in rows[::2]] == ["fixed", "lfd", "hebbian", "combined"]
+    assert [r_["seed"] for r_ in rows] == [100, 101] * 4
     assert (sweep / "compare.png").is_file() and (sweep / "summary.csv").is_file()
     # force limit: no squeeze beyond it, no non-finite command; combined drops no cup it can hold
     c = limit_and_drop_counts(sweep)
-    assert c["all"]["jobs"] == 12 and c["all"]["errors"] == 0, c["all"]["error_messages"]
+    assert c["all"]["jobs"] == 8 and c["all"]["errors"] == 0, c["all"]["error_messages"]
     assert c["all"]["nonfinite"] == 0 and c["all"]["breach_jobs"] == 0 and c["all"]["max_held_over_limit"] <= 1.0
-    assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] >= 2
+    assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] == c["combined"]["jobs"] == 2
     assert c["lfd"]["drops_holdable"] >= 1  # the demonstrated force alone lets some of them slip out
     # the products were made once per seed and shared; a job that loaded them equals one that made its own
-    assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 3
+    assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 2
     cached = next(json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")
                   if json.loads(p.read_text())["policy"] == "combined" and json.loads(p.read_text())["seed"] == 100)
     fresh = run_experiment(compose([*NO_CACHE, "experiment.condition=random", "seed=100", "experiment.policy=combined",
@@ -165,11 +171,15 @@ def test_summary_rows_name_the_other_swept_axes(tmp_path):
 
 @pytest.mark.slow
 def test_a_sweep_compares_force_sources_of_the_demonstrations(tmp_path):
-    """The nail camera against the thin-film sensor as the demonstrations' force source, through the sweep."""
+    """The nail camera against the thin-film sensor as the demonstrations' force source, through the sweep.
+
+    On Hydra's basic launcher (the two jobs one after the other in the sweep's process): the variant rows are
+    the summary callback's, whatever the launcher; the overlay's joblib launcher is
+    test_sweep_of_random_conditions_summary_force_limit_and_drops's."""
     sweep = tmp_path / "sweep"
     r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry",
                  "seed=0", "sensor=nail_gls_quick,flexiforce", "task.duration_s=3", "experiment.pickplace.n_demos=2",
-                 f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+                 "hydra/launcher=basic", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     rows = json.loads((sweep / "summary.json").read_text())
     assert [row["variant"] for row in rows] == ["sensor=nail_gls_quick", "sensor=flexiforce"]
@@ -179,10 +189,11 @@ def test_a_sweep_compares_force_sources_of_the_demonstrations(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(compose, tmp_path):
+@pytest.mark.xdist_group("compare_hebbian")
+def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(shared_run):
     """A fair baseline: the Hebbian policy in the nominal condition holds 1.0-1.3x the least force before the
-    water (cup_water: 1.14x), and the job says how each policy ran."""
-    m = run_experiment(compose([*NO_CACHE, "experiment.policy=hebbian", "experiment.condition=nominal", "seed=0"]),
-                       tmp_path, progress=False)
+    water (cup_water: 1.14x), and the job says how each policy ran (tests/experiments/test_determinism.py repeats
+    this run, same xdist group)."""
+    m, _ = shared_run(COMPARE_HEBBIAN)  # NO_CACHE, policy hebbian, condition nominal, seed 0
     assert 1.0 <= m["hold_force_ratio"] <= 1.3 and not m["dropped"] and m["placed"], m
     assert "Hebbian networks" in m["configuration"] and "hand still" in m["configuration"]

@@ -15,6 +15,11 @@ TARGETS = "trials <= 5, hold force 1.0-1.3x m g / (2 mu) before and after the wa
 # the grid of the targets: the default 0.2 kg cup 50 % lighter and heavier, friction 0.4-1.0, water 0.05-0.2 kg
 # (bench/cup_water_grid.py runs all 27 points; here its 8 corners)
 CORNERS = list(itertools.product((0.1, 0.3), (0.4, 1.0), (0.05, 0.2)))
+# the corners' hold: 8 s with the pour 3-5 s after lift-off instead of 16 s with it at 12-14 s, the same
+# learning lifts and the same 2 s pour and force windows (before the pour, and after it has ended); half the
+# simulated hold. All 8 corners meet the targets either way (ratios 1.03-1.17 against 1.04-1.16 for the full
+# hold, slip below 1.4 mm); the default cup, the light cup and the other seeds keep the paper's timing.
+SHORT_HOLD = ["task.duration_s=8", "task.water.start_s=3"]
 
 
 def run(compose, tmp_path, *overrides):
@@ -34,8 +39,10 @@ def assert_targets(m):
 
 
 @pytest.mark.slow
-def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(compose, tmp_path):
-    m = run(compose, tmp_path)
+@pytest.mark.xdist_group("cup_water_default")
+def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(shared_run):
+    """The default run; tests/test_gym.py compares the environment's hold with it (same xdist group)."""
+    m, tmp_path = shared_run(["+experiment=cup_water"])
     assert_targets(m)
     # after learning, the grip follows the heavier cup from touch alone
     assert m["hold_force_after_water_n"] > m["hold_force_n"] * 1.2
@@ -53,7 +60,7 @@ def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(compose, tmp_p
 @pytest.mark.parametrize("mass_kg, mu, water_kg", CORNERS)
 def test_grid_corners_meet_the_targets_without_retuning(compose, tmp_path, mass_kg, mu, water_kg):
     m = run(compose, tmp_path, f"task.object.mass_kg={mass_kg}", f"task.object.lateral_friction={mu}",
-            f"task.water.mass_kg={water_kg}", "experiment.figures=false")
+            f"task.water.mass_kg={water_kg}", "experiment.figures=false", *SHORT_HOLD)
     assert_targets(m)
 
 

@@ -1,40 +1,40 @@
-"""Determinism: an experiment run twice with the same seed gives the same metrics (wall times aside)."""
+"""Determinism: an experiment run twice with the same seed gives the same metrics (wall times aside).
+
+Where another test already makes a run of the experiment (tests/experiments/test_combined.py's reduced run,
+test_compare.py's Hebbian baseline job), the first run is that one (conftest's ``shared_run``, in the same xdist
+group) and this test makes the second, independent one: still two runs of one config compared, one run fewer."""
 
 import pytest
 
-from forcelfd.runner import run_experiment
+from helpers import COMBINED_SMALL, COMPARE_HEBBIAN, config_runner
 
-REDUCED = {
-    "cup_water": ["task.duration_s=4", "task.water.start_s=1", "task.water.duration_s=1", "experiment.figures=false"],
-    "combined": ["sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false", "experiment.pickplace.n_demos=2",
-                 "experiment.figures=false", "task.duration_s=3", "task.water.start_s=1", "task.water.duration_s=1"],
-    "check": [],
+# (overrides, xdist group of the tests sharing the first run, or None: both runs made here)
+CASES = {
+    "check": (["+experiment=check", "seed=5"], None),
+    "cup_water": (["+experiment=cup_water", "seed=5", "task.duration_s=4", "task.water.start_s=1",
+                   "task.water.duration_s=1", "experiment.figures=false"], None),
+    # test_combined.py's SMALL: the nail camera's own reduced run and two demonstrations
+    "combined": (COMBINED_SMALL, "combined_small"),
+    # one job of the compare sweep (its Hydra multirun runs many such jobs), a baseline policy this time:
+    # test_compare.py's Hebbian baseline
+    "compare": (COMPARE_HEBBIAN, "compare_hebbian"),
 }
-# one job of the compare sweep (its Hydra multirun runs many such jobs), a baseline policy this time
-REDUCED["compare"] = [*REDUCED["combined"], "experiment.policy=hebbian", "experiment.condition=random",
-                      "experiment.cache_dir=null"]
 
 
-def _run(overrides, out):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import config_dir
-
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("config", overrides=overrides)
-    finally:
-        GlobalHydra.instance().clear()
-    metrics = run_experiment(cfg, out, progress=False)
+def timeless(metrics):
     return {k: v for k, v in metrics.items() if not k.endswith("wall_s")}
 
 
+@pytest.fixture(scope="module")
+def fresh_run(tmp_path_factory):
+    return config_runner(tmp_path_factory, [])
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(REDUCED))
-def test_same_seed_same_metrics(tmp_path, name):
-    overrides = [f"+experiment={name}", "seed=5", *REDUCED[name]]
-    first = _run(overrides, tmp_path / "a")
-    second = _run(overrides, tmp_path / "b")
-    assert first == second
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.xdist_group(g)] if g else [])
+                                  for n, (_, g) in sorted(CASES.items())])
+def test_same_seed_same_metrics(shared_run, fresh_run, name):
+    overrides, group = CASES[name]
+    first = shared_run(overrides)[0] if group else fresh_run(overrides, "a")[0]
+    second, _ = fresh_run(overrides, "b")
+    assert timeless(first) == timeless(second)
