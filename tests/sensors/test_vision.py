@@ -47,7 +47,6 @@ def test_slip_state_rule():
 
 def test_stopped_failure_success_sequence_with_delay(camera):
     # 1 s stopped, 1 s lifting with the cup left behind, 1 s lifting with the cup
-    T = 300
     speed = 0.015
     hand = np.r_[np.zeros(100), speed * DT * np.arange(1, 201)] + 0.07
     cup = np.r_[np.zeros(200), speed * DT * np.arange(1, 101)] + 0.05
