@@ -6,6 +6,8 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
 
 - ``control, hold``: ``robot.step()`` with a fixed pose target (grip loop, sensing, observation);
 - ``control, move``: ``robot.step()`` with a new pose each tick (inverse kinematics every tick);
+- ``control, move, 1-it. IK``: as ``control, move`` with ``robot.ik_iterations=1 robot.ik_damping=0.06``
+  (one solve at a lower damping, which leaves the per-tick error of the default five: the last table);
 - ``control, hold, tick mean``: as ``control, hold`` with ``force_reading="tick_mean"`` (one
   ``stepSimulation`` call per physics step and a force read after each) instead of the default
   ``last_step`` (one call per tick, the last step's contacts only);
@@ -19,8 +21,8 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
   the backend uses for its own values (``trusted``). The two floors bound what any Python
   implementation of this contract can reach against ``bare``;
 - ``floor: + arm command``: that plus the engine calls of this backend's arm control law each tick, as
-  ``robot.step`` makes them (inverse kinematics of the held pose with ``ik_iterations`` iterations,
-  the gravity torques of its solution, the arm's position servos): the least a control tick costs
+  ``robot.step`` makes them (inverse kinematics of the held pose, ``ik_iterations`` iterations at
+  ``ik_damping``, the gravity torques of its solution, the arm's position servos): the least a control tick costs
   with this controller, so ``control`` minus this peer is the backend's own Python.
 
 Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
@@ -30,7 +32,9 @@ physics rate (for the control rows: the cost of control over that of sensing alo
 the share of a control tick spent advancing the physics (with ``tick_mean`` that includes its
 per-step force reads), timed tick by tick inside the control loop itself: the ratio to bare stepping
 without drift between runs. Also reported: the CPU cost per control tick of the inverse kinematics
-call (with the robot's iterations and residual threshold) and of the contact sensing pass.
+call (with the robot's iterations, damping and residual threshold) and of the contact sensing pass,
+and the end-effector error one tick's IK solve leaves along a slow and a fast move, with the robot's
+settings and with those of the ``1-it. IK`` row, from the same state.
 
 Usage::
 
@@ -52,6 +56,7 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pybullet as p  # noqa: E402
+import pybullet_data  # noqa: E402
 
 from bullet_floor import bare_ticks  # noqa: E402  (bench/bullet_floor.py)
 from forcelfd import registry  # noqa: E402
@@ -60,6 +65,10 @@ from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
 from forcelfd.types import ContactState  # noqa: E402
 from robots import _bullet_scene as bs  # noqa: E402
 from robots._bullet_control import substep_schedule  # noqa: E402
+
+
+FAST_IK = (1, 0.06)
+"""``(robot.ik_iterations, robot.ik_damping)`` of the ``1-it. IK`` row: one solve at a lower damping."""
 
 
 def held_robot(physics_hz: float, solver_iterations: int):
@@ -101,15 +110,18 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         physics_s[0] += time.perf_counter() - t0
         return out
 
-    def control(cmds, reading="last_step"):
+    def control(cmds, reading="last_step", ik=None):
         def run():
             physics_s[0] = 0.0
             robot.force_reading = reading
             robot._advance = timed_advance
+            default_ik = robot.ik_iterations, robot.ik_damping
+            robot.ik_iterations, robot.ik_damping = ik or default_ik
             t0 = time.perf_counter()
             for c in cmds:
                 robot.step(c)
             total = time.perf_counter() - t0
+            robot.ik_iterations, robot.ik_damping = default_ik
             robot._advance = advance
             robot.force_reading = "last_step"
             run.share = physics_s[0] / total
@@ -138,10 +150,11 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         schedule = substep_schedule(physics_hz, robot.arm_hz, n_ticks).tolist()  # as the control clock
         target, quat = top[:3].tolist(), p.getQuaternionFromEuler(top[3:].tolist())
         kp, zeros, ones, iters = (robot.arm_position_gain,) * 7, (0.0,) * 9, (1.0,) * 7, robot.ik_iterations
+        damping = ik_damping_kwargs(robot.ik_damping)
 
         def arm_command() -> list[float]:
             q = p.calculateInverseKinematics(sc.robot, bs.EE_LINK, target, quat, maxNumIterations=iters,
-                                             residualThreshold=1e-10, physicsClientId=cid)[:7]
+                                             residualThreshold=1e-10, physicsClientId=cid, **damping)[:7]
             tau = p.calculateInverseDynamics(sc.robot, [*q, 0.0, 0.0], zeros, zeros, physicsClientId=cid)[:7]
             p.setJointMotorControlArray(sc.robot, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q,
                                         targetVelocities=zeros[:7], forces=bs.ARM_EFFORT_NM, positionGains=kp,
@@ -178,6 +191,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         return run
 
     peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds),
+             "control, move, 1-it. IK": control(move_cmds, ik=FAST_IK),
              "control, hold, tick mean": control(hold_cmds, "tick_mean")}
     if substeps:
         peers["bare"] = bare(True)
@@ -205,9 +219,10 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     quat = p.getQuaternionFromEuler(top[3:])
     n = 2000
     cpu = time.process_time
+    damping = ik_damping_kwargs(robot.ik_damping)
     ik = min(timed(lambda: [p.calculateInverseKinematics(sc.robot, bs.EE_LINK, list(top[:3]), quat,
                                                          maxNumIterations=robot.ik_iterations, residualThreshold=1e-10,
-                                                         physicsClientId=cid)  # as the robot calls it
+                                                         physicsClientId=cid, **damping)  # as the robot calls it
                             for _ in range(n)], cpu) for _ in range(repeats)) / n
     sense = min(timed(lambda: [robot._sense() for _ in range(n)], cpu) for _ in range(repeats)) / n
     observe = min(timed(lambda: [robot._observe(None) for _ in range(n)], cpu) for _ in range(repeats)) / n
@@ -219,6 +234,50 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref[0] / wall,
                      cpu / n_ticks * 1e6, ref[1] / cpu, share[name], wall / floor_wall))
     return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
+
+
+def ik_damping_kwargs(damping: float | None) -> dict:
+    """``calculateInverseKinematics`` keywords for the robot's ``ik_damping`` (none: PyBullet's own damping)."""
+    return {} if damping is None else {"jointDamping": (damping,) * 9}
+
+
+def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, float, float, float, float]]:
+    """Per-tick end-effector error (mm) of one IK solve with the robot's settings and with ``FAST_IK``, from
+    the same state, against the target, along a slow and a fast move.
+
+    Both solutions are put through forward kinematics on a second, empty client; the arm follows the
+    solutions of the robot's settings. Returns ``(move, robot median, robot max, fast median, fast max)``.
+    """
+    robot, state = held_robot(physics_hz, solver_iterations)
+    cid, sc = robot._cid, robot._scene
+    shadow = p.connect(p.DIRECT)
+    p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=shadow)
+    arm = p.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=shadow)
+
+    def ee_of(q) -> np.ndarray:
+        for j, v in zip(bs.ARM_JOINTS, q[:7]):
+            p.resetJointState(arm, j, v, physicsClientId=shadow)
+        return np.array(p.getLinkState(arm, bs.EE_LINK, computeForwardKinematics=1, physicsClientId=shadow)[4])
+
+    top = robot.grasp_pose() + np.array([0, 0, 0.05, 0, 0, 0])
+    settings = [(robot.ik_iterations, ik_damping_kwargs(robot.ik_damping)), (FAST_IK[0], ik_damping_kwargs(FAST_IK[1]))]
+    rows = []
+    for name, amp_m, period in (("slow: 3 cm, 2 s", 0.03, 200), ("fast: 15 cm, 1 s", 0.15, 100)):
+        p.restoreState(state, physicsClientId=cid)
+        err = []
+        for k in range(200):
+            pose = top + np.array([0, amp_m * np.sin(2 * np.pi * k / period), 0, 0, 0, 0])
+            target, quat = pose[:3].tolist(), p.getQuaternionFromEuler(pose[3:].tolist())
+            err.append([np.linalg.norm(ee_of(p.calculateInverseKinematics(
+                sc.robot, bs.EE_LINK, target, quat, maxNumIterations=iters, residualThreshold=1e-10,
+                physicsClientId=cid, **damping)) - pose[:3]) * 1e3 for iters, damping in settings])
+            robot.step(RobotCommand(pose=pose, grip_force_n=4.0))
+        e = np.array(err)
+        rows.append((name, float(np.median(e[:, 0])), float(e[:, 0].max()), float(np.median(e[:, 1])),
+                     float(e[:, 1].max())))
+    p.disconnect(shadow)
+    robot.close()
+    return rows
 
 
 def main() -> None:
@@ -245,6 +304,11 @@ def main() -> None:
           f"observe = sensing + noise + the observation)")
     for hz, c in costs:
         print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['observe_us']:>8.1f}")
+    print()
+    print(f"{'move':<18} {'robot IK mm':>14} {'1-it. IK mm':>17}   (end-effector error of one tick's solve, "
+          f"median / max; robot: its ik_iterations and ik_damping; 1-it.: {FAST_IK[0]} at {FAST_IK[1]})")
+    for name, own_med, own_max, def_med, def_max in ik_errors(args.physics_hz[0], args.solver_iterations):
+        print(f"{name:<18} {own_med:>6.3f} / {own_max:<6.3f} {def_med:>7.3f} / {def_max:<7.3f}")
 
 
 if __name__ == "__main__":

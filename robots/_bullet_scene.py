@@ -198,8 +198,10 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
     ``R_ee`` is the end effector's rotation matrix as PyBullet's row-major 9-tuple. PyBullet
     reports a contact force as the last substep's impulse divided by the whole ``stepSimulation``
     time step, so forces are scaled back by ``substeps``. ``links``: the fingers' link states with
-    velocities (``getLinkStates(..., SENSED_LINKS, computeLinkVelocity=1)``), read here if not given. Plain-float arithmetic written out: this
-    runs every control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
+    velocities (``getLinkStates(..., SENSED_LINKS, computeLinkVelocity=1)``), read here if not given.
+    The fingers slide on prismatic joints of the hand, so their link frames turn with it: contact
+    points are expressed in them with ``R_ee``. Plain-float arithmetic written out: this runs every
+    control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
     """
     cid, rob = scene.cid, scene.robot
     eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]  # the hand's y axis: the fingers close along it
@@ -219,7 +221,7 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
             continue
         inv = 1.0 / a[9]
         cx, cy, cz = a[3] * inv, a[4] * inv, a[5] * inv
-        com, origin, orn, v_f, w_f = links[i][0], links[i][4], links[i][5], links[i][6], links[i][7]
+        com, origin, v_f, w_f = links[i][0], links[i][4], links[i][6], links[i][7]
         # velocity of the cup minus that of the fingertip, at the contact point
         rx, ry, rz = cx - cup_pos[0], cy - cup_pos[1], cz - cup_pos[2]
         sx, sy, sz = cx - com[0], cy - com[1], cz - com[2]
@@ -230,10 +232,9 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
         vz = cup_vel[2] + wx * ry - wy * rx - v_f[2] - (ux * sy - uy * sx)
         along = vx * ax + vy * ay + vz * az
         slip[i] = math.sqrt((vx - along * ax) ** 2 + (vy - along * ay) ** 2 + (vz - along * az) ** 2)
-        Rf = p.getMatrixFromQuaternion(orn)
-        dx, dy, dz = cx - origin[0], cy - origin[1], cz - origin[2]
-        point_local[i] = (Rf[0] * dx + Rf[3] * dy + Rf[6] * dz, Rf[1] * dx + Rf[4] * dy + Rf[7] * dz,
-                          Rf[2] * dx + Rf[5] * dy + Rf[8] * dz)
+        dx, dy, dz = cx - origin[0], cy - origin[1], cz - origin[2]  # the fingers slide on the hand: its axes
+        point_local[i] = (R_ee[0] * dx + R_ee[3] * dy + R_ee[6] * dz, R_ee[1] * dx + R_ee[4] * dy + R_ee[7] * dz,
+                          R_ee[2] * dx + R_ee[5] * dy + R_ee[8] * dz)
         norm = math.sqrt(a[6] ** 2 + a[7] ** 2 + a[8] ** 2)
         cos_normal[i] = abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12)
     o0, o1 = links[0][4], links[1][4]

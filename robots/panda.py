@@ -166,6 +166,9 @@ class PandaRobot(Robot):
                                       doc="gap fingertip-cup per side at the 'around' start")
     arm_position_gain: float = param(0.02, gt=0.0, le=1.0, doc="Bullet position-servo gain of the arm joints")
     ik_iterations: int = param(5, ge=1, le=200, doc="inverse-kinematics iterations per tick")
+    ik_damping: float | None = param(None, gt=0.0, le=1.0, doc="per-joint damping of the damped-least-squares "
+                                     "inverse kinematics; null: PyBullet's own. One iteration at 0.06 leaves the "
+                                     "error of five at PyBullet's own, at 40 % of the cost (bench/sim.py)")
     max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
     arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
                                   doc="admittance along force-controlled translations")
@@ -429,9 +432,14 @@ class PandaRobot(Robot):
             self._last_pose = None  # the force directions change every tick
         else:
             p_cmd = pose[:3]
-        q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
-                                            maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
-                                            physicsClientId=self._cid)
+        if self.ik_damping is None:
+            q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
+                                                maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
+                                                physicsClientId=self._cid)
+        else:  # one damping per movable joint (7 arm, 2 fingers)
+            q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
+                                                jointDamping=(self.ik_damping,) * 9, maxNumIterations=self.ik_iterations,
+                                                residualThreshold=1e-10, physicsClientId=self._cid)
         self._set_arm_targets(*self._joint_step(q_ik))
 
     def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:

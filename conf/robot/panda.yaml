@@ -22,6 +22,8 @@ finger_clearance_m: 0.008     # m, gap between each open fingertip and the cup a
 # --- arm: hybrid motion/force control
 arm_position_gain: 0.02       # Bullet position-servo gain per physics step (motion comes from velocity feed-forward)
 ik_iterations: 5              # inverse-kinematics iterations per tick (warm-started at the current state)
+ik_damping: null             # per-joint damping of the damped-least-squares IK; null: PyBullet's own
+                             # (ik_iterations=1 ik_damping=0.06: the same error per tick at 40 % of the cost)
 max_joint_speed_rad_s: 2.0    # rad/s, arm joint speed limit
 arm_force_gain: 0.001         # m/(N*s), admittance along force-controlled translations
 arm_torque_gain: 0.01         # rad/(N*m*s), admittance along force-controlled rotations

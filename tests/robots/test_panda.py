@@ -304,6 +304,30 @@ def test_a_cup_off_centre_is_not_shoved_into_the_far_finger(offset_m):
         assert abs(obs.object_pose[1] - (pos[1] + offset_m)) < 0.006
 
 
+def test_one_lightly_damped_ik_iteration_tracks_a_move_as_five_default_ones():
+    """``ik_iterations=1 ik_damping=0.06`` (bench/sim.py's cheaper solve) follows a slow move of the held cup
+    as closely as the default five iterations at PyBullet's own damping; one iteration at PyBullet's damping
+    lags about twice as far, so the damping must reach the solver."""
+    from robots._bullet_control import min_jerk
+
+    def tracking_error_mm(**ik):
+        with make(start="around", **ik) as robot:
+            robot.reset(cup_task(), seed=0)
+            grasp = robot.grasp_pose()
+            for _ in range(40):
+                obs = robot.step(RobotCommand(pose=grasp, grip_force_n=3.0))
+            err = []
+            for pos in min_jerk(grasp[:3], grasp[:3] + [0.0, 0.06, 0.04], 80):
+                obs = robot.step(RobotCommand(pose=np.r_[pos, grasp[3:]], grip_force_n=3.0))
+                err.append(np.linalg.norm(obs.ee_pose[:3] - pos) * 1e3)
+            return float(np.mean(err))
+
+    default, light, undamped = (tracking_error_mm(), tracking_error_mm(ik_iterations=1, ik_damping=0.06),
+                                tracking_error_mm(ik_iterations=1))
+    assert light <= 1.1 * default
+    assert undamped > 1.3 * default
+
+
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
     from robots import _bullet_scene as bs
