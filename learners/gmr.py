@@ -84,6 +84,14 @@ class _Conditioner:
         return int(self.log_norm.size)
 
 
+def solve_lower(L: np.ndarray, B: np.ndarray, trans: str = "N") -> np.ndarray:
+    """``L[k]⁻¹ B[k]`` (``trans="T"``: ``L[k]⁻ᵀ B[k]``) for a stack (K, d, d) of lower-triangular factors, ``B``
+    broadcast to (K, d, m): one LAPACK call per component, since ``scipy.linalg.solve_triangular`` takes
+    stacks only from scipy 1.16, which needs Python 3.11 (the results are the same to the bit)."""
+    B = np.broadcast_to(B, (L.shape[0], *B.shape[-2:]))
+    return np.stack([sla.solve_triangular(Lk, Bk, lower=True, trans=trans) for Lk, Bk in zip(L, B)])
+
+
 def _conditioner(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray,
                  in_idx: tuple[int, ...]) -> _Conditioner:
     """Precompute GMR of a mixture for input columns ``in_idx`` (batched over components)."""
@@ -99,9 +107,9 @@ def _conditioner(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray
     except np.linalg.LinAlgError:
         raise DataError("the input block of a mixture component is not positive definite; "
                         "refit with a larger reg_covar") from None
-    W = sla.solve_triangular(L, np.broadcast_to(np.eye(d_in), (K, d_in, d_in)), lower=True)
-    V = sla.solve_triangular(L, s_io, lower=True)  # L^-1 S_io
-    A = np.swapaxes(sla.solve_triangular(L, V, lower=True, trans="T"), 1, 2)  # S_oi S_ii^-1
+    W = solve_lower(L, np.eye(d_in))
+    V = solve_lower(L, s_io)  # L^-1 S_io
+    A = np.swapaxes(solve_lower(L, V, trans="T"), 1, 2)  # S_oi S_ii^-1
     cov = s_oo - np.swapaxes(V, 1, 2) @ V  # Schur complement, symmetric by construction
     cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
     x_mean = weights @ means[:, i]
@@ -905,7 +913,7 @@ def _time_init(Z: np.ndarray, k: int, reg: float) -> tuple[np.ndarray, np.ndarra
         covs[few] = np.cov(Z, rowvar=False, bias=True).reshape(Z.shape[1], Z.shape[1])
     covs += reg * np.eye(Z.shape[1])
     L = np.linalg.cholesky(covs)
-    Linv = sla.solve_triangular(L, np.broadcast_to(np.eye(Z.shape[1]), covs.shape), lower=True)
+    Linv = solve_lower(L, np.eye(Z.shape[1]))
     precisions = np.swapaxes(Linv, 1, 2) @ Linv
     weights = counts / counts.sum()
     weights = np.maximum(weights, 1e-12)

@@ -26,3 +26,34 @@ def test_plugin_families_do_not_import_each_other():
         for py in (REPO / fam).rglob("*.py"):
             for m in pattern.finditer(py.read_text()):
                 assert m.group(2) == fam and fam != "forcelfd", f"{py.relative_to(REPO)} imports {m.group(2)}"
+
+
+def test_every_library_the_code_imports_is_a_declared_dependency():
+    """Each third-party module the shipped packages import (at the top or inside a function) comes from a
+    distribution that pyproject.toml names, as a dependency or an extra: a library that only arrives through
+    another one (scipy through scikit-learn) can arrive in a version the code cannot use (Python 3.10 gets a
+    scipy whose ``solve_triangular`` takes no stacks)."""
+    import ast
+    import re
+    import sys
+    from importlib.metadata import packages_distributions
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    wanted = [*project["dependencies"], *(r for extra in project["optional-dependencies"].values() for r in extra)]
+    declared = {re.split(r"[<>=!~;\[ ]", r, maxsplit=1)[0].lower().replace("_", "-") for r in wanted}
+    dists = packages_distributions()
+    own = ("forcelfd", "sensors", "learners", "robots", "hydra_plugins")
+    undeclared = {}
+    for top in own:
+        for py in (REPO / top).rglob("*.py"):
+            for node in ast.walk(ast.parse(py.read_text())):
+                if isinstance(node, ast.Import):
+                    roots = {a.name.split(".")[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    roots = {node.module.split(".")[0]}
+                else:
+                    continue
+                for root in roots - set(own) - set(sys.stdlib_module_names):
+                    if not {d.lower().replace("_", "-") for d in dists.get(root, [root])} & declared:
+                        undeclared.setdefault(root, str(py.relative_to(REPO)))
+    assert not undeclared, f"imported but not declared in pyproject.toml (module: first importer): {undeclared}"

@@ -311,3 +311,19 @@ def test_importing_learners_does_not_import_torch():
     code = "import sys, learners; assert 'torch' not in sys.modules, 'torch imported'; print('ok')"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "ok" in out.stdout, out.stderr
+
+
+def test_solve_lower_solves_each_triangular_factor_of_a_stack():
+    """The per-component triangular solve behind conditioning and the time-based start (scipy < 1.16, the
+    newest on Python 3.10, has no stacked ``solve_triangular``): ``L⁻¹B`` and ``L⁻ᵀB`` per component,
+    with a shared right-hand side broadcast over the stack."""
+    from learners.gmr import solve_lower
+
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((3, 5, 5))
+    L = np.linalg.cholesky(A @ np.swapaxes(A, 1, 2) + 5 * np.eye(5))
+    B = rng.standard_normal((3, 5, 2))
+    np.testing.assert_allclose(solve_lower(L, B), np.linalg.solve(L, B), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve_lower(L, B, trans="T"), np.linalg.solve(np.swapaxes(L, 1, 2), B),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve_lower(L, np.eye(5)), np.linalg.inv(L), rtol=1e-12, atol=1e-12)
