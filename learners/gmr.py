@@ -728,7 +728,7 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         except np.linalg.LinAlgError:
             raise DataError("a conditional covariance of the mixture is not positive definite; refit with a "
                             "larger reg_covar") from None
-        z = sla.solve_triangular(L, Y.T[None] - mean, lower=True)  # (K, d_out, n)
+        z = solve_lower(L, Y.T[None] - mean)  # (K, d_out, n)
         log_det = np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
         ll_y = -0.5 * np.einsum("kon,kon->kn", z, z) - (log_det + 0.5 * d_out * math.log(2 * math.pi))[:, None]
         return logsumexp(ll_x + ll_y, axis=0) - logsumexp(ll_x, axis=0)

@@ -36,14 +36,14 @@ def test_every_library_the_code_imports_is_a_declared_dependency():
     import ast
     import re
     import sys
-    from importlib.metadata import packages_distributions
+    from importlib.metadata import distributions, packages_distributions
 
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
     wanted = [*project["dependencies"], *(r for extra in project["optional-dependencies"].values() for r in extra)]
     declared = {re.split(r"[<>=!~;\[ ]", r, maxsplit=1)[0].lower().replace("_", "-") for r in wanted}
     dists = packages_distributions()
     own = ("forcelfd", "sensors", "learners", "robots", "hydra_plugins")
-    undeclared = {}
+    imported = {}
     for top in own:
         for py in (REPO / top).rglob("*.py"):
             for node in ast.walk(ast.parse(py.read_text())):
@@ -54,6 +54,11 @@ def test_every_library_the_code_imports_is_a_declared_dependency():
                 else:
                     continue
                 for root in roots - set(own) - set(sys.stdlib_module_names):
-                    if not {d.lower().replace("_", "-") for d in dists.get(root, [root])} & declared:
-                        undeclared.setdefault(root, str(py.relative_to(REPO)))
+                    imported.setdefault(root, str(py.relative_to(REPO)))
+    unknown = set(imported) - set(dists)  # Python 3.10 maps only distributions that ship top_level.txt
+    for dist in distributions() if unknown else ():
+        for root in unknown & {f.parts[0].split(".")[0] for f in dist.files or ()}:
+            dists.setdefault(root, []).append(dist.metadata["Name"])
+    undeclared = {root: py for root, py in imported.items()
+                  if not {d.lower().replace("_", "-") for d in dists.get(root, [root])} & declared}
     assert not undeclared, f"imported but not declared in pyproject.toml (module: first importer): {undeclared}"
