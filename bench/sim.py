@@ -98,8 +98,14 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     move_cmds = [RobotCommand(pose=top + np.array([0, w, 0, 0, 0, 0]), grip_force_n=4.0) for w in wave]
     substeps = int(round(physics_hz / robot.arm_hz)) if abs(physics_hz / robot.arm_hz % 1) < 1e-9 else None
 
+    q_held = list(robot._q_cmd)  # the arm servos' targets of the held state
+
     def restore() -> None:
+        """The saved state, and the arm servos as the held state left them: the engine's state file has no
+        motor settings, and a servo target or velocity left by the peer before would move the arm (and
+        change the contacts the physics resolves) in the next."""
         p.restoreState(state, physicsClientId=cid)
+        robot._set_arm_targets(q_held, None)
 
     advance = robot._advance
     physics_s = [0.0]
