@@ -24,6 +24,11 @@ from forcelfd.types import ContactState, as_array
 __all__ = ["RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
 
 
+_NO_FORCE_AXES = np.zeros(6)
+_NO_FORCE_AXES.flags.writeable = False
+"""The default ``force_selection`` and ``wrench_n`` of a command (pure motion control), shared and read-only."""
+
+
 @dataclasses.dataclass(frozen=True)
 class RobotCommand:
     """One control command.
@@ -46,26 +51,28 @@ class RobotCommand:
     pose: np.ndarray
     grip_force_n: float = 0.0
     open_width_m: float | None = None
-    force_selection: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
-    wrench_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    force_selection: np.ndarray = dataclasses.field(default_factory=lambda: _NO_FORCE_AXES)
+    wrench_n: np.ndarray = dataclasses.field(default_factory=lambda: _NO_FORCE_AXES)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "pose", as_array("RobotCommand.pose (non-finite commands are rejected)", self.pose, (6,)))
         g = float(self.grip_force_n)
-        if not np.isfinite(g) or g < 0:
+        if not math.isfinite(g) or g < 0:
             raise DataError(f"RobotCommand.grip_force_n: expected a finite force >= 0 N, got {self.grip_force_n!r}")
         set_(self, "grip_force_n", g)
         if self.open_width_m is not None:
             w = float(self.open_width_m)
-            if not np.isfinite(w) or w < 0:
+            if not math.isfinite(w) or w < 0:
                 raise DataError(f"RobotCommand.open_width_m: expected a finite width >= 0 m, got {w!r}")
             set_(self, "open_width_m", w)
-        sel = as_array("RobotCommand.force_selection", self.force_selection, (6,))
-        if not np.all((sel == 0) | (sel == 1)):
-            raise DataError(f"RobotCommand.force_selection: expected 0/1 entries, got {sel.tolist()}")
-        set_(self, "force_selection", sel)
-        set_(self, "wrench_n", as_array("RobotCommand.wrench_n", self.wrench_n, (6,)))
+        if self.force_selection is not _NO_FORCE_AXES:  # the default needs no check
+            sel = as_array("RobotCommand.force_selection", self.force_selection, (6,))
+            if not ((sel == 0) | (sel == 1)).all():
+                raise DataError(f"RobotCommand.force_selection: expected 0/1 entries, got {sel.tolist()}")
+            set_(self, "force_selection", sel)
+        if self.wrench_n is not _NO_FORCE_AXES:
+            set_(self, "wrench_n", as_array("RobotCommand.wrench_n", self.wrench_n, (6,)))
 
 
 @dataclasses.dataclass(frozen=True)

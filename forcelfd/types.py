@@ -30,10 +30,11 @@ def as_array(name: str, value: Any, shape: tuple[int | None, ...], *, finite: bo
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise DataError(f"{name}: expected numbers, got {type(value).__name__} ({exc})") from None
-    want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
-    if arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape)):
+    if arr.shape != shape and (arr.ndim != len(shape) or any(s is not None and a != s
+                                                             for a, s in zip(arr.shape, shape))):
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
         raise DataError(f"{name}: expected shape {want}, got {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    if finite and not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise DataError(f"{name}: non-finite value {float(arr[tuple(bad)])!r} at index {tuple(int(i) for i in bad)}")
     return arr

@@ -171,6 +171,8 @@ class SoftFingertip:
         self._slip_lp = np.zeros((self.n_fingertips, RECEPTORS_PER_FINGERTIP))
         self._slip_x_m = np.zeros(self.n_fingertips)
         self._origin_m: np.ndarray | None = None    # first contact point per fingertip (F, 3)
+        self._origin_or_0_m: np.ndarray | None = None  # the same, 0 where none yet
+        self._filter_dt_s: float | None = None
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -187,13 +189,16 @@ class SoftFingertip:
                             f"{self._t_prev} (call reset() for a new episode)")
         if dt is not None:
             self._slip_x_m += load["slip"] * dt
-        strain = self._static_strain(load)
-        stick_slip = self._stick_slip(load)
+        kernel = self._kernel(load["point"])
+        strain = self._static_strain(load, kernel)
+        stick_slip = self._stick_slip(load, kernel)
         if dt is None:
             self._strain_lp, rate = strain, np.zeros_like(strain)
             self._slip_lp = np.zeros_like(stick_slip)
         else:
-            a = 1.0 - np.exp(-dt / self._layout["tau_s"])
+            if dt != self._filter_dt_s:  # the low-pass coefficients of this period (the same every tick)
+                self._filter_dt_s, self._filter_a = dt, 1.0 - np.exp(-dt / self._layout["tau_s"])
+            a = self._filter_a
             previous = self._strain_lp
             self._strain_lp = previous + a * (strain - previous)
             self._slip_lp = self._slip_lp + a * (stick_slip - self._slip_lp)
@@ -237,24 +242,25 @@ class SoftFingertip:
         for c in used:
             if not isinstance(c, ContactState):
                 raise DataError(f"soft_fingertip.read: expected ContactState, got {type(c).__name__}")
-        on = np.array([c.in_contact for c in used], dtype=np.float64)
+        on, fn, ft, slip = np.array([(c.in_contact, c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s)
+                                     for c in used], dtype=np.float64).T
         point = np.array([c.contact_point_m for c in used])
         if self._origin_m is None:
             self._origin_m = np.full((self.n_fingertips, 3), np.nan)
+            self._origin_or_0_m = np.zeros((self.n_fingertips, 3))
         first = on.astype(bool) & np.isnan(self._origin_m[:, 0])
-        self._origin_m[first] = point[first]
-        return {"fn": on * np.array([c.normal_force_n for c in used]),
-                "ft": on * np.array([c.tangential_force_n for c in used]),
-                "slip": on * np.array([c.slip_velocity_m_s for c in used]),
-                "point": np.where(on[:, None] > 0, point - np.nan_to_num(self._origin_m), 0.0)}
+        if first.any():
+            self._origin_m[first] = point[first]
+            self._origin_or_0_m = np.nan_to_num(self._origin_m)
+        return {"fn": on * fn, "ft": on * ft, "slip": on * slip,
+                "point": np.where(on[:, None] > 0, point - self._origin_or_0_m, 0.0)}
 
-    def _static_strain(self, load: dict[str, np.ndarray]) -> np.ndarray:
-        """Strain at every receptor, in force units (N), shape (F, 24)."""
+    def _static_strain(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
+        """Strain at every receptor, in force units (N), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24)."""
         lay = self._layout
-        kernel = self._kernel(load["point"])                                          # (F, 24)
         fn, ft = load["fn"][:, None], load["ft"][:, None]
-        bend = (1.0 - lay["u"]) * (np.cos(lay["phi"]) * np.cos(2 * lay["theta"]) * fn + lay["axial"] * ft)
-        local = lay["u"] * kernel * (np.cos(lay["theta"]) * fn + np.sin(lay["theta"]) * ft)
+        bend = lay["1-u"] * (lay["cos_phi_cos_2theta"] * fn + lay["axial"] * ft)
+        local = lay["u"] * kernel * (lay["cos_theta"] * fn + lay["sin_theta"] * ft)
         texture = self.texture_gain * lay["u"] ** 2 * kernel * fn * self._roughness()
         return (bend + local + texture) / lay["modulus"]
 
@@ -265,9 +271,9 @@ class SoftFingertip:
         deep receptors see a broad, smooth field; shallow ones only what is right above them.
         """
         lay = self._layout
-        dy = self.radius_m * lay["phi"] - point_m[:, 1:2]
+        dy = lay["y_m"] - point_m[:, 1:2]
         dz = lay["z_m"] - point_m[:, 2:3]
-        h2 = lay["h_m"] ** 2 + self.contact_radius_m**2
+        h2 = lay["h2_m2"]
         return (h2 / (h2 + dy**2 + dz**2)) ** 2.5
 
     def _roughness(self) -> np.ndarray:
@@ -277,13 +283,14 @@ class SoftFingertip:
         waves = np.sin(2 * np.pi * x / lay["tex_wavelength_m"] + lay["tex_phase"])
         return waves.sum(axis=-1) * np.sqrt(2.0 / _N_TEXTURE_WAVES)
 
-    def _stick_slip(self, load: dict[str, np.ndarray]) -> np.ndarray:
-        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24), zero for strain gauges."""
+    def _stick_slip(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
+        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24), zero for strain gauges; ``kernel``:
+        :meth:`_kernel` (F, 24)."""
         lay = self._layout
         strength = load["ft"] * load["slip"] / (load["slip"] + self.slip_ref_m_s)      # (F,)
         self._phase = -self._phase  # the vibration is faster than the control rate: it aliases
         burst = self._phase * (1.0 + 0.3 * self._rng.standard_normal(strength.shape))
-        coupling = 0.3 + lay["u"] * self._kernel(load["point"])
+        coupling = 0.3 + lay["u"] * kernel
         out = self.stick_slip_gain_v_per_n * (strength * burst)[:, None] * coupling / lay["modulus"]
         return np.where(lay["is_strain"], 0.0, out)
 
@@ -308,7 +315,7 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
     u = (r - cfg.rod_radius_m) / (cfg.radius_m - cfg.rod_radius_m)
     tau = cfg.tau_surface_s + (cfg.tau_deep_s - cfg.tau_surface_s) * (1.0 - u)
     gain = np.exp(cfg.gain_spread * rng.standard_normal(shape))
-    return {
+    layout = {
         "is_strain": is_strain,
         "r_m": r,
         "u": u,
@@ -324,3 +331,9 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
         "tex_wavelength_m": rng.uniform(0.0003, 0.003, (*shape, _N_TEXTURE_WAVES)),
         "tex_phase": rng.uniform(0, 2 * np.pi, (*shape, _N_TEXTURE_WAVES)),
     }
+    # the model's constant factors, computed once (the same floats as computed each tick)
+    lay = layout
+    lay.update({"1-u": 1.0 - u, "cos_phi_cos_2theta": np.cos(lay["phi"]) * np.cos(2 * lay["theta"]),
+                "cos_theta": np.cos(lay["theta"]), "sin_theta": np.sin(lay["theta"]),
+                "y_m": cfg.radius_m * lay["phi"], "h2_m2": lay["h_m"] ** 2 + cfg.contact_radius_m**2})
+    return lay
