@@ -172,7 +172,8 @@ class SoftFingertip:
         self._slip_x_m = np.zeros(self.n_fingertips)
         self._origin_m: np.ndarray | None = None    # first contact point per fingertip (F, 3)
         self._origin_or_0_m: np.ndarray | None = None  # the same, 0 where none yet
-        self._filter_dt_s: float | None = None
+        self._filter_dt_s: float | None = None      # the period (s) the low-pass coefficients _filter_a are for
+        self._filter_a: np.ndarray | None = None
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -332,8 +333,8 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
         "tex_phase": rng.uniform(0, 2 * np.pi, (*shape, _N_TEXTURE_WAVES)),
     }
     # the model's constant factors, computed once (the same floats as computed each tick)
-    lay = layout
-    lay.update({"1-u": 1.0 - u, "cos_phi_cos_2theta": np.cos(lay["phi"]) * np.cos(2 * lay["theta"]),
-                "cos_theta": np.cos(lay["theta"]), "sin_theta": np.sin(lay["theta"]),
-                "y_m": cfg.radius_m * lay["phi"], "h2_m2": lay["h_m"] ** 2 + cfg.contact_radius_m**2})
-    return lay
+    phi, theta = layout["phi"], layout["theta"]
+    layout.update({"1-u": 1.0 - u, "cos_phi_cos_2theta": np.cos(phi) * np.cos(2 * theta), "cos_theta": np.cos(theta),
+                   "sin_theta": np.sin(theta), "y_m": cfg.radius_m * phi,
+                   "h2_m2": layout["h_m"] ** 2 + cfg.contact_radius_m**2})
+    return layout
