@@ -219,23 +219,28 @@ def summarise(rows: list[dict], order: list[str], kind: str) -> list[dict]:
     return out
 
 
-def print_cup_water(summary: list[dict]) -> None:
-    print(f"{'cup_water':<22} {'runs':>4} | {'success':>7} {'trials':>6} {'unconv':>6} {'ratio':>6} {'after':>6} "
-          f"{'slip mm':>7} {'max mm':>7} {'drops':>5} {'errors':>6}")
-    for s in summary:
-        print(f"{s['row']:<22} {s['runs']:4d} | {_f(s['success_rate'], '7.0%')} {_f(s['trials'], '6.2f')} "
-              f"{s['unconverged']:6d} {_f(s['ratio'], '6.3f')} {_f(s['after'], '6.3f')} {_f(s['slip_mm'], '7.2f')} "
-              f"{_f(s['slip_max_mm'], '7.2f')} {s['drops']:5d} {s['errors']:6d}")
-    print("  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)")
+TABLE_COLUMNS = {
+    "cup_water": [("success", "success_rate", "7.0%"), ("trials", "trials", "6.2f"), ("unconv", "unconverged", "6d"),
+                  ("ratio", "ratio", "6.3f"), ("after", "after", "6.3f"), ("slip mm", "slip_mm", "7.2f"),
+                  ("max mm", "slip_max_mm", "7.2f"), ("drops", "drops", "5d"), ("errors", "errors", "6d")],
+    "pickplace": [("success", "success_rate", "7.0%"), ("gls N", "gls_rms_n", "6.3f"),
+                  ("track N", "tracking_rms_n", "7.4f"), ("max N", "tracking_max_n", "6.4f"),
+                  ("lifted", "lifted", "6.0%"), ("placed", "placed", "6.0%"), ("err mm", "place_error_mm", "6.2f"),
+                  ("errors", "errors", "6d")],
+}
+"""Per experiment, the table's columns: (header, summary key, format spec; the width leads the spec)."""
+TABLE_NOTES = {"cup_water": "  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)"}
 
 
-def print_pickplace(summary: list[dict]) -> None:
-    print(f"{'pickplace':<22} {'runs':>4} | {'success':>7} {'gls N':>6} {'track N':>7} {'max N':>6} "
-          f"{'lifted':>6} {'placed':>6} {'err mm':>6} {'errors':>6}")
+def print_summary(kind: str, summary: list[dict]) -> None:
+    """The ``kind`` (cup_water or pickplace) table of :func:`summarise`'s rows, one line per row."""
+    columns = TABLE_COLUMNS[kind]
+    width = [int(spec.split(".")[0].rstrip("d%f")) for _, _, spec in columns]
+    print(f"{kind:<22} {'runs':>4} | " + " ".join(f"{head:>{w}}" for (head, _, _), w in zip(columns, width)))
     for s in summary:
-        print(f"{s['row']:<22} {s['runs']:4d} | {_f(s['success_rate'], '7.0%')} {_f(s['gls_rms_n'], '6.3f')} "
-              f"{_f(s['tracking_rms_n'], '7.4f')} {_f(s['tracking_max_n'], '6.4f')} {_f(s['lifted'], '6.0%')} "
-              f"{_f(s['placed'], '6.0%')} {_f(s['place_error_mm'], '6.2f')} {s['errors']:6d}")
+        print(f"{s['row']:<22} {s['runs']:4d} | " + " ".join(_f(s[key], spec) for _, key, spec in columns))
+    if kind in TABLE_NOTES:
+        print(TABLE_NOTES[kind])
 
 
 # ----------------------------------------------------------------------------------------------- main
@@ -279,11 +284,11 @@ def main(argv: list[str] | None = None) -> dict:
     if cw:
         result["cup_water"] = summarise(cw, [r[0] for r in cw_rows], "cup_water")
         print(f"\ncup_water: {len(points)} conditions x {len(seeds)} seeds per row")
-        print_cup_water(result["cup_water"])
+        print_summary("cup_water", result["cup_water"])
     if pp:
         result["pickplace"] = summarise(pp, [r[0] for r in pp_rows], "pickplace")
         print(f"\npickplace: {len(pp_seeds)} seeds per row")
-        print_pickplace(result["pickplace"])
+        print_summary("pickplace", result["pickplace"])
     cpu = sum(m.get("run_s", 0.0) for m in runs)
     print(f"\n{len(runs)} runs in {wall:.0f} s wall ({cpu:.0f} s in the runs, {args.workers} workers)")
     if args.out:

@@ -61,7 +61,7 @@ def test_summaries_count_successes_and_drops(bench):
     (s,) = bench.summarise(runs, ["paper"], "cup_water")
     assert s["runs"] == 3 and s["errors"] == 1 and s["success_rate"] == pytest.approx(1 / 3)
     assert s["drops"] == 1 and s["unconverged"] == 1 and s["ratio"] == 1.1 and s["slip_mm"] == 1.0
-    bench.print_cup_water([s])
+    bench.print_summary("cup_water", [s])
 
 
 @pytest.mark.slow
