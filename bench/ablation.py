@@ -229,7 +229,8 @@ TABLE_COLUMNS = {
                   ("errors", "errors", "6d")],
 }
 """Per experiment, the table's columns: (header, summary key, format spec; the width leads the spec)."""
-TABLE_NOTES = {"cup_water": "  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)"}
+TABLE_NOTES = {
+    "cup_water": "  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)"}
 
 
 def print_summary(kind: str, summary: list[dict]) -> None:

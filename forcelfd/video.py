@@ -23,6 +23,7 @@ tick loops call no hook, nothing is rendered or collected.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -35,7 +36,8 @@ import numpy as np
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.robot import Renderable
 
-__all__ = ["VideoRecorder", "require_renderable", "run_recorder", "count_frames", "FOURCC", "KEY_ORDER", "FPS", "SIZE"]
+__all__ = ["VideoRecorder", "require_renderable", "run_recorder", "optional_recorder", "count_frames", "FOURCC",
+           "KEY_ORDER", "FPS", "SIZE"]
 
 FOURCC = "mp4v"
 """The MP4 codec tag: MPEG-4 part 2, built into OpenCV's FFmpeg (H.264 needs a system encoder)."""
@@ -73,6 +75,13 @@ def run_recorder(ctx: Any, name: str, robot: Renderable, title: str = "") -> Vid
     :func:`require_renderable`)."""
     return VideoRecorder(ctx.path("figures", f"{name}.mp4"), robot.render, float(robot.control_dt_s), fps=FPS,
                          size=SIZE, title=title, keyframes_path=ctx.path("figures", f"{name}_keyframes.png"))
+
+
+def optional_recorder(ctx: Any, enabled: bool, name: str, robot: Renderable,
+                      title: str = "") -> contextlib.AbstractContextManager[VideoRecorder | None]:
+    """``with optional_recorder(ctx, experiment.video, ...) as film``: :func:`run_recorder`'s recorder (closed, the
+    MP4 moved into place, when the block ends; dropped on an error), or None when ``enabled`` is false."""
+    return run_recorder(ctx, name, robot, title) if enabled else contextlib.nullcontext()
 
 
 class VideoRecorder:
@@ -269,6 +278,10 @@ class VideoRecorder:
         plt.close(fig)
         os.replace(tmp, path)
         return path
+
+    def metrics(self) -> dict[str, float]:
+        """What a run reports of its video: ``video_frames`` and ``video_wall_s`` (the rendering's wall time, s)."""
+        return {"video_frames": self.n_frames, "video_wall_s": self.render_wall_s}
 
     def __enter__(self) -> VideoRecorder:
         return self

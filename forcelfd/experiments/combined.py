@@ -55,7 +55,7 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import ForceSource, ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import TaskConfig
 from forcelfd.types import DemonstrationSet, Trajectory
-from forcelfd.video import require_renderable, run_recorder
+from forcelfd.video import optional_recorder, require_renderable
 
 __all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
 
@@ -142,15 +142,13 @@ class CombinedExperiment:
             episodes = {}
             for name in ("combined", *self.baselines):
                 policy = self.make_policy(name, pl, nodes)
-                if self.video and name == "combined":
-                    film = run_recorder(ctx, "combined", pl.robot, "combined")
-                    with film:  # closed (the MP4 moved into place) after the episode, dropped on an error
-                        episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed, camera=pl.camera,
-                                                     on_tick=film_episode(film, task))
-                    metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
-                else:
+                with optional_recorder(ctx, self.video and name == "combined", "combined", pl.robot,
+                                       "combined") as film:
                     episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed,
-                                                 camera=pl.camera if name == "combined" else None)
+                                                 camera=pl.camera if name == "combined" else None,
+                                                 on_tick=None if film is None else film_episode(film, task))
+                if film is not None:
+                    metrics.update(film.metrics())
                 m = self.judge(episodes[name], task, rtraj, cup0, pl, policy, trials)
                 if name == "combined":
                     metrics.update(m)

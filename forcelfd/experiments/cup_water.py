@@ -81,7 +81,7 @@ from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.runner import RunContext
 from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
-from forcelfd.video import VideoRecorder, require_renderable, run_recorder
+from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
 __all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "check_robot",
            "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
@@ -165,20 +165,15 @@ class CupWaterExperiment:
         check_plugins(tactile, camera, learner)
         if self.video:
             require_renderable(robot, needed_by="cup_water")
-        film = None
         with robot:
             trials, nodes = self.learn(robot, tactile, camera, learner, learn_task, ctx.stream_seed("learning"),
                                        ctx.progress)
-            if self.video:
-                film = run_recorder(ctx, "cup_water", robot, "cup_water: hold")
-                with film:  # closed (the MP4 moved into place) after the hold, dropped on an error
-                    hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"),
-                                     on_tick=film_trial(film, task))
-            else:
-                hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"))
+            with optional_recorder(ctx, self.video, "cup_water", robot, "cup_water: hold") as film:
+                hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"),
+                                 on_tick=None if film is None else film_trial(film, task))
         metrics = self.hold_metrics(task, learner, trials, hold)
         if film is not None:
-            metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
+            metrics.update(film.metrics())
         self._save(ctx, tactile, learner, trials, hold, metrics)
         if self.figures:
             self._figures(ctx, tactile, learner, nodes, trials, hold, task)

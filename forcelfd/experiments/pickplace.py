@@ -63,7 +63,7 @@ from forcelfd.runner import RunContext, json_safe
 from forcelfd.sources import CalibrationView, ForceMeasurement, ForceSource, SavableSource
 from forcelfd.task import TaskConfig
 from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
-from forcelfd.video import VideoRecorder, require_renderable, run_recorder
+from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
 log = logging.getLogger("forcelfd")
 
@@ -190,12 +190,11 @@ class PickPlaceExperiment:
                     traj = self.learn(ctx, pl.learner, demos, task)
                     metrics.update(learning_metrics(traj, demos))
                 else:
-                    film = run_recorder(ctx, "pickplace", pl.robot, "pickplace") \
-                        if self.video else None
-                    run_log, judged = self.execute(ctx, task, pl.robot, traj, film=film)
+                    with optional_recorder(ctx, self.video, "pickplace", pl.robot, "pickplace") as film:
+                        run_log, judged = self.execute(ctx, task, pl.robot, traj, film=film)
                     metrics.update(judged)
                     if film is not None:
-                        metrics.update(video_frames=film.n_frames, video_wall_s=film.render_wall_s)
+                        metrics.update(film.metrics())
                 metrics[f"{stage}_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics.get("lifted") and metrics.get("placed") and not metrics.get("crushed")
                                   and not metrics.get("force_limit_hits") and not metrics.get("lift_gate_timed_out"))
@@ -358,7 +357,7 @@ class PickPlaceExperiment:
     def execute(self, ctx: RunContext, task: TaskConfig, robot: Robot, traj: Trajectory,
                 film: VideoRecorder | None = None) -> tuple[ExecutionLog, dict]:
         """Map ``traj`` into the robot's frame and run it with the demonstrated grip; the log and its judging
-        (``film``: record the episode into it and close it, see :func:`forcelfd.video.run_recorder`).
+        (``film``: record the episode into it; the caller closes it, see :func:`forcelfd.video.optional_recorder`).
 
         One execution path with ``combined`` and ``compare`` (:func:`forcelfd.experiments.episode.run_episode`):
         an approach with the fingers open, then the trajectory on its own clock (no hold extension) with the
@@ -373,12 +372,8 @@ class PickPlaceExperiment:
         plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
                            hold_s=None, force_cap_n=math.inf, lift_force_tolerance=self.lift_gate_tolerance(),
                            force_gate_s=self.force_gate_s)
-        if film is None:
-            rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress)
-        else:
-            with film:  # closed (the MP4 moved into place) after the episode, dropped on an error
-                rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
-                                  on_tick=film_episode(film, task))
+        rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
+                          on_tick=None if film is None else film_episode(film, task))
         log_ = rec.execution_log()
         target = self.place_target(task)[0]
         return log_, {**self.judge(log_, cup0, target, robot.grip_force_limit_n, task), **lift_gate_metrics(rec)}
