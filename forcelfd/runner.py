@@ -19,7 +19,7 @@ import traceback
 import zlib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from forcelfd.io import save as save_data
 from forcelfd.io import write_json
 from forcelfd.params import to_plain
 from forcelfd.task import TaskConfig, task_from_config
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
 
 __all__ = ["RunContext", "run_experiment", "check_seed", "seed_everything", "format_table", "json_safe", "RunFailed"]
 
@@ -99,8 +102,9 @@ class RunContext:
         """Save a core data object as ``<run>/data/<name>.npz``."""
         return save_data(self.path("data", f"{name}.npz"), obj)
 
-    def progress(self, iterable: Iterable[T], desc: str, total: int | None = None) -> Iterable[T]:
-        """A tqdm progress bar on stderr (off when not enabled)."""
+    def progress(self, iterable: Iterable[T], desc: str, total: int | None = None) -> tqdm[T]:
+        """A tqdm progress bar on stderr over ``iterable`` (off when not enabled; ``set_postfix_str`` works
+        either way)."""
         from tqdm.auto import tqdm
 
         return tqdm(iterable, desc=desc, total=total, disable=not self.progress_enabled,

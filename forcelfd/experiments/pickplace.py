@@ -179,7 +179,7 @@ class PickPlaceExperiment:
         stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
         with pl.robot:
             for stage in stages:
-                getattr(stages, "set_postfix_str", lambda s: None)(stage)
+                stages.set_postfix_str(stage)
                 t0 = time.perf_counter()
                 if stage == "calibrate":
                     metrics.update(calibration_metrics(self.calibrate(ctx, pl.source, pl.flex)))
