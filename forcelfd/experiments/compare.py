@@ -53,6 +53,7 @@ from forcelfd.io import load_arrays, save_arrays, write_json
 from forcelfd.params import param, to_plain, validate
 from forcelfd.registry import register
 from forcelfd.runner import RunContext, format_table, json_safe
+from forcelfd.sources import ReceptorNodes
 from forcelfd.task import G_M_S2, TaskConfig
 from forcelfd.types import Trajectory
 
@@ -132,8 +133,7 @@ class CompareExperiment(CombinedExperiment):
             metrics.update(demo_metrics)
             nodes = trials = None
             if self.policy in ("hebbian", "combined"):
-                trials = self.cached_learning(ctx, task, pl)
-                nodes = self.replay_learning(pl, trials)
+                trials, nodes = self.cached_learning(ctx, task, pl)
             metrics["products_wall_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             seed = ctx.stream_seed("robot")
@@ -184,20 +184,23 @@ class CompareExperiment(CombinedExperiment):
 
         return self._cached(ctx, task, "demonstration", compute, load)
 
-    def cached_learning(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> list[TrialRecord]:
-        """The recorded Hebbian learning trials (the empty cup), from the cache when there."""
-        def compute(path: Path | None) -> list[TrialRecord]:
-            trials, _ = self.learn_grasp(ctx, task, pl)
+    def cached_learning(self, ctx: RunContext, task: TaskConfig, pl: Plugins
+                        ) -> tuple[list[TrialRecord], ReceptorNodes]:
+        """The Hebbian learning trials (the empty cup) and their receptor nodes, ``pl.grasp_learner`` trained on
+        them: learned here, or the cache's recorded trials replayed into it (the same state)."""
+        def compute(path: Path | None) -> tuple[list[TrialRecord], ReceptorNodes]:
+            trials, nodes = self.learn_grasp(ctx, task, pl)
             if path is not None:
                 arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()
                           if key in _LEARNING_KEYS}
                 save_arrays(path, "compare_learning_trials", arrays, {"n_trials": len(trials)})
-            return trials
+            return trials, nodes
 
-        def load(path: Path) -> list[TrialRecord]:
+        def load(path: Path) -> tuple[list[TrialRecord], ReceptorNodes]:
             arrays, meta = load_arrays(path, "compare_learning_trials")
-            return [TrialRecord({key: arrays[f"trial{k}.{key}"] for key in _LEARNING_KEYS})
-                    for k in range(int(meta["n_trials"]))]
+            trials = [TrialRecord({key: arrays[f"trial{k}.{key}"] for key in _LEARNING_KEYS})
+                      for k in range(int(meta["n_trials"]))]
+            return trials, self.replay_learning(pl, trials)
 
         return self._cached(ctx, task, "learning", compute, load)
 
