@@ -65,6 +65,7 @@ from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
 from forcelfd.types import ContactState  # noqa: E402
 from robots import _bullet_scene as bs  # noqa: E402
 from robots._bullet_control import substep_schedule  # noqa: E402
+from robots.panda import ik_damping_kwargs  # noqa: E402
 
 
 FAST_IK = (1, 0.06)
@@ -240,11 +241,6 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref[0] / wall,
                      cpu / n_ticks * 1e6, ref[1] / cpu, share[name], wall / floor_wall))
     return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
-
-
-def ik_damping_kwargs(damping: float | None) -> dict:
-    """``calculateInverseKinematics`` keywords for the robot's ``ik_damping`` (none: PyBullet's own damping)."""
-    return {} if damping is None else {"jointDamping": (damping,) * 9}
 
 
 def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, float, float, float, float]]:

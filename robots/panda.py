@@ -111,7 +111,7 @@ from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots._quiet import c_output_silenced
 
-__all__ = ["PandaRobot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD"]
+__all__ = ["PandaRobot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD", "ik_damping_kwargs"]
 
 REACH_RADIUS_M = (0.35, 0.75)
 """Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
@@ -135,6 +135,12 @@ _ZEROS9 = (0.0,) * 9
 _ONES7 = (1.0,) * 7
 _ARM_LIMITS = tuple(zip(bs.ARM_LOWER.tolist(), bs.ARM_UPPER.tolist()))
 """Per arm joint (lower, upper) limit (rad), as floats for the per-tick clamp."""
+
+
+def ik_damping_kwargs(damping: float | None) -> dict[str, tuple[float, ...]]:
+    """``calculateInverseKinematics`` keywords for ``robot.ik_damping``: one damping per movable joint (7 arm,
+    2 fingers), none for PyBullet's own."""
+    return {} if damping is None else {"jointDamping": (damping,) * 9}
 
 
 @register("robot", "panda")
@@ -432,14 +438,9 @@ class PandaRobot(Robot):
             self._last_pose = None  # the force directions change every tick
         else:
             p_cmd = pose[:3]
-        if self.ik_damping is None:
-            q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
-                                                maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
-                                                physicsClientId=self._cid)
-        else:  # one damping per movable joint (7 arm, 2 fingers)
-            q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
-                                                jointDamping=(self.ik_damping,) * 9, maxNumIterations=self.ik_iterations,
-                                                residualThreshold=1e-10, physicsClientId=self._cid)
+        q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
+                                            maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
+                                            physicsClientId=self._cid, **ik_damping_kwargs(self.ik_damping))
         self._set_arm_targets(*self._joint_step(q_ik))
 
     def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:
