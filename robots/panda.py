@@ -129,8 +129,10 @@ _NO_SAMPLES = np.zeros((0, 2, 3))
 _NO_SAMPLES.flags.writeable = False
 _NO_TIMES = np.zeros(0)
 _NO_TIMES.flags.writeable = False
-_HOLD_TOL_M2 = (5e-5) ** 2
-"""Squared position error (m²) under which an unchanged pose target needs no new IK."""
+_HOLD_TOL_M = 5e-5
+"""Position error (m) under which an unchanged pose target needs no new IK."""
+_SETTLED_M = 1e-6
+"""Change of the hand's position error (m) over a tick under which an unchanged target's solves have settled."""
 _ZEROS9 = (0.0,) * 9
 _ONES7 = (1.0,) * 7
 _ARM_LIMITS = tuple(zip(bs.ARM_LOWER.tolist(), bs.ARM_UPPER.tolist()))
@@ -175,6 +177,10 @@ class PandaRobot(Robot):
     ik_damping: float | None = param(None, gt=0.0, le=1.0, doc="per-joint damping of the damped-least-squares "
                                      "inverse kinematics; null: PyBullet's own. One iteration at 0.06 leaves the "
                                      "error of five at PyBullet's own, at 40 % of the cost (bench/sim.py)")
+    ik_settle_rad: float = param(2e-5, ge=0.0, le=0.01, unit="rad", doc="an unchanged pose target is solved "
+                                 "again each tick until a solve moves no arm joint target by more than this and "
+                                 "brings the hand no closer (1 um); the servos then hold their targets without "
+                                 "IK (0: solve every tick, as before)")
     max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
     arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
                                   doc="admittance along force-controlled translations")
@@ -280,6 +286,8 @@ class PandaRobot(Robot):
         self._quat: tuple | None = None
         self._arm_kp = (self.arm_position_gain,) * 7
         self._last_pose: bytes | None = None
+        self._ik_settled = False  # the unchanged target's solves have settled (see _arm)
+        self._hold_err_m = math.inf  # the hand's distance to the unchanged target at its last solve (m)
         self._hybrid_ref = None
         self._hybrid_sel = None
         self._last_clipped = False
@@ -418,16 +426,22 @@ class PandaRobot(Robot):
         """Hybrid motion/force tick of the arm: combined pose target → IK → joint position servos.
 
         The servos get the new joint angles and, as velocity feed-forward, the change since the last
-        tick over the tick, so the arm moves smoothly within a tick instead of in 100 Hz jerks.
+        tick over the tick, so the arm moves smoothly within a tick instead of in 100 Hz jerks. An unchanged
+        target is not solved again once the hand is within 50 um of it or the solutions have settled
+        (``ik_settle_rad``): solving from the arm's state each tick then only moves the targets a few
+        micro-radians along the arm's redundancy while the servos settle the same way.
         """
         hybrid = 1.0 in cmd.force_selection.tolist()
         if not hybrid:
             self._hybrid_ref = None
         key = cmd.pose.tobytes()
         pose = cmd.pose.tolist()
-        if not hybrid and not self._last_clipped and key == self._last_pose:
+        same = not hybrid and not self._last_clipped and key == self._last_pose
+        err_m = math.inf
+        if same:
             e = self._ee_pos
-            if (e[0] - pose[0]) ** 2 + (e[1] - pose[1]) ** 2 + (e[2] - pose[2]) ** 2 < _HOLD_TOL_M2:
+            err_m = math.sqrt((e[0] - pose[0]) ** 2 + (e[1] - pose[1]) ** 2 + (e[2] - pose[2]) ** 2)
+            if self._ik_settled or err_m < _HOLD_TOL_M:
                 if self._moving:  # target reached and unchanged: hold it, no feed-forward
                     self._set_arm_targets(self._q_cmd, None)
                 return
@@ -441,7 +455,13 @@ class PandaRobot(Robot):
         q_ik = p.calculateInverseKinematics(self._scene.robot, bs.EE_LINK, p_cmd, quat,
                                             maxNumIterations=self.ik_iterations, residualThreshold=1e-10,
                                             physicsClientId=self._cid, **ik_damping_kwargs(self.ik_damping))
-        self._set_arm_targets(*self._joint_step(q_ik))
+        q, velocity = self._joint_step(q_ik)
+        # settled: this solve moved no joint target by more than ik_settle_rad and the last one brought the hand
+        # no closer (within 1 um): solving again would only wander along the arm's redundancy
+        self._ik_settled = (same and 0 < self.ik_settle_rad >= max(abs(v) for v in velocity) * self.control_dt_s
+                            and abs(err_m - self._hold_err_m) < _SETTLED_M)
+        self._hold_err_m = err_m
+        self._set_arm_targets(q, velocity)
 
     def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:
         """(x, y, z, w) quaternion of the roll-pitch-yaw target ``rpy`` (rad), computed again only when its

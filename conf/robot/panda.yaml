@@ -24,6 +24,8 @@ arm_position_gain: 0.02       # Bullet position-servo gain per physics step (mot
 ik_iterations: 5              # inverse-kinematics iterations per tick (warm-started at the current state)
 ik_damping: null             # per-joint damping of the damped-least-squares IK; null: PyBullet's own
                              # (ik_iterations=1 ik_damping=0.06: the same error per tick at 40 % of the cost)
+ik_settle_rad: 2.0e-05        # rad: an unchanged target is re-solved until a solve moves no joint more and the
+                             # hand comes no closer (1 um); then the servos hold without IK (0: solve every tick)
 max_joint_speed_rad_s: 2.0    # rad/s, arm joint speed limit
 arm_force_gain: 0.001         # m/(N*s), admittance along force-controlled translations
 arm_torque_gain: 0.01         # rad/(N*m*s), admittance along force-controlled rotations

@@ -328,6 +328,36 @@ def test_one_lightly_damped_ik_iteration_tracks_a_move_as_five_default_ones():
     assert undamped > 1.3 * default
 
 
+def test_a_held_target_is_solved_until_its_solutions_settle_then_held_without_ik(monkeypatch):
+    """Holding the lifted cup at an unchanged pose (at 240 Hz, where the hand stays more than 50 um off it): the
+    IK runs again only until one solve moves no joint target by more than ``ik_settle_rad`` and brings the hand
+    no closer; the hand then holds as closely, and with the same grip, as with a solve every tick
+    (``ik_settle_rad=0``), whose solutions only wander a few micro-radians along the arm's redundancy."""
+    def hold(**ik):
+        with make(start="around", physics_hz=240.0, **ik) as robot:
+            task = TaskConfig(object=ObjectConfig(mass_kg=0.3, lateral_friction=0.7))
+            assert robot.grasp_and_lift(task, 0, grip_force_n=4.0, lift_height_m=0.05, lift_s=0.5, settle_s=0.3,
+                                        hold_s=0.3).lifted
+            top = robot.grasp_pose() + np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+            solves, solve, tick = [], p.calculateInverseKinematics, [0]
+
+            def counted(*args, **kwargs):
+                solves.append(tick[0])
+                return solve(*args, **kwargs)
+
+            monkeypatch.setattr(p, "calculateInverseKinematics", counted)
+            for tick[0] in range(60):
+                obs = robot.step(RobotCommand(pose=top, grip_force_n=4.0))
+            monkeypatch.undo()
+            return solves, np.linalg.norm(obs.ee_pose[:3] - top[:3]), obs.grip_force_n
+
+    settled, every = hold(), hold(ik_settle_rad=0.0)
+    assert len(every[0]) == 60  # the hand sits > 50 um off: without settling, a solve every tick
+    assert 0 < len(settled[0]) < 40 and settled[0] == list(range(len(settled[0])))  # solved until settled, then held
+    assert settled[1] < every[1] + 5e-6 and settled[1] < 2e-4  # m
+    assert settled[2] == pytest.approx(every[2], abs=0.3)  # N
+
+
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
     from robots import _bullet_scene as bs
