@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.spatial.distance import cdist
@@ -32,7 +32,8 @@ from forcelfd.learner import Mixture
 from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.types import FORCE_DIM, POSE_DIM, DemonstrationSet, Trajectory
-from learners.gmr import GMMRegressor
+if TYPE_CHECKING:  # imported where a mixture is fitted or loaded: scikit-learn takes about 1 s to import
+    from learners.gmr import GMMRegressor
 
 __all__ = ["GMMGMRLearner", "check_components", "dtw_path", "dtw_warp", "trial_signal"]
 
@@ -162,6 +163,8 @@ class GMMGMRLearner:
 
     def regressor(self) -> GMMRegressor:
         """An unfitted :class:`GMMRegressor` with this learner's settings."""
+        from learners.gmr import GMMRegressor
+
         return GMMRegressor(n_components=self.n_components, init=self.init, bic_range=tuple(self.bic_range),
                             cv_score=self.cv_score, reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol,
                             n_init=self.n_init, random_state=self.seed)
@@ -274,6 +277,8 @@ class GMMGMRLearner:
     @classmethod
     def load(cls, path: str | os.PathLike) -> GMMGMRLearner:
         """Load a learner saved by :meth:`save`."""
+        from learners.gmr import GMMRegressor
+
         arrays, meta = load_arrays(path, FILE_KIND)
         try:
             learner = cls(**meta["params"])

@@ -80,7 +80,6 @@ from forcelfd.params import describe, param
 from forcelfd.registry import register
 from forcelfd.types import FORCE_DIM, POSE_DIM, DemonstrationSet, Trajectory
 from learners.gmm_gmr import OUTPUT_NAMES, check_components, trial_signal
-from learners.gmr import GMMRegressor
 
 __all__ = ["TPGMMLearner", "frame_transform", "frames_figure", "FRAME_NAMES"]
 
@@ -577,6 +576,8 @@ def _snap(yaw: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 def _gmr(mix: Mixture, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """GMR of a world mixture on time: mean (T, 9) and covariance (T, 9, 9) at times ``t`` (T,)."""
+    from learners.gmr import GMMRegressor  # here: scikit-learn takes about 1 s to import
+
     reg = GMMRegressor.from_mixture(mix.weights, mix.means, mix.covariances, 1)
     return reg.predict(t[:, None], return_cov=True)
 

@@ -307,10 +307,16 @@ def test_bad_predict_input_fails_clearly():
         est.predict_torch(np.array([[np.inf]]))
 
 
-def test_importing_learners_does_not_import_torch():
-    code = "import sys, learners; assert 'torch' not in sys.modules, 'torch imported'; print('ok')"
+def test_importing_learners_imports_neither_torch_nor_scikit_learn_until_a_mixture_is_used():
+    """Registering the learners stays fast (scikit-learn alone takes about a second to import); the
+    mixture regressor brings scikit-learn in on first use."""
+    code = ("import sys, learners\n"
+            "assert 'torch' not in sys.modules and 'sklearn' not in sys.modules, 'imported too early'\n"
+            "from learners import GMMRegressor\n"
+            "assert 'sklearn' in sys.modules and 'torch' not in sys.modules\n"
+            "print('ok', GMMRegressor.__module__)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0 and "ok" in out.stdout, out.stderr
+    assert out.returncode == 0 and "ok learners.gmr" in out.stdout, out.stderr
 
 
 def test_solve_lower_solves_each_triangular_factor_of_a_stack():
