@@ -24,7 +24,6 @@ import os
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from forcelfd.errors import ConfigError, DataError, FileFormatError
 from forcelfd.io import load_arrays, save_arrays
@@ -96,6 +95,8 @@ def dtw_path(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, floa
     cost : float
         Accumulated cost of the path.
     """
+    from scipy.spatial.distance import cdist  # here: scipy.spatial takes a quarter second to import
+
     cost = cdist(a, b)
     n, m = cost.shape
     D = np.empty((n, m))
