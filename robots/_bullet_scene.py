@@ -86,8 +86,10 @@ def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: i
         basePosition=[0.4, 0.0, -half[2]])
     client.changeDynamics(table, -1, lateralFriction=table_friction)
 
+    # the meshes are for eyes: only a GUI loads them (pictures come from robots._bullet_render's mirror)
+    looks = 0 if client.getConnectionInfo()["connectionMethod"] == p.GUI else p.URDF_IGNORE_VISUAL_SHAPES
     robot = client.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True,
-                            flags=p.URDF_USE_INERTIA_FROM_FILE)
+                            flags=p.URDF_USE_INERTIA_FROM_FILE | looks)
     mu = task.object.lateral_friction
     for j in FINGER_JOINTS:
         client.changeDynamics(robot, j, lateralFriction=mu)

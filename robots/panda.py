@@ -215,11 +215,15 @@ class PandaRobot(Robot):
         self._client = None
         self._scene: bs.Scene | None = None
         self._task: TaskConfig | None = None
+        self._camera: SceneCamera | None = None  # render()'s camera on the current scene
 
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
-        """Disconnect the physics client; safe to call twice."""
+        """Disconnect the physics client (and the camera's); safe to call twice."""
         client, self._client, self._scene = self._client, None, None
+        if self._camera is not None:
+            self._camera.close()
+            self._camera = None
         if client is not None and client._client >= 0:
             try:
                 with c_output_silenced():  # the GUI's threads print their shutdown
@@ -733,8 +737,10 @@ class PandaRobot(Robot):
         far drawn in the cup (:class:`robots._bullet_render.SceneCamera`; no display needed)."""
         if self._scene is None:
             raise DataError("render: the robot is not reset (call reset(task, seed) first) or was closed")
-        cam = getattr(self, "_camera", None)
+        cam = self._camera
         if cam is None or cam.scene is not self._scene:
+            if cam is not None:
+                cam.close()
             obj = self._task.object
             cam = self._camera = SceneCamera(self._scene, obj.radius_m, obj.height_m)
         return cam.render(width_px, height_px, self._water_kg)

@@ -358,6 +358,33 @@ def test_a_held_target_is_solved_until_its_solutions_settle_then_held_without_ik
     assert settled[2] == pytest.approx(every[2], abs=0.3)  # N
 
 
+def test_pictures_show_the_arm_as_the_physics_moves_it_though_the_physics_loads_no_meshes():
+    """The physics client (headless) loads none of the arm's visual meshes (what it lists are the collision
+    meshes); the camera's mirror follows the arm and the cup, rendering changes nothing in the simulation, and
+    closing the robot closes the mirror too."""
+    def run(render: bool):
+        with make(start="around") as robot:
+            robot.reset(cup_task(), seed=0)
+            shapes = p.getVisualShapeData(robot._scene.robot, physicsClientId=robot._cid)
+            assert shapes and all(b"/meshes/collision/" in shape[4] for shape in shapes if shape[4])
+            up = robot.grasp_pose() + np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
+            first = robot.render(160, 120) if render else None
+            for _ in range(60):
+                obs = robot.step(RobotCommand(pose=up, open_width_m=0.08))
+                if render:
+                    last = robot.render(160, 120)
+            mirror = robot._camera.cid if render else None
+        if render:
+            assert not p.getConnectionInfo(physicsClientId=mirror)["isConnected"]
+            moved = np.abs(first.astype(int) - last.astype(int)).sum(axis=2) > 60
+            assert 0.01 < moved.mean() < 0.5 and first.shape == (120, 160, 3) and first.dtype == np.uint8
+        return obs
+
+    filmed, plain = run(True), run(False)
+    np.testing.assert_array_equal(filmed.ee_pose, plain.ee_pose)
+    np.testing.assert_array_equal(filmed.object_pose, plain.object_pose)
+
+
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
     from robots import _bullet_scene as bs
