@@ -54,6 +54,7 @@ __all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP"]
 N_PER_KIND_LAYER = 6
 RECEPTORS_PER_FINGERTIP = 4 * N_PER_KIND_LAYER
 _N_TEXTURE_WAVES = 6    # sinusoids in the object's roughness profile
+_TEXTURE_RMS = np.sqrt(2.0 / _N_TEXTURE_WAVES)  # scales their sum to RMS 1
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -127,6 +128,7 @@ class SoftFingertip:
             raise ConfigError(f"sensor.tau_deep_s: got {self.tau_deep_s} s, expected >= tau_surface_s "
                               f"= {self.tau_surface_s} s (deeper receptors are low-passed more)")
         self._layout = _place_receptors(self)
+        self._texture_u2 = self.texture_gain * self._layout["u"] ** 2  # the texture term's constant factor (F, 24)
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -249,10 +251,13 @@ class SoftFingertip:
         if self._origin_m is None:
             self._origin_m = np.full((self.n_fingertips, 3), np.nan)
             self._origin_or_0_m = np.zeros((self.n_fingertips, 3))
-        first = on.astype(bool) & np.isnan(self._origin_m[:, 0])
-        if first.any():
-            self._origin_m[first] = point[first]
-            self._origin_or_0_m = np.nan_to_num(self._origin_m)
+            self._origins_missing = True
+        if self._origins_missing:  # until every fingertip has touched once
+            first = on.astype(bool) & np.isnan(self._origin_m[:, 0])
+            if first.any():
+                self._origin_m[first] = point[first]
+                self._origin_or_0_m = np.nan_to_num(self._origin_m)
+                self._origins_missing = bool(np.isnan(self._origin_m[:, 0]).any())
         return {"fn": on * fn, "ft": on * ft, "slip": on * slip,
                 "point": np.where(on[:, None] > 0, point - self._origin_or_0_m, 0.0)}
 
@@ -262,7 +267,7 @@ class SoftFingertip:
         fn, ft = load["fn"][:, None], load["ft"][:, None]
         bend = lay["1-u"] * (lay["cos_phi_cos_2theta"] * fn + lay["axial"] * ft)
         local = lay["u"] * kernel * (lay["cos_theta"] * fn + lay["sin_theta"] * ft)
-        texture = self.texture_gain * lay["u"] ** 2 * kernel * fn * self._roughness()
+        texture = self._texture_u2 * kernel * fn * self._roughness()
         return (bend + local + texture) / lay["modulus"]
 
     def _kernel(self, point_m: np.ndarray) -> np.ndarray:
@@ -282,24 +287,23 @@ class SoftFingertip:
         lay = self._layout
         x = self._slip_x_m[:, None, None] + lay["z_m"][..., None]                     # (F, 24, 1)
         waves = np.sin(2 * np.pi * x / lay["tex_wavelength_m"] + lay["tex_phase"])
-        return waves.sum(axis=-1) * np.sqrt(2.0 / _N_TEXTURE_WAVES)
+        return waves.sum(axis=-1) * _TEXTURE_RMS
 
     def _stick_slip(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
-        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24), zero for strain gauges; ``kernel``:
-        :meth:`_kernel` (F, 24)."""
+        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24).
+        The strain gauges' entries are computed alike and never read (:meth:`read` takes them from the strain)."""
         lay = self._layout
         strength = load["ft"] * load["slip"] / (load["slip"] + self.slip_ref_m_s)      # (F,)
         self._phase = -self._phase  # the vibration is faster than the control rate: it aliases
         burst = self._phase * (1.0 + 0.3 * self._rng.standard_normal(strength.shape))
         coupling = 0.3 + lay["u"] * kernel
-        out = self.stick_slip_gain_v_per_n * (strength * burst)[:, None] * coupling / lay["modulus"]
-        return np.where(lay["is_strain"], 0.0, out)
+        return self.stick_slip_gain_v_per_n * (strength * burst)[:, None] * coupling / lay["modulus"]
 
     def _digitise(self, volts: np.ndarray) -> np.ndarray:
         noisy = volts + self.noise_v * self._rng.standard_normal(volts.shape)
-        clipped = np.clip(noisy, -self.rail_v, self.rail_v)
+        clipped = np.minimum(np.maximum(noisy, -self.rail_v), self.rail_v)  # np.clip's values, without its overhead
         lsb = 2 * self.rail_v / (2**self.adc_bits - 1)
-        return np.round((clipped + self.rail_v) / lsb) * lsb - self.rail_v
+        return np.rint((clipped + self.rail_v) / lsb) * lsb - self.rail_v
 
 
 def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
