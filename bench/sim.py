@@ -4,7 +4,9 @@ Scene: the Panda holding a 0.3 kg cup lifted off the table (two fingertip contac
 servos and gravity compensation active). From the same saved state each peer advances the same
 simulated time with the same engine settings (physics rate, substeps, solver iterations):
 
-- ``control, hold``: ``robot.step()`` with a fixed pose target (grip loop, sensing, observation);
+- ``control, hold``: ``robot.step()`` with a fixed pose target (grip loop, sensing, observation; the IK runs
+  until its solutions settle, ``robot.ik_settle_rad``, then the servos hold);
+- ``control, hold, IK every tick``: as ``control, hold`` with ``robot.ik_settle_rad=0`` (a solve every tick);
 - ``control, move``: ``robot.step()`` with a new pose each tick (inverse kinematics every tick);
 - ``control, move, 1-it. IK``: as ``control, move`` with ``robot.ik_iterations=1 robot.ik_damping=0.06``
   (one solve at a lower damping, which leaves the per-tick error of the default five: the last table);
@@ -107,6 +109,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         change the contacts the physics resolves) in the next."""
         p.restoreState(state, physicsClientId=cid)
         robot._set_arm_targets(q_held, None)
+        robot._ik_settled, robot._hold_err_m = False, float("inf")  # the hold's IK settles again in each run
 
     advance = robot._advance
     physics_s = [0.0]
@@ -117,20 +120,22 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         physics_s[0] += time.perf_counter() - t0
         return out
 
-    def control(cmds, reading="last_step", ik=None):
+    def control(cmds, **settings):
+        """``robot.step`` over ``cmds`` with the robot's ``settings`` (its attributes, e.g. ``ik_iterations``)
+        changed for the run."""
         def run():
             physics_s[0] = 0.0
-            robot.force_reading = reading
             robot._advance = timed_advance
-            default_ik = robot.ik_iterations, robot.ik_damping
-            robot.ik_iterations, robot.ik_damping = ik or default_ik
+            default = {k: getattr(robot, k) for k in settings}
+            for k, v in settings.items():
+                setattr(robot, k, v)
             t0 = time.perf_counter()
             for c in cmds:
                 robot.step(c)
             total = time.perf_counter() - t0
-            robot.ik_iterations, robot.ik_damping = default_ik
+            for k, v in default.items():
+                setattr(robot, k, v)
             robot._advance = advance
-            robot.force_reading = "last_step"
             run.share = physics_s[0] / total
         return run
 
@@ -197,9 +202,10 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
-    peers = {"control, hold": control(hold_cmds), "control, move": control(move_cmds),
-             "control, move, 1-it. IK": control(move_cmds, ik=FAST_IK),
-             "control, hold, tick mean": control(hold_cmds, "tick_mean")}
+    fast_ik = dict(zip(("ik_iterations", "ik_damping"), FAST_IK))
+    peers = {"control, hold": control(hold_cmds), "control, hold, IK every tick": control(hold_cmds, ik_settle_rad=0.0),
+             "control, move": control(move_cmds), "control, move, 1-it. IK": control(move_cmds, **fast_ik),
+             "control, hold, tick mean": control(hold_cmds, force_reading="tick_mean")}
     if substeps:
         peers["bare"] = bare(True)
     peers["floor: engine reads"] = floor(False)
@@ -292,14 +298,14 @@ def main() -> None:
     print(f"# python {platform.python_version()}, pybullet {p.getAPIVersion()}, {platform.machine()}, "
           f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
           f"{args.seconds:g} s simulated per run, control tick 0.01 s")
-    print(f"{'physics Hz':>10}  {'peer':<26} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
+    print(f"{'physics Hz':>10}  {'peer':<30} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
           f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8} {'vs floor':>8}")
     costs = []
     for hz in args.physics_hz:
         rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
         costs.append((hz, cost))
         for r in rows:
-            print(f"{r[0]:>10}  {r[1]:<26} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
+            print(f"{r[0]:>10}  {r[1]:<30} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
                   f"{r[7]:>8.2f} {r[8]:>8.2f}")
     print()
     print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (cpu us per control tick; "
