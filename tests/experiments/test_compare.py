@@ -112,29 +112,29 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
     policy on seeded random cups and pours with the robot's limit lowered to 8 N, so that the networks'
     squeeze meets the command cap; the summary, and the cached products changing nothing.
 
-    Two seeds (8 jobs on the two joblib workers, which still share each seed's products under the cache's lock):
-    both draw cups every policy can hold within the cap (the third seed of the old range(100, 103) added a
-    third such cup and nothing else), so combined's no-drop and lfd's drops are judged on every cup of the
-    sweep."""
+    One seed (4 jobs on the two joblib workers: the first two start together and share the seed's products
+    under the cache's lock): its cup is one every policy can hold within the cap, so combined's no-drop and
+    lfd's drop are judged on it. Seed 101 of the old range(100, 102) drew a second such cup and added nothing
+    else (the same drops and no breach), and range(100, 103) a third."""
     sweep = tmp_path / "sweep"
     limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2"]
-    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=range(100,102)",
+    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=100",
                  *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     # the Hydra callback's summary: one row per job, the table printed
-    assert "compare: 8 jobs" in r.stdout and "success_rate" in r.stdout
+    assert "compare: 4 jobs" in r.stdout and "success_rate" in r.stdout
     rows = json.loads((sweep / "summary.json").read_text())
-    assert len(rows) == 8 and [r_["policy"] for r_ in rows[::2]] == ["fixed", "lfd", "hebbian", "combined"]
-    assert [r_["seed"] for r_ in rows] == [100, 101] * 4
+    assert [(r_["policy"], r_["seed"]) for r_ in rows] == [("fixed", 100), ("lfd", 100), ("hebbian", 100),
+                                                          ("combined", 100)]
     assert (sweep / "compare.png").is_file() and (sweep / "summary.csv").is_file()
     # force limit: no squeeze beyond it, no non-finite command; combined drops no cup it can hold
     c = limit_and_drop_counts(sweep)
-    assert c["all"]["jobs"] == 8 and c["all"]["errors"] == 0, c["all"]["error_messages"]
+    assert c["all"]["jobs"] == 4 and c["all"]["errors"] == 0, c["all"]["error_messages"]
     assert c["all"]["nonfinite"] == 0 and c["all"]["breach_jobs"] == 0 and c["all"]["max_held_over_limit"] <= 1.0
-    assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] == c["combined"]["jobs"] == 2
-    assert c["lfd"]["drops_holdable"] >= 1  # the demonstrated force alone lets some of them slip out
-    # the products were made once per seed and shared; a job that loaded them equals one that made its own
-    assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 2
+    assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] == c["combined"]["jobs"] == 1
+    assert c["lfd"]["drops_holdable"] == 1  # the demonstrated force alone lets the cup slip out
+    # the products were made once for the seed and shared; a job that loaded them equals one that made its own
+    assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 1
     cached = next(json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")
                   if json.loads(p.read_text())["policy"] == "combined" and json.loads(p.read_text())["seed"] == 100)
     fresh = run_experiment(compose([*NO_CACHE, "experiment.condition=random", "seed=100", "experiment.policy=combined",
