@@ -17,9 +17,17 @@ import pytest  # noqa: E402
 matplotlib.use("Agg")
 
 
+_COMPOSED: dict[tuple[str, ...], object] = {}
+"""The configs ``compose`` made in this test process, by overrides (without the Hydra node): a composition takes
+about 0.15 s, and a quarter of the suite's are repeats (``+experiment=pickplace`` alone six times)."""
+
+
 @pytest.fixture
 def compose():
-    """Compose the project's config with Hydra's compose API: ``compose(["+experiment=x", ...])``."""
+    """Compose the project's config with Hydra's compose API: ``compose(["+experiment=x", ...])``; each call gets
+    its own copy (a repeat of an earlier composition in this process is copied from it)."""
+    import copy
+
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -27,9 +35,15 @@ def compose():
     from forcelfd.app import config_dir
 
     def _compose(overrides=(), return_hydra_config=False):
+        key = tuple(overrides)
+        if not return_hydra_config and key in _COMPOSED:
+            return copy.deepcopy(_COMPOSED[key])
         GlobalHydra.instance().clear()
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            return hydra_compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+            cfg = hydra_compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+        if not return_hydra_config:
+            _COMPOSED[key] = copy.deepcopy(cfg)
+        return cfg
 
     yield _compose
     GlobalHydra.instance().clear()
