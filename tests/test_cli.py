@@ -33,44 +33,6 @@ def test_experiment_not_in_defaults(compose):
     assert compose([]).get("experiment") is None
 
 
-@pytest.fixture
-def app(monkeypatch, capfd, tmp_path):
-    """``app(*args) -> (exit code, stdout, stderr)``: ``python -m forcelfd <args>`` in this process, through the
-    console entry point ``forcelfd.app.main`` (what ``python -m forcelfd`` runs) with ``sys.argv`` set, from
-    ``tmp_path``; the exit code from its ``sys.exit`` (0 when it returns). The command in a fresh interpreter:
-    test_tiny_multirun, tests/test_bad_input.py's bad seed, the sweeps and the tutorials."""
-    import logging
-    import sys
-
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import main
-
-    monkeypatch.chdir(tmp_path)
-    root = logging.getLogger()
-
-    def run(*args):
-        monkeypatch.setattr(sys, "argv", ["forcelfd", *args])
-        handlers, level = root.handlers[:], root.level
-        code = 0
-        capfd.readouterr()
-        try:
-            main()
-        except SystemExit as exc:
-            code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
-        finally:  # Hydra's job logging: its handlers (console, the run's log file) go with the run
-            for handler in root.handlers:
-                if handler not in handlers:
-                    handler.close()
-            root.handlers[:] = handlers
-            root.setLevel(level)
-            GlobalHydra.instance().clear()
-        out, err = capfd.readouterr()
-        return code, out, err
-
-    return run
-
-
 def test_no_experiment_prints_help_not_traceback(app, tmp_path):
     code, out, err = app(f"hydra.run.dir={tmp_path}")
     assert code == 2

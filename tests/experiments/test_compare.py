@@ -170,17 +170,18 @@ def test_summary_rows_name_the_other_swept_axes(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_sweep_compares_force_sources_of_the_demonstrations(tmp_path):
+def test_a_sweep_compares_force_sources_of_the_demonstrations(app, tmp_path):
     """The nail camera against the thin-film sensor as the demonstrations' force source, through the sweep.
 
-    On Hydra's basic launcher (the two jobs one after the other in the sweep's process): the variant rows are
-    the summary callback's, whatever the launcher; the overlay's joblib launcher is
-    test_sweep_of_random_conditions_summary_force_limit_and_drops's."""
+    On Hydra's basic launcher (the two jobs one after the other in the sweep's process, here the test's own):
+    the variant rows are the summary callback's, whatever the launcher; the overlay's joblib launcher, in a
+    fresh interpreter, is test_sweep_of_random_conditions_summary_force_limit_and_drops's."""
     sweep = tmp_path / "sweep"
-    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry",
-                 "seed=0", "sensor=nail_gls_quick,flexiforce", "task.duration_s=3", "experiment.pickplace.n_demos=2",
-                 "hydra/launcher=basic", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
+    code, out, err = app("+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry", "seed=0",
+                         "sensor=nail_gls_quick,flexiforce", "task.duration_s=3", "experiment.pickplace.n_demos=2",
+                         "hydra/launcher=basic", f"hydra.sweep.dir={sweep}")
+    assert code == 0, err[-2000:]
+    assert "compare: 2 jobs" in out
     rows = json.loads((sweep / "summary.json").read_text())
     assert [row["variant"] for row in rows] == ["sensor=nail_gls_quick", "sensor=flexiforce"]
     assert all("error" not in row and row["placed"] for row in rows), rows
