@@ -148,8 +148,9 @@ def _copy_visual(body: int, src: int, dst: int, rgba=None) -> int:
     """A massless, collision-free body in client ``dst`` that looks like the base of ``body`` in ``src`` (a
     box or a cylinder, as :func:`robots._bullet_scene.build_scene` makes them), at its pose; ``rgba``
     recolours it."""
-    (_, _, geom, dims, _, frame_pos, frame_orn, colour, *_), = p.getVisualShapeData(body, physicsClientId=src)
-    colour = list(colour if rgba is None else rgba)
+    base_shape, = p.getVisualShapeData(body, physicsClientId=src)  # one shape: the base's
+    geom, dims, frame_pos, frame_orn = base_shape[2], base_shape[3], base_shape[5], base_shape[6]
+    colour = list(base_shape[7] if rgba is None else rgba)
     if geom == p.GEOM_BOX:
         shape = p.createVisualShape(p.GEOM_BOX, halfExtents=[d / 2 for d in dims], rgbaColor=colour,
                                     visualFramePosition=frame_pos, visualFrameOrientation=frame_orn,

@@ -462,7 +462,8 @@ class PandaRobot(Robot):
         q, velocity = self._joint_step(q_ik)
         # settled: this solve moved no joint target by more than ik_settle_rad and the last one brought the hand
         # no closer (within 1 um): solving again would only wander along the arm's redundancy
-        self._ik_settled = (same and 0 < self.ik_settle_rad >= max(abs(v) for v in velocity) * self.control_dt_s
+        moved_rad = max(abs(v) for v in velocity) * self.control_dt_s
+        self._ik_settled = (same and self.ik_settle_rad > 0 and moved_rad <= self.ik_settle_rad
                             and abs(err_m - self._hold_err_m) < _SETTLED_M)
         self._hold_err_m = err_m
         self._set_arm_targets(q, velocity)
