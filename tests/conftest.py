@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 
 _COMPOSED: dict[tuple[str, ...], object] = {}
 """The configs ``compose`` made in this test process, by overrides (without the Hydra node): a composition takes
-about 0.15 s, and a quarter of the suite's are repeats (``+experiment=pickplace`` alone six times)."""
+about 0.15 s, and a fifth of the suite's are repeats (``+experiment=pickplace`` alone six times)."""
 
 
 @pytest.fixture
