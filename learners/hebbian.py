@@ -297,8 +297,7 @@ class HebbianGraspLearner:
         the nodes of all R receptors, shape (R,).
         """
         s_sel, p_sel = self._selected(np.asarray(s, dtype=float)[None], np.asarray(p, dtype=float)[None])
-        v_i = float(_check_states("hebbian.step v", [v], 1)[0])
-        m_i = float(_check_states("hebbian.step m", [m], 1)[0])
+        v_i, m_i = _state("hebbian.step v", v), _state("hebbian.step m", m)
         if self.holding_ and (v_i != 0 or m_i != 0):
             raise DataError(f"hebbian.step: after learning v and m are 0 (Tada et al. IV-C); got v={v_i:g}, "
                             f"m={m_i:g} (call begin_trial() to learn online again)")
@@ -332,21 +331,30 @@ class HebbianGraspLearner:
         R = self.n_receptors_
         s = as_array("hebbian strain nodes s", s, (None, R))
         p = as_array("hebbian PVDF nodes p", p, (s.shape[0], R))
-        bad = ~np.isin(p[:, self.pvdf_idx_], (0.0, 1.0))
+        nodes = p[:, self.pvdf_idx_]
+        bad = (nodes != 0.0) & (nodes != 1.0)  # np.isin's answer, without its overhead on every tick
         if bad.any():
             raise DataError(f"hebbian PVDF nodes p: expected 0 or 1, got {float(p[:, self.pvdf_idx_][bad][0])!r}")
         return s[:, self.strain_idx_], p[:, self.pvdf_idx_]
 
     def _check_finite(self) -> None:
-        if not (np.all(np.isfinite(self.w_s_)) and np.all(np.isfinite(self.w_p_)) and np.isfinite(self.w_v_)):
+        if not (np.isfinite(self.w_s_).all() and np.isfinite(self.w_p_).all() and np.isfinite(self.w_v_)):
             raise DataError(f"hebbian: the weights diverged (w^s={self.w_s_}, w^p={self.w_p_}, w^v={self.w_v_}); "
                             f"lower the learning rates alpha, beta, gamma")
+
+
+def _state(name: str, value) -> float:
+    """One tick's node ``value`` as a float in {-1, 0, 1}: a plain int or float of those directly (the online
+    loop's case, every tick), anything else through :func:`_check_states` and its errors."""
+    if type(value) in (int, float) and value in (-1, 0, 1):
+        return float(value)
+    return float(_check_states(name, [value], 1)[0])
 
 
 def _check_states(name: str, values, T: int) -> np.ndarray:
     """``values`` as floats in {-1, 0, 1} of length ``T``."""
     arr = as_array(name, values, (T,))
-    bad = ~np.isin(arr, (-1.0, 0.0, 1.0))
+    bad = (arr != -1.0) & (arr != 0.0) & (arr != 1.0)
     if bad.any():
         raise DataError(f"{name}: expected -1, 0 or +1 per tick, got {float(arr[bad][0])!r}")
     return arr
