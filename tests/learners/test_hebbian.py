@@ -290,6 +290,16 @@ def test_bad_input_fails_clearly():
         learner.partial_fit(s, s, vision)
     with pytest.raises(DataError, match=r"expected shape \(n, 7\)"):
         learner.partial_fit(s[:, :5], p[:, :5], vision)
+    # one online step: the same checks on its nodes and states, whatever type they come in
+    for bad, message in ((0.5, r"hebbian.step v: expected -1, 0 or \+1 per tick, got 0\.5"),
+                         (np.float64(2.0), r"hebbian.step v: expected -1, 0 or \+1 per tick, got 2\.0"),
+                         (float("nan"), "hebbian.step v: non-finite value nan"), ("up", "hebbian.step v: expected numbers")):
+        with pytest.raises(DataError, match=message):
+            learner.step(s[0], p[0], v=bad)
+    with pytest.raises(DataError, match=r"hebbian.step m: expected -1, 0 or \+1 per tick, got 3\.0"):
+        learner.step(s[0], p[0], m=3)
+    with pytest.raises(DataError, match="hebbian PVDF nodes p: expected 0 or 1, got 0.5"):
+        learner.step(s[0], np.full_like(p[0], 0.5))
     diverging = HebbianGraspLearner(beta=10.0, alpha=10.0).select_receptors(volts, IS_STRAIN, vision)
     with pytest.raises(DataError, match="diverged"):
         for _ in range(20):
