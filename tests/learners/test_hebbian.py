@@ -293,7 +293,8 @@ def test_bad_input_fails_clearly():
     # one online step: the same checks on its nodes and states, whatever type they come in
     for bad, message in ((0.5, r"hebbian.step v: expected -1, 0 or \+1 per tick, got 0\.5"),
                          (np.float64(2.0), r"hebbian.step v: expected -1, 0 or \+1 per tick, got 2\.0"),
-                         (float("nan"), "hebbian.step v: non-finite value nan"), ("up", "hebbian.step v: expected numbers")):
+                         (float("nan"), "hebbian.step v: non-finite value nan"),
+                         ("up", "hebbian.step v: expected numbers")):
         with pytest.raises(DataError, match=message):
             learner.step(s[0], p[0], v=bad)
     with pytest.raises(DataError, match=r"hebbian.step m: expected -1, 0 or \+1 per tick, got 3\.0"):
