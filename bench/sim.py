@@ -70,8 +70,8 @@ from robots._bullet_control import substep_schedule  # noqa: E402
 from robots.panda import ik_damping_kwargs  # noqa: E402
 
 
-FAST_IK = (1, 0.06)
-"""``(robot.ik_iterations, robot.ik_damping)`` of the ``1-it. IK`` row: one solve at a lower damping."""
+FAST_IK = {"ik_iterations": 1, "ik_damping": 0.06}
+"""The robot settings of the ``1-it. IK`` row: one solve at a lower damping."""
 
 
 def held_robot(physics_hz: float, solver_iterations: int):
@@ -175,7 +175,6 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
 
         def run():
             torques = [0.0] * 7 + [-4.0, -4.0]
-            joints = (*bs.ARM_JOINTS, *bs.FINGER_JOINTS)
             p.setJointMotorControlArray(sc.robot, bs.FINGER_JOINTS, p.VELOCITY_CONTROL, forces=[0.0, 0.0],
                                         physicsClientId=cid)
             step, motors, contacts, links = p.stepSimulation, p.setJointMotorControlArray, p.getContactPoints, \
@@ -189,7 +188,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
                     current = n
                 if command:
                     torques = arm_command()
-                motors(rob, joints, p.TORQUE_CONTROL, forces=torques, physicsClientId=cid)
+                motors(rob, bs.MOVABLE_JOINTS, p.TORQUE_CONTROL, forces=torques, physicsClientId=cid)
                 step(physicsClientId=cid)
                 contacts(rob, cup, physicsClientId=cid)
                 links(rob, bs.SENSED_LINKS, computeLinkVelocity=1, physicsClientId=cid)
@@ -202,9 +201,8 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
-    fast_ik = dict(zip(("ik_iterations", "ik_damping"), FAST_IK))
     peers = {"control, hold": control(hold_cmds), "control, hold, IK every tick": control(hold_cmds, ik_settle_rad=0.0),
-             "control, move": control(move_cmds), "control, move, 1-it. IK": control(move_cmds, **fast_ik),
+             "control, move": control(move_cmds), "control, move, 1-it. IK": control(move_cmds, **FAST_IK),
              "control, hold, tick mean": control(hold_cmds, force_reading="tick_mean")}
     if substeps:
         peers["bare"] = bare(True)
@@ -268,7 +266,8 @@ def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, floa
         return np.array(p.getLinkState(arm, bs.EE_LINK, computeForwardKinematics=1, physicsClientId=shadow)[4])
 
     top = robot.grasp_pose() + np.array([0, 0, 0.05, 0, 0, 0])
-    settings = [(robot.ik_iterations, ik_damping_kwargs(robot.ik_damping)), (FAST_IK[0], ik_damping_kwargs(FAST_IK[1]))]
+    settings = [(robot.ik_iterations, ik_damping_kwargs(robot.ik_damping)),
+                (FAST_IK["ik_iterations"], ik_damping_kwargs(FAST_IK["ik_damping"]))]
     rows = []
     for name, amp_m, period in (("slow: 3 cm, 2 s", 0.03, 200), ("fast: 15 cm, 1 s", 0.15, 100)):
         p.restoreState(state, physicsClientId=cid)
@@ -314,7 +313,8 @@ def main() -> None:
         print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['observe_us']:>8.1f}")
     print()
     print(f"{'move':<18} {'robot IK mm':>14} {'1-it. IK mm':>17}   (end-effector error of one tick's solve, "
-          f"median / max; robot: its ik_iterations and ik_damping; 1-it.: {FAST_IK[0]} at {FAST_IK[1]})")
+          f"median / max; robot: its ik_iterations and ik_damping; 1-it.: {FAST_IK['ik_iterations']} at "
+          f"{FAST_IK['ik_damping']})")
     for name, own_med, own_max, def_med, def_max in ik_errors(args.physics_hz[0], args.solver_iterations):
         print(f"{name:<18} {own_med:>6.3f} / {own_max:<6.3f} {def_med:>7.3f} / {def_max:<7.3f}")
 

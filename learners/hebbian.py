@@ -331,11 +331,11 @@ class HebbianGraspLearner:
         R = self.n_receptors_
         s = as_array("hebbian strain nodes s", s, (None, R))
         p = as_array("hebbian PVDF nodes p", p, (s.shape[0], R))
-        nodes = p[:, self.pvdf_idx_]
-        bad = (nodes != 0.0) & (nodes != 1.0)  # np.isin's answer, without its overhead on every tick
+        p_sel = p[:, self.pvdf_idx_]
+        bad = (p_sel != 0.0) & (p_sel != 1.0)  # np.isin's answer, without its overhead on every tick
         if bad.any():
-            raise DataError(f"hebbian PVDF nodes p: expected 0 or 1, got {float(p[:, self.pvdf_idx_][bad][0])!r}")
-        return s[:, self.strain_idx_], p[:, self.pvdf_idx_]
+            raise DataError(f"hebbian PVDF nodes p: expected 0 or 1, got {float(p_sel[bad][0])!r}")
+        return s[:, self.strain_idx_], p_sel
 
     def _check_finite(self) -> None:
         if not (np.isfinite(self.w_s_).all() and np.isfinite(self.w_p_).all() and np.isfinite(self.w_v_)):

@@ -27,7 +27,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from robots._bullet_scene import ARM_JOINTS, FINGER_JOINTS, Scene, connect
+from robots._bullet_scene import MOVABLE_JOINTS, Scene, connect
 
 __all__ = ["SceneCamera", "water_level", "LEVEL_STEPS"]
 
@@ -82,7 +82,6 @@ class SceneCamera:
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         self._robot = p.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True,
                                  flags=p.URDF_IGNORE_COLLISION_SHAPES, physicsClientId=cid)
-        self._joints = (*ARM_JOINTS, *FINGER_JOINTS)
         self._table = _copy_visual(scene.table, scene.cid, cid)
         self._cup = _copy_visual(scene.cup, scene.cid, cid, rgba=GLASS_RGBA)
         self._columns: dict[int, int] = {}
@@ -100,8 +99,8 @@ class SceneCamera:
     def _sync(self) -> tuple[tuple, tuple]:
         """The mirror's robot and cup set to the physics client's; returns the cup's pose (position, quaternion)."""
         src, cid = self.scene.cid, self.cid
-        q = [[s[0]] for s in p.getJointStates(self.scene.robot, self._joints, physicsClientId=src)]
-        p.resetJointStatesMultiDof(self._robot, self._joints, q, physicsClientId=cid)
+        q = [[s[0]] for s in p.getJointStates(self.scene.robot, MOVABLE_JOINTS, physicsClientId=src)]
+        p.resetJointStatesMultiDof(self._robot, MOVABLE_JOINTS, q, physicsClientId=cid)
         pos, orn = p.getBasePositionAndOrientation(self.scene.cup, physicsClientId=src)
         p.resetBasePositionAndOrientation(self._cup, pos, orn, physicsClientId=cid)
         return pos, orn

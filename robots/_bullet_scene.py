@@ -31,6 +31,8 @@ from forcelfd.errors import ConfigError
 
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
+MOVABLE_JOINTS = (*ARM_JOINTS, *FINGER_JOINTS)
+"""Every joint that moves: the arm's seven, then both fingers."""
 FINGER_NAMES = ("left", "right")
 HAND_LINKS = (8, 9, 10, 11)
 EE_LINK = 11

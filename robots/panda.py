@@ -121,7 +121,6 @@ REACH_YAW_RAD = 1.0
 """Largest turn (rad) of the grasp about the vertical (the wrist's range with the hand pointing down)."""
 
 _NOISE_BLOCK = 512
-_TORQUE_JOINTS = (*bs.ARM_JOINTS, *bs.FINGER_JOINTS)
 _ZERO7 = (0.0,) * 7
 _MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
 """How far the force loop's reference pose may lead the arm (m, rad)."""
@@ -515,7 +514,7 @@ class PandaRobot(Robot):
         # (a finger under its position or velocity motor must not get a TORQUE_CONTROL call, even of 0 N)
         self._torques = None
         if fingers is not None:
-            self._torque_joints = _TORQUE_JOINTS
+            self._torque_joints = bs.MOVABLE_JOINTS
             self._torques = [*(self._tau_g if self.gravity_compensation else _ZERO7), *fingers]
         elif self.gravity_compensation:
             self._torque_joints, self._torques = bs.ARM_JOINTS, self._tau_g

@@ -172,8 +172,8 @@ class SoftFingertip:
         self._strain_lp: np.ndarray | None = None   # low-passed strain (F, 24), force units (N)
         self._slip_lp = np.zeros((self.n_fingertips, RECEPTORS_PER_FINGERTIP))
         self._slip_x_m = np.zeros(self.n_fingertips)
-        self._origin_m: np.ndarray | None = None    # first contact point per fingertip (F, 3)
-        self._origin_or_0_m: np.ndarray | None = None  # the same, 0 where none yet
+        self._origin_m = np.zeros((self.n_fingertips, 3))  # first contact point per fingertip (F, 3) m, 0 before
+        self._untouched: np.ndarray | None = np.ones(self.n_fingertips, bool)  # None once every one has touched
         self._filter_dt_s: float | None = None      # the period (s) the low-pass coefficients _filter_a are for
         self._filter_a: np.ndarray | None = None
         self._phase = 1.0
@@ -248,18 +248,15 @@ class SoftFingertip:
         on, fn, ft, slip = np.array([(c.in_contact, c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s)
                                      for c in used], dtype=np.float64).T
         point = np.array([c.contact_point_m for c in used])
-        if self._origin_m is None:
-            self._origin_m = np.full((self.n_fingertips, 3), np.nan)
-            self._origin_or_0_m = np.zeros((self.n_fingertips, 3))
-            self._origins_missing = True
-        if self._origins_missing:  # until every fingertip has touched once
-            first = on.astype(bool) & np.isnan(self._origin_m[:, 0])
+        if self._untouched is not None:  # until every fingertip has touched once
+            first = on.astype(bool) & self._untouched
             if first.any():
                 self._origin_m[first] = point[first]
-                self._origin_or_0_m = np.nan_to_num(self._origin_m)
-                self._origins_missing = bool(np.isnan(self._origin_m[:, 0]).any())
+                self._untouched = self._untouched & ~first
+                if not self._untouched.any():
+                    self._untouched = None
         return {"fn": on * fn, "ft": on * ft, "slip": on * slip,
-                "point": np.where(on[:, None] > 0, point - self._origin_or_0_m, 0.0)}
+                "point": np.where(on[:, None] > 0, point - self._origin_m, 0.0)}
 
     def _static_strain(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
         """Strain at every receptor, in force units (N), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24)."""
