@@ -17,36 +17,13 @@ import pytest  # noqa: E402
 matplotlib.use("Agg")
 
 
-_COMPOSED: dict[tuple[str, ...], object] = {}
-"""The configs ``compose`` made in this test process, by overrides (without the Hydra node): a composition takes
-about 0.15 s, and a fifth of the suite's are repeats (``+experiment=pickplace`` alone six times)."""
-
-
 @pytest.fixture
 def compose():
-    """Compose the project's config with Hydra's compose API: ``compose(["+experiment=x", ...])``; each call gets
-    its own copy (a repeat of an earlier composition in this process is copied from it)."""
-    import copy
+    """Compose the project's config with Hydra's compose API: ``compose(["+experiment=x", ...])``
+    (:func:`helpers.compose_config`)."""
+    from helpers import compose_config
 
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import config_dir
-
-    def _compose(overrides=(), return_hydra_config=False):
-        key = tuple(overrides)
-        if not return_hydra_config and key in _COMPOSED:
-            return copy.deepcopy(_COMPOSED[key])
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = hydra_compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
-        if not return_hydra_config:
-            _COMPOSED[key] = copy.deepcopy(cfg)
-        return cfg
-
-    yield _compose
-    GlobalHydra.instance().clear()
+    return compose_config
 
 
 @pytest.fixture

@@ -21,20 +21,40 @@ REDUCED_NAIL = ["sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.
 """The nail camera's own reduced run (conf/sensor/nail_gls_quick.yaml's values), for fast pickplace runs."""
 
 
-def config_runner(tmp_path_factory, base: list[str]):
-    """``run(overrides, name) -> (metrics, run folder)``: the project's config composed from ``base +
-    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures)."""
+_COMPOSED: dict[tuple[str, ...], object] = {}
+"""The configs :func:`compose_config` made in this test process, by overrides (without the Hydra node): a
+composition takes about 0.15 s, and a fifth of the suite's are repeats (``+experiment=pickplace`` six times)."""
+
+
+def compose_config(overrides=(), return_hydra_config=False):
+    """The project's config composed with Hydra's compose API from ``overrides``; each call gets its own copy (a
+    repeat of an earlier composition in this process is copied from it)."""
+    import copy
+
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     from forcelfd.app import config_dir
+
+    key = tuple(overrides)
+    if not return_hydra_config and key in _COMPOSED:
+        return copy.deepcopy(_COMPOSED[key])
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+    GlobalHydra.instance().clear()
+    if not return_hydra_config:
+        _COMPOSED[key] = copy.deepcopy(cfg)
+    return cfg
+
+
+def config_runner(tmp_path_factory, base: list[str]):
+    """``run(overrides, name) -> (metrics, run folder)``: the project's config composed from ``base +
+    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures)."""
     from forcelfd.runner import run_experiment
 
     def run(overrides, name):
-        GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose("config", overrides=[*base, *overrides])
-        GlobalHydra.instance().clear()
+        cfg = compose_config([*base, *overrides])
         out = tmp_path_factory.mktemp(name)
         return run_experiment(cfg, out, progress=False), out
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from forcelfd import video
+from helpers import config_runner
 from forcelfd.errors import ConfigError
 from forcelfd.runner import RunFailed, run_experiment
 from forcelfd.video import VideoRecorder, count_frames, require_renderable
@@ -90,25 +91,16 @@ def test_a_robot_that_cannot_render_is_refused_naming_the_key():
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
-    from forcelfd.app import config_dir
-
+    runner = config_runner(tmp_path_factory, SMALL)
     done = {}
 
     def run(overrides, name):
         """The run's metrics and folder; each named run once per module (later calls reuse it)."""
         if name not in done:
-            GlobalHydra.instance().clear()
-            with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-                cfg = compose("config", overrides=SMALL + overrides)
-            out = tmp_path_factory.mktemp(name)
-            done[name] = run_experiment(cfg, out, progress=False), out
+            done[name] = runner(overrides, name)
         return done[name]
 
-    yield run
-    GlobalHydra.instance().clear()
+    return run
 
 
 def _filmed(small_run, monkeypatch):
