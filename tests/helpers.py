@@ -22,29 +22,66 @@ REDUCED_NAIL = ["sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.
 
 
 _COMPOSED: dict[tuple[str, ...], object] = {}
-"""The configs :func:`compose_config` made in this test process, by overrides (without the Hydra node): a
-composition takes about 0.15 s, and a fifth of the suite's are repeats (``+experiment=pickplace`` six times)."""
+"""The configs :func:`compose_config` composed in this test process, by their config-group overrides: a Hydra
+composition takes about 0.15 s, and most of the suite's differ from an earlier one only in plain values."""
 
 
-def compose_config(overrides=(), return_hydra_config=False):
-    """The project's config composed with Hydra's compose API from ``overrides``; each call gets its own copy (a
-    repeat of an earlier composition in this process is copied from it)."""
-    import copy
+def _plain_value(override: str):
+    """``(key, value)`` of a plain value override (``a.b=1``, ``seed=3``: no ``+``/``~`` prefix, not a config
+    group, not ``hydra``'s own, not a sweep), parsed as Hydra parses it; None for any other override."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
 
+    from forcelfd.app import config_dir
+
+    if override[:1] in "+~" or "=" not in override:
+        return None
+    key = override.split("=", 1)[0]
+    if key.split(".")[0] == "hydra" or "/" in key or "@" in key or ("." not in key and (config_dir() / key).is_dir()):
+        return None
+    try:
+        parsed = OverridesParser.create().parse_override(override)
+    except Exception:  # noqa: BLE001 -- Hydra's own composition raises its own error for it
+        return None
+    return None if parsed.is_sweep_override() else (parsed.key_or_group, parsed.value())
+
+
+def hydra_compose(overrides, return_hydra_config=False):
+    """The project's config composed by Hydra's compose API from ``overrides``, uncached."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     from forcelfd.app import config_dir
 
-    key = tuple(overrides)
-    if not return_hydra_config and key in _COMPOSED:
-        return copy.deepcopy(_COMPOSED[key])
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
     GlobalHydra.instance().clear()
-    if not return_hydra_config:
-        _COMPOSED[key] = copy.deepcopy(cfg)
+    return cfg
+
+
+def compose_config(overrides=(), return_hydra_config=False):
+    """The project's config composed with Hydra's compose API from ``overrides``; each call gets its own copy.
+
+    Hydra composes the config-group overrides once per process (cached); the plain value overrides are then set
+    on a copy as Hydra itself sets them after composing (``OmegaConf.update`` with ``merge=True``, values parsed
+    by Hydra's override parser). Anything else, or an override that fails there, goes through a whole Hydra
+    composition, so its errors are Hydra's (tests/test_helpers.py compares both ways)."""
+    import copy
+
+    from omegaconf import OmegaConf
+
+    if return_hydra_config:
+        return hydra_compose(overrides, True)
+    plain = [_plain_value(o) for o in overrides]
+    groups = tuple(o for o, v in zip(overrides, plain) if v is None)
+    if groups not in _COMPOSED:
+        _COMPOSED[groups] = hydra_compose(groups, False)
+    cfg = copy.deepcopy(_COMPOSED[groups])
+    try:
+        for key, value in (v for v in plain if v is not None):
+            OmegaConf.update(cfg, key, value, merge=True)
+    except Exception:  # noqa: BLE001 -- Hydra's own composition raises its own error for it
+        return hydra_compose(overrides, False)
     return cfg
 
 
