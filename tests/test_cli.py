@@ -71,14 +71,23 @@ def test_bad_task_value_names_key_value_and_range(app, tmp_path):
     assert "task.object.mass_kg: got -0.2 kg, expected a value in (0, 10] kg" in err
 
 
-@pytest.mark.parametrize("launcher", ["basic", "joblib"])
-def test_tiny_multirun(tmp_path, launcher):
+TINY_MULTIRUN = ["-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1"]
+
+
+def test_tiny_multirun_basic_launcher(app, tmp_path):
+    """Hydra's basic launcher runs the jobs in this process (the app fixture)."""
     sweep = tmp_path / "sweep"
-    r = run_cli(["-m", "forcelfd", "-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1",
-                 f"hydra/launcher={launcher}", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+    code, _, err = app(*TINY_MULTIRUN, "hydra/launcher=basic", f"hydra.sweep.dir={sweep}")
+    assert code == 0, err
+    assert sorted(json.loads(p.read_text())["seed"] for p in sweep.glob("*/metrics.json")) == [0, 1]
+
+
+def test_tiny_multirun_joblib_launcher(tmp_path):
+    """The joblib launcher's worker processes, from the command in a fresh interpreter."""
+    sweep = tmp_path / "sweep"
+    r = run_cli(["-m", "forcelfd", *TINY_MULTIRUN, "hydra/launcher=joblib", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    seeds = sorted(json.loads(p.read_text())["seed"] for p in sweep.glob("*/metrics.json"))
-    assert seeds == [0, 1]
+    assert sorted(json.loads(p.read_text())["seed"] for p in sweep.glob("*/metrics.json")) == [0, 1]
 
 
 def test_cfg_job_prints_composed_config(app):
