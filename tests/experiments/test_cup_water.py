@@ -18,7 +18,7 @@ CORNERS = list(itertools.product((0.1, 0.3), (0.4, 1.0), (0.05, 0.2)))
 # the corners' hold: 8 s with the pour 3-5 s after lift-off instead of 16 s with it at 12-14 s, the same
 # learning lifts and the same 2 s pour and force windows (before the pour, and after it has ended); half the
 # simulated hold. All 8 corners meet the targets either way (ratios 1.03-1.17 against 1.04-1.16 for the full
-# hold, slip below 1.4 mm); the default cup, the light cup and the other seeds keep the paper's timing.
+# hold, slip below 1.4 mm); the default cup and the light cup keep the paper's timing.
 SHORT_HOLD = ["task.duration_s=8", "task.water.start_s=3"]
 
 
@@ -76,7 +76,9 @@ def test_light_cup_slip_stays_below_3_mm(compose, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("override", ["seed=1", "sensor.placement_seed=1"])
 def test_default_cup_meets_the_targets_for_another_seed_and_receptor_placement(compose, tmp_path, override):
-    assert_targets(run(compose, tmp_path, override, "experiment.figures=false"))
+    """With the corners' short hold: the same learning, ratios 1.16 / 1.05 (seed 1) and 1.17 / 1.04 (placement 1)
+    against 1.16 / 1.05 and 1.17 / 1.06 with the paper's 16 s hold."""
+    assert_targets(run(compose, tmp_path, override, "experiment.figures=false", *SHORT_HOLD))
 
 
 def _hold(grip_n, slip_m_s, s_p=None, cmd_n=None, dt=0.01):

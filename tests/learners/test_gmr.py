@@ -196,6 +196,7 @@ def test_other_inits_are_seeded(init):
 
 # ---------------------------------------------------------------------------- robustness
 
+@pytest.mark.xdist_group("torch")  # one xdist worker imports torch (about 1.5 s)
 def test_torch_path_equals_numpy_path():
     torch = pytest.importorskip("torch")
     w, mu, cov = random_mixture(11, K=4, D=7)
@@ -216,6 +217,7 @@ def test_torch_path_equals_numpy_path():
     np.testing.assert_allclose(t32.numpy(), mean, rtol=1e-3, atol=1e-3)
 
 
+@pytest.mark.xdist_group("torch")  # one xdist worker imports torch (about 1.5 s)
 def test_far_queries_fall_back_to_the_nearest_component():
     X, Y, *_ = four_phase_task()
     est = GMMRegressor(4, random_state=0).fit(X, Y)
@@ -290,6 +292,7 @@ def test_bad_parameters_fail_at_fit(params, match):
         GMMRegressor(**params).fit(X, Y)
 
 
+@pytest.mark.xdist_group("torch")  # one xdist worker imports torch (about 1.5 s)
 def test_bad_predict_input_fails_clearly():
     X, Y, *_ = four_phase_task(n_demos=1, n=100)
     est = GMMRegressor(4).fit(X, Y)

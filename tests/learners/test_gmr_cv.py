@@ -47,12 +47,16 @@ def smooth_demos(seed: int, n_demos: int = 5, T: int = 120, amplitude: float = 0
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.parametrize("score", ["error", "likelihood"])
-def test_cv_picks_the_true_k_where_bic_over_picks(seed, score):
+def test_cv_picks_the_true_k_where_bic_over_picks(seed):
     X, Y, groups = smooth_demos(seed)
     bic = GMMRegressor("bic", bic_range=(1, 7)).fit(X, Y)
-    cv = GMMRegressor("cv", bic_range=(1, 7), cv_score=score).fit(X, Y, groups=groups)
     assert bic.n_components_ > K_TRUE  # 600 correlated samples look like far more evidence than they are
+    for score in ("error", "likelihood"):
+        assert_cv_picks_the_true_k(GMMRegressor("cv", bic_range=(1, 7), cv_score=score).fit(X, Y, groups=groups))
+
+
+def assert_cv_picks_the_true_k(cv):
+    """The choice, the held-out scores around it and the refit of one cross-validated fit."""
     assert cv.n_components_ == K_TRUE
     err = dict(zip(cv.cv_candidates_.tolist(), cv.cv_error_))
     ll = dict(zip(cv.cv_candidates_.tolist(), cv.cv_log_likelihood_))
