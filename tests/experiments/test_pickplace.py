@@ -13,10 +13,20 @@ SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2"]
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    return config_runner(tmp_path_factory, SMALL)
+    """``run(overrides, name)``: the reduced run with ``overrides``, each named run made once per test process
+    (the two tests below share ``"pp"``; their xdist group keeps them in one worker)."""
+    runner, done = config_runner(tmp_path_factory, SMALL), {}
+
+    def run(overrides, name):
+        if name not in done:
+            done[name] = runner(overrides, name)
+        return done[name]
+
+    return run
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("pickplace_small")
 def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
     metrics, out = small_run([], "pp")
     for key in ("experiment", "seed", "success", "wall_s", "gls_rms_n", "gmr_force_rms_n", "tracking_force_rms_n",
@@ -40,9 +50,12 @@ def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("pickplace_small")
 def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
-    a, _ = small_run(["seed=3", "experiment.figures=false"], "a")
-    b, _ = small_run(["seed=3", "experiment.figures=false"], "b")
+    """The reduced run above again, without its figures: the same metrics (drawing them changes nothing)."""
+    a, _ = small_run([], "pp")
+    b, _ = small_run(["experiment.figures=false"], "b")
+
     def timeless(m):
         return {k: v for k, v in m.items() if not k.endswith("wall_s")}
 
