@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.xdist_group("test_architecture")  # one xdist worker: its module fixtures are made once
+
 REPO = Path(__file__).resolve().parents[1]
 CORE = "forcelfd"
 PLUGIN_FAMILIES = ("sensors", "learners", "robots")

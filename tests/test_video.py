@@ -12,6 +12,8 @@ from forcelfd.errors import ConfigError
 from forcelfd.runner import RunFailed, run_experiment
 from forcelfd.video import VideoRecorder, count_frames, require_renderable
 
+pytestmark = pytest.mark.xdist_group("test_video")  # one xdist worker: its module fixtures are made once
+
 # the reduced pickplace run of tests/experiments/test_pickplace.py, without its figures
 SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false",
          "experiment.n_demos=2", "experiment.figures=false"]

@@ -12,6 +12,8 @@ from forcelfd.errors import ConfigError, DataError
 from forcelfd.sources import ForceSource
 from sensors.nail_gls import NotCalibratedError
 
+pytestmark = pytest.mark.xdist_group("test_flexiforce")  # one xdist worker: its module fixtures are made once
+
 
 @pytest.fixture(scope="module")
 def flexi():

@@ -13,6 +13,8 @@ from forcelfd.sources import ForceMeasurement, ForceSource
 from sensors.nail_camera import exposure_average
 from sensors.nail_gls import NotCalibratedError, calibration_trajectory
 
+pytestmark = pytest.mark.xdist_group("test_nail_gls")  # one xdist worker: its module fixtures are made once
+
 FAST = {"name": "nail_gls", "image_size_px": 48, "calib_duration_s": 8.0, "norm_size_px": 36, "region_grid": 9}
 
 

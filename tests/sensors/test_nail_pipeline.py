@@ -10,6 +10,8 @@ from sensors.gls import GLSForceEstimator
 from sensors.nail_camera import Illumination, SensorModel, entry_pose, make_finger, pose_track, render_frames
 from sensors.nail_pipeline import REASONS, NailPipeline
 
+pytestmark = pytest.mark.xdist_group("test_nail_pipeline")  # one xdist worker: its module fixtures are made once
+
 S = 64
 LIGHT = Illumination(flicker=0.0)
 

@@ -9,6 +9,8 @@ from matplotlib.figure import Figure
 from forcelfd import registry
 from forcelfd.plots.nail import gls_validation_figure, nail_vs_flexiforce_figure, segmentation_figure
 
+pytestmark = pytest.mark.xdist_group("test_nail_plots")  # one xdist worker: its module fixtures are made once
+
 FAST = {"name": "nail_gls", "image_size_px": 48, "calib_duration_s": 6.0, "norm_size_px": 36, "region_grid": 9,
         "oracle": False}
 

@@ -20,6 +20,8 @@ from sensors.nail_recording import (EXAMPLE_SESSIONS, ForceLog, FrameRecording, 
                                     make_example, read_camera, read_force_log, read_video, synchronise,
                                     sidecar_path, write_force_log, write_frame_times, write_video)
 
+pytestmark = pytest.mark.xdist_group("test_nail_recording")  # one xdist worker: its module fixtures are made once
+
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "nail_recording"
 CALIB = [(EXAMPLE / f"calib_{k}.avi", EXAMPLE / f"calib_{k}.force.csv") for k in (1, 2, 3)]
 FAST = {"name": "nail_gls", "image_size_px": 48, "calib_duration_s": 8.0, "norm_size_px": 36, "region_grid": 9,
