@@ -36,5 +36,6 @@ def fresh_run(tmp_path_factory):
 def test_same_seed_same_metrics(shared_run, fresh_run, name):
     overrides, group = CASES[name]
     first = shared_run(overrides)[0] if group else fresh_run(overrides, "a")[0]
-    second, _ = fresh_run(overrides, "b")
+    # the repeat draws no figures (which change no metric: tests/experiments/test_pickplace.py shows it too)
+    second, _ = fresh_run([*overrides, *(["experiment.figures=false"] if name == "combined" else [])], "b")
     assert timeless(first) == timeless(second)
