@@ -195,6 +195,6 @@ def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(shared_
     """A fair baseline: the Hebbian policy in the nominal condition holds 1.0-1.3x the least force before the
     water (cup_water: 1.14x), and the job says how each policy ran (tests/experiments/test_determinism.py repeats
     this run, same xdist group)."""
-    m, _ = shared_run(COMPARE_HEBBIAN)  # NO_CACHE, policy hebbian, condition nominal, seed 0, reduced demos
+    m, _ = shared_run(COMPARE_HEBBIAN)  # NO_CACHE, policy hebbian, condition nominal, seed 0, two demonstrations
     assert 1.0 <= m["hold_force_ratio"] <= 1.3 and not m["dropped"] and m["placed"], m
     assert "Hebbian networks" in m["configuration"] and "hand still" in m["configuration"]
