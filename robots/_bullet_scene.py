@@ -168,9 +168,11 @@ class FingerSense:
 
     Attributes
     ----------
-    force_n : ndarray, shape (2, 3)
+    force_n : tuple of two (normal, shear x, shear y) float tuples, or ndarray of shape (2, 3)
         Force each fingertip applies to the cup in its sensor axes (N): normal (along the
         finger's closing direction), shear x (hand x axis), shear y (hand z axis, towards the tip).
+        Plain floats from :func:`sense_fingers` (the per-tick path adds the sensor noise to them
+        without numpy); an array where the robot averages several physics steps.
     n_points : tuple of int, length 2
         Contact points with the cup.
     point_m : ndarray, shape (2, 3)
@@ -184,7 +186,7 @@ class FingerSense:
         Cosine between each finger's closing axis and its mean contact normal (1 without contact).
     """
 
-    force_n: np.ndarray
+    force_n: tuple | np.ndarray
     n_points: tuple[int, int]
     point_m: np.ndarray
     slip_m_s: tuple[float, float]
@@ -194,6 +196,9 @@ class FingerSense:
     @property
     def both_touch(self) -> bool:
         return self.n_points[0] > 0 and self.n_points[1] > 0
+
+
+_NO_POINT = (0.0, 0.0, 0.0)
 
 
 def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, substeps: int, links=None) -> FingerSense:
@@ -207,43 +212,41 @@ def sense_fingers(scene: Scene, R_ee: tuple, cup_pos, cup_vel, cup_omega, subste
     points are expressed in them with ``R_ee``. Plain-float arithmetic written out: this runs every
     control tick on a few 3-vectors, where numpy's per-call overhead would dominate.
     """
-    cid, rob = scene.cid, scene.robot
-    eyx, eyy, eyz = R_ee[1], R_ee[4], R_ee[7]  # the hand's y axis: the fingers close along it
-    acc = _contact_sums(scene)
     if links is None:
-        links = p.getLinkStates(rob, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=cid)
-    force = [None, None]
-    point_local = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
-    slip = [0.0, 0.0]
-    cos_normal = [1.0, 1.0]
-    for i in (0, 1):
-        a = acc[i]
+        links = p.getLinkStates(scene.robot, FINGER_JOINTS, computeLinkVelocity=1, physicsClientId=scene.cid)
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = R_ee  # the hand's y axis (r1, r4, r7): the fingers close along it
+    vcx, vcy, vcz = cup_vel
+    wx, wy, wz = cup_omega
+    acc = _contact_sums(scene)
+    force, points, slip, cos_normal = [], [], [], []
+    for i, a in enumerate(acc):
         sign = -1.0 if i == 0 else 1.0  # left finger closes along -y of the hand, right along +y
-        ax, ay, az = sign * eyx, sign * eyy, sign * eyz
-        force[i] = _in_sensor_axes(a, i, R_ee, substeps)
+        force.append(_in_sensor_axes(a, i, R_ee, substeps))
         if a[9] == 0.0:
+            points.append(_NO_POINT)
+            slip.append(0.0)
+            cos_normal.append(1.0)
             continue
+        ax, ay, az = sign * r1, sign * r4, sign * r7
         inv = 1.0 / a[9]
         cx, cy, cz = a[3] * inv, a[4] * inv, a[5] * inv
-        com, origin, v_f, w_f = links[i][0], links[i][4], links[i][6], links[i][7]
+        link = links[i]
+        com, origin, v_f, (ux, uy, uz) = link[0], link[4], link[6], link[7]
         # velocity of the cup minus that of the fingertip, at the contact point
         rx, ry, rz = cx - cup_pos[0], cy - cup_pos[1], cz - cup_pos[2]
         sx, sy, sz = cx - com[0], cy - com[1], cz - com[2]
-        wx, wy, wz = cup_omega
-        ux, uy, uz = w_f
-        vx = cup_vel[0] + wy * rz - wz * ry - v_f[0] - (uy * sz - uz * sy)
-        vy = cup_vel[1] + wz * rx - wx * rz - v_f[1] - (uz * sx - ux * sz)
-        vz = cup_vel[2] + wx * ry - wy * rx - v_f[2] - (ux * sy - uy * sx)
+        vx = vcx + wy * rz - wz * ry - v_f[0] - (uy * sz - uz * sy)
+        vy = vcy + wz * rx - wx * rz - v_f[1] - (uz * sx - ux * sz)
+        vz = vcz + wx * ry - wy * rx - v_f[2] - (ux * sy - uy * sx)
         along = vx * ax + vy * ay + vz * az
-        slip[i] = math.sqrt((vx - along * ax) ** 2 + (vy - along * ay) ** 2 + (vz - along * az) ** 2)
+        slip.append(math.sqrt((vx - along * ax) ** 2 + (vy - along * ay) ** 2 + (vz - along * az) ** 2))
         dx, dy, dz = cx - origin[0], cy - origin[1], cz - origin[2]  # the fingers slide on the hand: its axes
-        point_local[i] = (R_ee[0] * dx + R_ee[3] * dy + R_ee[6] * dz, R_ee[1] * dx + R_ee[4] * dy + R_ee[7] * dz,
-                          R_ee[2] * dx + R_ee[5] * dy + R_ee[8] * dz)
+        points.append((r0 * dx + r3 * dy + r6 * dz, r1 * dx + r4 * dy + r7 * dz, r2 * dx + r5 * dy + r8 * dz))
         norm = math.sqrt(a[6] ** 2 + a[7] ** 2 + a[8] ** 2)
-        cos_normal[i] = abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12)
+        cos_normal.append(abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12))
     o0, o1 = links[0][4], links[1][4]
-    width = abs((o0[0] - o1[0]) * eyx + (o0[1] - o1[1]) * eyy + (o0[2] - o1[2]) * eyz)
-    return FingerSense(np.array(force), (int(acc[0][9]), int(acc[1][9])), np.array(point_local), (slip[0], slip[1]),
+    width = abs((o0[0] - o1[0]) * r1 + (o0[1] - o1[1]) * r4 + (o0[2] - o1[2]) * r7)
+    return FingerSense((force[0], force[1]), (int(acc[0][9]), int(acc[1][9])), np.array(points), (slip[0], slip[1]),
                        width, (cos_normal[0], cos_normal[1]))
 
 

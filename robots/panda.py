@@ -267,8 +267,7 @@ class PandaRobot(Robot):
         self._task = task
         self._noise_rng = np.random.default_rng([seed, 1])
         self._water_rng = np.random.default_rng([seed, 2])
-        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
-        self._noise_i = 0
+        self._noise_block()
         sc = self._scene = bs.build_scene(self._client, physics_hz=self.physics_hz,
                                           solver_iterations=self.solver_iterations, task=task, cup_xy_m=cup_xy,
                                           cup_yaw_rad=cup_yaw,
@@ -438,15 +437,17 @@ class PandaRobot(Robot):
         if not hybrid:
             self._hybrid_ref = None
         key = cmd.pose.tobytes()
-        pose = cmd.pose.tolist()
         same = not hybrid and not self._last_clipped and key == self._last_pose
+        if same and self._ik_settled:
+            self._hold()
+            return
+        pose = cmd.pose.tolist()
         err_m = math.inf
         if same:
             e = self._ee_pos
             err_m = math.sqrt((e[0] - pose[0]) ** 2 + (e[1] - pose[1]) ** 2 + (e[2] - pose[2]) ** 2)
-            if self._ik_settled or err_m < _HOLD_TOL_M:
-                if self._moving:  # target reached and unchanged: hold it, no feed-forward
-                    self._set_arm_targets(self._q_cmd, None)
+            if err_m < _HOLD_TOL_M:
+                self._hold()
                 return
         self._last_pose = key
         quat = self._quat_of(key[24:], pose[3:])
@@ -466,6 +467,11 @@ class PandaRobot(Robot):
                             and abs(err_m - self._hold_err_m) < _SETTLED_M)
         self._hold_err_m = err_m
         self._set_arm_targets(q, velocity)
+
+    def _hold(self) -> None:
+        """The target is reached (or its solutions settled) and unchanged: the servos hold it, no feed-forward."""
+        if self._moving:
+            self._set_arm_targets(self._q_cmd, None)
 
     def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:
         """(x, y, z, w) quaternion of the roll-pitch-yaw target ``rpy`` (rad), computed again only when its
@@ -663,13 +669,27 @@ class PandaRobot(Robot):
         sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps, links)
         return sense, ls, cup, cup_v
 
+    def _noise_block(self) -> None:
+        """The next seeded block of sensor noise (N), as an array and as lists (for the per-tick sum)."""
+        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+        self._noise_lists = self._noise.tolist()
+        self._noise_i = 0
+
     def _noise_draw(self) -> np.ndarray:
         """Sensor noise (2, 3) for one sample (N), drawn in seeded blocks."""
         if self._noise_i == _NOISE_BLOCK:
-            self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
-            self._noise_i = 0
+            self._noise_block()
         self._noise_i += 1
         return self._noise[self._noise_i - 1]
+
+    def _noisy(self, force_n) -> list[list[float]]:
+        """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
+        if self._noise_i == _NOISE_BLOCK:
+            self._noise_block()
+        (nl0, nl1, nl2), (nr0, nr1, nr2) = self._noise_lists[self._noise_i]
+        self._noise_i += 1
+        (l0, l1, l2), (r0, r1, r2) = force_n
+        return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 
     def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
         sense, ls, (cup_pos, cup_orn), cup_v = self._sense()
@@ -677,7 +697,7 @@ class PandaRobot(Robot):
             self._R_ee = p.getMatrixFromQuaternion(ls[5])
         if self._force_sum is not None:  # the tick's mean force (tick_mean)
             acc, n = self._force_sum
-            sense.force_n = (acc + sense.force_n) / n
+            sense.force_n = ((acc + np.array(sense.force_n)) / n).tolist()
             self._force_sum = None
         self._last_sense = sense
         self._ee_pos = ls[4]
@@ -686,7 +706,7 @@ class PandaRobot(Robot):
         lifted = cup_pos[2] - self._scene.cup_rest_z_m > self.liftoff_height_m
         if lifted and self.liftoff_t_s is None and sense.both_touch:
             self.liftoff_t_s = t
-        measured = (sense.force_n + self._noise_draw()).tolist()
+        measured = self._noisy(sense.force_n)
         if samples:
             s_meas = np.asarray(samples) + np.stack([self._noise_draw() for _ in samples])
             self._hand_meas.extend(np.clip(s_meas[:, :, 0], 0, None).mean(axis=1).tolist())
@@ -725,7 +745,7 @@ class PandaRobot(Robot):
         if self._true is None:
             return ()
         t, sense = self._true
-        return self._contacts(t, sense, sense.force_n.tolist())
+        return self._contacts(t, sense, sense.force_n)
 
     @property
     def water_mass_kg(self) -> float:
