@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
@@ -168,11 +169,10 @@ class FingerSense:
 
     Attributes
     ----------
-    force_n : tuple of two (normal, shear x, shear y) float tuples, or ndarray of shape (2, 3)
+    force_n : two sequences of 3 floats (left, right)
         Force each fingertip applies to the cup in its sensor axes (N): normal (along the
         finger's closing direction), shear x (hand x axis), shear y (hand z axis, towards the tip).
-        Plain floats from :func:`sense_fingers` (the per-tick path adds the sensor noise to them
-        without numpy); an array where the robot averages several physics steps.
+        Plain floats, not an array: the per-tick path adds the sensor noise to them without numpy.
     n_points : tuple of int, length 2
         Contact points with the cup.
     point_m : ndarray, shape (2, 3)
@@ -186,7 +186,7 @@ class FingerSense:
         Cosine between each finger's closing axis and its mean contact normal (1 without contact).
     """
 
-    force_n: tuple | np.ndarray
+    force_n: Sequence[Sequence[float]]
     n_points: tuple[int, int]
     point_m: np.ndarray
     slip_m_s: tuple[float, float]
