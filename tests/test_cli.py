@@ -83,9 +83,11 @@ def test_tiny_multirun_basic_launcher(app, tmp_path):
 
 
 def test_tiny_multirun_joblib_launcher(tmp_path):
-    """The joblib launcher's worker processes, from the command in a fresh interpreter."""
+    """The joblib launcher's worker process, from the command in a fresh interpreter: one worker runs both jobs
+    (two workers sharing a sweep's products: tests/experiments/test_compare.py's random-conditions sweep)."""
     sweep = tmp_path / "sweep"
-    r = run_cli(["-m", "forcelfd", *TINY_MULTIRUN, "hydra/launcher=joblib", f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+    r = run_cli(["-m", "forcelfd", *TINY_MULTIRUN, "hydra/launcher=joblib", "hydra.launcher.n_jobs=1",
+                 f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert sorted(json.loads(p.read_text())["seed"] for p in sweep.glob("*/metrics.json")) == [0, 1]
 
