@@ -31,7 +31,7 @@ def app(monkeypatch, capfd, tmp_path):
     """``app(*args) -> (exit code, stdout, stderr)``: ``python -m forcelfd <args>`` in this process, through the
     console entry point ``forcelfd.app.main`` (what ``python -m forcelfd`` runs) with ``sys.argv`` set, from
     ``tmp_path``; the exit code from its ``sys.exit`` (0 when it returns). The command in a fresh interpreter
-    (tests/helpers.py's ``run_cli``): tests/test_cli.py's test_tiny_multirun, tests/test_bad_input.py's bad seed,
+    (tests/helpers.py's ``run_cli``): tests/test_cli.py's joblib multirun, tests/test_bad_input.py's bad seed,
     the joblib sweeps and the tutorials."""
     import logging
     import sys
