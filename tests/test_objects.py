@@ -14,8 +14,8 @@ from forcelfd.runner import run_experiment
 from forcelfd.task import ObjectConfig, TaskConfig, task_from_config
 
 OBJECTS = ("cup", "bottle", "box")
-PICKPLACE_SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8",
-                   "sensor.oracle=false", "experiment.n_demos=2", "experiment.figures=false"]
+# a reduced pickplace, its demonstrations measured by the thin-film sensor (no camera to calibrate or image)
+PICKPLACE_SMALL = ["+experiment=pickplace", "sensor=flexiforce", "experiment.n_demos=2", "experiment.figures=false"]
 
 
 @pytest.mark.parametrize("name", OBJECTS)

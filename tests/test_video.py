@@ -14,9 +14,9 @@ from forcelfd.video import VideoRecorder, count_frames, require_renderable
 
 pytestmark = pytest.mark.xdist_group("test_video")  # one xdist worker: its module fixtures are made once
 
-# the reduced pickplace run of tests/experiments/test_pickplace.py, without its figures
-SMALL = ["+experiment=pickplace", "sensor.image_size_px=48", "sensor.calib_duration_s=8", "sensor.oracle=false",
-         "experiment.n_demos=2", "experiment.figures=false"]
+# a reduced pickplace run without figures, its demonstrations measured by the thin-film sensor (no camera to
+# calibrate or image): the video is of the robot's execution
+SMALL = ["+experiment=pickplace", "sensor=flexiforce", "experiment.n_demos=2", "experiment.figures=false"]
 
 
 def _grey(width_px, height_px):

@@ -11,9 +11,11 @@ from forcelfd.experiments.demonstrator import DemonstratorConfig, perform
 from forcelfd.experiments.pickplace import mean_frames
 from forcelfd.learner import demo_frames
 from forcelfd.task import task_from_config
-from helpers import REDUCED_NAIL, config_runner
+from helpers import config_runner
 
-SMALL = ["+experiment=pickplace", *REDUCED_NAIL]
+# the demonstrations measured by the thin-film sensor, the cheaper force source (no camera to calibrate or image): the
+# frames and the generalisation do not depend on it (the nail camera's pickplace: tests/experiments/test_pickplace.py)
+SMALL = ["+experiment=pickplace", "sensor=flexiforce"]
 
 
 # --- the task's poses -------------------------------------------------------------------------------
