@@ -116,7 +116,7 @@ COMBINED_SMALL = ["+experiment=combined", *REDUCED_NAIL, "experiment.pickplace.n
 """The combined experiment's reduced run (tests/experiments/test_combined.py; test_determinism.py repeats it)."""
 
 COMPARE_HEBBIAN = ["+experiment=compare", "experiment.cache_dir=null", "experiment.policy=hebbian",
-                   "experiment.condition=nominal", "seed=0", "experiment.pickplace.n_demos=2"]
+                   "experiment.condition=nominal", "seed=0", "experiment.pickplace.n_demos=2", "sensor=flexiforce"]
 """One job of the compare sweep, the Hebbian baseline (tests/experiments/test_compare.py; test_determinism.py
-repeats it), from two demonstrations instead of three (the Hebbian grip uses only their motion: hold ratio 1.19
-against 1.17 from three, in half the time)."""
+repeats it), from two demonstrations measured by the thin-film sensor instead of three by the nail camera: the
+Hebbian grip uses only their motion."""

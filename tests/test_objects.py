@@ -125,7 +125,7 @@ def test_cup_water_holds_the_box_without_crushing_it(compose, tmp_path):
 def test_a_fixed_3_n_grip_crushes_the_box_in_the_compare_episode(compose, tmp_path):
     m = run_experiment(compose(["+experiment=compare", "experiment.cache_dir=null", "experiment.policy=fixed",
                                 "experiment.condition=dry", "task=box", "task.duration_s=3",
-                                "experiment.pickplace.n_demos=2"]), tmp_path, progress=False)
+                                "experiment.pickplace.n_demos=2", "sensor=flexiforce"]), tmp_path, progress=False)
     assert m["object"] == "box" and m["crushed"] is True and m["success"] is False
     assert m["crush_t_s"] is not None and "box was crushed" in m["message"] and "2.5 N" in m["message"]
     assert m["lifted"]  # 3 N holds it, it just breaks it

@@ -117,7 +117,9 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
     lfd's drop are judged on it. Seed 101 of the old range(100, 102) drew a second such cup and added nothing
     else (the same drops and no breach), and range(100, 103) a third."""
     sweep = tmp_path / "sweep"
-    limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2"]
+    # the demonstrations from the thin-film sensor (no nail camera to calibrate or image: the force source is not what
+    # this judges; the sweep over sources is test_a_sweep_compares_force_sources_of_the_demonstrations)
+    limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2", "sensor=flexiforce"]
     r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=100",
                  *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
