@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import REDUCED_NAIL, REPO, run_cli
+from helpers import REPO, run_cli
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.learner import DemonstrationLearner, SavableLearner, TrialsView
 from forcelfd.registry import build, unregister
@@ -163,10 +163,10 @@ def test_tutorial_installs_lists_and_picks_and_places(plugin_site, plugin_listin
     assert re.search(r"^learner\s+promp\s+forcelfd-promp\s+ProMP learner", r.stdout, re.M), r.stdout + r.stderr
     env = {"PYTHONPATH": str(plugin_site[0])}
     out = tmp_path / "run"
-    # the nail camera's reduced run (REDUCED_NAIL, conf/sensor/nail_gls_quick.yaml's values): the demonstrations
-    # the learner gets are three as by default, their force estimate a few 0.01 N less accurate
+    # the demonstrations measured by the thin-film sensor (no nail camera to calibrate or image: the learner is what
+    # this judges); the learner gets three, as by default
     r = run_cli(["-m", "forcelfd", "+experiment=pickplace", "learner=promp", "experiment.figures=false",
-                 *REDUCED_NAIL, f"hydra.run.dir={out}"], cwd=tmp_path, env=env)
+                 "sensor=flexiforce", f"hydra.run.dir={out}"], cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["lifted"] and metrics["placed"] and metrics["success"], metrics
