@@ -12,10 +12,11 @@ from hydra.errors import HydraException
 from forcelfd.errors import ConfigError
 from forcelfd.runner import run_experiment
 from forcelfd.task import ObjectConfig, TaskConfig, task_from_config
+from helpers import REDUCED_NAIL
 
 OBJECTS = ("cup", "bottle", "box")
-# a reduced pickplace, its demonstrations measured by the thin-film sensor (no camera to calibrate or image)
-PICKPLACE_SMALL = ["+experiment=pickplace", "sensor=flexiforce", "experiment.n_demos=2", "experiment.figures=false"]
+# a reduced pickplace with the nail camera: the bottle's grip (above 4 N) is the heaviest it estimates end to end
+PICKPLACE_SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2", "experiment.figures=false"]
 
 
 @pytest.mark.parametrize("name", OBJECTS)
