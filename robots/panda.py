@@ -675,19 +675,22 @@ class PandaRobot(Robot):
         self._noise_lists = self._noise.tolist()
         self._noise_i = 0
 
-    def _noise_draw(self) -> np.ndarray:
-        """Sensor noise (2, 3) for one sample (N), drawn in seeded blocks."""
+    def _next_noise(self) -> int:
+        """The index of the next sample's noise in the current block (a new block when it is used up)."""
         if self._noise_i == _NOISE_BLOCK:
             self._noise_block()
         self._noise_i += 1
-        return self._noise[self._noise_i - 1]
+        return self._noise_i - 1
+
+    def _noise_draw(self) -> np.ndarray:
+        """Sensor noise (2, 3) for one sample (N), drawn in seeded blocks."""
+        i = self._next_noise()  # first: it may draw a new block
+        return self._noise[i]
 
     def _noisy(self, force_n) -> list[list[float]]:
         """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
-        if self._noise_i == _NOISE_BLOCK:
-            self._noise_block()
-        (nl0, nl1, nl2), (nr0, nr1, nr2) = self._noise_lists[self._noise_i]
-        self._noise_i += 1
+        i = self._next_noise()  # first: it may draw a new block
+        (nl0, nl1, nl2), (nr0, nr1, nr2) = self._noise_lists[i]
         (l0, l1, l2), (r0, r1, r2) = force_n
         return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 
