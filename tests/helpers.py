@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
@@ -26,11 +27,17 @@ _COMPOSED: dict[tuple[str, ...], object] = {}
 composition takes about 0.15 s, and most of the suite's differ from an earlier one only in plain values."""
 
 
+@functools.cache
+def _override_parser():
+    """Hydra's override parser, made once (about 0.1 ms each)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create()
+
+
 def _plain_value(override: str):
     """``(key, value)`` of a plain value override (``a.b=1``, ``seed=3``: no ``+``/``~`` prefix, not a config
     group, not ``hydra``'s own, not a sweep), parsed as Hydra parses it; None for any other override."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     from forcelfd.app import config_dir
 
     if override[:1] in "+~" or "=" not in override:
@@ -39,7 +46,7 @@ def _plain_value(override: str):
     if key.split(".")[0] == "hydra" or "/" in key or "@" in key or ("." not in key and (config_dir() / key).is_dir()):
         return None
     try:
-        parsed = OverridesParser.create().parse_override(override)
+        parsed = _override_parser().parse_override(override)
     except Exception:  # noqa: BLE001 -- Hydra's own composition raises its own error for it
         return None
     return None if parsed.is_sweep_override() else (parsed.key_or_group, parsed.value())
@@ -85,15 +92,21 @@ def compose_config(overrides=(), return_hydra_config=False):
     return cfg
 
 
-def config_runner(tmp_path_factory, base: list[str]):
+def config_runner(tmp_path_factory, base: list[str], reuse: bool = False):
     """``run(overrides, name) -> (metrics, run folder)``: the project's config composed from ``base +
-    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures)."""
+    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures). ``reuse``: each name is run
+    once, later calls with it return that run (for tests of one module that judge the same run)."""
     from forcelfd.runner import run_experiment
 
+    done = {}
+
     def run(overrides, name):
+        if reuse and name in done:
+            return done[name]
         cfg = compose_config([*base, *overrides])
         out = tmp_path_factory.mktemp(name)
-        return run_experiment(cfg, out, progress=False), out
+        done[name] = run_experiment(cfg, out, progress=False), out
+        return done[name]
 
     return run
 
@@ -111,6 +124,10 @@ def load_bench(monkeypatch, script: str):
     spec.loader.exec_module(module)
     return module
 
+
+PICKPLACE_SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2"]
+"""The pickplace experiment's reduced run (tests/experiments/test_pickplace.py; tests/test_objects.py carries the
+bottle with it)."""
 
 COMBINED_SMALL = ["+experiment=combined", *REDUCED_NAIL, "experiment.pickplace.n_demos=2"]
 """The combined experiment's reduced run (tests/experiments/test_combined.py; test_determinism.py repeats it)."""

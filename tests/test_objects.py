@@ -12,11 +12,9 @@ from hydra.errors import HydraException
 from forcelfd.errors import ConfigError
 from forcelfd.runner import run_experiment
 from forcelfd.task import ObjectConfig, TaskConfig, task_from_config
-from helpers import REDUCED_NAIL
+from helpers import PICKPLACE_SMALL
 
 OBJECTS = ("cup", "bottle", "box")
-# a reduced pickplace with the nail camera: the bottle's grip (above 4 N) is the heaviest it estimates end to end
-PICKPLACE_SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2", "experiment.figures=false"]
 
 
 @pytest.mark.parametrize("name", OBJECTS)
@@ -105,7 +103,9 @@ def robot_hold(robot, yaw):
 
 @pytest.mark.slow
 def test_pickplace_lifts_and_places_the_bottle(compose, tmp_path):
-    m = run_experiment(compose([*PICKPLACE_SMALL, "task=bottle"]), tmp_path, progress=False)
+    # with the nail camera: the bottle's grip (above 4 N) is the heaviest it estimates end to end
+    m = run_experiment(compose([*PICKPLACE_SMALL, "experiment.figures=false", "task=bottle"]), tmp_path,
+                       progress=False)
     assert m["lifted"] and m["placed"] and m["success"], m.get("message")
     assert m["crushed"] is False and m["force_limit_hits"] == 0
     # the demonstrator gripped the heavier bottle with its own slip limit: m g / (2 mu) = 4.1 N and a margin

@@ -93,16 +93,7 @@ def test_a_robot_that_cannot_render_is_refused_naming_the_key():
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    runner = config_runner(tmp_path_factory, SMALL)
-    done = {}
-
-    def run(overrides, name):
-        """The run's metrics and folder; each named run once per module (later calls reuse it)."""
-        if name not in done:
-            done[name] = runner(overrides, name)
-        return done[name]
-
-    return run
+    return config_runner(tmp_path_factory, SMALL, reuse=True)  # each named run once per module
 
 
 def _filmed(small_run, monkeypatch):

@@ -137,8 +137,8 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
     assert c["lfd"]["drops_holdable"] == 1  # the demonstrated force alone lets the cup slip out
     # the products were made once for the seed and shared; a job that loaded them equals one that made its own
     assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 1
-    cached = next(json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")
-                  if json.loads(p.read_text())["policy"] == "combined" and json.loads(p.read_text())["seed"] == 100)
+    jobs = [json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")]
+    cached = next(m for m in jobs if m["policy"] == "combined" and m["seed"] == 100)
     fresh = run_experiment(compose([*NO_CACHE, "experiment.condition=random", "seed=100", "experiment.policy=combined",
                                     *limits]), tmp_path / "fresh", progress=False)
 

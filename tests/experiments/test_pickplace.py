@@ -6,23 +6,14 @@ import numpy as np
 import pytest
 
 from forcelfd import io
-from helpers import REDUCED_NAIL, config_runner
-
-SMALL = ["+experiment=pickplace", *REDUCED_NAIL, "experiment.n_demos=2"]
+from helpers import PICKPLACE_SMALL, config_runner
 
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     """``run(overrides, name)``: the reduced run with ``overrides``, each named run made once per test process
     (the two tests below share ``"pp"``; their xdist group keeps them in one worker)."""
-    runner, done = config_runner(tmp_path_factory, SMALL), {}
-
-    def run(overrides, name):
-        if name not in done:
-            done[name] = runner(overrides, name)
-        return done[name]
-
-    return run
+    return config_runner(tmp_path_factory, PICKPLACE_SMALL, reuse=True)
 
 
 @pytest.mark.slow
