@@ -117,7 +117,7 @@ class BenchEnv(gymnasium.Wrapper):
                 step(c)
             return 0
         if peer == "bare":
-            bare_ticks(robot._cid, robot._scene.robot, robot.physics_hz, robot.arm_hz, len(self._acts))()
+            bare_ticks(robot.scene.cid, robot.scene.robot, robot.physics_hz, robot.arm_hz, len(self._acts))()
             return 0
         raise ValueError(f"bench/gym.py: unknown peer {peer!r}; expected one of {list(PEERS)}")
 

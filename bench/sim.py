@@ -31,12 +31,14 @@ Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simula
 second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
 against ``bare``; ``vs floor`` is the wall time per tick against ``floor: + core types`` at the same
 physics rate (for the control rows: the cost of control over that of sensing alone). ``in-loop`` is
-the share of a control tick spent advancing the physics (with ``tick_mean`` that includes its
-per-step force reads), timed tick by tick inside the control loop itself: the ratio to bare stepping
-without drift between runs. Also reported: the CPU cost per control tick of the inverse kinematics
-call (with the robot's iterations, damping and residual threshold) and of the contact sensing pass,
-and the end-effector error one tick's IK solve leaves along a slow and a fast move, with the robot's
-settings and with those of the ``1-it. IK`` row, from the same state.
+the share of a control tick spent in ``stepSimulation``, timed call by call inside the control loop
+itself: the ratio to bare stepping without drift between runs. Every peer starts from the held state's
+:meth:`~robots.panda.PandaRobot.snapshot` (the engine's state, the controller's, its servo targets).
+Also reported: the CPU cost per control tick of the inverse kinematics call (with the robot's
+iterations, damping and residual threshold), of the contact sensing pass, and of a held tick without
+its physics (``robot.step`` with ``stepSimulation`` a no-op: all of the backend's Python and its other
+engine calls), and the end-effector error one tick's IK solve leaves along a slow and a fast move,
+with the robot's settings and with those of the ``1-it. IK`` row, from the same state.
 
 Usage::
 
@@ -65,8 +67,8 @@ from forcelfd import registry  # noqa: E402
 from forcelfd.robot import RobotCommand, RobotObservation  # noqa: E402
 from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
 from forcelfd.types import ContactState  # noqa: E402
-from robots import _bullet_scene as bs  # noqa: E402
-from robots._bullet_control import substep_schedule  # noqa: E402
+from robots import bullet_scene as bs  # noqa: E402
+from robots.bullet_control import substep_schedule  # noqa: E402
 from robots.panda import ik_damping_kwargs  # noqa: E402
 
 
@@ -75,14 +77,14 @@ FAST_IK = {"ik_iterations": 1, "ik_damping": 0.06}
 
 
 def held_robot(physics_hz: float, solver_iterations: int):
-    """A robot holding the cup 5 cm above the table, and the saved physics state."""
+    """A robot holding the cup 5 cm above the table, and its snapshot there."""
     robot = registry.build("robot", {"name": "panda", "start": "around", "physics_hz": physics_hz,
                                      "solver_iterations": solver_iterations})
     task = TaskConfig(object=ObjectConfig(mass_kg=0.3, lateral_friction=0.7))
     log = robot.grasp_and_lift(task, 0, grip_force_n=4.0, lift_height_m=0.05, lift_s=0.5, settle_s=0.3, hold_s=0.3)
     if not log.lifted:
         raise RuntimeError("bench/sim.py: the cup was not lifted; the scene to measure is wrong")
-    return robot, p.saveState(physicsClientId=robot._cid)
+    return robot, robot.snapshot()
 
 
 def timed(fn: Callable[[], None], clock: Callable[[], float] = time.perf_counter) -> float:
@@ -92,8 +94,9 @@ def timed(fn: Callable[[], None], clock: Callable[[], float] = time.perf_counter
 
 
 def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: int) -> tuple[list, dict]:
-    robot, state = held_robot(physics_hz, solver_iterations)
-    cid, sc = robot._cid, robot._scene
+    robot, held = held_robot(physics_hz, solver_iterations)
+    sc = robot.scene
+    cid = sc.cid
     n_ticks = int(round(seconds * robot.arm_hz))
     top = robot.grasp_pose() + np.array([0, 0, 0.05, 0, 0, 0])
     hold_cmds = [RobotCommand(pose=top, grip_force_n=4.0)] * n_ticks
@@ -101,41 +104,32 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     move_cmds = [RobotCommand(pose=top + np.array([0, w, 0, 0, 0, 0]), grip_force_n=4.0) for w in wave]
     substeps = int(round(physics_hz / robot.arm_hz)) if abs(physics_hz / robot.arm_hz % 1) < 1e-9 else None
 
-    q_held = list(robot._q_cmd)  # the arm servos' targets of the held state
-
-    def restore() -> None:
-        """The saved state, and the arm servos as the held state left them: the engine's state file has no
-        motor settings, and a servo target or velocity left by the peer before would move the arm (and
-        change the contacts the physics resolves) in the next."""
-        p.restoreState(state, physicsClientId=cid)
-        robot._set_arm_targets(q_held, None)
-        robot._ik_settled, robot._hold_err_m = False, float("inf")  # the hold's IK settles again in each run
-
-    advance = robot._advance
+    step_simulation = p.stepSimulation
     physics_s = [0.0]
 
-    def timed_advance(n):  # the physics part of a tick, timed inside the same loop
+    def timed_step(**kwargs) -> None:  # the physics part of a tick, timed inside the same loop
         t0 = time.perf_counter()
-        out = advance(n)
+        step_simulation(**kwargs)
         physics_s[0] += time.perf_counter() - t0
-        return out
 
     def control(cmds, **settings):
         """``robot.step`` over ``cmds`` with the robot's ``settings`` (its attributes, e.g. ``ik_iterations``)
         changed for the run."""
         def run():
             physics_s[0] = 0.0
-            robot._advance = timed_advance
+            p.stepSimulation = timed_step  # the robot calls pybullet.stepSimulation: its calls are timed
             default = {k: getattr(robot, k) for k in settings}
             for k, v in settings.items():
                 setattr(robot, k, v)
-            t0 = time.perf_counter()
-            for c in cmds:
-                robot.step(c)
-            total = time.perf_counter() - t0
-            for k, v in default.items():
-                setattr(robot, k, v)
-            robot._advance = advance
+            try:
+                t0 = time.perf_counter()
+                for c in cmds:
+                    robot.step(c)
+                total = time.perf_counter() - t0
+            finally:
+                for k, v in default.items():
+                    setattr(robot, k, v)
+                p.stepSimulation = step_simulation
             run.share = physics_s[0] / total
         return run
 
@@ -153,7 +147,8 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         with ``command`` also the engine calls of the arm's control law, as the robot makes them (inverse
         kinematics of the held pose, gravity torques of its solution, the joints' position servos): the
         least a tick of this controller costs."""
-        obs_args = robot._observe(None)  # a real observation to copy the fields of
+        robot.restore(held)
+        obs_args = robot.step(hold_cmds[0])  # a real observation to copy the fields of
         contact = obs_args.contacts
         fields = [f.name for f in dataclasses.fields(contact[0])]
         obs_fields = {f.name: getattr(obs_args, f.name) for f in dataclasses.fields(obs_args)}
@@ -214,17 +209,14 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     share = {name: 0.0 for name in peers}
     for _ in range(repeats):
         for name, fn in peers.items():
-            restore()
-            robot._substeps = 0  # the next step() sets the engine's substeps again
-            robot._finger_mode = None
+            robot.restore(held)  # the held state, its servo targets, finger drive and the engine's substeps
             t0, c0 = time.perf_counter(), time.process_time()
             fn()
             got = getattr(fn, "elapsed", (time.perf_counter() - t0, time.process_time() - c0))
             best[name] = np.minimum(best[name], got)
             share[name] = max(share[name], getattr(fn, "share", 1.0))
     # per-tick costs of the pieces, in the held state
-    restore()
-    robot._substeps = 0
+    robot.restore(held)
     for c in hold_cmds[:5]:
         robot.step(c)
     quat = p.getQuaternionFromEuler(top[3:])
@@ -235,8 +227,19 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
                                                          maxNumIterations=robot.ik_iterations, residualThreshold=1e-10,
                                                          physicsClientId=cid, **damping)  # as the robot calls it
                             for _ in range(n)], cpu) for _ in range(repeats)) / n
-    sense = min(timed(lambda: [robot._sense() for _ in range(n)], cpu) for _ in range(repeats)) / n
-    observe = min(timed(lambda: [robot._observe(None) for _ in range(n)], cpu) for _ in range(repeats)) / n
+
+    def sensing() -> None:  # the robot's sensing pass: its engine reads and bullet_scene.sense_fingers
+        links = p.getLinkStates(sc.robot, bs.SENSED_LINKS, computeLinkVelocity=1, physicsClientId=cid)
+        cup = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
+        cup_v, cup_w = p.getBaseVelocity(sc.cup, physicsClientId=cid)
+        bs.sense_fingers(sc, p.getMatrixFromQuaternion(links[2][5]), cup[0], cup_v, cup_w, substeps or 2, links)
+
+    sense = min(timed(lambda: [sensing() for _ in range(n)], cpu) for _ in range(repeats)) / n
+    p.stepSimulation = lambda **kwargs: None  # the held tick without its physics: the state stays as it is
+    try:
+        tick = min(timed(lambda: [robot.step(hold_cmds[0]) for _ in range(n)], cpu) for _ in range(repeats)) / n
+    finally:
+        p.stepSimulation = step_simulation
     robot.close()
     rows = []
     ref = best.get("bare", best["bare, 1 call/step"])
@@ -244,7 +247,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     for name, (wall, cpu) in best.items():
         rows.append((f"{physics_hz:g}", name, seconds / wall, wall / n_ticks * 1e6, ref[0] / wall,
                      cpu / n_ticks * 1e6, ref[1] / cpu, share[name], wall / floor_wall))
-    return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "observe_us": observe * 1e6}
+    return rows, {"ik_us": ik * 1e6, "sense_us": sense * 1e6, "tick_us": tick * 1e6}
 
 
 def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, float, float, float, float]]:
@@ -254,8 +257,9 @@ def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, floa
     Both solutions are put through forward kinematics on a second, empty client; the arm follows the
     solutions of the robot's settings. Returns ``(move, robot median, robot max, fast median, fast max)``.
     """
-    robot, state = held_robot(physics_hz, solver_iterations)
-    cid, sc = robot._cid, robot._scene
+    robot, held = held_robot(physics_hz, solver_iterations)
+    sc = robot.scene
+    cid = sc.cid
     shadow = p.connect(p.DIRECT)
     p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=shadow)
     arm = p.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=shadow)
@@ -270,7 +274,7 @@ def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, floa
                 (FAST_IK["ik_iterations"], ik_damping_kwargs(FAST_IK["ik_damping"]))]
     rows = []
     for name, amp_m, period in (("slow: 3 cm, 2 s", 0.03, 200), ("fast: 15 cm, 1 s", 0.15, 100)):
-        p.restoreState(state, physicsClientId=cid)
+        robot.restore(held)
         err = []
         for k in range(200):
             pose = top + np.array([0, amp_m * np.sin(2 * np.pi * k / period), 0, 0, 0, 0])
@@ -307,10 +311,10 @@ def main() -> None:
             print(f"{r[0]:>10}  {r[1]:<30} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
                   f"{r[7]:>8.2f} {r[8]:>8.2f}")
     print()
-    print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'observe':>8}   (cpu us per control tick; "
-          f"observe = sensing + noise + the observation)")
+    print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'no physics':>10}   (cpu us per control tick; "
+          f"no physics = a held robot.step with stepSimulation a no-op: all but the physics)")
     for hz, c in costs:
-        print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['observe_us']:>8.1f}")
+        print(f"{hz:>10g}  {c['ik_us']:>8.1f} {c['sense_us']:>8.1f} {c['tick_us']:>10.1f}")
     print()
     print(f"{'move':<18} {'robot IK mm':>14} {'1-it. IK mm':>17}   (end-effector error of one tick's solve, "
           f"median / max; robot: its ik_iterations and ik_damping; 1-it.: {FAST_IK['ik_iterations']} at "

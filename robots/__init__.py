@@ -2,7 +2,7 @@
 
 Importing this package registers the built-in backends.
 """
-from robots._quiet import c_output_silenced
+from robots.quiet import c_output_silenced
 
 with c_output_silenced():  # pybullet prints its build time on import
     import pybullet  # noqa: F401

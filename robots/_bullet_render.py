@@ -1,6 +1,6 @@
 """Pictures of the ``panda`` scene: a fixed camera, PyBullet's TinyRenderer, the water made visible.
 
-:class:`SceneCamera` renders one RGB image of a built scene (:mod:`robots._bullet_scene`) with
+:class:`SceneCamera` renders one RGB image of a built scene (:mod:`robots.bullet_scene`) with
 ``getCameraImage`` and the CPU renderer (``ER_TINY_RENDERER``), which runs in DIRECT mode without a
 display or a GPU. The camera is fixed in the world, in front of the robot and to its side, aimed
 just behind the cup's start, so the arm, the hand, the cup and a carry away from the robot stay in
@@ -27,7 +27,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from robots._bullet_scene import MOVABLE_JOINTS, Scene, connect
+from robots.bullet_scene import MOVABLE_JOINTS, Scene, connect
 
 __all__ = ["SceneCamera", "water_level", "LEVEL_STEPS"]
 
@@ -145,7 +145,7 @@ class SceneCamera:
 
 def _copy_visual(body: int, src: int, dst: int, rgba=None) -> int:
     """A massless, collision-free body in client ``dst`` that looks like the base of ``body`` in ``src`` (a
-    box or a cylinder, as :func:`robots._bullet_scene.build_scene` makes them), at its pose; ``rgba``
+    box or a cylinder, as :func:`robots.bullet_scene.build_scene` makes them), at its pose; ``rgba``
     recolours it."""
     base_shape, = p.getVisualShapeData(body, physicsClientId=src)  # one shape: the base's
     geom, dims, frame_pos, frame_orn = base_shape[2], base_shape[3], base_shape[5], base_shape[6]

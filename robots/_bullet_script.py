@@ -13,7 +13,7 @@ import numpy as np
 from forcelfd.errors import DataError
 from forcelfd.robot import RobotCommand, RobotObservation
 from forcelfd.task import TaskConfig
-from robots._bullet_control import min_jerk
+from robots.bullet_control import min_jerk
 
 __all__ = ["LiftLog", "run_grasp_and_lift", "PHASES"]
 

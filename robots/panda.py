@@ -23,7 +23,7 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   which removes the servos' sag (0.6 mm without, 0.04 mm with).
 - **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
   normal force: feedforward of the desired force plus PI on the error against a reference model of
-  the loop's own lag (:class:`robots._bullet_control.GripForceLoop`), so steps do not overshoot
+  the loop's own lag (:class:`robots.bullet_control.GripForceLoop`), so steps do not overshoot
   (``grip_lag_compensation``: the loop also inverts the actuator lag and the force follows a
   reference model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
   output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint
@@ -55,7 +55,7 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   needs ``physics_hz`` a multiple of 1000; the hand loop then averages the samples of its period.
   :attr:`PandaRobot.true_contacts` gives the same without noise (simulation ground truth).
 
-Scene: see :mod:`robots._bullet_scene` (table top at z = 0, cup at ``task.object.xy_m`` turned by
+Scene: see :mod:`robots.bullet_scene` (table top at z = 0, cup at ``task.object.xy_m`` turned by
 ``task.object.yaw_rad``, plus the seeded ``cup_xy_jitter_m``; gripper pointing down
 with roll-pitch-yaw (π, 0, 0), fingers closing along world y). Friction: Bullet multiplies the two
 bodies' lateral frictions, so the task's μ is set on the fingers and 1.0 on the cup.
@@ -90,6 +90,7 @@ Usage::
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import time
@@ -105,13 +106,13 @@ from forcelfd.registry import register
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
-from robots import _bullet_scene as bs
-from robots._bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
+from robots import bullet_scene as bs
+from robots.bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
-from robots._quiet import c_output_silenced
+from robots.quiet import c_output_silenced
 
-__all__ = ["PandaRobot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD", "ik_damping_kwargs"]
+__all__ = ["PandaRobot", "PandaSnapshot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD", "ik_damping_kwargs"]
 
 REACH_RADIUS_M = (0.35, 0.75)
 """Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
@@ -136,6 +137,19 @@ _ZEROS9 = (0.0,) * 9
 _ONES7 = (1.0,) * 7
 _ARM_LIMITS = tuple(zip(bs.ARM_LOWER.tolist(), bs.ARM_UPPER.tolist()))
 """Per arm joint (lower, upper) limit (rad), as floats for the per-tick clamp."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PandaSnapshot:
+    """A saved state of one scene: the engine's (``saveState``) and a copy of the controller's."""
+
+    scene: bs.Scene
+    state_id: int
+    controller: dict = dataclasses.field(repr=False)
+
+
+_NOT_SNAPSHOT = frozenset({"_client", "_scene", "_cid", "_task", "_camera"})
+"""Robot attributes a snapshot leaves out: the engine handles and the task, which last until the next reset."""
 
 
 def ik_damping_kwargs(damping: float | None) -> dict[str, tuple[float, ...]]:
@@ -389,9 +403,7 @@ class PandaRobot(Robot):
         DataError
             If ``command`` is not a RobotCommand or holds a non-finite value (nothing is sent to a joint).
         """
-        sc = self._scene
-        if sc is None:
-            raise DataError("step: the robot is not reset (call reset(task, seed) first) or was closed")
+        self._require_scene("step")
         self._check(command)
         self._arm(command)
         if self._tick % self._hand_every == 0:
@@ -531,6 +543,7 @@ class PandaRobot(Robot):
     def _set_arm_targets(self, q: list[float], velocity: list[float] | None) -> None:
         """Arm joint position targets (rad) with velocity feed-forward (rad/s; None: hold), and their gravity torques."""
         self._q_cmd = q
+        self._q_vel = velocity
         self._moving = velocity is not None
         rob, cid = self._scene.robot, self._cid
         if self.gravity_compensation:
@@ -743,6 +756,58 @@ class PandaRobot(Robot):
                 ContactState.trusted(t, max(r0, 0.0), math.hypot(r1, r2), slip[1], n[1] > 0, right, points[1]))
 
     @property
+    def scene(self) -> bs.Scene | None:
+        """The engine handles of the current scene (client id, robot, table and cup bodies); None before
+        ``reset`` and after ``close``. Simulation ground truth, for tests, benchmarks and pictures: no
+        estimator reads it."""
+        return self._scene
+
+    @property
+    def arm_targets_rad(self) -> tuple[float, ...]:
+        """The seven arm joints' position targets (rad) the servos follow now."""
+        return tuple(self._q_cmd)
+
+    @property
+    def gripper_wrench(self) -> np.ndarray:
+        """Wrench (6,) the gripper applies to everything it touches after the last tick, in the gripper frame
+        (N, N·m about the end-effector point): what the hybrid force loop measures, without sensor noise."""
+        sc = self._require_scene("gripper_wrench")
+        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=self._cid)
+        return bs.gripper_wrench(sc, np.asarray(ls[4]), bs.quat_to_matrix(ls[5]), self._substeps)
+
+    def snapshot(self) -> PandaSnapshot:
+        """The simulation and the controller now, to go back to with :meth:`restore` (benchmarks, rollouts
+        from one state). It holds until the next ``reset`` or ``close``."""
+        sc = self._require_scene("snapshot")
+        settings = {f.name for f in dataclasses.fields(self)}
+        controller = {k: v for k, v in vars(self).items() if k not in settings and k not in _NOT_SNAPSHOT}
+        return PandaSnapshot(sc, p.saveState(physicsClientId=self._cid), copy.deepcopy(controller))
+
+    def restore(self, snapshot: PandaSnapshot) -> None:
+        """Return the simulation and the controller to ``snapshot`` (see :meth:`snapshot`): the ticks after it
+        repeat those after the snapshot was taken, to the bit. The engine's saved state holds no motor settings,
+        body masses or engine parameters, so the servo targets, the finger drive, the cup's mass and the
+        substeps are sent again."""
+        sc = self._require_scene("restore")
+        if not isinstance(snapshot, PandaSnapshot) or snapshot.scene is not sc:
+            raise DataError("restore: expected a snapshot of this robot's current scene (taken after the last "
+                            f"reset), got {snapshot!r}")
+        p.restoreState(snapshot.state_id, physicsClientId=self._cid)
+        vars(self).update(copy.deepcopy(snapshot.controller))
+        self._set_arm_targets(self._q_cmd, self._q_vel)
+        self._finger_mode = None  # the next tick sends the finger drive again
+        m = self._mass_kg
+        p.changeDynamics(sc.cup, -1, mass=m, localInertiaDiagonal=[m * i for i in sc.cup_inertia_per_kg],
+                         physicsClientId=self._cid)
+        n = self._substeps
+        p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=self._cid)
+
+    def _require_scene(self, what: str) -> bs.Scene:
+        if self._scene is None:
+            raise DataError(f"{what}: the robot is not reset (call reset(task, seed) first) or was closed")
+        return self._scene
+
+    @property
     def true_contacts(self) -> tuple[ContactState, ...]:
         """The last tick's contact states without sensor noise (simulation ground truth, for tests and plots)."""
         if self._true is None:
@@ -758,8 +823,7 @@ class PandaRobot(Robot):
     def render(self, width_px: int, height_px: int) -> np.ndarray:
         """RGB image (height_px, width_px, 3) uint8 of the scene now from a fixed camera, the water poured so
         far drawn in the cup (:class:`robots._bullet_render.SceneCamera`; no display needed)."""
-        if self._scene is None:
-            raise DataError("render: the robot is not reset (call reset(task, seed) first) or was closed")
+        self._require_scene("render")
         cam = self._camera
         if cam is None or cam.scene is not self._scene:
             if cam is not None:

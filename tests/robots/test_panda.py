@@ -89,14 +89,14 @@ def test_step_before_reset_and_non_finite_commands_are_rejected():
         robot.reset(task, seed=0)
         grasp = robot.grasp_pose()
         obs0 = robot.step(RobotCommand(pose=grasp, open_width_m=0.07))
-        q_before = robot._q_cmd.copy()
+        q_before = robot.arm_targets_rad
         cmd = RobotCommand(pose=grasp.copy(), grip_force_n=2.0)
         cmd.pose[2] = np.nan  # an array changed after validation still never reaches a joint
         with pytest.raises(DataError, match="non-finite"):
             robot.step(cmd)
         with pytest.raises(DataError):
             robot.step("close the hand")
-        np.testing.assert_array_equal(robot._q_cmd, q_before)
+        assert robot.arm_targets_rad == q_before
         obs1 = robot.step(RobotCommand(pose=grasp, open_width_m=0.07))
         assert obs1.t_s > obs0.t_s and np.isfinite(obs1.ee_pose).all()
 
@@ -105,13 +105,13 @@ def test_physics_client_is_closed_on_exit_and_on_error():
     robot = make()
     with robot:
         robot.reset(cup_task(), seed=0)
-        cid = robot._client._client
+        cid = robot.scene.cid
         assert robot.connected
     assert not robot.connected and p.getConnectionInfo(cid)["isConnected"] == 0
     with pytest.raises(RuntimeError, match="boom"):
         with robot:
             robot.reset(cup_task(), seed=0)
-            cid = robot._client._client
+            cid = robot.scene.cid
             raise RuntimeError("boom")
     assert p.getConnectionInfo(cid)["isConnected"] == 0
     robot.close()  # twice is fine
@@ -154,6 +154,40 @@ def test_same_seed_same_trajectories_other_seed_other_noise():
         np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
     assert not np.array_equal(a.normal_n, c.normal_n)
     assert not np.array_equal(a.cup_z_m, c.cup_z_m)  # other cup jitter, other physics
+
+
+@pytest.mark.parametrize("reading", ["last_step", "tick_mean"])
+def test_restoring_a_snapshot_repeats_the_ticks_after_it_to_the_bit(reading):
+    """A snapshot of a held cup before the water: the same commands after restore repeat the same ticks, even
+    after a run that poured the water (the cup's mass), opened the hand (the finger drive) and moved the arm
+    (its servo targets), none of which the engine's saved state holds."""
+    with make(start="around", force_reading=reading) as robot:
+        robot.reset(cup_task(water={"mass_kg": 0.1, "start_s": 0.2, "duration_s": 0.5}), seed=0)
+        grasp = robot.grasp_pose()
+        for _ in range(40):
+            robot.step(RobotCommand(pose=grasp, grip_force_n=4.0))
+        snap = robot.snapshot()
+
+        def run():
+            rows = []
+            for k in range(80):
+                pose = grasp + [0.0, 0.01 * np.sin(k / 10), 0.001 * min(k, 40), 0.0, 0.0, 0.0]
+                obs = robot.step(RobotCommand(pose=pose, grip_force_n=4.0 + 0.01 * k))
+                rows.append([obs.t_s, *obs.ee_pose, *obs.object_pose, obs.object_mass_kg, obs.grip_force_cmd_n,
+                             *(c.normal_force_n for c in obs.contacts)])
+            return np.array(rows)
+
+        first = run()
+        assert first[-1, 13] == pytest.approx(0.3)  # the water was poured
+        for _ in range(30):
+            robot.step(RobotCommand(pose=grasp + [0.02, 0.0, 0.03, 0.0, 0.0, 0.0], open_width_m=0.08))
+        robot.restore(snap)
+        np.testing.assert_array_equal(run(), first)
+        robot.restore(snap)  # as often as asked
+        np.testing.assert_array_equal(run(), first)
+        robot.reset(cup_task(), seed=0)
+        with pytest.raises(DataError, match="snapshot of this robot's current scene"):
+            robot.restore(snap)
 
 
 # ---------------------------------------------------------------------------------------- physics
@@ -270,7 +304,7 @@ def test_grip_force_limit_is_never_exceeded_and_is_reported():
 
 
 def test_tick_mean_reading_agrees_with_the_last_step_in_a_steady_hold():
-    from robots import _bullet_scene as bs
+    from robots import bullet_scene as bs
 
     reads = {}
     for mode in ("tick_mean", "last_step"):
@@ -278,9 +312,12 @@ def test_tick_mean_reading_agrees_with_the_last_step_in_a_steady_hold():
             log = robot.grasp_and_lift(cup_task(), 0, grip_force_n=3.0, lift_s=0.3, settle_s=0.2, hold_s=0.3)
             reads[mode] = log.normal_n[-10:].mean()
             if mode == "tick_mean":  # the per-step reader and the sensing pass see the same contact
-                sense = robot._sense()[0]
-                step = bs.finger_forces(robot._scene, p.getMatrixFromQuaternion(robot._sense()[1][5]))
-                np.testing.assert_allclose(step, sense.force_n, atol=1e-9)
+                sc = robot.scene
+                hand = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=sc.cid)[5]
+                R_ee = p.getMatrixFromQuaternion(hand)
+                cup_xyz = p.getBasePositionAndOrientation(sc.cup, physicsClientId=sc.cid)[0]
+                sense = bs.sense_fingers(sc, R_ee, cup_xyz, *p.getBaseVelocity(sc.cup, physicsClientId=sc.cid), 1)
+                np.testing.assert_allclose(bs.finger_forces(sc, R_ee), sense.force_n, atol=1e-9)
     assert reads["tick_mean"] == pytest.approx(3.0, rel=0.02)
     assert reads["tick_mean"] == pytest.approx(reads["last_step"], rel=0.01)
 
@@ -291,7 +328,8 @@ def test_a_cup_off_centre_is_not_shoved_into_the_far_finger(offset_m):
     # across the table at the full grip force: that impact read 3.5x the command (10.4 N at 3 N)
     with make(start="around") as robot:
         robot.reset(cup_task(mass_kg=0.1), seed=0)
-        sc, cid = robot._scene, robot._cid
+        sc = robot.scene
+        cid = sc.cid
         pos, orn = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
         p.resetBasePositionAndOrientation(sc.cup, [pos[0], pos[1] + offset_m, pos[2]], orn, physicsClientId=cid)
         grasp = robot.grasp_pose()
@@ -308,7 +346,7 @@ def test_one_lightly_damped_ik_iteration_tracks_a_move_as_five_default_ones():
     """``ik_iterations=1 ik_damping=0.06`` (bench/sim.py's cheaper solve) follows a slow move of the held cup
     as closely as the default five iterations at PyBullet's own damping; one iteration at PyBullet's damping
     lags about twice as far, so the damping must reach the solver."""
-    from robots._bullet_control import min_jerk
+    from robots.bullet_control import min_jerk
 
     def tracking_error_mm(**ik):
         with make(start="around", **ik) as robot:
@@ -362,10 +400,14 @@ def test_pictures_show_the_arm_as_the_physics_moves_it_though_the_physics_loads_
     """The physics client (headless) loads none of the arm's visual meshes (what it lists are the collision
     meshes); the camera's mirror follows the arm and the cup, rendering changes nothing in the simulation, and
     closing the robot closes the mirror too."""
+    def connected() -> set[int]:  # the physics clients open in this process
+        return {k for k in range(64) if p.getConnectionInfo(physicsClientId=k)["isConnected"]}
+
     def run(render: bool):
+        before = connected()
         with make(start="around") as robot:
             robot.reset(cup_task(), seed=0)
-            shapes = p.getVisualShapeData(robot._scene.robot, physicsClientId=robot._cid)
+            shapes = p.getVisualShapeData(robot.scene.robot, physicsClientId=robot.scene.cid)
             assert shapes and all(b"/meshes/collision/" in shape[4] for shape in shapes if shape[4])
             up = robot.grasp_pose() + np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
             first = robot.render(160, 120) if render else None
@@ -373,9 +415,10 @@ def test_pictures_show_the_arm_as_the_physics_moves_it_though_the_physics_loads_
                 obs = robot.step(RobotCommand(pose=up, open_width_m=0.08))
                 if render:
                     last = robot.render(160, 120)
-            mirror = robot._camera.cid if render else None
+            opened = connected() - before
+        assert len(opened) == (2 if render else 1)  # the physics, and the camera's mirror once it renders
+        assert not opened & connected()  # closing the robot closed both
         if render:
-            assert not p.getConnectionInfo(physicsClientId=mirror)["isConnected"]
             moved = np.abs(first.astype(int) - last.astype(int)).sum(axis=2) > 60
             assert 0.01 < moved.mean() < 0.5 and first.shape == (120, 160, 3) and first.dtype == np.uint8
         return obs
@@ -387,8 +430,7 @@ def test_pictures_show_the_arm_as_the_physics_moves_it_though_the_physics_loads_
 
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
-    from robots import _bullet_scene as bs
-    from robots._bullet_control import min_jerk
+    from robots.bullet_control import min_jerk
 
     with make(start="around") as robot:
         obs = robot.reset(cup_task(), seed=0)
@@ -403,9 +445,7 @@ def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
         sel, wrench = np.array([0, 0, 1, 0, 0, 0.0]), np.array([0, 0, 5.0, 0, 0, 0])
         for _ in range(250):
             obs = robot.step(RobotCommand(pose=side, open_width_m=0.0, force_selection=sel, wrench_n=wrench))
-        sc = robot._scene
-        ls = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=sc.cid)
-        measured = bs.gripper_wrench(sc, np.asarray(ls[4]), bs.quat_to_matrix(ls[5]), robot._substeps)
+        measured = robot.gripper_wrench
     assert measured[2] == pytest.approx(5.0, rel=0.05)
     assert np.linalg.norm(obs.ee_pose[:2] - side[:2]) < 5e-4
     assert obs.ee_pose[2] < side[2]  # it moved down along the force-controlled direction
@@ -425,7 +465,7 @@ def test_1khz_force_samples():
 
 def test_pick_and_place_tick_by_tick():
     """Lin et al.'s task through step() alone: reach, descend, grasp, lift, carry, place, release."""
-    from robots._bullet_control import min_jerk
+    from robots.bullet_control import min_jerk
 
     task = cup_task(0.2, 0.7)
     with make() as robot:

@@ -29,7 +29,7 @@ CHILD = textwrap.dedent("""
             t0 = time.perf_counter()
             log = robot.grasp_and_lift(TaskConfig(), 0, grip_force_n=4.0, lift_s=0.3, settle_s=0.2, hold_s=0.2)
             wall = time.perf_counter() - t0
-            mode = p.getConnectionInfo(robot._cid)["connectionMethod"]
+            mode = p.getConnectionInfo(robot.scene.cid)["connectionMethod"]
             sim = robot._steps / robot.physics_hz
         return {"lifted": bool(log.lifted), "cup_z": log.cup_z_m.tolist(), "mode": mode, "wall": wall, "sim": sim}
 

@@ -6,8 +6,8 @@ import contextlib
 import io
 import os
 
-from robots import _bullet_scene as bs
-from robots._quiet import c_output_silenced
+from robots import bullet_scene as bs
+from robots.quiet import c_output_silenced
 
 
 def test_connect_prints_nothing_even_when_sys_stdout_is_not_a_file(capfd):

@@ -26,7 +26,7 @@ import pybullet as p
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-from robots._quiet import c_output_silenced
+from robots.quiet import c_output_silenced
 
 from forcelfd.errors import ConfigError
 
