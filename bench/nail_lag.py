@@ -48,7 +48,7 @@ def run_seed(seed: int) -> dict:
     cfg = {"name": "nail_gls", "oracle": False, "tau_load_s": args.tau_load, "tau_unload_s": args.tau_unload,
            **(FAST if args.fast else {})}
     src = registry.build("sensor", cfg)
-    finger = src._finger(args.finger, seed)
+    finger = src.finger_model(args.finger, seed)
     sets = [src.calibration_set(finger, seed, k) for k in range(src.calib_n_sets)]
     for s in sets:
         s["force_n"] = s["force_reading_n"]
@@ -58,7 +58,7 @@ def run_seed(seed: int) -> dict:
     for label, setting in (("none", 0.0), ("fitted", "auto"), ("true", true_tau)):
         src.lag_tau_s = setting
         t0 = time.perf_counter()
-        _, est, pred, lag = src._fit_sets(args.finger, train, held)
+        _, est, pred, lag = src.fit_sets(args.finger, train, held)
         row[f"{label}_fit_s"] = time.perf_counter() - t0
         row[f"rms_{label}_n"] = force_metrics(held["label_n"], pred, held["valid"])["rms_n"]
         if label == "fitted":

@@ -219,12 +219,15 @@ class NailGLSSource:
 
     # --- parts -------------------------------------------------------------------------------
 
-    def _finger(self, name: str, seed: int) -> FingerModel:
+    def finger_model(self, name: str, seed: int) -> FingerModel:
+        """The simulated subject's finger ``name`` for ``seed``: what :meth:`calibration_set` and the
+        demonstrations image (the simulator's truth; the estimator sees only its frames and force log)."""
         return make_finger(name, seed, self.image_size_px, n_fields=self.n_response_fields,
                            nonlinearity=self.response_nonlinearity, amplitude_dn=self.response_amplitude_dn,
                            width_frac=self.finger_width_frac)
 
-    def _pipeline(self) -> NailPipeline:
+    def new_pipeline(self) -> NailPipeline:
+        """An unfitted nail-imaging pipeline with this source's settings."""
         return NailPipeline(norm_size_px=self.norm_size_px, grid=self.region_grid, fill=self.region_fill,
                             white_balance=self.white_balance, min_iou=self.min_iou,
                             max_saturated_frac=self.max_saturated_frac, hsv_of=self.hsv_of,
@@ -343,12 +346,12 @@ class NailGLSSource:
         seed = int(seed)
         per_finger: dict[str, dict] = {}
         for name in fingers:
-            finger = self._finger(name, seed)
+            finger = self.finger_model(name, seed)
             sets = [self.calibration_set(finger, seed, k) for k in range(self.calib_n_sets)]
             train, held = sets[:-1], sets[-1]
             for s in sets:
                 s["force_n"] = s["force_reading_n"]
-            pipe, est, est_val, lag = self._fit_sets(name, train, held)
+            pipe, est, est_val, lag = self.fit_sets(name, train, held)
             m = force_metrics(held["label_n"], est_val, held["valid"])
             m["n_train_frames"] = int(sum(s["valid"].sum() for s in train))
             m["n_features"] = int(est.n_features_in_)
@@ -370,7 +373,7 @@ class NailGLSSource:
         self.report_ = self._summarise(per_finger)
         return self.report_
 
-    def _fit_sets(self, name: str, train: list[dict], held: dict
+    def fit_sets(self, name: str, train: list[dict], held: dict
                   ) -> tuple[NailPipeline, GLSForceEstimator, np.ndarray, LagFit]:
         """Fit the pipeline's reference and the GLS model on ``train``, estimate ``held``'s force.
 
@@ -380,7 +383,7 @@ class NailGLSSource:
         arrays alone (``held`` is not seen). Returns the pipeline, the estimator, the held-out
         estimate ``(M, d)`` (N) and the :class:`~sensors.nail_lag.LagFit`.
         """
-        pipe = self._pipeline()
+        pipe = self.new_pipeline()
         fitted = pipe.fit_transform(np.concatenate([s["frames"] for s in train]))
         bounds = np.cumsum([0] + [s["t_s"].size for s in train])
         for k, s in enumerate(train):
@@ -442,7 +445,7 @@ class NailGLSSource:
             s["label_n"], s["force_n"] = s["label_n"][:, :n_axes], s["force_n"][:, :n_axes]
         held = sets[held_at]
         train = [s for k, s in enumerate(sets) if k != held_at]
-        pipe, est, est_val, lag = self._fit_sets(name, train, held)
+        pipe, est, est_val, lag = self.fit_sets(name, train, held)
         m = force_metrics(held["label_n"], est_val, held["valid"])
         m.update(lag.summary())
         train_est = np.concatenate([est.predict(s["h"], t_s=s["t_s"]) for s in train])
@@ -638,7 +641,7 @@ class NailGLSSource:
             raise DataError(f"simulate_frames: frame_t_s must increase strictly with every exposure inside "
                             f"[{t[0]}, {t[-1]}] s")
         rng = np.random.default_rng(finger_seed(seed, finger, f"frames-{station}"))
-        cam = self._camera(self._finger(finger, subject_seed), t, f, rng, station, occlusions=occlusions,
+        cam = self._camera(self.finger_model(finger, subject_seed), t, f, rng, station, occlusions=occlusions,
                            frame_t_s=tf)
         return {"t_s": cam["t_s"], "frames": cam["frames"], "effective_n": cam["effective_n"]}
 
@@ -717,7 +720,7 @@ class NailGLSSource:
                 raise FileFormatError(f"{path}: saved with other camera/pipeline parameters "
                                       f"({meta.get('config')}); recalibrate")
             recorded = meta.get("recorded")
-            pipe = self._pipeline().set_state({k[9:]: v for k, v in extras.items() if k.startswith("pipeline.")})
+            pipe = self.new_pipeline().set_state({k[9:]: v for k, v in extras.items() if k.startswith("pipeline.")})
             if pipe.n_features != est.n_features_in_:
                 raise FileFormatError(f"{path}: pipeline regions and GLS model disagree in size")
             lag = self._loaded_lag(path, est, meta)
@@ -732,7 +735,7 @@ class NailGLSSource:
                 self.recorded_[name] = dict(recorded)
                 continue
             seed = int(meta["subject_seed"])
-            self.fingers_[name] = self._finger(name, seed)
+            self.fingers_[name] = self.finger_model(name, seed)
             self.recorded_.pop(name, None)
             if self.subject_seed_ not in (None, seed):
                 raise FileFormatError(f"{path}: finger of subject seed {seed}, others loaded are of "

@@ -7,6 +7,7 @@ Rules, one test each:
 - no private name of one module used in another: ``from m import _x``, an import of another
   package's ``_private`` submodule, or ``obj._x`` where ``_x`` is defined only in other project
   modules (``self``/``cls``/``super()`` attributes are the class's own business);
+- tests, benchmarks and example plugins use the packages' public names only (the rule above, from outside);
 - the plugin families (``sensors``, ``learners``, ``robots``) never import one another, and the
   core (``forcelfd``) imports none of them at module level.
 """
@@ -26,6 +27,8 @@ REPO = Path(__file__).resolve().parents[1]
 CORE = "forcelfd"
 PLUGIN_FAMILIES = ("sensors", "learners", "robots")
 PACKAGES = (CORE, *PLUGIN_FAMILIES)
+USERS = ("tests", "bench", "examples")
+"""Folders whose code uses the packages from outside (tests, benchmarks, example plugins): public names only."""
 #: Private attributes of third-party objects that some project module also defines: name -> what it is.
 THIRD_PARTY_PRIVATE = {"_client": "pybullet_utils' BulletClient._client, the physics server's connection id"}
 
@@ -336,6 +339,13 @@ def test_no_private_imports_across_modules(project):
 def test_no_private_attribute_uses_across_modules(project):
     found = private_attribute_uses(project)
     assert not found, _report(found, "use(s) of another module's private attributes")
+
+
+def test_tests_benchmarks_and_examples_use_only_public_names():
+    everything = load_project(REPO, (*PACKAGES, *USERS))
+    found = [m for m in private_imports(everything) + private_attribute_uses(everything)
+             if m.partition("/")[0] in USERS]
+    assert not found, _report(found, "use(s) of a private name from tests, benchmarks or examples (make it public)")
 
 
 def test_plugin_families_do_not_import_each_other(project):

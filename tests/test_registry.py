@@ -12,7 +12,8 @@ from forcelfd.params import param
 def kind():
     """A private plugin kind, emptied after the test."""
     yield "testkind"
-    registry._plugins.pop("testkind", None)
+    for name in registry.names("testkind"):
+        registry.unregister("testkind", name)
 
 
 def test_register_dataclass_and_build(kind):

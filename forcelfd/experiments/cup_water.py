@@ -31,7 +31,7 @@ sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor
 
 Public stages, shared with ``combined``, ``compare`` and the Gymnasium environment:
 :meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
-learning), :meth:`~CupWaterExperiment.hold_metrics`; one trial's pieces :meth:`~CupWaterExperiment.start_trial`,
+learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one trial's pieces :meth:`~CupWaterExperiment.start_trial`,
 :meth:`~CupWaterExperiment.plan_tick` and :meth:`~CupWaterExperiment.sense_tick`.
 
 Metrics (DESIGN section 6): ``trials_to_converge``, ``hold_force_n`` (mean grip force over
@@ -364,7 +364,7 @@ class CupWaterExperiment:
         gap = hold["ee_z_m"] - hold["cup_z_m"]
         slide = np.abs(gap[i_lift:] - gap[i_lift])
         dropped = bool(slide.max() > self.drop_m or not hold["both_contact"][-1])
-        react = self._slip_reactions(hold, t_hold, task)
+        react = self.slip_reactions(hold, t_hold, task)
         out.update(
             lifted=True,
             hold_force_n=hold_n,
@@ -386,8 +386,9 @@ class CupWaterExperiment:
             and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))
         return out
 
-    def _slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
-        """The slip-reaction metrics (ms) of the module doc, None where nothing slips or reacts."""
+    def slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
+        """The slip-reaction metrics (ms) of a hold's record (``t_hold``: its ticks' times since lift-off, s),
+        as in the module doc; None where nothing slips or reacts."""
         t, slip = hold["t_s"], hold["slip_m_s"]
         out = dict.fromkeys(("slip_reaction_ms", "slip_command_ms", "slip_force_rise_ms", "slip_reaction_max_ms"))
         fast = _sustained(slip > self.slip_onset_m_s, max(1, int(round(self.slip_min_s / np.median(np.diff(t))))))

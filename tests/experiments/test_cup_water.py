@@ -93,7 +93,7 @@ def _hold(grip_n, slip_m_s, s_p=None, cmd_n=None, dt=0.01):
 def _reactions(hold):
     water = WaterConfig(mass_kg=0.1, start_s=0.0, duration_s=1.0)
     task = TaskConfig(duration_s=2.0, object=ObjectConfig(), water=water)
-    return CupWaterExperiment()._slip_reactions(hold, hold["t_s"] - hold["t_s"][0], task)
+    return CupWaterExperiment().slip_reactions(hold, hold["t_s"] - hold["t_s"][0], task)
 
 
 def test_slip_reaction_is_the_rise_of_the_finger_force_not_the_command():

@@ -47,7 +47,7 @@ def test_the_fitting_function_takes_arrays_only():
     src = inspect.getsource(nail_lag)
     assert "tau_load" not in src and "tau_unload" not in src and "nail_gls" not in src
     # the source's fitting step passes its sets' arrays, and no simulator time constant
-    fit_sets = inspect.getsource(NailGLSSource._fit_sets)
+    fit_sets = inspect.getsource(NailGLSSource.fit_sets)
     assert "tau_load" not in fit_sets and "tau_unload" not in fit_sets and "fingers_" not in fit_sets
 
 
@@ -115,7 +115,7 @@ def test_the_fit_does_not_see_the_simulators_time_constants():
 
 def test_recorded_sessions_fit_the_time_constant_too(tmp_path):
     sim = registry.build("sensor", {**FAST, "tau_load_s": 0.4, "tau_unload_s": 0.6})
-    finger = sim._finger("index", 4)
+    finger = sim.finger_model("index", 4)
     sets = [sim.calibration_set(finger, 4, k) for k in range(3)]
     sessions = [RecordedSession(FrameRecording(s["frames"], s["t_s"], f"set{k}.avi", "sim"),
                                 ForceLog(s["force_t_s"], s["force_reading_n"], f"set{k}.csv"))

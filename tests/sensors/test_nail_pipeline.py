@@ -288,7 +288,7 @@ def test_recording_cli_calibrates_a_finger_entering_from_an_edge(tmp_path):
     from forcelfd.errors import ConfigError, FileFormatError
     from sensors.nail_cli import main
 
-    assert registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "left"})._pipeline() \
+    assert registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "left"}).new_pipeline() \
         .finger_enters_from == "left"
     with pytest.raises(ConfigError, match="finger_enters_from"):
         registry.build("sensor", {"name": "nail_gls", "finger_enters_from": "below"})
