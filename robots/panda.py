@@ -148,8 +148,9 @@ class PandaSnapshot:
     controller: dict = dataclasses.field(repr=False)
 
 
-_NOT_SNAPSHOT = frozenset({"_client", "_scene", "_cid", "_task", "_camera"})
-"""Robot attributes a snapshot leaves out: the engine handles and the task, which last until the next reset."""
+_NOT_SNAPSHOT = frozenset({"_client", "_scene", "_cid", "_task", "_camera", "_snapshots"})
+"""Robot attributes a snapshot leaves out: the engine handles, the task and the live snapshots, which last until
+the next reset."""
 
 
 def ik_damping_kwargs(damping: float | None) -> dict[str, tuple[float, ...]]:
@@ -287,6 +288,7 @@ class PandaRobot(Robot):
                                           cup_yaw_rad=cup_yaw,
                                           table_friction=self.table_friction)
         self._cid = sc.cid
+        self._snapshots: set[int] = set()  # the engine's saved states of this scene (snapshot(), release())
         self.cup_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, cup_yaw])
         grasp = self.grasp_pose()
         if self.start == "around":
@@ -777,11 +779,20 @@ class PandaRobot(Robot):
 
     def snapshot(self) -> PandaSnapshot:
         """The simulation and the controller now, to go back to with :meth:`restore` (benchmarks, rollouts
-        from one state). It holds until the next ``reset`` or ``close``."""
+        from one state). The engine keeps its saved state (about 0.25 MB) until :meth:`release`, the next
+        ``reset`` or ``close``."""
         sc = self._require_scene("snapshot")
         settings = {f.name for f in dataclasses.fields(self)}
         controller = {k: v for k, v in vars(self).items() if k not in settings and k not in _NOT_SNAPSHOT}
-        return PandaSnapshot(sc, p.saveState(physicsClientId=self._cid), copy.deepcopy(controller))
+        snap = PandaSnapshot(sc, p.saveState(physicsClientId=self._cid), copy.deepcopy(controller))
+        self._snapshots.add(snap.state_id)
+        return snap
+
+    def release(self, snapshot: PandaSnapshot) -> None:
+        """Free the engine's saved state of ``snapshot`` (it cannot be restored after); twice is fine."""
+        if self._scene is not None and snapshot.scene is self._scene and snapshot.state_id in self._snapshots:
+            self._snapshots.discard(snapshot.state_id)
+            p.removeState(snapshot.state_id, physicsClientId=self._cid)
 
     def restore(self, snapshot: PandaSnapshot) -> None:
         """Return the simulation and the controller to ``snapshot`` (see :meth:`snapshot`): the ticks after it
@@ -789,9 +800,9 @@ class PandaRobot(Robot):
         body masses or engine parameters, so the servo targets, the finger drive, the cup's mass and the
         substeps are sent again."""
         sc = self._require_scene("restore")
-        if not isinstance(snapshot, PandaSnapshot) or snapshot.scene is not sc:
+        if not (isinstance(snapshot, PandaSnapshot) and snapshot.scene is sc and snapshot.state_id in self._snapshots):
             raise DataError("restore: expected a snapshot of this robot's current scene (taken after the last "
-                            f"reset), got {snapshot!r}")
+                            f"reset, not released), got {snapshot!r}")
         p.restoreState(snapshot.state_id, physicsClientId=self._cid)
         vars(self).update(copy.deepcopy(snapshot.controller))
         self._set_arm_targets(self._q_cmd, self._q_vel)
@@ -801,6 +812,8 @@ class PandaRobot(Robot):
                          physicsClientId=self._cid)
         n = self._substeps
         p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=self._cid)
+        if self._pace_t0 is not None:  # the GUI plays on at its pace from here
+            self._pace_t0 = time.perf_counter() - self._steps / (self.physics_hz * self.gui_speed)
 
     def _require_scene(self, what: str) -> bs.Scene:
         if self._scene is None:

@@ -185,9 +185,14 @@ def test_restoring_a_snapshot_repeats_the_ticks_after_it_to_the_bit(reading):
         np.testing.assert_array_equal(run(), first)
         robot.restore(snap)  # as often as asked
         np.testing.assert_array_equal(run(), first)
+        robot.release(snap)
+        robot.release(snap)  # twice is fine
+        with pytest.raises(DataError, match="not released"):
+            robot.restore(snap)
+        kept = robot.snapshot()
         robot.reset(cup_task(), seed=0)
         with pytest.raises(DataError, match="snapshot of this robot's current scene"):
-            robot.restore(snap)
+            robot.restore(kept)  # another scene's
 
 
 # ---------------------------------------------------------------------------------------- physics
