@@ -7,12 +7,15 @@
 Grid: empty cup 0.1 / 0.2 / 0.3 kg (the default 0.2 kg and
 50 % lighter and heavier), finger friction 0.4 / 0.7 / 1.0, water 0.05 / 0.1 / 0.2 kg. Each run is
 the whole experiment (learning trials, then the hold with the pour) with the default config plus
-the grid point and any extra overrides given on the command line. Prints one row per run: trials to
+the grid point and any extra overrides given on the command line; the runs of one cup share its learning
+(``experiment.cache_dir``: the first learns, the others with other water replay its trials, the same
+networks). Prints one row per run: trials to
 converge, hold-force ratios before (``ratio``) and after (``after``) the water against m·g/(2μ),
 ``slip_mm``, the slip reactions (``react``: onset to the first rise of the true finger force, the
 target < 60 ms; ``cmd``: onset to the first raised grip command; ``max``: the slowest force reaction
 over every slip after lift-off), drop, pass and the targets it misses; then the worst value of each
-metric over the grid and the pass count. A run takes about 3 s of one core.
+metric over the grid and the pass count. A run takes about 2 s of one core, 0.8 s with its cup's learning
+shared.
 """
 
 from __future__ import annotations
@@ -73,6 +76,8 @@ def run_point(args: tuple) -> dict:
 
     overrides = [f"+experiment={experiment}", "experiment.figures=false", f"task.object.mass_kg={mass}",
                  f"task.object.lateral_friction={mu}", f"task.water.mass_kg={water}", *extra]
+    if not any(o.startswith("experiment.cache_dir=") for o in extra):  # the water levels of a cup share its learning
+        overrides.append(f"experiment.cache_dir={Path(folder) / 'products'}")
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("config", overrides=overrides)

@@ -22,6 +22,8 @@ slip_min_s: 0.02        # s, ... for at least this long (a one-tick contact jitt
 reaction_band_s: 0.2    # s, window before a slip onset the force rise is measured against
 reaction_rise_frac: 0.02  # a rise of the true grip force by this fraction of its onset value is the reaction
 drop_m: 0.02            # m, a slide this large relative to the hand counts as a drop
+cache_dir: null         # a folder a sweep's jobs share the learning in (e.g. ${hydra:sweep.dir}/.products for a
+                        #   water sweep: the jobs that learn the same replay the first one's trials); null: each learns
 figures: true           # draw figs. 7, 8, 9
 video: false            # true: figures/cup_water.mp4 of the hold after learning (fixed camera, water level,
                         #   grip forces on each frame) + figures/cup_water_keyframes.png; about 2 s wall per simulated s

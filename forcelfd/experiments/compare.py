@@ -28,10 +28,8 @@ Run it (the overlay sets the multirun, the grid and the joblib launcher with two
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import dataclasses
-import hashlib
 import json
 import logging
 import os
@@ -49,6 +47,7 @@ from forcelfd.errors import ConfigError
 from forcelfd.experiments.episode import POLICIES, run_episode
 from forcelfd.experiments.combined import CombinedExperiment, Plugins
 from forcelfd.experiments.cup_water import TrialRecord, dry
+from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays, write_json
 from forcelfd.params import param, to_plain, validate
 from forcelfd.registry import register
@@ -167,8 +166,7 @@ class CompareExperiment(CombinedExperiment):
                "robot": to_plain(ctx.cfg.robot), "learner": to_plain(ctx.cfg.learner),
                "experiment": {k: to_plain(getattr(self, k)) for k in ("demo_sensor", "tactile", "vision",
                                                                      "grasp_learner", "pickplace", "cup_water")}}
-        text = json.dumps(json_safe(cfg), sort_keys=True)
-        return f"{what}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
+        return product_key(what, cfg)
 
     def cached_demonstration(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[Trajectory, dict]:
         """The GMR trajectory (demonstrator's frame) and its metrics, from the cache when there."""
@@ -205,16 +203,7 @@ class CompareExperiment(CombinedExperiment):
         return self._cached(ctx, task, "learning", compute, load)
 
     def _cached(self, ctx: RunContext, task: TaskConfig, what: str, compute, load):
-        if not self.cache_dir:
-            return compute(None)
-        folder = Path(self.cache_dir)
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{self._key(ctx, task, what)}.npz"
-        with _locked(path.with_suffix(".lock")):
-            if path.is_file():
-                log.info("compare: %s from the cache %s", what, path)
-                return load(path)
-            return compute(path)
+        return cached(self.cache_dir, self._key(ctx, task, what), compute, load)
 
 
 _LEARNING_KEYS = ("volts", "vision", "motor", "grip_n")
@@ -242,22 +231,6 @@ def _merge(base: Mapping, overrides: Mapping) -> dict:
     for k, v in overrides.items():
         out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
     return out
-
-
-@contextlib.contextmanager
-def _locked(path: Path) -> Iterator[None]:
-    """An exclusive lock on ``path`` across processes (POSIX ``flock``; no lock where unavailable)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: the jobs may compute the products twice
-        yield
-        return
-    with open(path, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 # --- the sweep's summary ------------------------------------------------------------------------

@@ -33,6 +33,9 @@ Public stages, shared with ``combined``, ``compare`` and the Gymnasium environme
 :meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
 learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one trial's pieces :meth:`~CupWaterExperiment.start_trial`,
 :meth:`~CupWaterExperiment.plan_tick` and :meth:`~CupWaterExperiment.sense_tick`.
+:meth:`~CupWaterExperiment.cached_learning` is :meth:`~CupWaterExperiment.learn` shared by a sweep's jobs
+(``cache_dir``, :mod:`forcelfd.experiments.products`): the learning lifts use the empty cup, so the jobs of a
+water sweep learn the same, and all but the first replay its recorded trials.
 
 Metrics (DESIGN section 6): ``trials_to_converge``, ``hold_force_n`` (mean grip force over
 ``force_window_s`` before the pour), ``min_hold_force_n`` (m·g/(2μ)), ``hold_force_after_water_n``
@@ -73,7 +76,8 @@ import numpy as np
 
 from forcelfd.contracts import require
 from forcelfd.errors import ConfigError
-from forcelfd.io import save_arrays
+from forcelfd.experiments.products import cached, product_key
+from forcelfd.io import load_arrays, save_arrays
 from forcelfd.learner import GripLearner
 from forcelfd.params import param, to_plain
 from forcelfd.registry import register
@@ -83,7 +87,7 @@ from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
 from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "check_plugins", "check_robot",
+__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of", "check_plugins", "check_robot",
            "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
 log = logging.getLogger("forcelfd")
@@ -149,6 +153,10 @@ class CupWaterExperiment:
                                       "fraction of its value at the slip onset is the reaction")
     drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand is a drop")
     figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
+    cache_dir: str | None = param(None, doc="folder a sweep's jobs share the learning in: a job whose seed, cup "
+                                  "(without its water), robot, sensors, learner and learning settings match one "
+                                  "that learned replays its recorded trials instead (the same networks); null: "
+                                  "every job learns, e.g. ${hydra:sweep.dir}/.products for a water sweep")
     video: bool = param(False, doc="record the hold after learning (from the fingers closing on the cup to the "
                         "end of the hold; not the learning lifts): figures/cup_water.mp4 (a fixed camera, the water "
                         "level, the grip forces on each frame) and figures/cup_water_keyframes.png; needs a robot "
@@ -166,8 +174,7 @@ class CupWaterExperiment:
         if self.video:
             require_renderable(robot, needed_by="cup_water")
         with robot:
-            trials, nodes = self.learn(robot, tactile, camera, learner, learn_task, ctx.stream_seed("learning"),
-                                       ctx.progress)
+            trials, nodes = self.cached_learning(ctx, robot, tactile, camera, learner, learn_task)
             with optional_recorder(ctx, self.video, "cup_water", robot, "cup_water: hold") as film:
                 hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"),
                                  on_tick=None if film is None else film_trial(film, task))
@@ -199,6 +206,33 @@ class CupWaterExperiment:
             if learner.converged_:
                 break
         return trials, nodes
+
+    def cached_learning(self, ctx: RunContext, robot: Robot, tactile: ReceptorArray, camera: VisionSensor,
+                        learner: GripLearner, task: TaskConfig) -> tuple[list[TrialRecord], ReceptorNodes]:
+        """:meth:`learn` on ``task`` (the empty cup) with the run's learning seed; with ``cache_dir`` set, the
+        trials of a job that learned the same are loaded and replayed into ``tactile`` and ``learner`` instead
+        (:func:`learn_from_trial`: the same nodes and networks as the job that recorded them)."""
+        seed = ctx.stream_seed("learning")
+
+        def compute(path):
+            trials, nodes = self.learn(robot, tactile, camera, learner, task, seed, ctx.progress)
+            if path is not None:
+                save_arrays(path, "cup_water_learning_trials", trial_arrays(trials), {"n_trials": len(trials)})
+            return trials, nodes
+
+        def load(path):
+            arrays, meta = load_arrays(path, "cup_water_learning_trials")
+            trials = trials_of(arrays, int(meta["n_trials"]))
+            nodes = None
+            for rec in trials:
+                nodes = learn_from_trial(tactile, learner, rec, nodes)
+            return trials, nodes
+
+        depends_on = {"seed": seed, "task": dataclasses.asdict(task), "robot": to_plain(ctx.cfg.robot),
+                      "sensor": to_plain(ctx.cfg.sensor), "learner": to_plain(ctx.cfg.learner),
+                      "experiment": {f.name: to_plain(getattr(self, f.name)) for f in dataclasses.fields(self)
+                                     if f.name not in _NOT_IN_LEARNING}}
+        return cached(self.cache_dir, product_key("cup_water_learning", depends_on), compute, load)
 
     # --- one trial: learning lift or hold after learning ----------------------------------------
 
@@ -423,7 +457,7 @@ class CupWaterExperiment:
     # --- files and figures ----------------------------------------------------------------------
 
     def _save(self, ctx: RunContext, tactile, learner, trials, hold, metrics) -> None:
-        arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()}
+        arrays = trial_arrays(trials)
         for k, h in enumerate(learner.history_):
             arrays.update({f"trial{k}.net.{key}": val for key, val in h.items()})
         meta = {"receptors": list(tactile.receptor_names),
@@ -452,6 +486,27 @@ class CupWaterExperiment:
             hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], min_force_curve(hold, task),
             nodes.strain(volts)[:, learner.strain_idx_], nodes.pvdf(volts)[:, learner.pvdf_idx_],
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
+
+
+_NOT_IN_LEARNING = frozenset({"cache_dir", "figures", "video", "hold_settle_s", "hold_lift_m", "hold_lift_s",
+                               "force_window_s", "slip_onset_m_s", "slip_min_s", "reaction_band_s",
+                               "reaction_rise_frac", "drop_m"})
+"""The experiment's settings the learning lifts do not read (the hold's, the metrics', the outputs')."""
+
+
+def trial_arrays(trials: list[TrialRecord]) -> dict[str, np.ndarray]:
+    """The trials' columns as one flat mapping, ``trial<k>.<column>`` (for a file)."""
+    return {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()}
+
+
+def trials_of(arrays: dict[str, np.ndarray], n_trials: int) -> list[TrialRecord]:
+    """The ``n_trials`` trials of :func:`trial_arrays`' mapping (other keys, e.g. ``trial0.net.*``, are left out)."""
+    trials = []
+    for k in range(n_trials):
+        prefix = f"trial{k}."
+        trials.append(TrialRecord({key[len(prefix):]: val for key, val in arrays.items()
+                                   if key.startswith(prefix) and "." not in key[len(prefix):]}))
+    return trials
 
 
 def dry(task: TaskConfig) -> TaskConfig:

@@ -6,9 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord
+from forcelfd import registry
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, dry
 from forcelfd.io import load_arrays
-from forcelfd.runner import RunFailed, run_experiment
+from forcelfd.runner import RunContext, RunFailed, run_experiment
 from forcelfd.task import ObjectConfig, TaskConfig, WaterConfig
 
 TARGETS = "trials <= 5, hold force 1.0-1.3x m g / (2 mu) before and after the water, no drop, slip < 3 mm"
@@ -56,12 +57,45 @@ def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(shared_run):
     assert learning["trial0.volts"].shape[1] == 24 and hold["w_s"].shape[1] == len(meta["selected_strain"])
 
 
+@pytest.fixture(scope="module")
+def corner_products(tmp_path_factory):
+    """The corners' learning, shared as in a water sweep (the corners run on one xdist worker)."""
+    return tmp_path_factory.mktemp("corner_products")
+
+
 @pytest.mark.slow
+@pytest.mark.xdist_group("cup_water_corners")
 @pytest.mark.parametrize("mass_kg, mu, water_kg", CORNERS)
-def test_grid_corners_meet_the_targets_without_retuning(compose, tmp_path, mass_kg, mu, water_kg):
+def test_grid_corners_meet_the_targets_without_retuning(compose, tmp_path, corner_products, mass_kg, mu, water_kg):
     m = run(compose, tmp_path, f"task.object.mass_kg={mass_kg}", f"task.object.lateral_friction={mu}",
-            f"task.water.mass_kg={water_kg}", "experiment.figures=false", *SHORT_HOLD)
+            f"task.water.mass_kg={water_kg}", "experiment.figures=false", *SHORT_HOLD,
+            f"experiment.cache_dir={corner_products}")
     assert_targets(m)
+
+
+def fitted(plugin) -> dict:
+    """A plugin's fitted state: its attributes that end in ``_``."""
+    return {k: v for k, v in vars(plugin).items() if k.endswith("_") and not k.startswith("_")}
+
+
+def test_a_water_sweep_learns_once_and_replays_the_same_networks(compose, tmp_path):
+    """With ``experiment.cache_dir``, a job with other water loads the learning trials of the one that learned
+    (the empty cup's) and replays them: the same trials, receptor nodes and networks, so the same hold."""
+    got = []
+    for water_kg in (0.2, 0.05):
+        cfg = compose(["+experiment=cup_water", f"task.water.mass_kg={water_kg}",
+                       f"experiment.cache_dir={tmp_path / 'products'}"])
+        exp = registry.build("experiment", cfg.experiment, path="experiment")
+        ctx = RunContext(cfg=cfg, run_dir=tmp_path, seed=int(cfg.seed), progress_enabled=False)
+        robot, tactile, learner = ctx.build("robot"), ctx.build("sensor"), ctx.build("learner")
+        with robot:
+            trials, nodes = exp.cached_learning(ctx, robot, tactile, ctx.build("sensor", cfg.experiment.vision),
+                                                learner, dry(ctx.task()))
+        got.append(([t.arrays for t in trials], vars(nodes), fitted(learner), fitted(tactile)))
+    assert len(list((tmp_path / "products").glob("cup_water_learning-*.npz"))) == 1  # learned once, then loaded
+    learned, replayed = got
+    assert len(learned[0]) >= 2 and learned[2]["converged_"]
+    np.testing.assert_equal(replayed, learned)
 
 
 @pytest.mark.slow
