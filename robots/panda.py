@@ -112,7 +112,8 @@ from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots.quiet import c_output_silenced
 
-__all__ = ["PandaRobot", "PandaSnapshot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD", "ik_damping_kwargs"]
+__all__ = ["PandaRobot", "PandaSnapshot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD",
+           "ik_damping_kwargs"]
 
 REACH_RADIUS_M = (0.35, 0.75)
 """Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
@@ -611,16 +612,20 @@ class PandaRobot(Robot):
         sc, cid = self._scene, self._cid
         if water != self._water_kg:
             self._water_kg = water
-            m = self._task.object.mass_kg + water
-            self._mass_kg = m
-            p.changeDynamics(sc.cup, -1, mass=m, localInertiaDiagonal=[m * i for i in sc.cup_inertia_per_kg],
-                             physicsClientId=cid)
+            self._mass_kg = self._task.object.mass_kg + water
+            self._set_cup_mass(self._mass_kg)
         f = self._pour.impact_at(t_hold, float(self._water_rng.standard_normal()))
         if f > 0:
             pos = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)[0]
             top = [pos[0], pos[1], pos[2] + self._task.object.height_m / 2]
             self._impact = ([0.0, 0.0, -f], top)
             p.applyExternalForce(sc.cup, -1, [0.0, 0.0, -f], top, p.WORLD_FRAME, physicsClientId=cid)
+
+    def _set_cup_mass(self, mass_kg: float) -> None:
+        """The cup's mass (kg) with its water, and the inertia that goes with it, in the engine."""
+        sc = self._scene
+        p.changeDynamics(sc.cup, -1, mass=mass_kg, localInertiaDiagonal=[mass_kg * i for i in sc.cup_inertia_per_kg],
+                         physicsClientId=self._cid)
 
     def _advance(self, n: int) -> list[np.ndarray] | None:
         """Run ``n`` physics steps; with the 1 kHz sensor, return the force samples (2, 3) taken each ms."""
@@ -779,8 +784,8 @@ class PandaRobot(Robot):
 
     def snapshot(self) -> PandaSnapshot:
         """The simulation and the controller now, to go back to with :meth:`restore` (benchmarks, rollouts
-        from one state). The engine keeps its saved state (about 0.25 MB) until :meth:`release`, the next
-        ``reset`` or ``close``."""
+        from one state; the robot's parameters are not part of it). The engine keeps its saved state (about
+        0.25 MB) until :meth:`release`, the next ``reset`` or ``close``."""
         sc = self._require_scene("snapshot")
         settings = {f.name for f in dataclasses.fields(self)}
         controller = {k: v for k, v in vars(self).items() if k not in settings and k not in _NOT_SNAPSHOT}
@@ -790,6 +795,8 @@ class PandaRobot(Robot):
 
     def release(self, snapshot: PandaSnapshot) -> None:
         """Free the engine's saved state of ``snapshot`` (it cannot be restored after); twice is fine."""
+        if not isinstance(snapshot, PandaSnapshot):
+            raise DataError(f"release: expected a PandaSnapshot (from snapshot()), got {snapshot!r}")
         if self._scene is not None and snapshot.scene is self._scene and snapshot.state_id in self._snapshots:
             self._snapshots.discard(snapshot.state_id)
             p.removeState(snapshot.state_id, physicsClientId=self._cid)
@@ -807,9 +814,7 @@ class PandaRobot(Robot):
         vars(self).update(copy.deepcopy(snapshot.controller))
         self._set_arm_targets(self._q_cmd, self._q_vel)
         self._finger_mode = None  # the next tick sends the finger drive again
-        m = self._mass_kg
-        p.changeDynamics(sc.cup, -1, mass=m, localInertiaDiagonal=[m * i for i in sc.cup_inertia_per_kg],
-                         physicsClientId=self._cid)
+        self._set_cup_mass(self._mass_kg)
         n = self._substeps
         p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=self._cid)
         if self._pace_t0 is not None:  # the GUI plays on at its pace from here

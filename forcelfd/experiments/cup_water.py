@@ -31,8 +31,9 @@ sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor
 
 Public stages, shared with ``combined``, ``compare`` and the Gymnasium environment:
 :meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
-learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one trial's pieces :meth:`~CupWaterExperiment.start_trial`,
-:meth:`~CupWaterExperiment.plan_tick` and :meth:`~CupWaterExperiment.sense_tick`.
+learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one
+trial's pieces :meth:`~CupWaterExperiment.start_trial`, :meth:`~CupWaterExperiment.plan_tick` and
+:meth:`~CupWaterExperiment.sense_tick`.
 :meth:`~CupWaterExperiment.cached_learning` is :meth:`~CupWaterExperiment.learn` shared by a sweep's jobs
 (``cache_dir``, :mod:`forcelfd.experiments.products`): the learning lifts use the empty cup, so the jobs of a
 water sweep learn the same, and all but the first replay its recorded trials.
@@ -87,8 +88,8 @@ from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
 from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of", "check_plugins", "check_robot",
-           "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
+__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of", "check_plugins",
+           "check_robot", "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
 log = logging.getLogger("forcelfd")
 
