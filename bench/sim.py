@@ -25,7 +25,9 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
 - ``floor: + arm command``: that plus the engine calls of this backend's arm control law each tick, as
   ``robot.step`` makes them (inverse kinematics of the held pose, ``ik_iterations`` iterations at
   ``ik_damping``, the gravity torques of its solution, the arm's position servos): the least a control tick costs
-  with this controller, so ``control`` minus this peer is the backend's own Python.
+  with this controller, so ``control`` minus this peer is the backend's own Python;
+- ``floor: + arm command, move``: as that along the poses of ``control, move`` (the arm moves, and the
+  physics of a moving arm costs more than that of a held one): the least a moving tick costs.
 
 Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
 second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
@@ -140,13 +142,13 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             run.elapsed = stepper()
         return run
 
-    def floor(observe: bool, command: bool = False):
+    def floor(observe: bool, command: bool = False, cmds: list[RobotCommand] = hold_cmds):
         """Bare stepping plus what any per-tick sensing must ask the engine (the joint torques, the
         contact points, the link states, the cup's pose and velocity), no arithmetic; with ``observe``
         also the core's observation types built from constants: the least a tick of this contract costs;
         with ``command`` also the engine calls of the arm's control law, as the robot makes them (inverse
-        kinematics of the held pose, gravity torques of its solution, the joints' position servos): the
-        least a tick of this controller costs."""
+        kinematics of each tick's pose in ``cmds``, gravity torques of its solution, the joints' position
+        servos): the least a tick of this controller costs, holding or (with the moving ``cmds``) moving."""
         robot.restore(held)
         obs_args = robot.step(hold_cmds[0])  # a real observation to copy the fields of
         contact = obs_args.contacts
@@ -155,11 +157,11 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
         new_contact, new_obs = ContactState.trusted, RobotObservation.trusted  # as the backend builds them
 
         schedule = substep_schedule(physics_hz, robot.arm_hz, n_ticks).tolist()  # as the control clock
-        target, quat = top[:3].tolist(), p.getQuaternionFromEuler(top[3:].tolist())
+        targets = [(c.pose[:3].tolist(), p.getQuaternionFromEuler(c.pose[3:].tolist())) for c in cmds]
         kp, zeros, ones, iters = (robot.arm_position_gain,) * 7, (0.0,) * 9, (1.0,) * 7, robot.ik_iterations
         damping = ik_damping_kwargs(robot.ik_damping)
 
-        def arm_command() -> list[float]:
+        def arm_command(target: list[float], quat: tuple) -> list[float]:
             q = p.calculateInverseKinematics(sc.robot, bs.EE_LINK, target, quat, maxNumIterations=iters,
                                              residualThreshold=1e-10, physicsClientId=cid, **damping)[:7]
             tau = p.calculateInverseDynamics(sc.robot, [*q, 0.0, 0.0], zeros, zeros, physicsClientId=cid)[:7]
@@ -177,12 +179,12 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
             base, vel, rob, cup = p.getBasePositionAndOrientation, p.getBaseVelocity, sc.robot, sc.cup
             engine, current = p.setPhysicsEngineParameter, 0
             t0, c0 = time.perf_counter(), time.process_time()
-            for n in schedule:
+            for n, (target, quat) in zip(schedule, targets):
                 if n != current:
                     engine(fixedTimeStep=n / physics_hz, numSubSteps=n, physicsClientId=cid)
                     current = n
                 if command:
-                    torques = arm_command()
+                    torques = arm_command(target, quat)
                 motors(rob, bs.MOVABLE_JOINTS, p.TORQUE_CONTROL, forces=torques, physicsClientId=cid)
                 step(physicsClientId=cid)
                 contacts(rob, cup, physicsClientId=cid)
@@ -204,6 +206,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
     peers["floor: engine reads"] = floor(False)
     peers["floor: + core types"] = floor(True)
     peers["floor: + arm command"] = floor(True, command=True)
+    peers["floor: + arm command, move"] = floor(True, command=True, cmds=move_cmds)
     peers["bare, 1 call/step"] = bare(False)
     best = {name: np.array([np.inf, np.inf]) for name in peers}  # (wall s, cpu s)
     share = {name: 0.0 for name in peers}
