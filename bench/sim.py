@@ -26,8 +26,8 @@ simulated time with the same engine settings (physics rate, substeps, solver ite
   ``robot.step`` makes them (inverse kinematics of the held pose, ``ik_iterations`` iterations at
   ``ik_damping``, the gravity torques of its solution, the arm's position servos): the least a control tick costs
   with this controller, so ``control`` minus this peer is the backend's own Python;
-- ``floor: + arm command, move``: as that along the poses of ``control, move`` (the arm moves, and the
-  physics of a moving arm costs more than that of a held one): the least a moving tick costs.
+- ``floor: + arm command, move``: as that along the poses of ``control, move`` (the IK follows a moving
+  target and the arm moves with it): the least a moving tick of this controller costs.
 
 Peers run interleaved, best of ``--repeats``, single-threaded; wall time (simulated seconds per wall
 second) and this process's CPU time (steadier on a shared machine) are both reported, each ratio
