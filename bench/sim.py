@@ -230,14 +230,7 @@ def measure(physics_hz: float, seconds: float, repeats: int, solver_iterations: 
                                                          maxNumIterations=robot.ik_iterations, residualThreshold=1e-10,
                                                          physicsClientId=cid, **damping)  # as the robot calls it
                             for _ in range(n)], cpu) for _ in range(repeats)) / n
-
-    def sensing() -> None:  # the robot's sensing pass: its engine reads and bullet_scene.sense_fingers
-        links = p.getLinkStates(sc.robot, bs.SENSED_LINKS, computeLinkVelocity=1, physicsClientId=cid)
-        cup = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)
-        cup_v, cup_w = p.getBaseVelocity(sc.cup, physicsClientId=cid)
-        bs.sense_fingers(sc, p.getMatrixFromQuaternion(links[2][5]), cup[0], cup_v, cup_w, substeps or 2, links)
-
-    sense = min(timed(lambda: [sensing() for _ in range(n)], cpu) for _ in range(repeats)) / n
+    sense = min(timed(lambda: [robot.sense() for _ in range(n)], cpu) for _ in range(repeats)) / n
     p.stepSimulation = lambda **kwargs: None  # the held tick without its physics: the state stays as it is
     try:
         tick = min(timed(lambda: [robot.step(hold_cmds[0]) for _ in range(n)], cpu) for _ in range(repeats)) / n

@@ -485,7 +485,7 @@ class PandaRobot(Robot):
 
     def _hold(self) -> None:
         """The target is reached (or its solutions settled) and unchanged: the servos hold it, no feed-forward."""
-        if self._moving:
+        if self._q_vel is not None:  # still moving: hold the targets, no feed-forward
             self._set_arm_targets(self._q_cmd, None)
 
     def _quat_of(self, rpy_bytes: bytes, rpy: list[float]) -> tuple:
@@ -547,7 +547,6 @@ class PandaRobot(Robot):
         """Arm joint position targets (rad) with velocity feed-forward (rad/s; None: hold), and their gravity torques."""
         self._q_cmd = q
         self._q_vel = velocity
-        self._moving = velocity is not None
         rob, cid = self._scene.robot, self._cid
         if self.gravity_compensation:
             self._tau_g = p.calculateInverseDynamics(rob, [*q, 0.0, 0.0], _ZEROS9, _ZEROS9, physicsClientId=cid)[:7]
@@ -634,20 +633,22 @@ class PandaRobot(Robot):
         if self.force_reading == "tick_mean":
             self._advance_mean(n)
             return None
-        cid = self._cid
         if n != self._substeps:  # one stepSimulation call: the engine runs the n steps itself
-            p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=cid)
-            self._substeps = n
-        p.stepSimulation(physicsClientId=cid)
+            self._set_substeps(n)
+        p.stepSimulation(physicsClientId=self._cid)
         self._steps += n
         return None
+
+    def _set_substeps(self, n: int) -> None:
+        """The engine's physics steps (each 1 / ``physics_hz``) per ``stepSimulation`` call."""
+        p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=self._cid)
+        self._substeps = n
 
     def _step_once(self, k: int) -> None:
         """Physics step ``k`` of a tick stepped one call at a time (torques and forces last one call)."""
         cid = self._cid
         if self._substeps != 1:
-            p.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.physics_hz, numSubSteps=1, physicsClientId=cid)
-            self._substeps = 1
+            self._set_substeps(1)
         if k > 0:
             if self._torques is not None:
                 p.setJointMotorControlArray(self._scene.robot, self._torque_joints, p.TORQUE_CONTROL,
@@ -769,6 +770,12 @@ class PandaRobot(Robot):
         estimator reads it."""
         return self._scene
 
+    def sense(self) -> bs.FingerSense:
+        """One sensing pass on the engine's state now, as each tick's observation is built from: both fingertips'
+        forces (the last physics step's), contact points and slip, without sensor noise (ground truth)."""
+        self._require_scene("sense")
+        return self._sense()[0]
+
     @property
     def arm_targets_rad(self) -> tuple[float, ...]:
         """The seven arm joints' position targets (rad) the servos follow now."""
@@ -797,7 +804,7 @@ class PandaRobot(Robot):
         """Free the engine's saved state of ``snapshot`` (it cannot be restored after); twice is fine."""
         if not isinstance(snapshot, PandaSnapshot):
             raise DataError(f"release: expected a PandaSnapshot (from snapshot()), got {snapshot!r}")
-        if self._scene is not None and snapshot.scene is self._scene and snapshot.state_id in self._snapshots:
+        if self._live(snapshot):
             self._snapshots.discard(snapshot.state_id)
             p.removeState(snapshot.state_id, physicsClientId=self._cid)
 
@@ -806,8 +813,8 @@ class PandaRobot(Robot):
         repeat those after the snapshot was taken, to the bit. The engine's saved state holds no motor settings,
         body masses or engine parameters, so the servo targets, the finger drive, the cup's mass and the
         substeps are sent again."""
-        sc = self._require_scene("restore")
-        if not (isinstance(snapshot, PandaSnapshot) and snapshot.scene is sc and snapshot.state_id in self._snapshots):
+        self._require_scene("restore")
+        if not self._live(snapshot):
             raise DataError("restore: expected a snapshot of this robot's current scene (taken after the last "
                             f"reset, not released), got {snapshot!r}")
         p.restoreState(snapshot.state_id, physicsClientId=self._cid)
@@ -815,10 +822,14 @@ class PandaRobot(Robot):
         self._set_arm_targets(self._q_cmd, self._q_vel)
         self._finger_mode = None  # the next tick sends the finger drive again
         self._set_cup_mass(self._mass_kg)
-        n = self._substeps
-        p.setPhysicsEngineParameter(fixedTimeStep=n / self.physics_hz, numSubSteps=n, physicsClientId=self._cid)
+        self._set_substeps(self._substeps)
         if self._pace_t0 is not None:  # the GUI plays on at its pace from here
             self._pace_t0 = time.perf_counter() - self._steps / (self.physics_hz * self.gui_speed)
+
+    def _live(self, snapshot) -> bool:
+        """Whether ``snapshot`` is a snapshot of the current scene that is not released."""
+        return (isinstance(snapshot, PandaSnapshot) and self._scene is not None and snapshot.scene is self._scene
+                and snapshot.state_id in self._snapshots)
 
     def _require_scene(self, what: str) -> bs.Scene:
         if self._scene is None:

@@ -35,15 +35,21 @@ def _override_parser():
     return OverridesParser.create()
 
 
+@functools.cache
+def _config_groups() -> frozenset[str]:
+    """The project's top-level config groups (the folders of ``conf/``), read once."""
+    from forcelfd.app import config_dir
+
+    return frozenset(p.name for p in config_dir().iterdir() if p.is_dir())
+
+
 def _plain_value(override: str):
     """``(key, value)`` of a plain value override (``a.b=1``, ``seed=3``: no ``+``/``~`` prefix, not a config
     group, not ``hydra``'s own, not a sweep), parsed as Hydra parses it; None for any other override."""
-    from forcelfd.app import config_dir
-
     if override[:1] in "+~" or "=" not in override:
         return None
     key = override.split("=", 1)[0]
-    if key.split(".")[0] == "hydra" or "/" in key or "@" in key or ("." not in key and (config_dir() / key).is_dir()):
+    if key.split(".")[0] == "hydra" or "/" in key or "@" in key or key in _config_groups():
         return None
     try:
         parsed = _override_parser().parse_override(override)

@@ -41,7 +41,7 @@ import numpy as np
 
 from forcelfd import registry
 from forcelfd.errors import ConfigError
-from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, learn_from_trial, min_force_curve
+from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, min_force_curve
 from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
                                           FixedGrip, GripPolicy, HebbianGrip, episode_metrics, film_episode,
                                           held_and_placed, run_episode)
@@ -241,13 +241,6 @@ class CombinedExperiment:
         m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)
         return m
-
-    def replay_learning(self, pl: Plugins, trials: list[TrialRecord]) -> ReceptorNodes:
-        """The Hebbian learner and receptor nodes of recorded learning trials (as the run that recorded them)."""
-        nodes = None
-        for rec in trials:
-            nodes = learn_from_trial(pl.tactile, pl.grasp_learner, rec, nodes)
-        return nodes
 
     # ------------------------------------------------------------------ figures
     def _figures(self, ctx: RunContext, task: TaskConfig, pl: Plugins, traj: Trajectory,

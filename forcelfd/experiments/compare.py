@@ -12,7 +12,7 @@ The demonstration products (the GMR trajectory) and the Hebbian learning trials 
 and the empty cup, not on the policy or the water, so a sweep computes them once: with
 ``cache_dir`` set (the overlay: ``${hydra:sweep.dir}/.products``) the first job that needs them
 saves them there (atomically, under a file lock) and the others load them; the learner is rebuilt
-by replaying the recorded learning trials (:func:`forcelfd.experiments.cup_water.learn_from_trial`),
+by replaying the recorded learning trials (:func:`forcelfd.experiments.cup_water.replay_learning`),
 which gives the same networks as the run that recorded them.
 
 :class:`SummaryCallback` (a Hydra callback, ``on_multirun_end``) gathers the jobs' ``metrics.json``
@@ -46,7 +46,7 @@ from forcelfd import io
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.episode import POLICIES, run_episode
 from forcelfd.experiments.combined import CombinedExperiment, Plugins
-from forcelfd.experiments.cup_water import TrialRecord, dry
+from forcelfd.experiments.cup_water import TrialRecord, dry, replay_learning, trial_arrays, trials_of
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays, write_json
 from forcelfd.params import param, to_plain, validate
@@ -189,16 +189,14 @@ class CompareExperiment(CombinedExperiment):
         def compute(path: Path | None) -> tuple[list[TrialRecord], ReceptorNodes]:
             trials, nodes = self.learn_grasp(ctx, task, pl)
             if path is not None:
-                arrays = {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()
-                          if key in _LEARNING_KEYS}
-                save_arrays(path, "compare_learning_trials", arrays, {"n_trials": len(trials)})
+                save_arrays(path, "compare_learning_trials", trial_arrays(trials, _LEARNING_KEYS),
+                            {"n_trials": len(trials)})
             return trials, nodes
 
         def load(path: Path) -> tuple[list[TrialRecord], ReceptorNodes]:
             arrays, meta = load_arrays(path, "compare_learning_trials")
-            trials = [TrialRecord({key: arrays[f"trial{k}.{key}"] for key in _LEARNING_KEYS})
-                      for k in range(int(meta["n_trials"]))]
-            return trials, self.replay_learning(pl, trials)
+            trials = trials_of(arrays, int(meta["n_trials"]))
+            return trials, replay_learning(pl.tactile, pl.grasp_learner, trials)
 
         return self._cached(ctx, task, "learning", compute, load)
 

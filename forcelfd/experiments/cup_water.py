@@ -88,7 +88,8 @@ from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
 from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of", "check_plugins",
+__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
+           "replay_learning", "check_plugins",
            "check_robot", "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
 log = logging.getLogger("forcelfd")
@@ -224,10 +225,7 @@ class CupWaterExperiment:
         def load(path):
             arrays, meta = load_arrays(path, "cup_water_learning_trials")
             trials = trials_of(arrays, int(meta["n_trials"]))
-            nodes = None
-            for rec in trials:
-                nodes = learn_from_trial(tactile, learner, rec, nodes)
-            return trials, nodes
+            return trials, replay_learning(tactile, learner, trials)
 
         depends_on = {"seed": seed, "task": dataclasses.asdict(task), "robot": to_plain(ctx.cfg.robot),
                       "sensor": to_plain(ctx.cfg.sensor), "learner": to_plain(ctx.cfg.learner),
@@ -495,9 +493,12 @@ _NOT_IN_LEARNING = frozenset({"cache_dir", "figures", "video", "hold_settle_s", 
 """The experiment's settings the learning lifts do not read (the hold's, the metrics', the outputs')."""
 
 
-def trial_arrays(trials: list[TrialRecord]) -> dict[str, np.ndarray]:
-    """The trials' columns as one flat mapping, ``trial<k>.<column>`` (for a file)."""
-    return {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()}
+def trial_arrays(trials: list[TrialRecord], columns: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+    """The trials' columns (all, or those named in ``columns``) as one flat mapping, ``trial<k>.<column>`` (for a
+    file)."""
+    keep = None if columns is None else set(columns)
+    return {f"trial{k}.{key}": val for k, rec in enumerate(trials) for key, val in rec.arrays.items()
+            if keep is None or key in keep}
 
 
 def trials_of(arrays: dict[str, np.ndarray], n_trials: int) -> list[TrialRecord]:
@@ -527,6 +528,15 @@ def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
         learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
                                  exclude=tactile.saturated(rec["volts"]))
     learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
+    return nodes
+
+
+def replay_learning(tactile, learner, trials: list[TrialRecord]) -> ReceptorNodes:
+    """The receptor nodes of recorded learning ``trials``, ``tactile`` and ``learner`` trained on them one by one
+    (:func:`learn_from_trial`): the same state as the run that recorded them."""
+    nodes = None
+    for rec in trials:
+        nodes = learn_from_trial(tactile, learner, rec, nodes)
     return nodes
 
 

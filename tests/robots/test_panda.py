@@ -319,10 +319,8 @@ def test_tick_mean_reading_agrees_with_the_last_step_in_a_steady_hold():
             if mode == "tick_mean":  # the per-step reader and the sensing pass see the same contact
                 sc = robot.scene
                 hand = p.getLinkState(sc.robot, bs.EE_LINK, physicsClientId=sc.cid)[5]
-                R_ee = p.getMatrixFromQuaternion(hand)
-                cup_xyz = p.getBasePositionAndOrientation(sc.cup, physicsClientId=sc.cid)[0]
-                sense = bs.sense_fingers(sc, R_ee, cup_xyz, *p.getBaseVelocity(sc.cup, physicsClientId=sc.cid), 1)
-                np.testing.assert_allclose(bs.finger_forces(sc, R_ee), sense.force_n, atol=1e-9)
+                step = bs.finger_forces(sc, p.getMatrixFromQuaternion(hand))
+                np.testing.assert_allclose(step, robot.sense().force_n, atol=1e-9)
     assert reads["tick_mean"] == pytest.approx(3.0, rel=0.02)
     assert reads["tick_mean"] == pytest.approx(reads["last_step"], rel=0.01)
 
