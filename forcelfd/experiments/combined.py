@@ -158,6 +158,8 @@ class CombinedExperiment:
         metrics["success"] = bool(metrics["success"] and metrics.get("trials_to_converge") is not None
                                   and metrics["trials_to_converge"] <= 5)
         ctx.save("trajectory_robot_frame", rtraj)
+        self.pp_.execution(episodes["combined"], task, self.pp_.place_target(task)[0]).save(
+            ctx.path("data", "execution.npz"))
         for name, rec in episodes.items():
             save_arrays(ctx.path("data", f"episode_{name}.npz"), "combined_episode", rec.arrays,
                         {"policy": name, "hold_end": rec.hold_end, "n_approach": rec.n_approach,
@@ -236,7 +238,7 @@ class CombinedExperiment:
         :func:`forcelfd.experiments.episode.episode_metrics`) and its success (``held_and_placed``)."""
         learner = policy.learner if isinstance(policy, HebbianGrip) else None
         limit = float(pl.robot.grip_force_limit_n)
-        placing = self.pp_.judge(rec.execution_log(), cup0, self.pp_.place_target(task)[0], limit, task)
+        placing = self.pp_.judge(rec, self.pp_.place_target(task)[0], limit, task)
         held = self.cw_.hold_metrics(task, learner, trials or [], rec.carry())
         m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)

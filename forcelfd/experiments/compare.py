@@ -140,6 +140,7 @@ class CompareExperiment(CombinedExperiment):
             policy = self.make_policy(self.policy, pl, nodes)
             rec = run_episode(pl.robot, task, rtraj, policy, plan, seed)
             metrics.update(self.judge(rec, task, rtraj, cup0, pl, policy, trials))
+            self.pp_.execution(rec, task, self.pp_.place_target(task)[0]).save(ctx.path("data", "execution.npz"))
             metrics["configuration"] = policy.describe(plan)
             metrics["episode_wall_s"] = time.perf_counter() - t0
         metrics["force_cap_n"] = plan.force_cap_n

@@ -62,6 +62,7 @@ import numpy as np
 
 from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import TrialRecord
+from forcelfd.judge import DropRule, Execution, judge_place
 from forcelfd.learner import GripLearner
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.sources import ReceptorArray, ReceptorNodes
@@ -304,9 +305,23 @@ class EpisodeRecord:
     liftoff_t_s: float | None
     policy: str
     lift_gate: dict[str, Any] | None = None
+    rest_z_m: float = 0.0
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
+
+    def execution(self, task: TaskConfig, **meta: Any) -> Execution:
+        """The episode's saved execution (:class:`forcelfd.judge.Execution`, what the judge reads; ``meta``: more
+        of what a later judge needs, e.g. the place target)."""
+        a = self.arrays
+        n_f = a["true_fingers_n"].shape[1]
+        return Execution(
+            t_s=a["t_s"], ee_pose=a["ee_pose"], object_pose=a["cup_pose"], desired_pose=a["desired_pose"],
+            grip_cmd_n=np.repeat(a["grip_cmd_n"][:, None], n_f, axis=1), grip_measured_n=a["measured_fingers_n"],
+            grip_true_n=a["true_fingers_n"], in_contact=a["in_contact_fingers"], force_mode=a["force_mode"],
+            object_mass_kg=a["mass_kg"],
+            meta={"rest_z_m": self.rest_z_m, "liftoff_t_s": self.liftoff_t_s, "policy": self.policy,
+                  "task": dataclasses.asdict(task), **meta})
 
     def execution_log(self) -> ExecutionLog:
         """The ``pickplace`` execution log of this episode (desired grip = the demonstrated force)."""
@@ -416,7 +431,7 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
     if gate is not None:
         gate.pop("t0_s")
-    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name, gate)
+    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name, gate, rest_z)
 
 
 def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObservation, dict[str, Any]], None]:
@@ -565,6 +580,9 @@ def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pos
         "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": nominal, "grip_cmd_n": grip,
         "measured_grip_n": obs.grip_force_n,
         "grip_n": float(np.mean([c.normal_force_n for c in contacts])) if contacts else 0.0,
+        "measured_fingers_n": [c.normal_force_n for c in obs.contacts],
+        "true_fingers_n": [c.normal_force_n for c in contacts],
+        "in_contact_fingers": [bool(c.in_contact) for c in contacts],
         "both_contact": bool(contacts) and all(c.in_contact for c in contacts), "force_mode": force_mode,
         "force_limited": bool(obs.force_limited), "lifted": bool(obs.object_lifted),
         "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
@@ -577,39 +595,29 @@ def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pos
 # --- metrics --------------------------------------------------------------------------------------
 
 
-def judge_execution(run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, *, lift_m: float,
-                    place_tolerance_m: float, grip_force_limit_n: float,
-                    task: TaskConfig | None = None) -> dict[str, Any]:
-    """Lifted, placed and force-tracking metrics of one execution (``pickplace``'s definitions).
+def judge_execution(run: ExecutionLog, execution: Execution, target_xy: np.ndarray, *, lift_m: float,
+                    place_tolerance_m: float, grip_force_limit_n: float, task: TaskConfig,
+                    rule: DropRule = DropRule()) -> dict[str, Any]:
+    """Lifted, dropped, placed and force-tracking metrics of one execution (``pickplace``'s definitions).
 
-    With ``task``, also whether the grip crushed the object (``crushed``, ``crush_t_s``:
-    :meth:`forcelfd.task.TaskConfig.crush_metrics` of the run's true grip force) and ``crush_force_n``
-    (the object's crush limit, None without).
-
-    ``cup0``: the cup's pose (6,) at reset; ``target_xy``: where the cup had to be set down (2,) m, the
-    task's place (``place_error_m`` is measured from it, ``place_target_xy_m`` reports it); ``lift_m``: the rise (m) that counts as lifted;
-    ``place_tolerance_m``: 'placed' within this distance (m) of the target, upright, on the table and
-    released; ``grip_force_limit_n``: the robot's limit (N per finger), reported.
+    Placing is the core judge's (:func:`forcelfd.judge.judge_place` of ``execution``): lifted (rose
+    ``lift_m``), ``dropped`` (the object left the hand or slid out of it in the air, ``drop_t_s``,
+    ``drop_reason``), ``carry_slip_mm``, and ``placed``: lifted, not dropped, and at the end within
+    ``place_tolerance_m`` of ``target_xy`` (2,) m (the task's place; ``place_error_m`` is measured from it,
+    ``place_target_xy_m`` reports it), upright, on the table and released. Also whether the grip crushed the
+    object (``crushed``, ``crush_t_s``: :meth:`forcelfd.task.TaskConfig.crush_metrics` of the true grip force)
+    and ``crush_force_n`` (the object's crush limit, None without); ``grip_force_limit_n``: the robot's limit
+    (N per finger), reported.
     """
-    rise = run.cup_pose[:, 2] - cup0[2]
-    lifted = bool(rise.max() >= lift_m)
-    last = run.cup_pose[-1]
-    target = np.asarray(target_xy, dtype=np.float64).reshape(2)
-    place_err = float(np.linalg.norm(last[:2] - target))
-    upright = bool(np.hypot(last[3], last[4]) < 0.2)
-    on_table = bool(abs(last[2] - cup0[2]) < 0.01)
-    released = bool(not run.both_contact[-1])
-    placed = bool(lifted and place_err <= place_tolerance_m and upright and on_table and released)
+    placing = judge_place(execution, task, target_xy, lift_m=lift_m, place_tolerance_m=place_tolerance_m, rule=rule)
     held = run.both_contact & run.force_mode
     err_true = run.true_grip_n[held] - run.desired_grip_n[held]
     err_meas = run.measured_grip_n[held] - run.desired_grip_n[held]
     peak = float(run.desired_grip_n.max()) if run.desired_grip_n.size else 0.0
     rms = float(np.sqrt(np.mean(err_true**2))) if err_true.size else None
-    crush = {} if task is None else {**task.crush_metrics(run.t_s, run.true_grip_n),
-                                     "crush_force_n": task.object.crush_force_n}
+    crush = {**task.crush_metrics(run.t_s, run.true_grip_n), "crush_force_n": task.object.crush_force_n}
     return {
-        "lifted": lifted, "placed": placed, "place_error_m": place_err,
-        "place_target_xy_m": [float(v) for v in target], "cup_rise_max_m": float(rise.max()),
+        **placing,
         "tracking_force_rms_n": rms,
         "tracking_force_rms_sensor_n": float(np.sqrt(np.mean(err_meas**2))) if err_meas.size else None,
         "tracking_force_rms_pct_peak": 100.0 * rms / peak if rms is not None and peak > 0 else None,
@@ -659,7 +667,9 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
     ``message`` when it was.
     """
     m = dict(placing)
-    m.update({k: v for k, v in held.items() if k not in ("success", "lifted", "crushed", "crush_t_s", "message")})
+    m.update({k: v for k, v in held.items()
+              if k not in ("success", "lifted", "crushed", "crush_t_s", "message", "dropped")})
+    m["dropped"] = bool(placing.get("dropped") or held.get("dropped"))  # out of the hand in the carry, or after
     m.update(lift_gate_metrics(rec))
     a = rec.arrays
     contact = a["both_contact"] & a["force_mode"]

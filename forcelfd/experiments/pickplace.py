@@ -50,8 +50,8 @@ import numpy as np
 from forcelfd.contracts import require
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
-from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, ExecutionLog, film_episode, judge_execution,
-                                          lift_gate_metrics, run_episode)
+from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, EpisodeRecord, ExecutionLog, film_episode,
+                                          judge_execution, lift_gate_metrics, run_episode)
 from forcelfd.experiments.frames import demo_to_robot, rot_z
 from forcelfd.io import write_json
 from forcelfd.learner import (DemonstrationLearner, FrameConditioned, FramesFigure, MixtureView, SavableLearner,
@@ -368,15 +368,15 @@ class PickPlaceExperiment:
         obs = robot.reset(task, seed)
         rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float))
         ctx.save("trajectory_robot_frame", rtraj)
-        cup0 = np.asarray(obs.object_pose, float)
         plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
                            hold_s=None, force_cap_n=math.inf, lift_force_tolerance=self.lift_gate_tolerance(),
                            force_gate_s=self.force_gate_s)
         rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
                           on_tick=None if film is None else film_episode(film, task))
-        log_ = rec.execution_log()
         target = self.place_target(task)[0]
-        return log_, {**self.judge(log_, cup0, target, robot.grip_force_limit_n, task), **lift_gate_metrics(rec)}
+        judged = {**self.judge(rec, target, robot.grip_force_limit_n, task), **lift_gate_metrics(rec)}
+        self.execution(rec, task, target).save(ctx.path("data", "execution.npz"))
+        return rec.execution_log(), judged
 
     def lift_gate_tolerance(self) -> float | None:
         """The plan's ``lift_force_tolerance``: None (no gate) when ``lift_force_tolerance`` is 1."""
@@ -397,13 +397,23 @@ class PickPlaceExperiment:
         return demo_to_robot(traj, cup_base_m=anchor, gripper_rpy_rad=grasp[3:], frame_yaw_rad=self.frame_yaw_rad,
                              z_min_m=z_min, landing_m=self.landing_m, start_yaw_rad=start_yaw)
 
-    def judge(self, run: ExecutionLog, cup0: np.ndarray, target_xy: np.ndarray, limit_n: float,
-              task: TaskConfig | None = None) -> dict:
-        """Lifted, placed (against ``target_xy`` (2,) m, the task's place: :meth:`place_target`) and force-tracking
-        metrics of one execution (``limit_n``: the robot's grip limit, N), with ``task`` whether the grip crushed
+    def judge(self, rec: EpisodeRecord, target_xy: np.ndarray, limit_n: float, task: TaskConfig) -> dict:
+        """Lifted, dropped, placed (against ``target_xy`` (2,) m, the task's place: :meth:`place_target`) and
+        force-tracking metrics of one episode (``limit_n``: the robot's grip limit, N), and whether the grip crushed
         the object (``crushed``, ``crush_t_s``); see :func:`forcelfd.experiments.episode.judge_execution`."""
-        return judge_execution(run, cup0, target_xy, lift_m=self.lift_fraction * self.demonstrator.lift_height_m,
-                               place_tolerance_m=self.place_tolerance_m, grip_force_limit_n=limit_n, task=task)
+        return judge_execution(rec.execution_log(), self.execution(rec, task, target_xy), target_xy,
+                               lift_m=self.lift_m, place_tolerance_m=self.place_tolerance_m,
+                               grip_force_limit_n=limit_n, task=task)
+
+    @property
+    def lift_m(self) -> float:
+        """The rise (m) that counts as lifted: ``lift_fraction`` of the demonstrated lift."""
+        return self.lift_fraction * self.demonstrator.lift_height_m
+
+    def execution(self, rec: EpisodeRecord, task: TaskConfig, target_xy: np.ndarray):
+        """``rec``'s saved execution with what judging its place again needs (target, lift and tolerance, m)."""
+        return rec.execution(task, place_target_xy_m=[float(v) for v in np.asarray(target_xy).reshape(2)],
+                             lift_m=self.lift_m, place_tolerance_m=self.place_tolerance_m)
 
     # ------------------------------------------------------------------ figures
     def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict], learner: DemonstrationLearner,
@@ -451,6 +461,10 @@ def _failure_message(m: dict, task) -> str:
     if not m.get("lifted"):
         return (f"the cup was not lifted (rose {1000 * m.get('cup_rise_max_m', 0):.0f} mm); the learned grip peaked at "
                 f"{m.get('peak_desired_grip_n', 0):.2f} N per finger against the {need:.2f} N the cup needs")
+    if m.get("dropped"):
+        return (f"the cup was dropped at t = {m['drop_t_s']:.2f} s: it {m['drop_reason']} ("
+                f"{m['carry_slip_mm']:.0f} mm relative to the fingers); the learned grip of "
+                f"{m.get('peak_desired_grip_n', 0):.2f} N per finger at its peak, {need:.2f} N holds it")
     target = m.get("place_target_xy_m") or [float("nan")] * 2
     return (f"the cup was lifted but not placed upright and released within experiment.place_tolerance_m of the "
             f"target task.place [{target[0]:.3f}, {target[1]:.3f}] m (it stood {m.get('place_error_m', 0) * 1000:.0f} "

@@ -1,0 +1,222 @@
+"""The judge: what happened to the object, decided from a run's saved execution (simulator truth).
+
+Controllers never read what this module reads (true poses, true contacts); the judge and the metrics do.
+Every experiment and the Gymnasium environment judge drops, slips and crushes by the rules here, and every
+robot run saves its execution (:class:`Execution`, ``data/execution.npz``) so anyone can judge it again::
+
+    python -m forcelfd.judge outputs/2026-12-23/12-00-00/data/execution.npz
+
+Rules (:class:`DropRule`), over the ticks after lift-off (the object risen with both fingertips on it):
+
+- **in the air**: the object's lowest point (its base, or the rim of a tilted object) stands more than
+  ``above_table_m`` above the table top.
+- **dropped**: while in the air, the object left the hand (no tick with both fingertips touching for
+  ``lost_s``), or slid more than ``drop_m`` relative to the fingers (the change of the hand-object height
+  gap since lift-off: the direction gravity pulls it out of the hand) while off the table or at the tick
+  it lands (within ``table_contact_m``: an object that slides out and falls the last centimetres lands
+  far below where the hand holds it).
+- **placed** (:func:`judge_place`): lifted, not dropped, and at the end within the place tolerance of the
+  target, upright, on the table and released.
+- **crushed**: :meth:`forcelfd.task.TaskConfig.crush_metrics` of the true grip force.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forcelfd.errors import DataError
+from forcelfd.io import load_arrays, save_arrays
+from forcelfd.params import param
+from forcelfd.task import TaskConfig, task_from_config
+
+__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "judge_place",
+           "judge_file"]
+
+EXECUTION_KIND = "execution"
+"""The file kind of a saved execution (``data/execution.npz``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DropRule:
+    """When an object counts as dropped (m, s)."""
+
+    drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the fingers, in "
+                          "the air, is a drop")
+    above_table_m: float = param(0.01, gt=0.0, le=0.5, unit="m", doc="the object's lowest point this high above "
+                                 "the table top is in the air")
+    table_contact_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="the object's lowest point this near "
+                                   "the table top stands on it (its touchdown ends a carry)")
+    lost_s: float = param(0.05, gt=0.0, le=5.0, unit="s", doc="both fingertips off the object this long, in the "
+                          "air, is a drop (a one-tick contact flicker is not)")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Execution:
+    """What a robot did, tick by tick (arrays of length T; F fingertips), in world coordinates.
+
+    ``t_s`` (T,) s since reset; ``ee_pose``, ``object_pose``, ``desired_pose`` (T, 6) m and rad (roll, pitch,
+    yaw); ``grip_cmd_n`` (T, F) the grip force sent per finger (N, 0 while the fingers are position-controlled);
+    ``grip_measured_n`` (T, F) the fingertip sensors' normal force (N, noise included); ``grip_true_n`` (T, F)
+    the true normal force (N); ``in_contact`` (T, F) true contact per fingertip; ``force_mode`` (T,) grip
+    force-controlled; ``object_mass_kg`` (T,) with its water. ``meta``: ``rest_z_m`` (the object's centre
+    standing on the table, m), ``liftoff_t_s`` (None if never), the task (its config, for judging again).
+    """
+
+    t_s: np.ndarray
+    ee_pose: np.ndarray
+    object_pose: np.ndarray
+    desired_pose: np.ndarray
+    grip_cmd_n: np.ndarray
+    grip_measured_n: np.ndarray
+    grip_true_n: np.ndarray
+    in_contact: np.ndarray
+    force_mode: np.ndarray
+    object_mass_kg: np.ndarray
+    meta: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.t_s).shape[0]
+        for f in dataclasses.fields(self):
+            if f.name == "meta":
+                continue
+            arr = np.asarray(getattr(self, f.name))
+            if arr.shape[:1] != (n,):
+                raise DataError(f"Execution.{f.name}: expected {n} ticks (the length of t_s), got shape {arr.shape}")
+            object.__setattr__(self, f.name, arr)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "meta"}
+
+    def save(self, path) -> Path:
+        """Write as a forcelfd file of kind ``execution`` (atomic, no pickles)."""
+        return save_arrays(path, EXECUTION_KIND, self.arrays(), self.meta)
+
+    @classmethod
+    def load(cls, path) -> Execution:
+        arrays, meta = load_arrays(path, EXECUTION_KIND)
+        missing = [f.name for f in dataclasses.fields(cls) if f.name != "meta" and f.name not in arrays]
+        if missing:
+            raise DataError(f"{path}: an execution file without {', '.join(missing)}")
+        return cls(**{k: arrays[k] for k in arrays if k in {f.name for f in dataclasses.fields(cls)}}, meta=meta)
+
+    @property
+    def liftoff_index(self) -> int | None:
+        """First tick at or after ``meta['liftoff_t_s']``, None if the object never lifted off."""
+        t = self.meta.get("liftoff_t_s")
+        return None if t is None else int(np.searchsorted(self.t_s, float(t) - 1e-9))
+
+
+def slide_m(ee_z_m: np.ndarray, object_z_m: np.ndarray, i0: int) -> np.ndarray:
+    """How far the object has slid relative to the hand since tick ``i0`` (m, >= 0), per tick from ``i0``: the
+    change of the hand-object height gap."""
+    gap = np.asarray(ee_z_m, dtype=np.float64) - np.asarray(object_z_m, dtype=np.float64)
+    return np.abs(gap[i0:] - gap[i0])
+
+
+def object_bottom_m(object_pose: np.ndarray, task: TaskConfig) -> np.ndarray:
+    """Height (m) of the object's lowest point per tick: its base, or the rim of a tilted object."""
+    pose = np.atleast_2d(np.asarray(object_pose, dtype=np.float64))
+    cos_tilt = np.clip(np.cos(pose[:, 3]) * np.cos(pose[:, 4]), -1.0, 1.0)
+    sin_tilt = np.sqrt(1.0 - cos_tilt**2)
+    obj = task.object
+    return pose[:, 2] - 0.5 * obj.height_m * np.abs(cos_tilt) - obj.half_extent_m * sin_tilt
+
+
+def judge_drop(run: Execution, task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None
+               ) -> dict[str, Any]:
+    """``dropped`` (bool), ``drop_t_s`` (s, None), ``drop_reason`` ("left the fingers in the air", "slid out of
+    the hand", None) and
+    ``carry_slip_mm`` (the largest slide relative to the fingers while in the air, mm; None if never lifted)
+    over the ticks from lift-off to ``end`` (exclusive; all by default)."""
+    i0 = run.liftoff_index
+    out: dict[str, Any] = {"dropped": False, "drop_t_s": None, "drop_reason": None, "carry_slip_mm": None}
+    stop = len(run.t_s) if end is None else min(int(end), len(run.t_s))
+    if i0 is None or i0 >= stop:
+        return out
+    t = run.t_s[i0:stop]
+    table_z = float(run.meta.get("rest_z_m", run.object_pose[0, 2])) - 0.5 * task.object.height_m
+    height = object_bottom_m(run.object_pose[i0:stop], task) - table_z
+    air = height > rule.above_table_m
+    # the touchdown (the first tick back on the table) shows how far the object fell out of the hand
+    off = height > rule.table_contact_m
+    carried = off | np.concatenate([[False], off[:-1] & ~off[1:]])
+    slide = slide_m(run.ee_pose[i0:stop, 2], run.object_pose[i0:stop, 2], 0)
+    out["carry_slip_mm"] = float(slide[carried].max() * 1e3) if carried.any() else 0.0
+    held = np.asarray(run.in_contact[i0:stop], dtype=bool).all(axis=1)
+    # the time each tick's run without a hold started: the last tick with both fingertips on the object
+    since = np.maximum.accumulate(np.where(held, t, -np.inf))
+    since[np.isneginf(since)] = t[0]
+    lost = air & ~held & (t - since >= rule.lost_s - 1e-9)
+    slid = carried & (slide > rule.drop_m)
+    hit = np.flatnonzero(lost | slid)
+    if hit.size:
+        k = int(hit[0])
+        reason = "slid out of the hand" if slid[k] else "left the fingers in the air"
+        out.update(dropped=True, drop_t_s=float(t[k]), drop_reason=reason)
+    return out
+
+
+def judge_place(run: Execution, task: TaskConfig, target_xy: np.ndarray, *, lift_m: float, place_tolerance_m: float,
+                rule: DropRule = DropRule()) -> dict[str, Any]:
+    """Lifted (rose ``lift_m``), dropped (:func:`judge_drop`) and placed: lifted, not dropped, and at the end
+    within ``place_tolerance_m`` of ``target_xy`` (2,) m, upright, on the table and released."""
+    rest_z = float(run.meta.get("rest_z_m", run.object_pose[0, 2]))
+    rise = run.object_pose[:, 2] - rest_z
+    lifted = bool(rise.max() >= lift_m)
+    last = run.object_pose[-1]
+    target = np.asarray(target_xy, dtype=np.float64).reshape(2)
+    place_err = float(np.linalg.norm(last[:2] - target))
+    upright = bool(np.hypot(last[3], last[4]) < 0.2)
+    on_table = bool(abs(last[2] - rest_z) < 0.01)
+    released = bool(not np.asarray(run.in_contact[-1], dtype=bool).all())
+    drop = judge_drop(run, task, rule)
+    placed = bool(lifted and not drop["dropped"] and place_err <= place_tolerance_m and upright and on_table
+                  and released)
+    return {"lifted": lifted, "placed": placed, **drop, "place_error_m": place_err,
+            "place_target_xy_m": [float(v) for v in target], "cup_rise_max_m": float(rise.max())}
+
+
+def judge_file(path, rule: DropRule = DropRule()) -> dict[str, Any]:
+    """Judge a saved execution again (its task from the file's meta): drop, carry slip, crush, and the place
+    when the file names its target (``place_target_xy_m``, ``lift_m``, ``place_tolerance_m``)."""
+    run = Execution.load(path)
+    if "task" not in run.meta:
+        raise DataError(f"{path}: the execution names no task (meta['task']); it cannot be judged")
+    task = task_from_config(run.meta["task"])
+    out = judge_drop(run, task, rule)
+    if run.meta.get("place_target_xy_m") is not None:
+        out.update(judge_place(run, task, run.meta["place_target_xy_m"], lift_m=float(run.meta["lift_m"]),
+                               place_tolerance_m=float(run.meta["place_tolerance_m"]), rule=rule))
+    out.update(task.crush_metrics(run.t_s, run.grip_true_n.mean(axis=1)))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m forcelfd.judge",
+                                     description="Judge a saved robot execution (data/execution.npz) again.")
+    parser.add_argument("execution", help="path of a data/execution.npz")
+    parser.add_argument("--drop-m", type=float, default=DropRule.drop_m, help="slide that is a drop (m)")
+    parser.add_argument("--lost-s", type=float, default=DropRule.lost_s, help="both fingertips off this long (s)")
+    args = parser.parse_args(argv)
+    rule = DropRule(drop_m=args.drop_m, lost_s=args.lost_s)
+    try:
+        verdict = judge_file(args.execution, rule)
+    except Exception as exc:  # noqa: BLE001  one line for the user, not a traceback
+        print(f"forcelfd.judge: {exc}", file=sys.stderr)
+        return 1
+    width = max(map(len, verdict))
+    for k, v in verdict.items():
+        v = f"{v:.4g}" if isinstance(v, float) and math.isfinite(v) else v
+        print(f"{k:<{width}}  {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
