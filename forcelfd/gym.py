@@ -86,6 +86,7 @@ from gymnasium.envs.registration import register, registry
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.contracts import require
+from forcelfd.engine import Engine
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, check_robot, hold_forces, learn_from_trial
 from forcelfd.params import param, to_plain, validate
 from forcelfd.sources import ReceptorArray, VisionSensor
@@ -172,6 +173,7 @@ class CupGraspEnv(gymnasium.Env):
         check_robot(self.robot)
         require(self.tactile, ReceptorArray, key="sensor", needed_by=ENV_ID, example="sensor=soft_fingertip")
         require(self.camera, VisionSensor, key="experiment.vision", needed_by=ENV_ID, example="name: vision")
+        self.engine = Engine(self.robot, tactile=self.tactile, camera=self.camera)
         self.max_grip_n = float(self.params.max_grip_n or self.experiment.force_cap_n)
         if self.experiment.start_force_n > self.max_grip_n:
             raise ConfigError(f"{ENV_ID}.max_grip_n: got {self.max_grip_n:g} N, below experiment.start_force_n = "
@@ -219,16 +221,16 @@ class CupGraspEnv(gymnasium.Env):
         episode_seed = int(self.np_random.integers(2**31 - 1))
         task = self._task(values, learn=mode == "learn")
         exp = self.experiment
-        obs, grasp, top, st = exp.start_trial(self.robot, self.tactile, self.camera, task, episode_seed)
-        self._st, self._obs, self._task_now, self._mode = st, obs, task, mode
+        grasp, top, st = exp.start_trial(self.engine, task, episode_seed)
+        self._st, self._last, self._task_now, self._mode = st, self.engine.last, task, mode
         self._grasp, self._top, self._dt = grasp, top, float(self.robot.control_dt_s)
         self._t_liftoff = self._hold_end = self._gap0 = None
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
-        self._below_crush_t = float(obs.t_s)  # the last tick the grip stood at or below the crush limit
+        self._below_crush_t = float(self._last.t_s)  # the last tick the grip stood at or below the crush limit
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
         while True:  # the fingers close with a light force until both settle on the cup
-            pose, motor = exp.plan_tick(st, grasp, top, self._obs, mode == "hold", self._dt)
+            pose, motor = exp.plan_tick(st, grasp, top, self._last.percept, mode == "hold", self._dt)
             self._tick(pose, motor)
             if st["phase"] >= 1:
                 break
@@ -256,8 +258,8 @@ class CupGraspEnv(gymnasium.Env):
         if hold:
             st["grip"] = min(max(st["grip"] + a * self.params.max_step_n, 0.0), self.max_grip_n)
             if a <= 0 and st.get("t_ready") is None:
-                st["t_ready"] = self._obs.t_s
-        pose, motor = self.experiment.plan_tick(st, self._grasp, self._top, self._obs, hold, self._dt)
+                st["t_ready"] = self._last.t_s
+        pose, motor = self.experiment.plan_tick(st, self._grasp, self._top, self._last.percept, hold, self._dt)
         if pose is None:  # the learning lift is over
             return self._end(0.0, False, True, "learned")
         st["grip"] = min(st["grip"], self.max_grip_n)
@@ -276,9 +278,9 @@ class CupGraspEnv(gymnasium.Env):
     # --- one tick -----------------------------------------------------------------------------
 
     def _tick(self, pose: np.ndarray, motor: float) -> None:
-        obs, contacts, volts, row = self.experiment.sense_tick(self.robot, self.tactile, self.camera, pose, motor,
-                                                               self._st)
-        self._obs, self._volts, self._row, self._contacts = obs, np.asarray(volts, dtype=np.float64), row, contacts
+        tick, row = self.experiment.sense_tick(self.engine, pose, motor, self._st)
+        self._last, self._row, self._contacts = tick, row, tick.felt
+        self._volts = np.asarray(tick.percept.receptors_v, dtype=np.float64)
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
         row, exp, st = self._row, self.experiment, self._st

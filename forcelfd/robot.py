@@ -17,11 +17,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from forcelfd.errors import DataError
+from forcelfd.errors import ConfigError, DataError
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
+__all__ = ["ObjectLoad", "NO_LOAD", "RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
 
 
 _NO_FORCE_AXES = np.zeros(6)
@@ -73,6 +73,26 @@ class RobotCommand:
             set_(self, "force_selection", sel)
         if self.wrench_n is not _NO_FORCE_AXES:
             set_(self, "wrench_n", as_array("RobotCommand.wrench_n", self.wrench_n, (6,)))
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectLoad:
+    """What the scene asks the robot backend to apply to the object over the next tick.
+
+    ``fill_kg``: mass added to the object's own (``task.object.mass_kg``), e.g. the water poured so far (kg);
+    ``forces``: external forces, each ``(force (3,) N, point (3,) m or None)`` in the world frame, held over the
+    tick (``None``: at the object's centre of mass).
+    """
+
+    fill_kg: float = 0.0
+    forces: tuple[tuple[tuple[float, float, float], tuple[float, float, float] | None], ...] = ()
+
+    def __add__(self, other: ObjectLoad) -> ObjectLoad:
+        return ObjectLoad(self.fill_kg + other.fill_kg, self.forces + other.forces)
+
+
+NO_LOAD = ObjectLoad()
+"""No load: the object as the task describes it."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,14 +184,15 @@ class Robot(abc.ABC):
         The largest grip force per finger (N) the backend ever applies: a larger command is clamped
         (the observation's ``force_limited``), and experiments never command above it. ``math.inf``
         when the backend has no limit.
-    liftoff_t_s : float or None
-        Time since reset (s) at which the object left its support held by both fingertips, None before;
-        the backend's pour of ``task.water`` runs on this clock (``task.water.start_s`` after it).
+
+    The backend simulates the arm, the hand and the bodies of the task's scene (the object on its table); the
+    world's schedule (water poured, a tug, the lift-off clock) is the core's :class:`forcelfd.scene.Scene`,
+    which hands the backend the load to apply each tick (:meth:`apply_load`). Runs go through
+    :class:`forcelfd.engine.Engine`.
     """
 
     control_dt_s: float = 0.01
     grip_force_limit_n: float = math.inf
-    liftoff_t_s: float | None = None
 
     @abc.abstractmethod
     def reset(self, task: TaskConfig, seed: int) -> RobotObservation:
@@ -180,6 +201,15 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def step(self, command: RobotCommand) -> RobotObservation:
         """Apply ``command`` for one control tick (``control_dt_s``) and observe."""
+
+    def apply_load(self, load: ObjectLoad) -> None:
+        """Apply ``load`` (:class:`ObjectLoad`: contents added to the object's mass, kg, and external
+        forces on it, N, world frame) over the following :meth:`step`s until the next call. A backend that cannot
+        (a real arm, whose world is real) accepts only the empty load."""
+        if load.fill_kg != 0.0 or load.forces:
+            raise ConfigError(f"robot: {type(self).__module__}.{type(self).__qualname__} cannot apply the scene's "
+                              f"loads on the object (water, pushes: task.water, task.disturbances); use a simulated "
+                              f"backend or run the task without them")
 
     @abc.abstractmethod
     def close(self) -> None:

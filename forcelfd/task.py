@@ -1,4 +1,4 @@
-"""The task: the object to grasp and the water poured into it.
+"""The task: the object to grasp, where to place it, the water poured into it and the other disturbances.
 
 This is core config (``conf/task/*.yaml``), shared by every robot backend and
 experiment. Override paths the project keeps: ``task.object.mass_kg``,
@@ -118,6 +118,9 @@ class WaterConfig:
     start_s: float = param(12.0, ge=0.0, unit="s", doc="pour start, from the start of the hold")
     duration_s: float = param(2.0, gt=0.0, unit="s", doc="pour duration")
     impact_n: float = param(0.3, ge=0.0, le=20.0, unit="N", doc="peak downward force of the falling water")
+    splash_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="decay of the first impact to the steady stream's "
+                            "force (half the peak)")
+    jitter: float = param(0.3, ge=0.0, le=1.0, doc="relative fluctuation of the impact force (seeded, per tick)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,6 +132,9 @@ class TaskConfig:
     object: ObjectConfig = dataclasses.field(default_factory=ObjectConfig)
     place: PlaceConfig = dataclasses.field(default_factory=PlaceConfig)
     water: WaterConfig = dataclasses.field(default_factory=WaterConfig)
+    disturbances: list[dict] = param([], doc="more disturbances of the world or the sensors during the run, "
+                                     "config nodes by name (conf/disturbance/): e.g. [{name: tug, force_n: [0, 0, "
+                                     "-1]}]; the water pour is task.water")
 
     def __post_init__(self) -> None:
         w = self.water

@@ -1,6 +1,7 @@
 """Scripted grasp-and-lift on any :class:`forcelfd.robot.Robot` with ``grasp_pose()``, tick by tick.
 
-The script only calls ``reset`` and ``step``: what it does, an experiment can do itself.
+The script runs the robot through the core's engine (:class:`forcelfd.engine.Engine`), phase by phase
+(approach, close, lift, hold): what it does, an experiment can do itself.
 """
 
 from __future__ import annotations
@@ -10,10 +11,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from forcelfd.engine import Engine, HoldPose, MoveTo, Percept
 from forcelfd.errors import DataError
-from forcelfd.robot import RobotCommand, RobotObservation
+from forcelfd.robot import RobotCommand
 from forcelfd.task import TaskConfig
-from robots.bullet_control import min_jerk
 
 __all__ = ["LiftLog", "run_grasp_and_lift", "PHASES"]
 
@@ -95,10 +96,11 @@ class LiftLog:
 
 
 def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
-                       grip_force_n: float | Callable[[RobotObservation], float], *, lift_height_m: float = 0.05,
+                       grip_force_n: float | Callable[[Percept], float], *, lift_height_m: float = 0.05,
                        lift_s: float = 1.0, settle_s: float = 0.5, hold_s: float | None = None,
                        approach_s: float = 1.0, max_close_s: float = 3.0) -> LiftLog:
-    """Reset, descend to the grasp pose (if starting above), close, lift and hold the cup.
+    """Reset, descend to the grasp pose (if starting above), close, lift and hold the cup, through the engine
+    (:class:`forcelfd.engine.Engine`: the task's water and disturbances act on the cup).
 
     The lift follows a minimum-jerk profile, so it starts with zero acceleration and the cup's
     weight passes from the table to the fingers gradually rather than at once.
@@ -107,9 +109,10 @@ def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
     ----------
     robot : Robot with ``grasp_pose()`` and ``true_contacts``
         The backend (``panda``).
-    grip_force_n : float or callable(observation) -> float
+    grip_force_n : float or callable(percept) -> float
         Desired grip force per finger (N) from the close phase on: a constant, or a schedule / feedback
-        law evaluated each tick on the last observation (e.g. ``lambda obs: 1.0 + 0.5 * obs.t_s``).
+        law evaluated each tick on the last tick's :class:`forcelfd.engine.Percept` (what the robot's sensors
+        report, e.g. ``lambda p: 1.0 + 0.5 * p.t_s``).
     lift_height_m, lift_s : float
         The lift: height (m) along a minimum-jerk profile of duration (s).
     settle_s : float
@@ -121,54 +124,69 @@ def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
     max_close_s : float
         The lift starts after this long even without contact on both fingers (s).
     """
-    schedule = grip_force_n if callable(grip_force_n) else (lambda _obs, f=float(grip_force_n): f)
+    schedule = _checked(grip_force_n if callable(grip_force_n) else (lambda _p, f=float(grip_force_n): f))
     hold_s = task.duration_s if hold_s is None else float(hold_s)
     dt = robot.control_dt_s
-    obs = robot.reset(task, seed)
+    engine = Engine(robot)
+    tick = engine.reset(task, seed)
     grasp = robot.grasp_pose()
-    rows: list[tuple] = []
-
-    def record(o: RobotObservation, phase: int, des: float) -> None:
-        true = robot.true_contacts
-        rows.append((o.t_s, phase, des, o.grip_force_cmd_n, [c.normal_force_n for c in o.contacts],
-                     [c.tangential_force_n for c in o.contacts], [c.normal_force_n for c in true],
-                     o.slip_velocity_m_s, o.ee_pose[2], o.object_pose[2], o.object_mass_kg,
-                     [c.in_contact for c in o.contacts]))
-
-    if np.linalg.norm(obs.ee_pose[:3] - grasp[:3]) > 1e-3:
-        width = obs.finger_width_m
-        for pos in min_jerk(obs.ee_pose[:3], grasp[:3], max(1, int(round(approach_s / dt)))):
-            obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), open_width_m=width))
-            record(obs, 0, 0.0)
-    touching_s, closing_s = 0.0, 0.0
-    while touching_s < settle_s and closing_s < max_close_s:
-        des = _desired(schedule, obs)
-        obs = robot.step(RobotCommand(pose=grasp, grip_force_n=des))
-        record(obs, 1, des)
-        touching_s = touching_s + dt if all(c.in_contact for c in obs.contacts) else 0.0
-        closing_s += dt
-    grasp_index = len(rows) - 1
     top = grasp.copy()
     top[2] += lift_height_m
-    for pos in min_jerk(grasp[:3], top[:3], max(1, int(round(lift_s / dt)))):
-        des = _desired(schedule, obs)
-        obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), grip_force_n=des))
-        record(obs, 2, des)
-    for _ in range(int(round(hold_s / dt))):
-        des = _desired(schedule, obs)
-        obs = robot.step(RobotCommand(pose=top, grip_force_n=des))
-        record(obs, 3, des)
-    cols = list(zip(*rows))
+    if np.linalg.norm(tick.percept.ee_pose[:3] - grasp[:3]) > 1e-3:
+        engine.run(MoveTo(grasp, approach_s, dt, width_m=tick.percept.finger_width_m, name="approach"))
+    engine.run(_Close(grasp, schedule, settle_s, max_close_s, dt))
+    grasp_index = len(engine.ticks) - 1
+    engine.run(MoveTo(top, lift_s, dt, grip_force_n=schedule, start=grasp, name="lift"))
+    engine.run(HoldPose(top, hold_s, dt, grip_force_n=schedule))
+    return _lift_log(engine, grasp_index)
+
+
+class _Close:
+    """Close on the cup at ``grasp`` with the schedule's force until both fingertips have touched for
+    ``settle_s`` (or ``max_close_s`` has passed)."""
+
+    name = "close"
+
+    def __init__(self, grasp: np.ndarray, schedule: Callable[[Percept], float], settle_s: float,
+                 max_close_s: float, dt_s: float) -> None:
+        self.grasp, self.schedule, self.settle_s, self.max_s, self.dt = grasp, schedule, settle_s, max_close_s, dt_s
+        self.touching_s = self.closing_s = 0.0
+        self.started = False
+
+    def command(self, percept: Percept) -> RobotCommand | None:
+        if self.started:
+            self.touching_s = self.touching_s + self.dt if percept.touching else 0.0
+            self.closing_s += self.dt
+        if self.touching_s >= self.settle_s or self.closing_s >= self.max_s:
+            return None
+        self.started = True
+        return RobotCommand(pose=self.grasp, grip_force_n=self.schedule(percept))
+
+
+def _lift_log(engine: Engine, grasp_index: int) -> LiftLog:
+    ticks = engine.ticks
+    phase = {name: k for k, name in enumerate(PHASES)}
+    cmd = [t.command for t in ticks]
     return LiftLog(
-        t_s=np.array(cols[0]), phase=np.array(cols[1], dtype=np.int64), grip_force_des_n=np.array(cols[2]),
-        grip_force_cmd_n=np.array(cols[3]), normal_n=np.array(cols[4]), tangential_n=np.array(cols[5]),
-        normal_true_n=np.array(cols[6]), slip_velocity_m_s=np.array(cols[7]), ee_z_m=np.array(cols[8]),
-        cup_z_m=np.array(cols[9]), object_mass_kg=np.array(cols[10]), in_contact=np.array(cols[11], dtype=bool),
-        grasp_index=grasp_index, liftoff_t_s=robot.liftoff_t_s)
+        t_s=np.array([t.t_s for t in ticks]),
+        phase=np.array([phase[t.phase] for t in ticks], dtype=np.int64),
+        grip_force_des_n=np.array([0.0 if c.open_width_m is not None else c.grip_force_n for c in cmd]),
+        grip_force_cmd_n=np.array([t.obs.grip_force_cmd_n for t in ticks]),
+        normal_n=np.array([[c.normal_force_n for c in t.obs.contacts] for t in ticks]),
+        tangential_n=np.array([[c.tangential_force_n for c in t.obs.contacts] for t in ticks]),
+        normal_true_n=np.array([[c.normal_force_n for c in t.felt] for t in ticks]),
+        slip_velocity_m_s=np.array([t.obs.slip_velocity_m_s for t in ticks]),
+        ee_z_m=np.array([t.obs.ee_pose[2] for t in ticks]), cup_z_m=np.array([t.obs.object_pose[2] for t in ticks]),
+        object_mass_kg=np.array([t.obs.object_mass_kg for t in ticks]),
+        in_contact=np.array([[c.in_contact for c in t.obs.contacts] for t in ticks], dtype=bool),
+        grasp_index=grasp_index, liftoff_t_s=engine.liftoff_t_s)
 
 
-def _desired(schedule: Callable[[RobotObservation], float], obs: RobotObservation) -> float:
-    f = float(schedule(obs))
-    if not np.isfinite(f) or f < 0:
-        raise DataError(f"grasp_and_lift: the grip force schedule returned {f!r}; expected a finite force >= 0 N")
-    return f
+def _checked(schedule: Callable[[Percept], float]) -> Callable[[Percept], float]:
+    def desired(percept: Percept) -> float:
+        f = float(schedule(percept))
+        if not np.isfinite(f) or f < 0:
+            raise DataError(f"grasp_and_lift: the grip force schedule returned {f!r}; expected a finite force >= 0 N")
+        return f
+
+    return desired

@@ -3,7 +3,6 @@
 - :class:`GripForceLoop`: the 50 Hz hand force loop (feedforward + PI on the force error,
   the grip-force limit, anti-windup).
 - :class:`FirstOrderLag`: the finger actuator's lag (exact zero-order-hold discretisation).
-- :class:`WaterPour`: the cup's mass and the pour's impact force over time.
 - :func:`substep_schedule`: physics steps per control tick when the rates do not divide.
 - :func:`min_jerk`, :func:`hybrid_target`: motion helpers for scripted moves and hybrid control.
 """
@@ -15,7 +14,9 @@ import math
 
 import numpy as np
 
-__all__ = ["FirstOrderLag", "GripForceLoop", "WaterPour", "substep_schedule", "min_jerk", "hybrid_target",
+from forcelfd.engine import minimum_jerk
+
+__all__ = ["FirstOrderLag", "GripForceLoop", "substep_schedule", "min_jerk", "hybrid_target",
            "rotvec_from_matrix", "matrix_from_rotvec", "admittance_step"]
 
 
@@ -127,42 +128,6 @@ class GripForceLoop:
         return out
 
 
-@dataclasses.dataclass(frozen=True)
-class WaterPour:
-    """Water poured into the cup: its mass and the downward force of the falling water over time.
-
-    The mass rises linearly from 0 to ``mass_kg`` over ``[start_s, start_s + duration_s]`` (time
-    since the hold started). The impact force peaks at ``impact_n`` when the stream first hits,
-    decays to half of that (the steady momentum flux of the stream) with time constant
-    ``splash_s``, fluctuates by ``jitter`` (relative, seeded white noise per control tick) and ends
-    with the pour. ``mass_kg = 0`` means no water.
-    """
-
-    mass_kg: float
-    start_s: float
-    duration_s: float
-    impact_n: float
-    splash_s: float = 0.2
-    jitter: float = 0.3
-
-    def mass_at(self, t_hold_s: float) -> float:
-        """Water in the cup (kg) at ``t_hold_s`` after the hold started."""
-        if self.mass_kg <= 0 or t_hold_s <= self.start_s:
-            return 0.0
-        frac = min((t_hold_s - self.start_s) / self.duration_s, 1.0)
-        return self.mass_kg * frac
-
-    def impact_at(self, t_hold_s: float, noise: float = 0.0) -> float:
-        """Downward impact force (N) of the stream at ``t_hold_s``; ``noise`` is a standard normal draw."""
-        if self.mass_kg <= 0 or self.impact_n <= 0:
-            return 0.0
-        tau = t_hold_s - self.start_s
-        if tau < 0 or tau > self.duration_s:
-            return 0.0
-        envelope = 0.5 + 0.5 * math.exp(-tau / self.splash_s)
-        return max(0.0, self.impact_n * envelope * (1.0 + self.jitter * noise))
-
-
 def substep_schedule(physics_hz: float, control_hz: float, n_ticks: int) -> np.ndarray:
     """Physics steps in each of ``n_ticks`` control ticks, so tick ``k`` ends at step ``round((k+1)·r)``.
 
@@ -176,8 +141,7 @@ def substep_schedule(physics_hz: float, control_hz: float, n_ticks: int) -> np.n
 
 def min_jerk(start: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
     """``n`` way-points (n, d) from ``start`` (exclusive) to ``goal`` (inclusive) along a minimum-jerk profile."""
-    s = np.arange(1, n + 1) / n
-    w = 10 * s**3 - 15 * s**4 + 6 * s**5
+    w = minimum_jerk(np.arange(1, n + 1) / n)
     start = np.asarray(start, dtype=np.float64)
     return start + w[:, None] * (np.asarray(goal, dtype=np.float64) - start)
 

@@ -66,11 +66,11 @@ and carries above it within ``REACH_RADIUS_M`` = 0.35-0.75 m of its base at bear
 vertical: where its inverse kinematics reaches the grasp height and 0.2 m with every yaw in that range
 (measured from 0.30 to 0.80 m; the limits leave a margin). ``reset`` checks ``task.object``.
 
-Water (``task.water``): the hold clock starts at lift-off (the cup risen ``liftoff_height_m`` above
-its resting height with both fingertips on it, :attr:`PandaRobot.liftoff_t_s`); ``task.water.start_s``
-after that the cup's mass rises linearly by ``task.water.mass_kg`` over ``task.water.duration_s``
-while the falling stream pushes the cup down (peak ``task.water.impact_n`` at first impact, then half
-of it with seeded fluctuations). A cup never lifted gets no water.
+World: the scene of the core (:class:`forcelfd.scene.Scene`: the water of ``task.water``, the disturbances of
+``task.disturbances``, the lift-off clock) asks for a load on the cup before each tick (:meth:`PandaRobot.apply_load`):
+its contents change the cup's mass and inertia, its forces push on the cup over the tick's physics steps. The
+backend keeps no schedule of the task; ``object_lifted`` reports the cup risen ``liftoff_height_m`` above its
+resting height.
 
 Start (``reset``): with ``start="above"`` the gripper is fully open, pointing down,
 ``approach_height_m`` above :meth:`PandaRobot.grasp_pose`; with ``start="around"`` it is at the grasp
@@ -103,11 +103,11 @@ import pybullet as p
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.params import param
 from forcelfd.registry import register
-from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObservation
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import bullet_scene as bs
-from robots.bullet_control import FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target
+from robots.bullet_control import FirstOrderLag, GripForceLoop, admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots.quiet import c_output_silenced
@@ -210,9 +210,12 @@ class PandaRobot(Robot):
     grasp_depth_m: float = param(0.025, ge=0.0, le=0.2, unit="m", doc="grasp point below the cup's rim")
     approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
     start: Literal["above", "around"] = param("above", doc="reset pose: above the cup or fingers around it")
-    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks lift-off")
-    water_splash_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="decay of the pour's first impact")
-    water_jitter: float = param(0.3, ge=0.0, le=1.0, doc="relative fluctuation of the pour's impact")
+    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
+                                    "(RobotObservation.object_lifted)")
+    water_splash_s: float | None = param(None, doc="removed: the pour is the scene's, task.water.splash_s (set, it "
+                                         "stops the run naming the new key)")
+    water_jitter: float | None = param(None, doc="removed: the pour is the scene's, task.water.jitter (set, it "
+                                       "stops the run naming the new key)")
 
     def __post_init__(self) -> None:
         ratio = self.arm_hz / self.hand_hz
@@ -222,6 +225,10 @@ class PandaRobot(Robot):
         if self.sensor_1khz and abs(self.physics_hz / 1000.0 - round(self.physics_hz / 1000.0)) > 1e-9:
             raise ConfigError(f"robot.physics_hz: got {self.physics_hz:g} Hz; sensor_1khz needs a multiple of "
                               f"1000 Hz so that each millisecond ends on a physics step")
+        for old, new in (("water_splash_s", "splash_s"), ("water_jitter", "jitter")):
+            if getattr(self, old) is not None:
+                raise ConfigError(f"robot.{old}: got {getattr(self, old)!r}; the water pour moved to the scene: set "
+                                  f"task.water.{new} instead")
         if self.cup_xy_m is not None:
             raise ConfigError(f"robot.cup_xy_m: got {self.cup_xy_m!r}; the cup's position moved to the task: set "
                               f"task.object.xy_m=[x, y] (m, the robot's table coordinates) instead")
@@ -282,7 +289,6 @@ class PandaRobot(Robot):
         cup_yaw = float(task.object.yaw_rad)
         self._task = task
         self._noise_rng = np.random.default_rng([seed, 1])
-        self._water_rng = np.random.default_rng([seed, 2])
         self._noise_block()
         sc = self._scene = bs.build_scene(self._client, physics_hz=self.physics_hz,
                                           solver_iterations=self.solver_iterations, task=task, cup_xy_m=cup_xy,
@@ -322,11 +328,8 @@ class PandaRobot(Robot):
         self._steps = 0
         self._substeps = 1
         self._force_limit_hits = 0
-        self.liftoff_t_s: float | None = None
-        """Time of lift-off since reset (s), None before; the water's hold clock starts here."""
-        self._pour = WaterPour(task.water.mass_kg, task.water.start_s, task.water.duration_s, task.water.impact_n,
-                               self.water_splash_s, self.water_jitter)
-        self._water_kg = 0.0
+        self._load: ObjectLoad = NO_LOAD
+        self._fill_kg = 0.0
         self._mass_kg = task.object.mass_kg
         self._set_arm_targets(self._q_cmd, None)
         self._drive_fingers_width(width)
@@ -334,7 +337,7 @@ class PandaRobot(Robot):
         self._true = None
         self._ee_pos = start[:3]
         self._torques = None
-        self._impact = None
+        self._forces: tuple = ()
         self._R_ee: tuple | None = None
         self._force_sum: tuple[np.ndarray, int] | None = None
         self._pace_t0 = time.perf_counter() if self.gui and self.gui_speed > 0 else None
@@ -412,7 +415,7 @@ class PandaRobot(Robot):
         if self._tick % self._hand_every == 0:
             self._hand_loop(command)
         self._apply_torques(self._hand_drive(command))
-        self._water()
+        self._apply_object_load()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
         samples = self._advance(n)
         self._tick += 1
@@ -601,24 +604,27 @@ class PandaRobot(Robot):
                                     targetPositions=[width / 2] * 2, forces=[self.grip_force_limit_n] * 2,
                                     positionGains=[0.05] * 2, physicsClientId=self._cid)
 
-    def _water(self) -> None:
-        """Cup mass and the stream's impact for this tick (after lift-off only)."""
-        self._impact = None
-        if self.liftoff_t_s is None or self._pour.mass_kg <= 0:
-            return
-        t_hold = self._steps / self.physics_hz - self.liftoff_t_s
-        water = self._pour.mass_at(t_hold)
-        sc, cid = self._scene, self._cid
-        if water != self._water_kg:
-            self._water_kg = water
-            self._mass_kg = self._task.object.mass_kg + water
+    def apply_load(self, load: ObjectLoad) -> None:
+        """The scene's load on the cup for the next ticks (:meth:`forcelfd.robot.Robot.apply_load`): its contents
+        (kg) change the cup's mass and inertia, its forces (N) push at their points (the centre without one)."""
+        if not isinstance(load, ObjectLoad):
+            raise DataError(f"apply_load: expected a forcelfd.scene.ObjectLoad, got {type(load).__name__}")
+        self._load = load
+
+    def _apply_object_load(self) -> None:
+        """This tick's cup mass and external forces from the scene's load (held over the tick's physics steps)."""
+        load, sc, cid = self._load, self._scene, self._cid
+        if load.fill_kg != self._fill_kg:
+            self._fill_kg = load.fill_kg
+            self._mass_kg = self._task.object.mass_kg + load.fill_kg
             self._set_cup_mass(self._mass_kg)
-        f = self._pour.impact_at(t_hold, float(self._water_rng.standard_normal()))
-        if f > 0:
-            pos = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)[0]
-            top = [pos[0], pos[1], pos[2] + self._task.object.height_m / 2]
-            self._impact = ([0.0, 0.0, -f], top)
-            p.applyExternalForce(sc.cup, -1, [0.0, 0.0, -f], top, p.WORLD_FRAME, physicsClientId=cid)
+        forces = []
+        for force, point in load.forces:
+            if point is None:
+                point = p.getBasePositionAndOrientation(sc.cup, physicsClientId=cid)[0]
+            forces.append((list(force), list(point)))
+            p.applyExternalForce(sc.cup, -1, forces[-1][0], forces[-1][1], p.WORLD_FRAME, physicsClientId=cid)
+        self._forces = tuple(forces)
 
     def _set_cup_mass(self, mass_kg: float) -> None:
         """The cup's mass (kg) with its water, and the inertia that goes with it, in the engine."""
@@ -653,8 +659,8 @@ class PandaRobot(Robot):
             if self._torques is not None:
                 p.setJointMotorControlArray(self._scene.robot, self._torque_joints, p.TORQUE_CONTROL,
                                             forces=self._torques, physicsClientId=cid)
-            if self._impact is not None:
-                p.applyExternalForce(self._scene.cup, -1, *self._impact, p.WORLD_FRAME, physicsClientId=cid)
+            for force, point in self._forces:
+                p.applyExternalForce(self._scene.cup, -1, force, point, p.WORLD_FRAME, physicsClientId=cid)
         p.stepSimulation(physicsClientId=cid)
         self._steps += 1
 
@@ -726,10 +732,7 @@ class PandaRobot(Robot):
         self._last_sense = sense
         self._ee_pos = ls[4]
         t = self._steps / self.physics_hz
-        # lift-off starts the hold clock (and the water's schedule)
         lifted = cup_pos[2] - self._scene.cup_rest_z_m > self.liftoff_height_m
-        if lifted and self.liftoff_t_s is None and sense.both_touch:
-            self.liftoff_t_s = t
         measured = self._noisy(sense.force_n)
         if samples:
             s_meas = np.asarray(samples) + np.stack([self._noise_draw() for _ in samples])
@@ -846,8 +849,8 @@ class PandaRobot(Robot):
 
     @property
     def water_mass_kg(self) -> float:
-        """Water in the cup now (kg)."""
-        return self._water_kg
+        """Contents (water) the scene has added to the cup now (kg)."""
+        return self._fill_kg
 
     def render(self, width_px: int, height_px: int) -> np.ndarray:
         """RGB image (height_px, width_px, 3) uint8 of the scene now from a fixed camera, the water poured so
@@ -859,11 +862,11 @@ class PandaRobot(Robot):
                 cam.close()
             obj = self._task.object
             cam = self._camera = SceneCamera(self._scene, obj.radius_m, obj.height_m)
-        return cam.render(width_px, height_px, self._water_kg)
+        return cam.render(width_px, height_px, self._fill_kg)
 
     # ------------------------------------------------------------------ scripted primitive
     def grasp_and_lift(self, task: TaskConfig, seed: int,
-                       grip_force_n: float | Callable[[RobotObservation], float], *, lift_height_m: float = 0.05,
+                       grip_force_n: float | Callable[..., float], *, lift_height_m: float = 0.05,
                        lift_s: float = 1.0, settle_s: float = 0.5, hold_s: float | None = None,
                        approach_s: float = 1.0) -> LiftLog:
         """Reset, grasp the cup, lift it and hold it, all through :meth:`step`; see

@@ -1,4 +1,5 @@
-# PyBullet Franka Panda + two-finger hand, a cup on a table, water poured into it (robots/panda.py).
+# PyBullet Franka Panda + two-finger hand and the task's object on a table (robots/panda.py); the scene's
+# loads (water, pushes: forcelfd.scene) act on the object.
 # One step() is one arm tick (1/arm_hz); physics runs physics_hz/arm_hz substeps inside it.
 name: panda
 gui: false                    # open the PyBullet GUI instead of running headless (DIRECT)
@@ -37,7 +38,7 @@ cup_xy_jitter_m: 0.0          # m, seeded uniform jitter of the cup position aro
 grasp_depth_m: 0.025          # m, grasp point (fingertip pad centre) below the cup's rim
 approach_height_m: 0.1        # m, pre-grasp height above the grasp pose
 start: above                  # reset pose: "above" (hand open above the cup) or "around" (fingers open around it)
-liftoff_height_m: 0.002       # m, cup rise that marks lift-off and starts the hold (water) clock
-# --- water (amount and timing come from task.water)
-water_splash_s: 0.2           # s, decay of the pour's first impact to the steady stream force
-water_jitter: 0.3             # relative fluctuation of the pour's impact force
+liftoff_height_m: 0.002       # m, cup rise that the observation reports as lifted (object_lifted)
+# --- removed: the water pour is the scene's (task.water); set, they stop the run naming the new key
+water_splash_s: null          # now task.water.splash_s
+water_jitter: null            # now task.water.jitter

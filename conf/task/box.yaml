@@ -23,3 +23,6 @@ water:
   start_s: 12.0           # s after the hold starts
   duration_s: 2.0         # s
   impact_n: 0.3           # N, peak force of the falling water
+  splash_s: 0.2           # s, decay of the first impact to the steady stream (half the peak)
+  jitter: 0.3             # relative fluctuation of the impact force (seeded, per tick)
+disturbances: []          # more disturbances (conf/disturbance/), e.g. [{name: tug, force_n: [0, 0, -1]}]

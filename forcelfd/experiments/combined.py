@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from forcelfd import registry
+from forcelfd.engine import Engine
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, min_force_curve
 from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
@@ -205,7 +206,7 @@ class CombinedExperiment:
 
     def learn_grasp(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[list[TrialRecord], ReceptorNodes]:
         """cup_water's learning lifts on the empty cup until the Hebbian networks converge."""
-        return self.cw_.learn(pl.robot, pl.tactile, pl.camera, pl.grasp_learner, dry(task),
+        return self.cw_.learn(Engine(pl.robot, tactile=pl.tactile, camera=pl.camera), pl.grasp_learner, dry(task),
                               ctx.stream_seed("learning"), ctx.progress)
 
     def robot_trajectory(self, robot: Robot, task: TaskConfig, seed: int, traj: Trajectory

@@ -28,12 +28,14 @@ sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor
 (:class:`forcelfd.robot.Robot`, :class:`forcelfd.sources.ReceptorArray`,
 :class:`forcelfd.sources.VisionSensor`, :class:`forcelfd.learner.GripLearner`). The fingertip feels
 :meth:`forcelfd.robot.Robot.felt_contacts` (the physical contact state, without the force sensor's noise).
+Every trial runs on one :class:`forcelfd.engine.Engine` (the scene pours the water on its lift-off clock; the
+engine reads the fingertip and the camera each tick once the hand is at the grasp).
 
 Public stages, shared with ``combined``, ``compare`` and the Gymnasium environment:
 :meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
 learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one
-trial's pieces :meth:`~CupWaterExperiment.start_trial`, :meth:`~CupWaterExperiment.plan_tick` and
-:meth:`~CupWaterExperiment.sense_tick`.
+trial's pieces :meth:`~CupWaterExperiment.start_trial`, :meth:`~CupWaterExperiment.plan_tick` (the controller: it
+reads only the percept, what the sensors give) and :meth:`~CupWaterExperiment.sense_tick`.
 :meth:`~CupWaterExperiment.cached_learning` is :meth:`~CupWaterExperiment.learn` shared by a sweep's jobs
 (``cache_dir``, :mod:`forcelfd.experiments.products`): the learning lifts use the empty cup, so the jobs of a
 water sweep learn the same, and all but the first replay its recorded trials.
@@ -76,13 +78,14 @@ from typing import Any
 import numpy as np
 
 from forcelfd.contracts import require
+from forcelfd.engine import Approach, Engine, Percept, Tick, minimum_jerk
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays
 from forcelfd.learner import GripLearner
 from forcelfd.params import param, to_plain
 from forcelfd.registry import register
-from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.robot import Robot, RobotCommand
 from forcelfd.runner import RunContext
 from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
@@ -90,7 +93,7 @@ from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
 __all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
            "replay_learning", "check_plugins",
-           "check_robot", "read_vision", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
+           "check_robot", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
 log = logging.getLogger("forcelfd")
 
@@ -175,12 +178,16 @@ class CupWaterExperiment:
         check_plugins(tactile, camera, learner)
         if self.video:
             require_renderable(robot, needed_by="cup_water")
+        engine = Engine(robot, tactile=tactile, camera=camera)
         with robot:
-            trials, nodes = self.cached_learning(ctx, robot, tactile, camera, learner, learn_task)
+            trials, nodes = self.cached_learning(ctx, engine, learner, learn_task)
             with optional_recorder(ctx, self.video, "cup_water", robot, "cup_water: hold") as film:
-                hold = self.hold(robot, tactile, camera, learner, nodes, task, ctx.stream_seed("hold"),
-                                 on_tick=None if film is None else film_trial(film, task))
+                if film is not None:
+                    engine.hooks.append(film_trial(film, task))
+                hold = self.hold(engine, learner, nodes, task, ctx.stream_seed("hold"))
+            execution = engine.execution()
         metrics = self.hold_metrics(task, learner, trials, hold)
+        execution.save(ctx.path("data", "execution.npz"))
         if film is not None:
             metrics.update(film.metrics())
         self._save(ctx, tactile, learner, trials, hold, metrics)
@@ -190,18 +197,17 @@ class CupWaterExperiment:
 
     # --- learning -------------------------------------------------------------------------------
 
-    def learn(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, learner: GripLearner,
-              task: TaskConfig, seed: int, progress: Callable[..., Iterable] | None = None
-              ) -> tuple[list[TrialRecord], ReceptorNodes]:
+    def learn(self, engine: Engine, learner: GripLearner, task: TaskConfig, seed: int,
+              progress: Callable[..., Iterable] | None = None) -> tuple[list[TrialRecord], ReceptorNodes]:
         """Learning lifts (section IV-B) on ``task`` (the empty cup) until ``learner`` converges, at most
-        ``max_trials``; trial ``k`` resets with ``seed + k``. Returns the recorded trials and the receptor
+        ``max_trials``, on ``engine`` (its robot, tactile sensor and camera); trial ``k`` resets with ``seed + k``. Returns the recorded trials and the receptor
         nodes fitted on the first (``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`)."""
         trials: list[TrialRecord] = []
         nodes = None
         ks = range(self.max_trials)
         for k in (progress(ks, desc="learning trials", total=self.max_trials) if progress else ks):
-            rec = self.trial(robot, tactile, camera, task, seed + k, learner=None)
-            nodes = learn_from_trial(tactile, learner, rec, nodes)
+            rec = self.trial(engine, task, seed + k, learner=None)
+            nodes = learn_from_trial(engine.tactile, learner, rec, nodes)
             trials.append(rec)
             log.info("learning trial %d: pick-up at %.3f N, weight change %.3g", k + 1,
                      _pickup_force(rec), learner.weight_change_[-1])
@@ -209,15 +215,15 @@ class CupWaterExperiment:
                 break
         return trials, nodes
 
-    def cached_learning(self, ctx: RunContext, robot: Robot, tactile: ReceptorArray, camera: VisionSensor,
-                        learner: GripLearner, task: TaskConfig) -> tuple[list[TrialRecord], ReceptorNodes]:
+    def cached_learning(self, ctx: RunContext, engine: Engine, learner: GripLearner, task: TaskConfig
+                        ) -> tuple[list[TrialRecord], ReceptorNodes]:
         """:meth:`learn` on ``task`` (the empty cup) with the run's learning seed; with ``cache_dir`` set, the
         trials of a job that learned the same are loaded and replayed into ``tactile`` and ``learner`` instead
         (:func:`learn_from_trial`: the same nodes and networks as the job that recorded them)."""
         seed = ctx.stream_seed("learning")
 
         def compute(path):
-            trials, nodes = self.learn(robot, tactile, camera, learner, task, seed, ctx.progress)
+            trials, nodes = self.learn(engine, learner, task, seed, ctx.progress)
             if path is not None:
                 save_arrays(path, "cup_water_learning_trials", trial_arrays(trials), {"n_trials": len(trials)})
             return trials, nodes
@@ -225,7 +231,7 @@ class CupWaterExperiment:
         def load(path):
             arrays, meta = load_arrays(path, "cup_water_learning_trials")
             trials = trials_of(arrays, int(meta["n_trials"]))
-            return trials, replay_learning(tactile, learner, trials)
+            return trials, replay_learning(engine.tactile, learner, trials)
 
         depends_on = {"seed": seed, "task": dataclasses.asdict(task), "robot": to_plain(ctx.cfg.robot),
                       "sensor": to_plain(ctx.cfg.sensor), "learner": to_plain(ctx.cfg.learner),
@@ -235,52 +241,50 @@ class CupWaterExperiment:
 
     # --- one trial: learning lift or hold after learning ----------------------------------------
 
-    def start_trial(self, robot, tactile, camera, task: TaskConfig, seed: int
-                    ) -> tuple[RobotObservation, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Reset for a trial and bring the open hand to the grasp: the observation, the grasp and
-        lift-top poses (6,) and the trial's state (``grip`` command in N, ``phase``, timers)."""
-        obs = robot.reset(task, int(seed))
-        grasp = np.asarray(robot.grasp_pose(), dtype=np.float64)
+    def start_trial(self, engine: Engine, task: TaskConfig, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        """Reset ``engine`` for a trial on ``task`` and bring the open hand to the grasp of the task's declared
+        object pose; sensing starts there. Returns the grasp and lift-top poses (6,) and the trial's state
+        (``grip`` command in N, ``phase``, timers)."""
+        tick = engine.reset(task, int(seed))
+        robot = engine.robot
+        grasp = np.asarray(robot.grasp_pose(task), dtype=np.float64)
         if task.object.shape == "box":  # the fingers close on its flat faces: the hand turns with the box's yaw
-            grasp[5] += float(obs.object_pose[5])
-        obs = self._approach(robot, obs, grasp)
-        tactile.reset(int(seed))
-        camera.reset(int(seed))
+            grasp[5] += float(task.object.yaw_rad)
+        width = float(tick.percept.finger_width_m) if tick.percept.finger_width_m > 0 else 0.08
+        engine.run(Approach(grasp, self.approach_s, float(robot.control_dt_s), width))
+        engine.start_sensing(int(seed))
         top = grasp.copy()
         top[2] += self.hold_lift_m
         state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
-        return obs, grasp, top, state
+        return grasp, top, state
 
     @staticmethod
-    def sense_tick(robot, tactile, camera, pose: np.ndarray, motor: float, state: dict[str, Any]
-                   ) -> tuple[RobotObservation, tuple, np.ndarray, dict[str, Any]]:
-        """One tick of a trial: step with ``state["grip"]``, read the fingertip and the camera (noting the
-        pick-up in ``state``); returns the observation, the contacts, the receptor volts and the row."""
-        obs = robot.step(RobotCommand(pose=pose, grip_force_n=state["grip"]))
-        contacts = robot.felt_contacts(obs)
-        volts = tactile.read(contacts)
-        v = read_vision(camera, obs)
-        if v == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
-            state["t_pick"] = obs.t_s
-        return obs, contacts, volts, hold_row(obs, contacts, volts, v, motor, state)
+    def sense_tick(engine: Engine, pose: np.ndarray, motor: float, state: dict[str, Any]) -> tuple[Tick, dict]:
+        """One tick of a trial: step with ``state["grip"]``, note the camera's pick-up in ``state``; returns the tick
+        and its row (:func:`hold_row`)."""
+        tick = engine.step(RobotCommand(pose=pose, grip_force_n=state["grip"]), "trial")
+        if tick.percept.vision == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
+            state["t_pick"] = tick.t_s
+        return tick, hold_row(tick, motor, state)
 
-    def trial(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, task: TaskConfig, seed: int,
-              learner: GripLearner | None = None, nodes: ReceptorNodes | None = None,
-              on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> TrialRecord:
+    def trial(self, engine: Engine, task: TaskConfig, seed: int, learner: GripLearner | None = None,
+              nodes: ReceptorNodes | None = None) -> TrialRecord:
         """A learning lift (``learner`` None: the grip ramps regardless of the networks) or the hold after
-        learning (the networks drive the grip), tick by tick, on ``robot.reset(task, seed)``. ``on_tick``:
-        called after every tick of the trial (from the grasp pose on) with the observation and the tick's
-        row (the :class:`TrialRecord` columns), e.g. :func:`film_trial`; it must not touch the robot."""
-        obs, grasp, top, state = self.start_trial(robot, tactile, camera, task, seed)
+        learning (the networks drive the grip), tick by tick, on ``engine.reset(task, seed)`` (its hooks see every
+        tick, the approach included)."""
+        grasp, top, state = self.start_trial(engine, task, seed)
         rows: list[dict[str, Any]] = []
-        dt = float(robot.control_dt_s)
-        hold_cap_n = float(robot.grip_force_limit_n)
+        dt = float(engine.robot.control_dt_s)
+        hold_cap_n = float(engine.robot.grip_force_limit_n)
         hold_end = None
+        percept = engine.last.percept
         while True:
-            pose, motor = self.plan_tick(state, grasp, top, obs, learner is not None, dt)
+            pose, motor = self.plan_tick(state, grasp, top, percept, learner is not None, dt)
             if pose is None:
                 break
-            obs, contacts, volts, row = self.sense_tick(robot, tactile, camera, pose, motor, state)
+            tick, row = self.sense_tick(engine, pose, motor, state)
+            percept = tick.percept
+            volts = percept.receptors_v
             if learner is not None and state["phase"] >= 1:
                 s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
                 row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
@@ -288,37 +292,39 @@ class CupWaterExperiment:
                 # never above the robot's limit: a command past it only winds the networks' state up
                 state["grip"] = min(learner.grip_force(state["grip"], s_m), hold_cap_n)
                 if s_m <= 0 and state.get("t_ready") is None:
-                    state["t_ready"] = obs.t_s
+                    state["t_ready"] = tick.t_s
             elif learner is not None:
                 row.update(S_p=0.0, S_s=0.0, S_m=0.0, w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
             rows.append(row)
-            if on_tick is not None:
-                on_tick(obs, row)
-            if learner is not None and hold_end is None and obs.object_lifted and state["phase"] >= 1:
-                hold_end = obs.t_s + task.duration_s
-            if hold_end is not None and obs.t_s >= hold_end - 1e-9:
+            # the task's clock (the experimenter's stopwatch, not the controller's): the hold lasts
+            # task.duration_s after lift-off
+            if learner is not None and hold_end is None and tick.obs.object_lifted and state["phase"] >= 1:
+                hold_end = tick.t_s + task.duration_s
+            if hold_end is not None and tick.t_s >= hold_end - 1e-9:
                 break
             if learner is not None and state["t_lift"] is not None and \
-                    obs.t_s - state["t_lift"] > self.hold_lift_s + task.duration_s + 5.0:
+                    tick.t_s - state["t_lift"] > self.hold_lift_s + task.duration_s + 5.0:
                 break  # never lifted off: stop after as long as a hold would have taken
         return TrialRecord({k: np.array([r[k] for r in rows]) for k in rows[0]})
 
-    def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, obs: RobotObservation, hold: bool,
+    def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, percept: Percept, hold: bool,
                   dt: float) -> tuple[np.ndarray | None, float]:
         """Pose (6,) and motor command (+1 while learning raises the grip, else 0) of the next tick, None as
         the pose once a learning lift is over; updates ``state`` (phase, timers, the learning ramp's grip in N).
-        ``grasp``/``top``: the grasp and lift-top poses (6,); ``hold``: after learning; ``dt``: the tick (s)."""
-        both = bool(obs.contacts) and all(c.in_contact for c in obs.contacts)
+        ``grasp``/``top``: the grasp and lift-top poses (6,); ``percept``: the last tick's sensors; ``hold``: after
+        learning; ``dt``: the tick (s)."""
+        both = percept.touching
+        t_s = percept.t_s
         if state["phase"] == 0:  # close with a light force until both fingertips settle on the cup
             state["touch_s"] = state["touch_s"] + dt if both else 0.0
             state["close_s"] += dt
             if state["touch_s"] >= self.touch_settle_s or state["close_s"] >= self.max_close_s:
-                state["phase"], state["t_phase"] = 1, obs.t_s
+                state["phase"], state["t_phase"] = 1, t_s
             return grasp, 0.0
-        elapsed = obs.t_s - state["t_phase"]
+        elapsed = t_s - state["t_phase"]
         if not hold:  # learning: exponential ramp regardless of the network, constant-speed lift
             picked = state.get("t_pick")
-            if elapsed >= self.learn_max_s or (picked is not None and obs.t_s - picked >= self.lift_after_pickup_s):
+            if elapsed >= self.learn_max_s or (picked is not None and t_s - picked >= self.lift_after_pickup_s):
                 return None, 0.0
             pose = grasp.copy()
             pose[2] += self.lift_speed_m_s * elapsed
@@ -326,44 +332,25 @@ class CupWaterExperiment:
                 state["grip"] = min(self.force_cap_n, self.start_force_n * math.exp(elapsed / self.ramp_tau_s))
                 state["grip_pick"] = state["grip"]
             else:
-                slow = state["grip_pick"] * (1.0 + self.ramp_after_pickup_per_s * (obs.t_s - picked))
+                slow = state["grip_pick"] * (1.0 + self.ramp_after_pickup_per_s * (t_s - picked))
                 state["grip"] = min(self.force_cap_n, slow)
             return pose, 1.0
         ready = state.get("t_ready")
-        if state["t_lift"] is None and elapsed < self.hold_settle_s and (ready is None or obs.t_s - ready < 0.1):
+        if state["t_lift"] is None and elapsed < self.hold_settle_s and (ready is None or t_s - ready < 0.1):
             return grasp, 0.0
         if state["t_lift"] is None:
-            state["t_lift"] = obs.t_s
-        s = min((obs.t_s - state["t_lift"]) / self.hold_lift_s, 1.0)
+            state["t_lift"] = t_s
+        s = min((t_s - state["t_lift"]) / self.hold_lift_s, 1.0)
         state["phase"] = 1 if s < 1.0 else 2
-        w = 10 * s**3 - 15 * s**4 + 6 * s**5
-        return grasp + w * (top - grasp), 0.0
-
-    def _approach(self, robot, obs: RobotObservation, grasp: np.ndarray) -> RobotObservation:
-        """Move, fingers open, from the start pose to the grasp pose (minimum jerk) if not there yet."""
-        start = np.asarray(obs.ee_pose[:3], dtype=np.float64)
-        if np.linalg.norm(start - grasp[:3]) < 1e-3:
-            return obs
-        width = float(obs.finger_width_m) if obs.finger_width_m > 0 else 0.08
-        n = max(1, int(round(self.approach_s / robot.control_dt_s)))
-        for k in range(1, n + 1):
-            s = k / n
-            w = 10 * s**3 - 15 * s**4 + 6 * s**5
-            pos = start + w * (grasp[:3] - start)
-            obs = robot.step(RobotCommand(pose=np.concatenate([pos, grasp[3:]]), open_width_m=width))
-        for _ in range(20):  # let the arm come to rest
-            obs = robot.step(RobotCommand(pose=grasp, open_width_m=width))
-        return obs
+        return grasp + minimum_jerk(s) * (top - grasp), 0.0
 
     # --- hold after learning --------------------------------------------------------------------
 
-    def hold(self, robot: Robot, tactile: ReceptorArray, camera: VisionSensor, learner: GripLearner,
-             nodes: ReceptorNodes, task: TaskConfig, seed: int,
-             on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> TrialRecord:
-        """The hold after learning (section IV-C) on ``task`` with its water: the networks drive the grip
-        (``on_tick``: see :meth:`trial`)."""
+    def hold(self, engine: Engine, learner: GripLearner, nodes: ReceptorNodes, task: TaskConfig, seed: int
+             ) -> TrialRecord:
+        """The hold after learning (section IV-C) on ``task`` with its water: the networks drive the grip."""
         learner.start_hold()
-        return self.trial(robot, tactile, camera, task, seed, learner=learner, nodes=nodes, on_tick=on_tick)
+        return self.trial(engine, task, seed, learner=learner, nodes=nodes)
 
     # --- metrics --------------------------------------------------------------------------------
 
@@ -565,29 +552,18 @@ def check_robot(robot: Any, key: str = "robot") -> None:
                           f"forcelfd.robot.Robot (reset, step, close, grasp_pose, open_width_m), e.g. robot=panda")
 
 
-def read_vision(camera, obs: RobotObservation) -> int:
-    """The camera's state (+1, 0, -1); a plugin that cannot read an observation fails naming the node."""
-    try:
-        v = camera.read(obs)
-    except (TypeError, AttributeError) as exc:
-        raise ConfigError(f"experiment.vision: {type(camera).__name__} cannot read a robot observation "
-                          f"({exc}); experiment.vision must be a vision sensor (e.g. name: vision)") from exc
-    if isinstance(v, bool) or v not in (-1, 0, 1):
-        raise ConfigError(f"experiment.vision: {type(camera).__name__}.read returned {v!r}; a vision sensor "
-                          f"returns +1, 0 or -1")
-    return int(v)
-
-
-def hold_row(obs: RobotObservation, contacts, volts: np.ndarray, vision: int, motor: float, state: dict) -> dict:
-    """One tick of a trial's record (the :class:`TrialRecord` columns): ``state`` holds ``grip`` (the grip
-    command, N) and ``phase``; forces in N, heights in m, ``volts`` the tactile sensor's reading."""
+def hold_row(tick: Tick, motor: float, state: dict) -> dict:
+    """One tick of a trial's record (the :class:`TrialRecord` columns; simulator truth included, for the metrics):
+    ``state`` holds ``grip`` (the grip command, N) and ``phase``; forces in N, heights in m, ``volts`` the tactile
+    sensor's reading."""
+    obs, contacts = tick.obs, tick.felt
     return {
-        "t_s": obs.t_s, "volts": volts, "vision": float(vision), "motor": motor,
+        "t_s": obs.t_s, "volts": tick.percept.receptors_v, "vision": float(tick.percept.vision), "motor": motor,
         "grip_cmd_n": state["grip"], "grip_n": float(np.mean([c.normal_force_n for c in contacts])),
         "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
         "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
         "lifted": bool(obs.object_lifted), "phase": state["phase"], "mass_kg": float(obs.object_mass_kg),
-        "both_contact": bool(contacts) and all(c.in_contact for c in contacts),
+        "both_contact": tick.held,
     }
 
 
@@ -631,22 +607,24 @@ def _ratio(value: float | None, reference: float) -> float | None:
     return None if value is None else float(value / reference)
 
 
-def film_trial(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObservation, dict[str, Any]], None]:
-    """A :meth:`CupWaterExperiment.trial` ``on_tick`` hook that feeds ``recorder`` every tick: the time, the
-    grip force commanded (desired) and sensed (measured), the least force that holds the cup with the water
-    poured so far (m·g/(2μ), as :func:`min_force_curve`), the water, and the key moments of the trial from
-    its record: ``grasp`` (both fingertips on the cup), ``lift`` (the cup off the table), ``pour`` (the
+def film_trial(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], None]:
+    """An :class:`forcelfd.engine.Engine` hook that feeds ``recorder`` every tick of a trial from the fingers
+    closing on (the approach left out): the time, the grip force commanded (desired) and sensed (measured), the
+    least force that holds the cup with the water poured so far (m·g/(2μ), as :func:`min_force_curve`), the water,
+    and the key moments: ``grasp`` (both fingertips on the cup), ``lift`` (the cup off the table), ``pour`` (the
     first water), ``poured`` (all of it)."""
     seen: set[str] = set()
     empty_kg, mu, full_kg = task.object.mass_kg, task.object.lateral_friction, task.water.mass_kg
 
-    def on_tick(obs: RobotObservation, row: dict[str, Any]) -> None:
-        mass = row["mass_kg"] if row["mass_kg"] > 0 else empty_kg
+    def on_tick(tick: Tick) -> None:
+        if tick.phase == "approach":
+            return
+        mass = tick.obs.object_mass_kg if tick.obs.object_mass_kg > 0 else empty_kg
         water = max(0.0, mass - empty_kg)
         key = None
-        if "grasp" not in seen and row["both_contact"]:
+        if "grasp" not in seen and tick.held:
             key = "grasp"
-        elif "grasp" in seen and "lift" not in seen and row["lifted"]:
+        elif "grasp" in seen and "lift" not in seen and tick.obs.object_lifted:
             key = "lift"
         elif "lift" in seen and "pour" not in seen and water > 1e-6:
             key = "pour"
@@ -655,7 +633,8 @@ def film_trial(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObse
         if key is not None:
             seen.add(key)
         notes = [f"water {1000 * water:4.0f} g"] if full_kg > 0 else []
-        recorder.tick(row["t_s"], row["grip_cmd_n"], obs.grip_force_n, min_grip_force_n(mass, mu), notes, key)
+        recorder.tick(tick.t_s, tick.command.grip_force_n, tick.percept.grip_force_n, min_grip_force_n(mass, mu),
+                      notes, key)
 
     return on_tick
 

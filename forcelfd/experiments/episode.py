@@ -64,7 +64,8 @@ from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import TrialRecord
 from forcelfd.judge import DropRule, Execution, judge_place
 from forcelfd.learner import GripLearner
-from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.engine import Engine, MoveTo, Percept, Tick, minimum_jerk
+from forcelfd.robot import Robot, RobotCommand
 from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
 from forcelfd.task import min_grip_force_n
@@ -72,7 +73,7 @@ from forcelfd.types import Trajectory
 from forcelfd.video import VideoRecorder
 
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
-           "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "run_episode", "set_down", "judge_execution",
+           "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "FollowTrajectory", "CarryWatch", "run_episode", "judge_execution",
            "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed", "film_episode"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
@@ -120,7 +121,13 @@ class GripPolicy:
         """Begin an episode."""
         self.last_ = {"S_p": 0.0, "S_m": 0.0, "gain": 1.0}
 
-    def command(self, nominal_n: float, obs: RobotObservation, contacts: tuple, carrying: bool) -> float:
+    tactile: ReceptorArray | None = None
+    """The tactile sensor the policy reads (the engine reads it each tick into ``Percept.receptors_v``)."""
+
+    def command(self, nominal_n: float, percept: Percept, carrying: bool) -> float:
+        """The grip force (N per finger) to send, from the trajectory's ``nominal_n`` and the last tick's ``percept``
+        (what the sensors give); ``carrying``: the controller's sensed estimate that the object is lifted off and
+        not yet set down."""
         raise NotImplementedError
 
     def ready(self, t_s: float) -> bool:
@@ -148,7 +155,7 @@ class FixedGrip(GripPolicy):
     def __init__(self, force_n: float) -> None:
         self.force_n = float(force_n)
 
-    def command(self, nominal_n, obs, contacts, carrying):
+    def command(self, nominal_n, percept, carrying):
         return self.force_n
 
     def grip_text(self) -> str:
@@ -163,7 +170,7 @@ class DemonstratedGrip(GripPolicy):
     def grip_text(self) -> str:
         return "the demonstrated (learned) force"
 
-    def command(self, nominal_n, obs, contacts, carrying):
+    def command(self, nominal_n, percept, carrying):
         return nominal_n
 
 
@@ -200,7 +207,6 @@ class HebbianGrip(GripPolicy):
 
     def start(self, seed: int) -> None:
         super().start(seed)
-        self.tactile.reset(int(seed))
         self.learner.start_hold()
         self._grip, self._touch_s, self._t_ready = self.start_force_n, 0.0, None
 
@@ -208,11 +214,14 @@ class HebbianGrip(GripPolicy):
         """As in ``cup_water``: 0.1 s after the networks first stopped raising the grip (``S^m <= 0``)."""
         return self._t_ready is not None and t_s - self._t_ready >= 0.1
 
-    def _network(self, contacts: tuple, active: bool) -> float | None:
-        """Read the fingertip; once both fingertips have settled on the cup and while ``active``, step
-        the networks (eqs. 1-7 with ``v = m = 0``) and return ``S^m``, else None."""
-        volts = self.tactile.read(contacts)
-        both = bool(contacts) and all(c.in_contact for c in contacts)
+    def _network(self, percept: Percept, active: bool) -> float | None:
+        """Once both fingertips have settled on the cup and while ``active``, step the networks on the fingertip's
+        reading (eqs. 1-7 with ``v = m = 0``) and return ``S^m``, else None."""
+        volts = percept.receptors_v
+        if volts is None:
+            raise DataError(f"{self.name} grip policy: the percept carries no receptor outputs; the engine needs "
+                            f"the tactile sensor (Engine(robot, tactile=...)) and sensing started")
+        both = percept.touching
         self._touch_s = self._touch_s + self.dt_s if both or self._touch_s >= self.touch_settle_s else 0.0
         if not active or self._touch_s < self.touch_settle_s:
             self.last_ = {**self.last_, "S_p": 0.0, "S_m": 0.0}
@@ -221,12 +230,12 @@ class HebbianGrip(GripPolicy):
         self.last_ = {**self.last_, "S_p": self.learner.last_["S_p"], "S_m": s_m}
         return s_m
 
-    def command(self, nominal_n, obs, contacts, carrying):
-        s_m = self._network(contacts, active=True)
+    def command(self, nominal_n, percept, carrying):
+        s_m = self._network(percept, active=True)
         if s_m is not None:
             self._grip = self.learner.grip_force(self._grip, s_m)
             if s_m <= 0 and self._t_ready is None:
-                self._t_ready = float(obs.t_s)
+                self._t_ready = float(percept.t_s)
         return self._grip
 
 
@@ -246,8 +255,8 @@ class CombinedGrip(HebbianGrip):
     def ready(self, t_s: float) -> bool:
         return True  # the demonstration times the lift
 
-    def command(self, nominal_n, obs, contacts, carrying):
-        s_m = self._network(contacts, active=carrying)
+    def command(self, nominal_n, percept, carrying):
+        s_m = self._network(percept, active=carrying)
         force = self._gain * nominal_n
         if s_m is not None and s_m > 0 and nominal_n > 1e-6:
             # one increment up from the last command: where the demonstrated force falls (the descent, a
@@ -339,131 +348,158 @@ class EpisodeRecord:
 
 def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripPolicy, plan: EpisodePlan,
                 seed: int, camera: Any = None, progress: Callable[..., Iterable] | None = None,
-                on_tick: Callable[[RobotObservation, dict[str, Any]], None] | None = None) -> EpisodeRecord:
-    """Reset ``robot`` on ``task`` and execute ``rtraj`` with ``policy``'s grip; see the module doc.
+                on_tick: Callable[[Tick], None] | None = None) -> EpisodeRecord:
+    """Reset ``robot`` on ``task`` through an :class:`forcelfd.engine.Engine` (the policy's tactile sensor and
+    ``camera`` read every tick) and execute ``rtraj`` with ``policy``'s grip: the approach
+    (:class:`forcelfd.engine.MoveTo`, fingers open), then :class:`FollowTrajectory`; see the module doc.
 
     ``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`, to show the ticks as they run.
-    ``on_tick``: called after every tick (approach included) with the observation and the tick's row of
-    the record (the :class:`EpisodeRecord` columns), e.g. :func:`film_episode`; it must not touch the robot.
+    ``on_tick``: an engine hook called with every tick (approach included), e.g. :func:`film_episode`.
 
     Raises
     ------
     DataError
         If the policy produces a non-finite grip force (nothing is sent to the robot).
     """
-    obs = robot.reset(task, int(seed))
-    rest_z = float(obs.object_pose[2])  # the cup's centre standing on the table
+    engine = Engine(robot, tactile=policy.tactile, camera=camera, on_tick=[] if on_tick is None else [on_tick])
+    engine.reset(task, int(seed))
+    engine.start_sensing(int(seed))
     policy.start(int(seed))
-    if camera is not None:
-        camera.reset(int(seed))
     dt = float(robot.control_dt_s)
-    rows: list[dict[str, Any]] = []
-    open_w = robot.open_width_m()
-    release_w = 2.0 * (task.object.radius_m + plan.release_clearance_m)
-    # approach: minimum jerk from the start pose to the trajectory's first pose, fingers open
-    n_app = max(1, int(round(plan.approach_s / dt)))
-    start, first = np.asarray(obs.ee_pose, float), rtraj.pose[0]
-    for k in range(n_app):
-        s = (k + 1) / n_app
-        pose = start + (first - start) * (s**3 * (10 - 15 * s + 6 * s**2))
-        pose[3:] = first[3:]
-        obs = robot.step(RobotCommand(pose=pose, open_width_m=open_w))
-        contacts = robot.felt_contacts(obs)  # this tick's, for its row and the next tick's command
-        rows.append(_row(obs, contacts, policy, pose, 0.0, 0.0, False, 0.0, camera))
-        if on_tick is not None:
-            on_tick(obs, rows[-1])
-    clock = TrajectoryClock(rtraj, plan, dt)
-    gated = plan.lift_force_tolerance is not None and policy.force_gated
-    grasp_pose: np.ndarray | None = None
-    still_offset = np.zeros(6)
-    gate: dict[str, Any] | None = None
-    force_mode = held = False
-    liftoff = None
-    floor_z = None  # once the cup is set down, the gripper lowers no further (a guarded place)
-    ticks = itertools.repeat(None)
-    if progress is not None:
-        ticks = progress(ticks, desc="robot", total=clock.expected_ticks())
-    for _ in ticks:
-        if clock.done:
-            break
+    first = rtraj.pose[0]
+    approach = MoveTo(first, plan.approach_s, dt, width_m=robot.open_width_m(task), name="approach")
+    approach.extras = lambda: _IDLE
+    engine.run(approach)
+    n_app = len(engine.ticks)
+    follow = FollowTrajectory(rtraj, plan, policy, task, robot.open_width_m(task), dt, n_before=n_app)
+    engine.run(follow, progress=progress, total=follow.clock.expected_ticks())
+    rows = [_row(t, t.extras) for t in engine.ticks]
+    arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
+    clock = follow.clock
+    hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
+    gate = follow.gate
+    if gate is not None:
+        gate.pop("t0_s")
+    return EpisodeRecord(arrays, n_app, hold_end, engine.liftoff_t_s, policy.name, gate, engine.rest_z_m)
+
+
+_IDLE = {"nominal_grip_n": 0.0, "grip_cmd_n": 0.0, "force_mode": False, "S_p": 0.0, "S_m": 0.0, "gain": 1.0,
+         "clock_s": 0.0, "carrying": False}
+"""The extras of a tick before the trajectory starts (the approach)."""
+
+
+class FollowTrajectory:
+    """The controller of an episode after the approach: the learned trajectory on its clock with the grip policy,
+    the force-gated lift, the hold and the guarded place (the module doc). It reads only the percept (the
+    fingertip sensors, the hand's pose, the receptors): its lift-off and set-down are the sensed ones of a
+    :class:`CarryWatch`, and the hold lasts ``plan.hold_s`` after that sensed lift-off."""
+
+    name = "trajectory"
+
+    def __init__(self, rtraj: Trajectory, plan: EpisodePlan, policy: GripPolicy, task: TaskConfig, open_w: float,
+                 dt: float, n_before: int = 0) -> None:
+        self.plan, self.policy, self.dt = plan, policy, dt
+        self.n_ticks = n_before  # ticks of the record so far (the approach's included): EpisodeRecord.hold_end
+        self.clock = TrajectoryClock(rtraj, plan, dt)
+        self.open_w = open_w
+        self.release_w = 2.0 * (task.object.radius_m + plan.release_clearance_m)
+        self.gated = plan.lift_force_tolerance is not None and policy.force_gated
+        self.watch = CarryWatch(dt)
+        self.grasp_pose: np.ndarray | None = None
+        self.still_offset = np.zeros(6)
+        self.gate: dict[str, Any] | None = None
+        self.force_mode = self.held = self.stop = False
+        self.floor_z: float | None = None  # once the cup is set down, the gripper lowers no further
+        self._extras = dict(_IDLE)
+
+    def command(self, percept: Percept) -> RobotCommand | None:
+        clock, plan = self.clock, self.plan
+        if self.stop or clock.done:
+            return None
         pose, nominal = clock.desired()
-        if plan.still_grasp and held:
-            pose, grasp_pose, still_offset = _still_grasp(pose, grasp_pose, still_offset, clock)
-        if floor_z is None and liftoff is not None and set_down(obs, task, rest_z):
-            floor_z = float(obs.ee_pose[2])
-        if floor_z is not None and pose[2] < floor_z:
+        if plan.still_grasp and self.held:
+            pose, self.grasp_pose, self.still_offset = _still_grasp(pose, self.grasp_pose, self.still_offset, clock)
+        watch = self.watch
+        if self.floor_z is None and watch.set_down_t_s is not None:
+            self.floor_z = float(percept.ee_pose[2])
+        if self.floor_z is not None and pose[2] < self.floor_z:
             pose = pose.copy()
-            pose[2] = floor_z
+            pose[2] = self.floor_z
         # selection of the grip subspace with hysteresis, as in pickplace; once the trajectory is over
         # the hand opens (a GMR tail need not reach zero force)
-        force_mode = nominal >= (0.5 if force_mode else 1.0) * plan.contact_force_n and not clock.finished
-        held |= force_mode
-        if liftoff is None:
-            liftoff = robot.liftoff_t_s
-        carrying = liftoff is not None and bool(obs.object_lifted)  # lifted off and not yet set down
-        if force_mode:
-            grip = policy.command(nominal, obs, contacts, carrying)
+        self.force_mode = nominal >= (0.5 if self.force_mode else 1.0) * plan.contact_force_n and not clock.finished
+        self.held |= self.force_mode
+        policy = self.policy
+        if self.force_mode:
+            grip = policy.command(nominal, percept, watch.carrying)
             if not math.isfinite(grip):
-                raise DataError(f"{policy.name} grip policy: non-finite grip force {grip!r} at t = {obs.t_s:.3f} s "
+                raise DataError(f"{policy.name} grip policy: non-finite grip force {grip!r} at t = {percept.t_s:.3f} s "
                                 f"(nominal {nominal:.3f} N); nothing was sent to the robot")
             grip = min(max(grip, 0.0), plan.force_cap_n)
             cmd = RobotCommand(pose=pose, grip_force_n=grip)
         else:
             grip = 0.0
-            cmd = RobotCommand(pose=pose, open_width_m=release_w if held else open_w)
-        obs = robot.step(cmd)
-        contacts = robot.felt_contacts(obs)
-        rows.append(_row(obs, contacts, policy, pose, nominal if force_mode else 0.0, grip, force_mode, clock.t_s,
-                         camera))
-        if on_tick is not None:
-            on_tick(obs, rows[-1])
+            cmd = RobotCommand(pose=pose, open_width_m=self.release_w if self.held else self.open_w)
+        last = policy.last_
+        self._extras = {"nominal_grip_n": nominal if self.force_mode else 0.0, "grip_cmd_n": grip,
+                        "force_mode": self.force_mode, "S_p": last["S_p"], "S_m": last["S_m"], "gain": last["gain"],
+                        "clock_s": clock.t_s, "carrying": watch.carrying}
+        return cmd
+
+    def extras(self) -> dict[str, Any]:
+        return self._extras
+
+    def observe(self, tick: Tick) -> None:
+        percept, clock, plan = tick.percept, self.clock, self.plan
+        self.watch.update(percept, lifting=clock.lift_released, descending=clock.descending)
         reached = True
-        if gated and clock.at_lift:  # Lin et al.: hold the pose until the learned force is reached
-            target = (1.0 - plan.lift_force_tolerance) * nominal
-            reached = obs.grip_force_n >= target
-            gate = gate or {"target_n": nominal, "t0_s": float(obs.t_s)}
-            gate.update(force_n=float(obs.grip_force_n), waited_s=float(obs.t_s) - gate["t0_s"], timed_out=False)
+        if self.gated and clock.at_lift:  # Lin et al.: hold the pose until the learned force is reached
+            nominal = self._extras["nominal_grip_n"]
+            reached = percept.grip_force_n >= (1.0 - plan.lift_force_tolerance) * nominal
+            gate = self.gate = self.gate or {"target_n": nominal, "t0_s": float(percept.t_s)}
+            gate.update(force_n=float(percept.grip_force_n), waited_s=float(percept.t_s) - gate["t0_s"],
+                        timed_out=False)
             if not reached and gate["waited_s"] >= plan.force_gate_s - 1e-9:
                 gate["timed_out"] = True
-                break
-        clock.tick(obs.t_s, liftoff, len(rows), policy.ready(obs.t_s) and reached, can_time_out=not gated)
-    arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
-    hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
-    if gate is not None:
-        gate.pop("t0_s")
-    return EpisodeRecord(arrays, n_app, hold_end, liftoff, policy.name, gate, rest_z)
+                self.stop = True
+                return
+        self.n_ticks += 1
+        clock.tick(percept.t_s, self.watch.liftoff_t_s, self.n_ticks, self.policy.ready(percept.t_s) and reached,
+                   can_time_out=not self.gated)
 
 
-def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[RobotObservation, dict[str, Any]], None]:
-    """A :func:`run_episode` ``on_tick`` hook that feeds ``recorder`` every tick: the time, the grip force
-    sent (desired) and sensed (measured), the least force that holds the cup with the water poured so far
-    (m·g/(2μ)), the water, and the key moments of the episode from its record: ``approach`` (the first
-    tick), ``grasp`` (first force-controlled tick with both fingertips on the cup), ``lift`` (the cup off
-    the table, held), ``pour`` (the first water in the cup), ``place`` (the cup, lifted before, on the
-    table again), ``release`` (the hand opening after the carry)."""
+def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], None]:
+    """An :class:`forcelfd.engine.Engine` hook (:func:`run_episode`'s ``on_tick``) that feeds ``recorder`` every
+    tick: the time, the grip force sent (desired) and sensed (measured), the least force that holds the cup with
+    the water poured so far (m·g/(2μ)), the water, and the key moments of the episode: ``approach`` (the first
+    tick), ``grasp`` (first force-controlled tick with both fingertips on the cup), ``lift`` (the cup off the table,
+    held), ``pour`` (the first water in the cup), ``place`` (the cup, lifted before, on the table again),
+    ``release`` (the hand opening after the carry)."""
     seen: set[str] = set()
     empty_kg, mu = task.object.mass_kg, task.object.lateral_friction
 
-    def on_tick(obs: RobotObservation, row: dict[str, Any]) -> None:
-        mass = row["mass_kg"] if row["mass_kg"] > 0 else empty_kg
+    def on_tick(tick: Tick) -> None:
+        obs, force_mode = tick.obs, tick.extras.get("force_mode", False)
+        mass = obs.object_mass_kg if obs.object_mass_kg > 0 else empty_kg
         water = max(0.0, mass - empty_kg)
         key = None
         if not seen:
             key = "approach"
-        elif "grasp" not in seen and row["force_mode"] and row["both_contact"]:
+        elif "grasp" not in seen and force_mode and tick.held:
             key = "grasp"
-        elif "grasp" in seen and "lift" not in seen and row["lifted"] and row["both_contact"]:
+        elif "grasp" in seen and "lift" not in seen and obs.object_lifted and tick.held:
             key = "lift"
         elif "lift" in seen and "pour" not in seen and water > 1e-6:
             key = "pour"
-        elif "lift" in seen and "place" not in seen and not row["lifted"]:
+        elif "lift" in seen and "place" not in seen and not obs.object_lifted:
             key = "place"
-        elif "lift" in seen and "release" not in seen and not row["force_mode"]:
+        elif "lift" in seen and "release" not in seen and not force_mode:
             key = "release"
         if key is not None:
             seen.add(key)
         notes = [f"water {1000 * water:4.0f} g"] if task.water.mass_kg > 0 else []
-        recorder.tick(row["t_s"], row["grip_cmd_n"], row["measured_grip_n"], min_grip_force_n(mass, mu), notes, key)
+        recorder.tick(obs.t_s, tick.extras.get("grip_cmd_n", 0.0), obs.grip_force_n, min_grip_force_n(mass, mu),
+                      notes, key)
 
     return on_tick
 
@@ -481,7 +517,7 @@ def _still_grasp(pose: np.ndarray, grasp_pose: np.ndarray | None, offset: np.nda
         return grasp_pose, grasp_pose, grasp_pose - pose
     ramp = max(clock.plan.clock_ramp_s, clock.dt)
     s = min((clock.t_s - clock.t_lift) / ramp, 1.0)
-    return pose + offset * (1.0 - s**3 * (10 - 15 * s + 6 * s * s)), grasp_pose, offset
+    return pose + offset * (1.0 - minimum_jerk(s)), grasp_pose, offset
 
 
 class TrajectoryClock:
@@ -507,6 +543,11 @@ class TrajectoryClock:
     def at_lift(self) -> bool:
         """Held where the lift starts, waiting for the policy (the path is at rest there)."""
         return not self.lift_released and self.t_s >= self.t_lift
+
+    @property
+    def descending(self) -> bool:
+        """Past the top of the carry and its hold: the path goes down to the place."""
+        return self.t_s > self.t_top and (self.plan.hold_s is None or self.hold_end is not None)
 
     @property
     def done(self) -> bool:
@@ -558,37 +599,72 @@ class TrajectoryClock:
         self.t_s += self.rate * self.dt
 
 
-def set_down(obs: RobotObservation, task: TaskConfig, rest_z_m: float, contact_m: float = 0.002) -> bool:
-    """Whether the cup stands on the table again: not lifted, or its lowest rim point within ``contact_m``
-    of where its base stood at the start (``rest_z_m``: the centre's height then, upright); a cup tilted in
-    the hand touches down on its rim while its centre is still high."""
-    if not obs.object_lifted:
-        return True
-    roll, pitch = float(obs.object_pose[3]), float(obs.object_pose[4])
-    cos_tilt = min(max(math.cos(roll) * math.cos(pitch), -1.0), 1.0)  # the cup's axis against the vertical
-    sin_tilt = math.sqrt(1.0 - cos_tilt * cos_tilt)
-    obj = task.object
-    bottom = float(obs.object_pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.half_extent_m * sin_tilt
-    return bottom <= rest_z_m - 0.5 * obj.height_m + contact_m
+class CarryWatch:
+    """The carry as the robot's own sensors see it (no simulator truth): when the object came off the table
+    and when it was set down again.
+
+    Lifted off: the hand has risen ``liftoff_m`` above where the lift started with both fingertip sensors
+    touching. Set down, on the way down (``descending``): the hand is back within ``liftoff_m`` of where it lifted
+    the object from (the object about to stand where it stood), or the load the fingers carry (the fingertip
+    sensors' summed tangential force, its mean over ``window_s``) falls below ``setdown_fraction`` of the largest
+    it reached since the lift-off (at least ``min_load_n``): the table has taken the weight early, an object that
+    slid down in the hand. Times in s, forces in N, heights in m.
+    """
+
+    def __init__(self, dt_s: float, liftoff_m: float = 0.002, setdown_fraction: float = 0.5, window_s: float = 0.05,
+                 min_load_n: float = 0.3) -> None:
+        self.liftoff_m, self.fraction, self.min_load_n = liftoff_m, setdown_fraction, min_load_n
+        self.n = max(1, int(round(window_s / dt_s)))
+        self.lift_z: float | None = None
+        self.liftoff_t_s: float | None = None
+        self.set_down_t_s: float | None = None
+        self._loads: list[float] = []
+        self._peak = 0.0
+
+    @property
+    def carrying(self) -> bool:
+        """Lifted off and not yet set down."""
+        return self.liftoff_t_s is not None and self.set_down_t_s is None
+
+    def update(self, percept: Percept, lifting: bool, descending: bool) -> None:
+        """After a tick: ``lifting``: the planned lift has started; ``descending``: the planned path goes down
+        to the place (a load drop before that, a pull on the object, is no set-down)."""
+        z = float(percept.ee_pose[2])
+        if not lifting:
+            self.lift_z = z
+            return
+        if self.liftoff_t_s is None:
+            if self.lift_z is not None and z - self.lift_z >= self.liftoff_m and percept.touching:
+                self.liftoff_t_s = float(percept.t_s)
+            return
+        if self.set_down_t_s is not None:
+            return
+        self._loads.append(sum(c.tangential_force_n for c in percept.contacts))
+        load = sum(self._loads[-self.n:]) / min(self.n, len(self._loads))
+        self._peak = max(self._peak, load)
+        low = z - self.lift_z <= self.liftoff_m  # the hand back where it lifted the object from
+        if descending and (low or (self._peak >= self.min_load_n and load < self.fraction * self._peak)):
+            self.set_down_t_s = float(percept.t_s)
 
 
-def _row(obs: RobotObservation, contacts: tuple, policy: GripPolicy, desired_pose: np.ndarray, nominal: float,
-         grip: float, force_mode: bool, clock_s: float, camera: Any) -> dict[str, Any]:
-    last = policy.last_  # set by policy.start()
+def _row(tick: Tick, extras: dict[str, Any]) -> dict[str, Any]:
+    """One tick of an :class:`EpisodeRecord` (its columns): the controller's ``extras`` and what happened."""
+    obs, felt, percept = tick.obs, tick.felt, tick.percept
     return {
-        "t_s": obs.t_s, "desired_pose": desired_pose, "ee_pose": np.asarray(obs.ee_pose),
-        "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": nominal, "grip_cmd_n": grip,
-        "measured_grip_n": obs.grip_force_n,
-        "grip_n": float(np.mean([c.normal_force_n for c in contacts])) if contacts else 0.0,
+        "t_s": obs.t_s, "desired_pose": tick.command.pose, "ee_pose": np.asarray(obs.ee_pose),
+        "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": extras["nominal_grip_n"],
+        "grip_cmd_n": extras["grip_cmd_n"], "measured_grip_n": obs.grip_force_n,
+        "grip_n": float(np.mean([c.normal_force_n for c in felt])) if felt else 0.0,
         "measured_fingers_n": [c.normal_force_n for c in obs.contacts],
-        "true_fingers_n": [c.normal_force_n for c in contacts],
-        "in_contact_fingers": [bool(c.in_contact) for c in contacts],
-        "both_contact": bool(contacts) and all(c.in_contact for c in contacts), "force_mode": force_mode,
+        "true_fingers_n": [c.normal_force_n for c in felt],
+        "in_contact_fingers": [bool(c.in_contact) for c in felt],
+        "both_contact": tick.held, "force_mode": extras["force_mode"],
         "force_limited": bool(obs.force_limited), "lifted": bool(obs.object_lifted),
-        "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
+        "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0),
         "mass_kg": float(obs.object_mass_kg), "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
-        "S_p": last["S_p"], "S_m": last["S_m"], "gain": last["gain"], "clock_s": clock_s,
-        "vision": float(camera.read(obs)) if camera is not None else 0.0,
+        "S_p": extras["S_p"], "S_m": extras["S_m"], "gain": extras["gain"], "clock_s": extras["clock_s"],
+        "carrying": extras["carrying"],
+        "vision": float(percept.vision) if percept.vision is not None else 0.0,
     }
 
 

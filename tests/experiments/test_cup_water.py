@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from forcelfd import registry
+from forcelfd.engine import Engine
 from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, dry
 from forcelfd.io import load_arrays
 from forcelfd.runner import RunContext, RunFailed, run_experiment
@@ -88,9 +89,9 @@ def test_a_water_sweep_learns_once_and_replays_the_same_networks(compose, tmp_pa
         exp = registry.build("experiment", cfg.experiment, path="experiment")
         ctx = RunContext(cfg=cfg, run_dir=tmp_path, seed=int(cfg.seed), progress_enabled=False)
         robot, tactile, learner = ctx.build("robot"), ctx.build("sensor"), ctx.build("learner")
+        engine = Engine(robot, tactile=tactile, camera=ctx.build("sensor", cfg.experiment.vision))
         with robot:
-            trials, nodes = exp.cached_learning(ctx, robot, tactile, ctx.build("sensor", cfg.experiment.vision),
-                                                learner, dry(ctx.task()))
+            trials, nodes = exp.cached_learning(ctx, engine, learner, dry(ctx.task()))
         got.append(([t.arrays for t in trials], vars(nodes), fitted(learner), fitted(tactile)))
     assert len(list((tmp_path / "products").glob("cup_water_learning-*.npz"))) == 1  # learned once, then loaded
     learned, replayed = got

@@ -18,7 +18,7 @@ import yaml
 
 from forcelfd import registry
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.robot import Robot, RobotCommand, RobotObservation
+from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObservation
 from forcelfd.task import G_M_S2, ObjectConfig, TaskConfig, WaterConfig, min_grip_force_n
 from forcelfd.types import ContactState
 
@@ -158,11 +158,11 @@ def test_same_seed_same_trajectories_other_seed_other_noise():
 
 @pytest.mark.parametrize("reading", ["last_step", "tick_mean"])
 def test_restoring_a_snapshot_repeats_the_ticks_after_it_to_the_bit(reading):
-    """A snapshot of a held cup before the water: the same commands after restore repeat the same ticks, even
-    after a run that poured the water (the cup's mass), opened the hand (the finger drive) and moved the arm
-    (its servo targets), none of which the engine's saved state holds."""
+    """A snapshot of a held cup before the water: the same commands and loads after restore repeat the same
+    ticks, even after a run that poured the water (the cup's mass), opened the hand (the finger drive) and
+    moved the arm (its servo targets), none of which the engine's saved state holds."""
     with make(start="around", force_reading=reading) as robot:
-        robot.reset(cup_task(water={"mass_kg": 0.1, "start_s": 0.2, "duration_s": 0.5}), seed=0)
+        robot.reset(cup_task(), seed=0)
         grasp = robot.grasp_pose()
         for _ in range(40):
             robot.step(RobotCommand(pose=grasp, grip_force_n=4.0))
@@ -172,15 +172,18 @@ def test_restoring_a_snapshot_repeats_the_ticks_after_it_to_the_bit(reading):
             rows = []
             for k in range(80):
                 pose = grasp + [0.0, 0.01 * np.sin(k / 10), 0.001 * min(k, 40), 0.0, 0.0, 0.0]
+                top = (float(pose[0]), float(pose[1]), float(pose[2]))
+                robot.apply_load(ObjectLoad(0.1 * min(k, 50) / 50, (((0.0, 0.0, -0.2), top),)))  # water, its push
                 obs = robot.step(RobotCommand(pose=pose, grip_force_n=4.0 + 0.01 * k))
                 rows.append([obs.t_s, *obs.ee_pose, *obs.object_pose, obs.object_mass_kg, obs.grip_force_cmd_n,
                              *(c.normal_force_n for c in obs.contacts)])
             return np.array(rows)
 
         first = run()
-        assert first[-1, 13] == pytest.approx(0.3)  # the water was poured
+        assert first[-1, 13] == pytest.approx(0.3)  # the water was poured (0.2 kg cup + 0.1 kg)
         for _ in range(30):
             robot.step(RobotCommand(pose=grasp + [0.02, 0.0, 0.03, 0.0, 0.0, 0.0], open_width_m=0.08))
+        robot.apply_load(NO_LOAD)
         robot.restore(snap)
         np.testing.assert_array_equal(run(), first)
         robot.restore(snap)  # as often as asked
@@ -258,8 +261,8 @@ def test_raising_the_grip_in_time_stops_the_slip():
 
 
 def test_pour_impact_pushes_the_cup_down():
-    task = cup_task(0.2, 0.7, dict(mass_kg=0.05, start_s=0.3, duration_s=0.5, impact_n=1.0))
-    with make(start="around", water_jitter=0.0) as robot:
+    task = cup_task(0.2, 0.7, dict(mass_kg=0.05, start_s=0.3, duration_s=0.5, impact_n=1.0, jitter=0.0))
+    with make(start="around") as robot:
         log = robot.grasp_and_lift(task, 0, grip_force_n=6.0, lift_s=0.4, settle_s=0.2, hold_s=1.2)
     t_hold = log.t_s - log.liftoff_t_s
     before = log.tangential_n[(t_hold > 0.15) & (t_hold < 0.28)].sum(axis=1).mean()

@@ -1,4 +1,4 @@
-"""The panda backend's engine-free pieces: grip force loop, actuator lag, water pour, motion helpers."""
+"""The panda backend's engine-free pieces: grip force loop, actuator lag, motion helpers."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from robots.bullet_control import (FirstOrderLag, GripForceLoop, WaterPour, admittance_step, hybrid_target,
+from robots.bullet_control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target,
                                     matrix_from_rotvec, min_jerk, rotvec_from_matrix, substep_schedule)
 
 
@@ -65,18 +65,6 @@ def test_grip_loop_with_the_actuator_lag_inverted_follows_its_fast_reference_mod
     assert with_feedback.max() <= 2.0 * 1.05 and with_feedback[-1] == pytest.approx(2.0, rel=0.05)
     capped = GripForceLoop(limit_n=3.0, kp=0.1, ki=2.0, dt_s=period, model_tau_s=model, actuator_tau_s=tau)
     assert capped.update(2.9, 0.0, in_contact=False) == 3.0 and not capped.limited
-
-
-def test_water_mass_ramps_over_the_window_and_impact_peaks_at_the_start():
-    pour = WaterPour(mass_kg=0.3, start_s=12.0, duration_s=2.0, impact_n=0.3, splash_s=0.2, jitter=0.0)
-    assert pour.mass_at(11.9) == 0.0
-    assert pour.mass_at(13.0) == pytest.approx(0.15)
-    assert pour.mass_at(20.0) == pytest.approx(0.3)
-    assert pour.impact_at(12.0) == pytest.approx(0.3)
-    assert pour.impact_at(13.9) == pytest.approx(0.15, rel=1e-3)
-    assert pour.impact_at(11.0) == 0.0 and pour.impact_at(14.5) == 0.0
-    none = WaterPour(mass_kg=0.0, start_s=0.0, duration_s=1.0, impact_n=0.3)
-    assert none.mass_at(0.5) == 0.0 and none.impact_at(0.5) == 0.0
 
 
 def test_substep_schedule_keeps_the_control_clock():
