@@ -22,8 +22,9 @@ The rest (the object's true pose, mass and lift-off, the true contact states) is
 sensor models, the judge and the metrics (:attr:`Tick.obs`, :attr:`Tick.felt`, :attr:`Tick.liftoff_t_s`).
 
 Phases are controllers (:class:`Controller`): ``command(percept)`` gives the next command, or None once the
-phase is over; ``observe(tick)`` sees each tick it commanded. A new task is a recipe of controllers run one
-after another, not a new loop.
+phase is over; ``observe(percept)`` sees each tick it commanded. A controller is never handed a :class:`Tick`:
+what it reads is what the sensors give. A new task is a recipe of controllers run one after another, not a
+new loop.
 """
 
 from __future__ import annotations
@@ -120,9 +121,9 @@ class Controller(Protocol):
     """One phase of a task: commands from what the sensors give, until the phase is over.
 
     ``command(percept)`` returns the next tick's command, or None when the phase is over (before any tick of
-    its own, a phase with nothing to do). ``observe(tick)`` is called after each tick it commanded; a
-    controller reads only ``tick.percept`` there (the rest is for the judge). ``name`` labels its ticks, and
-    ``extras()`` the columns it records of the tick just run (e.g. the networks' outputs).
+    its own, a phase with nothing to do). Optional: ``observe(percept)``, called after each tick it commanded
+    with that tick's percept; ``extras()``, the columns it records of the tick just run (e.g. the networks'
+    outputs), read after ``observe``. ``name`` labels its ticks.
     """
 
     name: str
@@ -214,9 +215,12 @@ class Engine:
             hook(tick)
         return tick
 
-    def run(self, controller: Controller, *, progress: Callable[..., Iterable] | None = None,
-            total: int | None = None) -> Tick:
-        """Run ``controller`` until its ``command`` returns None; the last tick. ``progress``: e.g.
+    def run(self, controller: Controller, *, until: Callable[[Tick], bool] | None = None,
+            progress: Callable[..., Iterable] | None = None, total: int | None = None) -> Tick:
+        """Run ``controller`` until its ``command`` returns None or ``until(tick)`` (the task's own stopping rule,
+        e.g. the hold's end on the task's clock: it may read the truth, the controller never does) holds after a
+        tick; the last tick. The controller sees only percepts: ``command(percept)``, then ``observe(percept)``
+        after its tick; its ``extras()`` after that are the tick's extras. ``progress``: e.g.
         :meth:`forcelfd.runner.RunContext.progress` over the ticks (``total`` expected)."""
         observe = getattr(controller, "observe", None)
         extras = getattr(controller, "extras", None)
@@ -225,11 +229,15 @@ class Engine:
             cmd = controller.command(self.last.percept)
             if cmd is None:
                 break
-            tick = self.step(cmd, controller.name, extras() if extras is not None else None)
+            tick = self.step(cmd, controller.name)
             if observe is not None:
-                observe(tick)
+                observe(tick.percept)
+            if extras is not None:
+                tick.extras.update(extras())
             if bar is not None:
                 bar.update(1)
+            if until is not None and until(tick):
+                break
         if bar is not None:
             bar.close()
         return self.last
@@ -289,12 +297,17 @@ class MoveTo:
 
     def __init__(self, goal: np.ndarray, duration_s: float, dt_s: float, *, width_m: float | None = None,
                  grip_force_n: float | Callable[[Percept], float] = 0.0, start: np.ndarray | None = None,
-                 name: str = "move") -> None:
+                 name: str = "move", extras: dict | None = None) -> None:
+        self._extras = dict(extras or {})
         self.goal = np.asarray(goal, dtype=np.float64)
         self.n = max(1, int(round(duration_s / dt_s)))
         self.width_m, self.grip, self.name = width_m, grip_force_n, name
         self.k = 0
         self.start = None if start is None else np.asarray(start, dtype=np.float64)[:3]
+
+    def extras(self) -> dict:
+        """The columns each of its ticks records (``extras`` given, a copy)."""
+        return dict(self._extras)
 
     def command(self, percept: Percept) -> RobotCommand | None:
         if self.start is None:

@@ -28,8 +28,9 @@ Episode
     ``experiment.hold_lift_m`` (minimum jerk, ``experiment.hold_lift_s``) once the policy stops
     raising the grip (an action <= 0, then 0.1 s) or after ``experiment.hold_settle_s``, and holds
     it; the robot pours the water ``task.water.start_s`` after lift-off. The episode is truncated
-    ``task.duration_s`` after lift-off and terminated when the cup is dropped (it slides more than
-    ``experiment.drop_m`` relative to the hand, or no finger touches it), is not lifted
+    ``task.duration_s`` after lift-off and terminated when the cup is dropped (the judge's rule,
+    :class:`forcelfd.judge.DropMonitor`: in the air it slid more than ``experiment.drop_m`` relative to the hand,
+    or left the fingers for 50 ms), is not lifted
     ``0.5 s`` after the lift motion ends, or is crushed (a fragile object, ``task=box``: the true grip
     above ``task.object.crush_force_n`` for ``task.object.crush_window_s``). Any of the project's objects
     (``overrides=["task=box"]``; pass ``mass_kg=None, lateral_friction=None`` to keep the object's own).
@@ -85,9 +86,11 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.judge import DropMonitor, DropRule
 from forcelfd.contracts import require
 from forcelfd.engine import Engine
-from forcelfd.experiments.cup_water import TrialRecord, check_plugins, check_robot, hold_forces, learn_from_trial
+from forcelfd.experiments.cup_water import (TrialRecord, check_plugins, check_robot, hold_forces, hold_row,
+                                            learn_from_trial)
 from forcelfd.params import param, to_plain, validate
 from forcelfd.sources import ReceptorArray, VisionSensor
 from forcelfd.task import TaskConfig, min_grip_force_n, task_from_config
@@ -221,18 +224,17 @@ class CupGraspEnv(gymnasium.Env):
         episode_seed = int(self.np_random.integers(2**31 - 1))
         task = self._task(values, learn=mode == "learn")
         exp = self.experiment
-        grasp, top, st = exp.start_trial(self.engine, task, episode_seed)
-        self._st, self._last, self._task_now, self._mode = st, self.engine.last, task, mode
-        self._grasp, self._top, self._dt = grasp, top, float(self.robot.control_dt_s)
-        self._t_liftoff = self._hold_end = self._gap0 = None
+        ctrl = exp.start_trial(self.engine, task, episode_seed, hold=mode == "hold", grip_cap_n=self.max_grip_n)
+        self._ctrl, self._st, self._last, self._task_now, self._mode = ctrl, ctrl.state, self.engine.last, task, mode
+        self._t_liftoff = self._hold_end = None
+        self._drops = DropMonitor(task, self.engine.rest_z_m, DropRule(drop_m=exp.drop_m))
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
         self._below_crush_t = float(self._last.t_s)  # the last tick the grip stood at or below the crush limit
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
         while True:  # the fingers close with a light force until both settle on the cup
-            pose, motor = exp.plan_tick(st, grasp, top, self._last.percept, mode == "hold", self._dt)
-            self._tick(pose, motor)
-            if st["phase"] >= 1:
+            self._tick(self._ctrl.command(self._last.percept))
+            if self._st["phase"] >= 1:
                 break
             closing["t_s"].append(self._row["t_s"])
             closing["receptors_v"].append(self._volts.astype(np.float32))
@@ -259,11 +261,10 @@ class CupGraspEnv(gymnasium.Env):
             st["grip"] = min(max(st["grip"] + a * self.params.max_step_n, 0.0), self.max_grip_n)
             if a <= 0 and st.get("t_ready") is None:
                 st["t_ready"] = self._last.t_s
-        pose, motor = self.experiment.plan_tick(st, self._grasp, self._top, self._last.percept, hold, self._dt)
-        if pose is None:  # the learning lift is over
+        cmd = self._ctrl.command(self._last.percept)
+        if cmd is None:  # the learning lift is over
             return self._end(0.0, False, True, "learned")
-        st["grip"] = min(st["grip"], self.max_grip_n)
-        self._tick(pose, motor)
+        self._tick(cmd)
         reward, outcome = self._reward_and_outcome()
         if outcome is not None:
             return self._end(reward, outcome != "held", outcome == "held", outcome)
@@ -277,19 +278,23 @@ class CupGraspEnv(gymnasium.Env):
 
     # --- one tick -----------------------------------------------------------------------------
 
-    def _tick(self, pose: np.ndarray, motor: float) -> None:
-        tick, row = self.experiment.sense_tick(self.engine, pose, motor, self._st)
-        self._last, self._row, self._contacts = tick, row, tick.felt
+    def _tick(self, cmd) -> None:
+        """One control tick of the trial's controller (the engine's step, the controller's observation)."""
+        tick = self.engine.step(cmd, self._ctrl.name)
+        self._ctrl.observe(tick.percept)
+        tick.extras.update(self._ctrl.extras())
+        self._last, self._row = tick, hold_row(tick, tick.extras)
         self._volts = np.asarray(tick.percept.receptors_v, dtype=np.float64)
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
-        row, exp, st = self._row, self.experiment, self._st
-        gap = row["ee_z_m"] - row["cup_z_m"]
+        row, exp, st, tick = self._row, self.experiment, self._st, self._last
         if self._t_liftoff is None and row["lifted"] and st["phase"] >= 1:
-            self._t_liftoff, self._gap0 = row["t_s"], gap
+            self._t_liftoff = row["t_s"]
             self._hold_end = row["t_s"] + self._task_now.duration_s
-        slide = abs(gap - self._gap0) if self._t_liftoff is not None else 0.0
-        grown = max(slide - self._slide_max, 0.0)
+        drops = self._drops  # the judge's drop rule, tick by tick
+        drops.update(tick.t_s, tick.obs.ee_pose, tick.obs.object_pose, [c.in_contact for c in tick.felt],
+                     self._t_liftoff)
+        grown = max(1e-3 * (drops.carry_slip_mm or 0.0) - self._slide_max, 0.0)
         self._slide_max += grown
         f_min = self._min_grip_n()
         held = self._held()
@@ -305,8 +310,7 @@ class CupGraspEnv(gymnasium.Env):
             elif row["t_s"] - self._below_crush_t >= self._task_now.object.crush_window_s - 1e-9:
                 return reward - self.params.drop_penalty, "crushed"
         if self._t_liftoff is not None:
-            touching = any(c.in_contact for c in self._contacts)
-            if self._slide_max > exp.drop_m or not touching:
+            if drops.dropped:
                 return reward - self.params.drop_penalty, "dropped"
             if row["t_s"] >= self._hold_end - 1e-9:
                 return reward, "held"

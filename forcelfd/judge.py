@@ -36,7 +36,8 @@ from forcelfd.io import load_arrays, save_arrays
 from forcelfd.params import param
 from forcelfd.task import TaskConfig, task_from_config
 
-__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "judge_place",
+__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict", "DropMonitor",
+           "judge_place",
            "judge_file"]
 
 EXECUTION_KIND = "execution"
@@ -132,24 +133,36 @@ def object_bottom_m(object_pose: np.ndarray, task: TaskConfig) -> np.ndarray:
 def judge_drop(run: Execution, task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None
                ) -> dict[str, Any]:
     """``dropped`` (bool), ``drop_t_s`` (s, None), ``drop_reason`` ("left the fingers in the air", "slid out of
-    the hand", None) and
-    ``carry_slip_mm`` (the largest slide relative to the fingers while in the air, mm; None if never lifted)
-    over the ticks from lift-off to ``end`` (exclusive; all by default)."""
-    i0 = run.liftoff_index
+    the hand", None) and ``carry_slip_mm`` (the largest slide relative to the fingers while carried, mm; None if
+    never lifted) over the ticks from lift-off to ``end`` (exclusive; all by default): :func:`drop_verdict` of
+    the execution."""
+    return drop_verdict(run.t_s, run.ee_pose, run.object_pose, run.in_contact, run.meta.get("liftoff_t_s"),
+                        float(run.meta.get("rest_z_m", run.object_pose[0, 2])), task, rule, end=end)
+
+
+def drop_verdict(t_s, ee_pose, object_pose, in_contact, liftoff_t_s: float | None, rest_z_m: float,
+                 task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None) -> dict[str, Any]:
+    """The drop rule of the module doc on arrays: tick times ``t_s`` (T,) s, hand and object poses (T, 6) m and
+    rad, ``in_contact`` (T, F) or (T,) the true contact of the fingertips (all of them), the lift-off time (s,
+    None if never) and ``rest_z_m``, the object's centre standing on the table (m)."""
+    t_all = np.asarray(t_s, dtype=np.float64)
     out: dict[str, Any] = {"dropped": False, "drop_t_s": None, "drop_reason": None, "carry_slip_mm": None}
-    stop = len(run.t_s) if end is None else min(int(end), len(run.t_s))
+    stop = len(t_all) if end is None else min(int(end), len(t_all))
+    i0 = None if liftoff_t_s is None else int(np.searchsorted(t_all, float(liftoff_t_s) - 1e-9))
     if i0 is None or i0 >= stop:
         return out
-    t = run.t_s[i0:stop]
-    table_z = float(run.meta.get("rest_z_m", run.object_pose[0, 2])) - 0.5 * task.object.height_m
-    height = object_bottom_m(run.object_pose[i0:stop], task) - table_z
+    t = t_all[i0:stop]
+    pose = np.asarray(object_pose, dtype=np.float64)[i0:stop]
+    table_z = float(rest_z_m) - 0.5 * task.object.height_m
+    height = object_bottom_m(pose, task) - table_z
     air = height > rule.above_table_m
     # the touchdown (the first tick back on the table) shows how far the object fell out of the hand
     off = height > rule.table_contact_m
     carried = off | np.concatenate([[False], off[:-1] & ~off[1:]])
-    slide = slide_m(run.ee_pose[i0:stop, 2], run.object_pose[i0:stop, 2], 0)
+    slide = slide_m(np.asarray(ee_pose, dtype=np.float64)[i0:stop, 2], pose[:, 2], 0)
     out["carry_slip_mm"] = float(slide[carried].max() * 1e3) if carried.any() else 0.0
-    held = np.asarray(run.in_contact[i0:stop], dtype=bool).all(axis=1)
+    contact = np.asarray(in_contact, dtype=bool)[i0:stop]
+    held = contact.all(axis=1) if contact.ndim == 2 else contact
     # the time each tick's run without a hold started: the last tick with both fingertips on the object
     since = np.maximum.accumulate(np.where(held, t, -np.inf))
     since[np.isneginf(since)] = t[0]
@@ -161,6 +174,48 @@ def judge_drop(run: Execution, task: TaskConfig, rule: DropRule = DropRule(), *,
         reason = "slid out of the hand" if slid[k] else "left the fingers in the air"
         out.update(dropped=True, drop_t_s=float(t[k]), drop_reason=reason)
     return out
+
+
+class DropMonitor:
+    """:func:`drop_verdict`'s rule tick by tick, for a judge that must decide as the run goes (the Gymnasium
+    environment's termination): after each :meth:`update`, ``dropped``, ``drop_t_s``, ``drop_reason`` and
+    ``carry_slip_mm`` equal :func:`judge_drop` of the ticks so far."""
+
+    def __init__(self, task: TaskConfig, rest_z_m: float, rule: DropRule = DropRule()) -> None:
+        self.task, self.rule = task, rule
+        self.table_z = float(rest_z_m) - 0.5 * task.object.height_m
+        self.dropped, self.drop_t_s, self.drop_reason = False, None, None
+        self.carry_slip_mm: float | None = None
+        self._gap0: float | None = None
+        self._off = False
+        self._since: float | None = None
+
+    def update(self, t_s: float, ee_pose, object_pose, in_contact, liftoff_t_s: float | None) -> bool:
+        """One tick (s; poses (6,) m, rad; ``in_contact`` per fingertip, true contact); returns ``dropped``."""
+        if liftoff_t_s is None or t_s < liftoff_t_s - 1e-9:
+            return self.dropped
+        gap = float(ee_pose[2]) - float(object_pose[2])
+        first = self._gap0 is None
+        if first:
+            self._gap0, self.carry_slip_mm = gap, 0.0
+        height = float(object_bottom_m(object_pose, self.task)[0]) - self.table_z
+        air, off = height > self.rule.above_table_m, height > self.rule.table_contact_m
+        carried = off or (not first and self._off and not off)
+        self._off = off
+        slide = abs(gap - self._gap0)
+        if carried:
+            self.carry_slip_mm = max(self.carry_slip_mm, slide * 1e3)
+        held = bool(np.all(in_contact))
+        if held or self._since is None:
+            self._since = t_s
+        if self.dropped:
+            return True
+        lost = air and not held and t_s - self._since >= self.rule.lost_s - 1e-9
+        slid = carried and slide > self.rule.drop_m
+        if lost or slid:
+            self.dropped, self.drop_t_s = True, float(t_s)
+            self.drop_reason = "slid out of the hand" if slid else "left the fingers in the air"
+        return self.dropped
 
 
 def judge_place(run: Execution, task: TaskConfig, target_xy: np.ndarray, *, lift_m: float, place_tolerance_m: float,

@@ -136,3 +136,27 @@ def test_a_hand_that_opens_above_the_target_drops_the_cup_and_one_that_sets_it_d
         assert verdict["drop_reason"] == "left the fingers in the air" and verdict["carry_slip_mm"] > 20.0
     else:
         assert verdict["carry_slip_mm"] < 5.0
+
+
+def test_the_online_monitor_decides_as_the_judge_of_the_whole_record():
+    """The Gymnasium environment's DropMonitor, fed tick by tick, agrees with judge_drop of every prefix."""
+    from forcelfd.judge import DropMonitor
+
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        ee_z, obj_z = _lift_then(rng.uniform(0.0, 0.1), rng.uniform(0.0, 0.04))
+        if rng.random() < 0.5:
+            obj_z[rng.integers(100, 190):] = REST_Z  # lands on the table
+        contact = np.ones(200)
+        start = rng.integers(60, 190)
+        contact[start:start + rng.integers(1, 15)] = 0
+        run = _execution(ee_z, obj_z, contact, liftoff_t_s=[0.1, 0.3, None][rng.integers(3)])
+        end = int(rng.integers(1, 200))
+        monitor = DropMonitor(TASK, REST_Z)
+        for i in range(end):
+            monitor.update(run.t_s[i], run.ee_pose[i], run.object_pose[i], run.in_contact[i], run.meta["liftoff_t_s"])
+        want = judge_drop(run, TASK, end=end)
+        assert (monitor.dropped, monitor.drop_t_s, monitor.drop_reason) == \
+            (want["dropped"], want["drop_t_s"], want["drop_reason"])
+        assert monitor.carry_slip_mm == pytest.approx(want["carry_slip_mm"], abs=1e-9) or \
+            monitor.carry_slip_mm is want["carry_slip_mm"] is None

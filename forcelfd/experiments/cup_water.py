@@ -34,8 +34,9 @@ engine reads the fingertip and the camera each tick once the hand is at the gras
 Public stages, shared with ``combined``, ``compare`` and the Gymnasium environment:
 :meth:`CupWaterExperiment.learn` (the learning lifts), :meth:`~CupWaterExperiment.hold` (the hold after
 learning), :meth:`~CupWaterExperiment.hold_metrics` and its :meth:`~CupWaterExperiment.slip_reactions`; one
-trial's pieces :meth:`~CupWaterExperiment.start_trial`, :meth:`~CupWaterExperiment.plan_tick` (the controller: it
-reads only the percept, what the sensors give) and :meth:`~CupWaterExperiment.sense_tick`.
+trial's pieces :meth:`~CupWaterExperiment.start_trial` (reset and approach, returning the trial's
+:class:`TrialController`, which reads only the percept: what the sensors give), its
+:meth:`~CupWaterExperiment.plan_tick` and the hold's end on the task's clock, :meth:`~CupWaterExperiment.hold_over`.
 :meth:`~CupWaterExperiment.cached_learning` is :meth:`~CupWaterExperiment.learn` shared by a sweep's jobs
 (``cache_dir``, :mod:`forcelfd.experiments.products`): the learning lifts use the empty cup, so the jobs of a
 water sweep learn the same, and all but the first replay its recorded trials.
@@ -82,6 +83,7 @@ from forcelfd.engine import Approach, Engine, Percept, Tick, minimum_jerk
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays
+from forcelfd.judge import DropRule, drop_verdict
 from forcelfd.learner import GripLearner
 from forcelfd.params import param, to_plain
 from forcelfd.registry import register
@@ -91,7 +93,7 @@ from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
 from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
+__all__ = ["CupWaterExperiment", "TrialController", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
            "replay_learning", "check_plugins",
            "check_robot", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
 
@@ -105,8 +107,9 @@ class TrialRecord:
     Attributes: ``t_s`` (s since reset), ``volts`` (T, R) receptor outputs (V), ``vision`` (+1/0/-1),
     ``motor`` (m: +1 while the force is raised in learning, else 0), ``grip_cmd_n`` (desired grip
     force sent, N), ``grip_n`` (true mean normal force, N), ``slip_m_s`` (largest true slip speed),
-    ``ee_z_m``, ``cup_z_m`` (heights, m), ``lifted`` (bool), ``phase`` (0 close, 1 lift, 2 hold),
-    ``mass_kg`` (object mass incl. water if reported, else 0), and for the hold the network outputs
+    ``ee_z_m``, ``cup_z_m`` (heights, m), ``ee_pose``, ``cup_pose`` (T, 6; m, rad), ``lifted`` (bool), ``phase``
+    (0 close, 1 lift, 2 hold), ``both_contact`` (both fingertips truly touch), ``mass_kg`` (object mass incl.
+    water if reported, else 0), and for the hold the network outputs
     ``S_p``, ``S_s``, ``S_m`` and weights ``w_s`` (T, N), ``w_p`` (T, K).
     """
 
@@ -156,7 +159,8 @@ class CupWaterExperiment:
                                    "rise is measured against")
     reaction_rise_frac: float = param(0.02, gt=0.0, le=0.5, doc="a rise of the true grip force by this "
                                       "fraction of its value at the slip onset is the reaction")
-    drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand is a drop")
+    drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand, in the "
+                          "air, is a drop (forcelfd.judge.DropRule)")
     figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
     cache_dir: str | None = param(None, doc="folder a sweep's jobs share the learning in: a job whose seed, cup "
                                   "(without its water), robot, sensors, learner and learning settings match one "
@@ -241,71 +245,50 @@ class CupWaterExperiment:
 
     # --- one trial: learning lift or hold after learning ----------------------------------------
 
-    def start_trial(self, engine: Engine, task: TaskConfig, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    def start_trial(self, engine: Engine, task: TaskConfig, seed: int, learner: GripLearner | None = None,
+                    nodes: ReceptorNodes | None = None, *, hold: bool | None = None,
+                    grip_cap_n: float = math.inf) -> TrialController:
         """Reset ``engine`` for a trial on ``task`` and bring the open hand to the grasp of the task's declared
-        object pose; sensing starts there. Returns the grasp and lift-top poses (6,) and the trial's state
-        (``grip`` command in N, ``phase``, timers)."""
+        object pose; sensing starts there. Returns the trial's controller (:class:`TrialController`: the hold after
+        learning if ``hold`` (default: with a ``learner``, whose networks then drive the grip), else a learning
+        lift; commands capped at ``grip_cap_n``, N)."""
         tick = engine.reset(task, int(seed))
         robot = engine.robot
+        dt = float(robot.control_dt_s)
         grasp = np.asarray(robot.grasp_pose(task), dtype=np.float64)
         if task.object.shape == "box":  # the fingers close on its flat faces: the hand turns with the box's yaw
             grasp[5] += float(task.object.yaw_rad)
         width = float(tick.percept.finger_width_m) if tick.percept.finger_width_m > 0 else 0.08
-        engine.run(Approach(grasp, self.approach_s, float(robot.control_dt_s), width))
+        engine.run(Approach(grasp, self.approach_s, dt, width))
         engine.start_sensing(int(seed))
-        top = grasp.copy()
-        top[2] += self.hold_lift_m
-        state = {"grip": self.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0, "t_lift": None}
-        return grasp, top, state
-
-    @staticmethod
-    def sense_tick(engine: Engine, pose: np.ndarray, motor: float, state: dict[str, Any]) -> tuple[Tick, dict]:
-        """One tick of a trial: step with ``state["grip"]``, note the camera's pick-up in ``state``; returns the tick
-        and its row (:func:`hold_row`)."""
-        tick = engine.step(RobotCommand(pose=pose, grip_force_n=state["grip"]), "trial")
-        if tick.percept.vision == 1 and state["phase"] >= 1 and state.get("t_pick") is None:
-            state["t_pick"] = tick.t_s
-        return tick, hold_row(tick, motor, state)
+        hold_cap_n = min(float(robot.grip_force_limit_n), grip_cap_n)
+        hold = learner is not None if hold is None else bool(hold)
+        return TrialController(self, grasp, hold, learner, nodes, dt, hold_cap_n, grip_cap_n, task.duration_s)
 
     def trial(self, engine: Engine, task: TaskConfig, seed: int, learner: GripLearner | None = None,
               nodes: ReceptorNodes | None = None) -> TrialRecord:
         """A learning lift (``learner`` None: the grip ramps regardless of the networks) or the hold after
-        learning (the networks drive the grip), tick by tick, on ``engine.reset(task, seed)`` (its hooks see every
-        tick, the approach included)."""
-        grasp, top, state = self.start_trial(engine, task, seed)
-        rows: list[dict[str, Any]] = []
-        dt = float(engine.robot.control_dt_s)
-        hold_cap_n = float(engine.robot.grip_force_limit_n)
-        hold_end = None
-        percept = engine.last.percept
-        while True:
-            pose, motor = self.plan_tick(state, grasp, top, percept, learner is not None, dt)
-            if pose is None:
-                break
-            tick, row = self.sense_tick(engine, pose, motor, state)
-            percept = tick.percept
-            volts = percept.receptors_v
-            if learner is not None and state["phase"] >= 1:
-                s_m = learner.step(nodes.strain(volts), nodes.pvdf(volts), 0.0, 0.0)
-                row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
-                           w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
-                # never above the robot's limit: a command past it only winds the networks' state up
-                state["grip"] = min(learner.grip_force(state["grip"], s_m), hold_cap_n)
-                if s_m <= 0 and state.get("t_ready") is None:
-                    state["t_ready"] = tick.t_s
-            elif learner is not None:
-                row.update(S_p=0.0, S_s=0.0, S_m=0.0, w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
-            rows.append(row)
-            # the task's clock (the experimenter's stopwatch, not the controller's): the hold lasts
-            # task.duration_s after lift-off
-            if learner is not None and hold_end is None and tick.obs.object_lifted and state["phase"] >= 1:
-                hold_end = tick.t_s + task.duration_s
-            if hold_end is not None and tick.t_s >= hold_end - 1e-9:
-                break
-            if learner is not None and state["t_lift"] is not None and \
-                    tick.t_s - state["t_lift"] > self.hold_lift_s + task.duration_s + 5.0:
-                break  # never lifted off: stop after as long as a hold would have taken
+        learning (the networks drive the grip) on ``engine.reset(task, seed)``: the approach, then the trial's
+        controller until it is done or, in the hold, ``task.duration_s`` after lift-off (the task's clock, kept by
+        the experimenter: :meth:`hold_over`). The engine's hooks see every tick, the approach included."""
+        ctrl = self.start_trial(engine, task, seed, learner, nodes)
+        first = len(engine.ticks)
+        engine.run(ctrl, until=self.hold_over(ctrl, task) if learner is not None else None)
+        rows = [hold_row(t, t.extras) for t in engine.ticks[first:]]
         return TrialRecord({k: np.array([r[k] for r in rows]) for k in rows[0]})
+
+    @staticmethod
+    def hold_over(ctrl: TrialController, task: TaskConfig) -> Callable[[Tick], bool]:
+        """The hold's end, on the task's clock (the experimenter's stopwatch, simulator truth; no controller reads
+        it): ``task.duration_s`` after the first tick of the lift phase with the cup off the table."""
+        end: list[float] = []
+
+        def over(tick: Tick) -> bool:
+            if not end and tick.obs.object_lifted and ctrl.state["phase"] >= 1:
+                end.append(tick.t_s + task.duration_s)
+            return bool(end) and tick.t_s >= end[0] - 1e-9
+
+        return over
 
     def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, percept: Percept, hold: bool,
                   dt: float) -> tuple[np.ndarray | None, float]:
@@ -357,7 +340,8 @@ class CupWaterExperiment:
     def hold_metrics(self, task: TaskConfig, learner: GripLearner | None, trials: list[TrialRecord],
                      hold: TrialRecord) -> dict[str, Any]:
         """The metrics of the module doc for a hold record (``t_s``, ``grip_n``, ``grip_cmd_n``, ``slip_m_s``,
-        ``ee_z_m``, ``cup_z_m``, ``lifted``, ``both_contact``, ``S_p``, ``mass_kg``) and its ``success``; with
+        ``ee_z_m``, ``cup_z_m``, ``ee_pose``, ``cup_pose``, ``lifted``, ``both_contact``, ``S_p``, ``mass_kg``) and
+        its ``success`` (``dropped``: the judge's rule, :func:`forcelfd.judge.drop_verdict`); with
         ``learner`` (after ``trials``) the learning metrics too (``trials_to_converge``, ...)."""
         t, grip = hold["t_s"], hold["grip_n"]
         i_lift = hold.liftoff_index
@@ -383,7 +367,9 @@ class CupWaterExperiment:
         hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
         gap = hold["ee_z_m"] - hold["cup_z_m"]
         slide = np.abs(gap[i_lift:] - gap[i_lift])
-        dropped = bool(slide.max() > self.drop_m or not hold["both_contact"][-1])
+        verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], float(t[i_lift]),
+                               float(hold["cup_z_m"][0]), task, DropRule(drop_m=self.drop_m))
+        dropped = bool(verdict["dropped"])
         react = self.slip_reactions(hold, t_hold, task)
         out.update(
             lifted=True,
@@ -391,6 +377,7 @@ class CupWaterExperiment:
             hold_force_after_water_n=after_n,
             slip_mm=float(slide.max() * 1e3),
             dropped=dropped,
+            drop_t_s=verdict["drop_t_s"],
             **crush,
             **react,
             slip_ticks_after_liftoff=int((hold["slip_m_s"][i_lift:] > self.slip_onset_m_s).sum()),
@@ -474,6 +461,64 @@ class CupWaterExperiment:
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
 
 
+class TrialController:
+    """One ``cup_water`` trial after the approach, as an engine controller: it reads only the percept.
+
+    A learning lift (``hold`` false: the grip ramps regardless of the networks, the arm lifts at constant
+    speed, :meth:`CupWaterExperiment.plan_tick`) or the hold after learning (``hold``: with a ``learner``, the
+    networks step on each tick's receptor outputs and move the grip, never above ``hold_cap_n``; without one,
+    someone else sets ``state["grip"]``, e.g. a Gymnasium policy). ``state``: the trial's state (``grip``
+    command in N, ``phase`` 0 close / 1 lift / 2 hold, timers); ``grip_cap_n`` caps every command (N; the
+    Gymnasium environment's ``max_grip_n``). The hold gives up, never lifted, as long after its lift started as a
+    hold would have taken. Each tick's extras are the :class:`TrialRecord` columns it knows.
+    """
+
+    name = "trial"
+
+    def __init__(self, exp: CupWaterExperiment, grasp: np.ndarray, hold: bool, learner: GripLearner | None,
+                 nodes: ReceptorNodes | None, dt_s: float, hold_cap_n: float, grip_cap_n: float,
+                 hold_s: float) -> None:
+        self.exp, self.grasp, self.hold, self.learner, self.nodes, self.dt = exp, grasp, hold, learner, nodes, dt_s
+        self.top = grasp.copy()
+        self.top[2] += exp.hold_lift_m
+        self.hold_cap_n, self.grip_cap_n, self.hold_s = hold_cap_n, grip_cap_n, hold_s
+        self.state: dict[str, Any] = {"grip": exp.start_force_n, "touch_s": 0.0, "close_s": 0.0, "phase": 0,
+                                      "t_lift": None}
+        self._row: dict[str, Any] = {}
+
+    def command(self, percept: Percept) -> RobotCommand | None:
+        st, exp = self.state, self.exp
+        if self.hold and st["t_lift"] is not None and percept.t_s - st["t_lift"] > exp.hold_lift_s + self.hold_s + 5.0:
+            return None  # never lifted off: stop after as long as a hold would have taken
+        pose, motor = exp.plan_tick(st, self.grasp, self.top, percept, self.hold, self.dt)
+        if pose is None:
+            return None
+        st["grip"] = min(st["grip"], self.grip_cap_n)
+        self._row = {"motor": motor, "phase": st["phase"], "grip_cmd_n": st["grip"]}
+        return RobotCommand(pose=pose, grip_force_n=st["grip"])
+
+    def observe(self, percept: Percept) -> None:
+        st, learner = self.state, self.learner
+        if percept.vision == 1 and st["phase"] >= 1 and st.get("t_pick") is None:
+            st["t_pick"] = percept.t_s
+        if learner is None:
+            return
+        if st["phase"] >= 1:
+            volts = percept.receptors_v
+            s_m = learner.step(self.nodes.strain(volts), self.nodes.pvdf(volts), 0.0, 0.0)
+            self._row.update(S_p=learner.last_["S_p"], S_s=learner.last_["S_s"], S_m=s_m,
+                             w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
+            # never above the robot's limit: a command past it only winds the networks' state up
+            st["grip"] = min(learner.grip_force(st["grip"], s_m), self.hold_cap_n)
+            if s_m <= 0 and st.get("t_ready") is None:
+                st["t_ready"] = percept.t_s
+        else:
+            self._row.update(S_p=0.0, S_s=0.0, S_m=0.0, w_s=learner.w_s_.copy(), w_p=learner.w_p_.copy())
+
+    def extras(self) -> dict[str, Any]:
+        return self._row
+
+
 _NOT_IN_LEARNING = frozenset({"cache_dir", "figures", "video", "hold_settle_s", "hold_lift_m", "hold_lift_s",
                                "force_window_s", "slip_onset_m_s", "slip_min_s", "reaction_band_s",
                                "reaction_rise_frac", "drop_m"})
@@ -552,18 +597,18 @@ def check_robot(robot: Any, key: str = "robot") -> None:
                           f"forcelfd.robot.Robot (reset, step, close, grasp_pose, open_width_m), e.g. robot=panda")
 
 
-def hold_row(tick: Tick, motor: float, state: dict) -> dict:
+def hold_row(tick: Tick, extras: dict) -> dict:
     """One tick of a trial's record (the :class:`TrialRecord` columns; simulator truth included, for the metrics):
-    ``state`` holds ``grip`` (the grip command, N) and ``phase``; forces in N, heights in m, ``volts`` the tactile
-    sensor's reading."""
+    ``extras`` are the trial controller's (``motor``, ``phase``, ``grip_cmd_n``, the networks' outputs); forces in
+    N, heights in m, ``volts`` the tactile sensor's reading."""
     obs, contacts = tick.obs, tick.felt
     return {
-        "t_s": obs.t_s, "volts": tick.percept.receptors_v, "vision": float(tick.percept.vision), "motor": motor,
-        "grip_cmd_n": state["grip"], "grip_n": float(np.mean([c.normal_force_n for c in contacts])),
+        "t_s": obs.t_s, "volts": tick.percept.receptors_v, "vision": float(tick.percept.vision), **extras,
+        "grip_n": float(np.mean([c.normal_force_n for c in contacts])),
         "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
         "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
-        "lifted": bool(obs.object_lifted), "phase": state["phase"], "mass_kg": float(obs.object_mass_kg),
-        "both_contact": tick.held,
+        "ee_pose": obs.ee_pose, "cup_pose": obs.object_pose,
+        "lifted": bool(obs.object_lifted), "mass_kg": float(obs.object_mass_kg), "both_contact": tick.held,
     }
 
 

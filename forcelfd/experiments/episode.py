@@ -341,8 +341,8 @@ class EpisodeRecord:
 
     def carry(self) -> TrialRecord:
         """The ``cup_water`` record of the episode up to the end of the hold (grasp, lift, carry, pour)."""
-        keys = ("t_s", "grip_n", "grip_cmd_n", "slip_m_s", "ee_z_m", "cup_z_m", "lifted", "both_contact", "S_p",
-                "S_m", "mass_kg")
+        keys = ("t_s", "grip_n", "grip_cmd_n", "slip_m_s", "ee_z_m", "cup_z_m", "ee_pose", "cup_pose", "lifted",
+                "both_contact", "S_p", "S_m", "mass_kg")
         return TrialRecord({k: self.arrays[k][: self.hold_end] for k in keys})
 
 
@@ -367,9 +367,8 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     policy.start(int(seed))
     dt = float(robot.control_dt_s)
     first = rtraj.pose[0]
-    approach = MoveTo(first, plan.approach_s, dt, width_m=robot.open_width_m(task), name="approach")
-    approach.extras = lambda: _IDLE
-    engine.run(approach)
+    engine.run(MoveTo(first, plan.approach_s, dt, width_m=robot.open_width_m(task), name="approach",
+                      extras=_IDLE))
     n_app = len(engine.ticks)
     follow = FollowTrajectory(rtraj, plan, policy, task, robot.open_width_m(task), dt, n_before=n_app)
     engine.run(follow, progress=progress, total=follow.clock.expected_ticks())
@@ -449,8 +448,8 @@ class FollowTrajectory:
     def extras(self) -> dict[str, Any]:
         return self._extras
 
-    def observe(self, tick: Tick) -> None:
-        percept, clock, plan = tick.percept, self.clock, self.plan
+    def observe(self, percept: Percept) -> None:
+        clock, plan = self.clock, self.plan
         self.watch.update(percept, lifting=clock.lift_released, descending=clock.descending)
         reached = True
         if self.gated and clock.at_lift:  # Lin et al.: hold the pose until the learned force is reached
