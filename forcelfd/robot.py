@@ -216,13 +216,14 @@ class Robot(abc.ABC):
         """Release the backend's resources; safe to call twice."""
 
     @abc.abstractmethod
-    def grasp_pose(self) -> np.ndarray:
-        """Gripper pose (6,) that puts the fingertips around the object of the last reset: position (m),
-        roll-pitch-yaw (rad), world frame."""
+    def grasp_pose(self, task: TaskConfig) -> np.ndarray:
+        """Gripper pose (6,) that puts the fingertips around ``task``'s object where the task declares it
+        (``task.object.xy_m``; not where the simulation has it): position (m), roll-pitch-yaw (rad), world frame.
+        The orientation is the backend's grasp of an object at yaw 0; a trajectory turns it."""
 
     @abc.abstractmethod
-    def open_width_m(self) -> float:
-        """Finger opening (m) that clears the object of the last reset on the way to the grasp."""
+    def open_width_m(self, task: TaskConfig) -> float:
+        """Finger opening (m) that clears ``task``'s object on the way to the grasp."""
 
     @property
     def true_contacts(self) -> tuple[ContactState, ...]:
@@ -259,11 +260,12 @@ class Renderable(Protocol):
 class TableReach(Protocol):
     """A backend that says which table poses it can grasp an object at, or set one down at.
 
-    ``check_reach(xy_m, yaw_rad, key=...)`` returns None for a pose ``[x, y]`` m (the robot's table coordinates,
-    the task's) and yaw (rad) the arm reaches with the grasp and the carry above it, and otherwise raises a
-    :class:`forcelfd.errors.ConfigError` that names ``key`` (e.g. ``task.object.xy_m``), the value and the
-    accepted region. Experiments call it before their first stage for the task's object and place.
+    ``check_reach(xy_m, yaw_rad, key=..., yaw_key=...)`` returns None for a pose ``[x, y]`` m (the robot's table
+    coordinates, the task's) and yaw (rad) the arm reaches with the grasp and the carry above it, and otherwise
+    raises a :class:`forcelfd.errors.ConfigError` that names ``key`` (e.g. ``task.object.xy_m``) for a position out
+    of reach, or ``yaw_key`` (None: ``key`` with ``xy_m`` replaced by ``yaw_rad``) for a yaw, with the value and
+    the accepted region. Experiments call it before their first stage for the task's object and place.
     """
 
-    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str) -> None:
+    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:
         ...

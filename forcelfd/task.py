@@ -54,12 +54,14 @@ class ObjectConfig:
     shape: Literal["cylinder", "box"] = param("cylinder", doc="collision shape: cylinder or box (gripped on the "
                                               "two flat faces normal to its y axis)")
     mass_kg: float = param(0.2, gt=0.0, le=10.0, unit="kg", doc="empty mass")
-    radius_m: float = param(0.03, gt=0.005, le=0.04, unit="m", doc="half the grip width: a cylinder's radius, a "
-                            "box's half-width across the grip (the hand opens to 0.08 m)")
+    radius_m: float = param(0.03, gt=0.005, le=0.2, unit="m", doc="half the grip width: a cylinder's radius, a "
+                            "box's half-width across the grip (the robot says how wide its hand opens)")
     depth_m: float | None = param(None, gt=0.005, le=0.3, unit="m", doc="box only: its size along its x axis, "
                                   "perpendicular to the grip; null = 2 * radius_m (a square footprint)")
     height_m: float = param(0.10, gt=0.01, le=0.5, unit="m", doc="object height")
     lateral_friction: float = param(0.7, gt=0.0, le=2.0, doc="Coulomb friction coefficient finger-object")
+    grasp_depth_m: float = param(0.025, ge=0.0, le=0.3, unit="m", doc="where the fingertips close: this far below "
+                                 "the object's top (the grasp's height on it)")
     crush_force_n: float | None = param(None, gt=0.0, le=1000.0, unit="N", doc="crush limit: a true grip force "
                                         "per finger above it for longer than crush_window_s crushes the object; "
                                         "null = never crushed")

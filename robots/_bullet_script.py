@@ -129,7 +129,7 @@ def run_grasp_and_lift(robot, task: TaskConfig, seed: int,
     dt = robot.control_dt_s
     engine = Engine(robot)
     tick = engine.reset(task, seed)
-    grasp = robot.grasp_pose()
+    grasp = robot.grasp_pose(task)
     top = grasp.copy()
     top[2] += lift_height_m
     if np.linalg.norm(tick.percept.ee_pose[:3] - grasp[:3]) > 1e-3:

@@ -207,7 +207,8 @@ class PandaRobot(Robot):
                                          "(set, it stops the run naming the new key)")
     cup_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m",
                                    doc="seeded uniform jitter of the cup position around task.object.xy_m")
-    grasp_depth_m: float = param(0.025, ge=0.0, le=0.2, unit="m", doc="grasp point below the cup's rim")
+    grasp_depth_m: float | None = param(None, doc="removed: where the fingers close is the task's, "
+                                        "task.object.grasp_depth_m (set, it stops the run naming the new key)")
     approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
     start: Literal["above", "around"] = param("above", doc="reset pose: above the cup or fingers around it")
     liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
@@ -225,10 +226,11 @@ class PandaRobot(Robot):
         if self.sensor_1khz and abs(self.physics_hz / 1000.0 - round(self.physics_hz / 1000.0)) > 1e-9:
             raise ConfigError(f"robot.physics_hz: got {self.physics_hz:g} Hz; sensor_1khz needs a multiple of "
                               f"1000 Hz so that each millisecond ends on a physics step")
-        for old, new in (("water_splash_s", "splash_s"), ("water_jitter", "jitter")):
+        for old, new in (("water_splash_s", "water.splash_s"), ("water_jitter", "water.jitter"),
+                         ("grasp_depth_m", "object.grasp_depth_m")):
             if getattr(self, old) is not None:
-                raise ConfigError(f"robot.{old}: got {getattr(self, old)!r}; the water pour moved to the scene: set "
-                                  f"task.water.{new} instead")
+                raise ConfigError(f"robot.{old}: got {getattr(self, old)!r}; it moved to the task (the world, not the "
+                                  f"backend): set task.{new} instead")
         if self.cup_xy_m is not None:
             raise ConfigError(f"robot.cup_xy_m: got {self.cup_xy_m!r}; the cup's position moved to the task: set "
                               f"task.object.xy_m=[x, y] (m, the robot's table coordinates) instead")
@@ -353,7 +355,7 @@ class PandaRobot(Robot):
 
     # ------------------------------------------------------------------ poses
     def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
-        """Gripper pose (6,) that puts the fingertip pads around the cup, ``grasp_depth_m`` below its rim.
+        """Gripper pose (6,) that puts the fingertip pads around the cup, ``task.object.grasp_depth_m`` below its rim.
 
         Without ``task``, for the cup of the last reset (its actual, possibly jittered, position);
         with ``task``, for that task's cup at its nominal ``task.object.xy_m``. The orientation is the nominal
@@ -365,7 +367,7 @@ class PandaRobot(Robot):
             task, xy = self._task, self.cup_pose0[:2]
         else:
             xy = np.asarray(task.object.xy_m, float)
-        z = max(task.object.height_m - self.grasp_depth_m, bs.FINGERTIP_BELOW_EE_M + 0.004)
+        z = max(task.object.height_m - task.object.grasp_depth_m, bs.FINGERTIP_BELOW_EE_M + 0.004)
         return np.array([xy[0], xy[1], z, *bs.DOWN_RPY])
 
     def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:

@@ -12,10 +12,9 @@ defaults:
   - override /learner: gmm_gmr6       # the demonstrations' learner: GMM/GMR with six Gaussians
   - override /robot: panda
 
-robot:
-  grasp_depth_m: 0.032    # m below the rim: low on the cup, as in cup_water where the grasp is learned
-
 task:
+  object:
+    grasp_depth_m: 0.032  # m below the rim: low on the cup, as in cup_water where the grasp is learned
   duration_s: 6.0         # s, hold at the top of the carry after lift-off (the hold extension)
   water:
     mass_kg: 0.1          # kg poured into the carried cup (half the empty cup's mass)

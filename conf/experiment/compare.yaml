@@ -10,6 +10,8 @@
 defaults:
   - combined                          # the combined experiment's settings (same folder)
   - override /sensor: nail_gls_quick  # a cheaper demonstration than combined's (conf/sensor/nail_gls_quick.yaml)
+  - override /robot: panda_tick_mean  # the sweep judges single ticks against the grip-force limit: the fingertip
+                                      # reading is the tick's mean (conf/robot/panda_tick_mean.yaml)
   - override /hydra/launcher: joblib2  # joblib, two workers (conf/hydra/launcher/joblib2.yaml)
 
 hydra:
@@ -24,11 +26,6 @@ hydra:
   callbacks:
     compare_summary:
       _target_: forcelfd.experiments.compare.SummaryCallback
-
-# the sweep judges single ticks against the grip-force limit: the fingertip reading is the tick's mean over its
-# physics steps, not the last step's contact impulse alone (robots/panda.py, "Sensing")
-robot:
-  force_reading: tick_mean
 
 experiment:
   name: compare

@@ -7,13 +7,11 @@ defaults:
   - /experiment_params/cup_water@experiment   # the parameters (conf/experiment_params/cup_water.yaml)
   - override /sensor: soft_fingertip
   - override /learner: hebbian
-
-robot:
-  grasp_depth_m: 0.032    # m below the rim: low on the cup, room for the fingers to slide up while learning
-  hand_hz: 100.0          # Hz, the grip loop at the control rate: each grip increment of the networks acts on its tick
-  grip_lag_compensation: true  # the grip loop inverts the finger actuator's lag (see conf/robot/panda.yaml)
+  - override /robot: panda_reflex   # the grip loop at the control rate, its lag compensated (conf/robot/panda_reflex.yaml)
 
 task:
+  object:
+    grasp_depth_m: 0.032  # m below the rim: low on the cup, room for the fingers to slide up while learning
   water:
     mass_kg: 0.1          # kg poured into the held cup
     start_s: 12.0         # s after lift-off (the paper: 12-14 s)

@@ -7,11 +7,9 @@
 defaults:
   - cup_water                         # cup_water's settings (same folder)
   - override /learner: hebbian_paper
+  - override /robot: panda            # the hand loop of the paper's era: 50 Hz, no lag inversion (the project:
+                                      # panda_reflex, 100 Hz with it)
   - _self_
-
-robot:
-  hand_hz: 50.0                 # Hz, the grip loop (the project: 100 Hz)
-  grip_lag_compensation: false  # the loop does not invert the finger actuator's lag (the project: true)
 
 experiment:
   name: cup_water

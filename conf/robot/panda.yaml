@@ -35,10 +35,10 @@ gravity_compensation: true    # feed the arm's gravity torques forward (removes 
 table_friction: 0.5           # Coulomb coefficient cup-table
 cup_xy_m: null                # removed: the cup's position is the task's, task.object.xy_m (set, it stops the run)
 cup_xy_jitter_m: 0.0          # m, seeded uniform jitter of the cup position around task.object.xy_m
-grasp_depth_m: 0.025          # m, grasp point (fingertip pad centre) below the cup's rim
 approach_height_m: 0.1        # m, pre-grasp height above the grasp pose
 start: above                  # reset pose: "above" (hand open above the cup) or "around" (fingers open around it)
 liftoff_height_m: 0.002       # m, cup rise that the observation reports as lifted (object_lifted)
 # --- removed: the water pour is the scene's (task.water); set, they stop the run naming the new key
 water_splash_s: null          # now task.water.splash_s
 water_jitter: null            # now task.water.jitter
+grasp_depth_m: null           # now task.object.grasp_depth_m

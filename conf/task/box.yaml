@@ -10,6 +10,7 @@ object:
   depth_m: 0.06           # m, size along the box's x axis (perpendicular to the grip); null = 2 * radius_m
   height_m: 0.08          # m
   lateral_friction: 0.6   # Coulomb coefficient finger-box
+  grasp_depth_m: 0.025     # m below the object's top where the fingertips close
   crush_force_n: 2.5      # N per finger; null = never crushed
   crush_window_s: 0.1     # s, a grip above crush_force_n this long crushes the box
   xy_m: [0.5, 0.0]        # m, where the box stands on the table (the robot's table coordinates)

@@ -9,6 +9,7 @@ object:
   depth_m: null           # m, box only (a cylinder's depth is its diameter)
   height_m: 0.10          # m
   lateral_friction: 0.7   # Coulomb coefficient finger-cup
+  grasp_depth_m: 0.025     # m below the object's top where the fingertips close
   crush_force_n: null     # N per finger; null = the cup is never crushed
   crush_window_s: 0.1     # s, a grip above crush_force_n this long crushes the object
   xy_m: [0.5, 0.0]        # m, where the cup stands on the table (the robot's table coordinates)

@@ -218,7 +218,7 @@ class CombinedExperiment:
         the closing fingers down the cup where GMR's blend dips a millimetre during the grasp.
         """
         obs = robot.reset(task, int(seed))
-        rtraj = self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float), above_first=True)
+        rtraj = self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(task), dtype=float), above_first=True)
         return rtraj, np.asarray(obs.object_pose, dtype=float)
 
     def make_policy(self, name: str, pl: Plugins, nodes: ReceptorNodes | None) -> GripPolicy:

@@ -15,12 +15,12 @@
    increment per tick by the sign of the motor output, with ``v = 0`` and ``m = 0`` (the camera is
    recorded only), while eqs. 4-5 keep updating the weights. The arm lifts the cup once the network
    stops raising the grip and holds it for ``task.duration_s`` after lift-off; the robot pours the
-   water ``task.water.start_s`` after lift-off. ``conf/experiment/cup_water.yaml`` runs the Panda's
-   grip loop at the control rate with its actuator lag compensated (``robot.hand_hz``,
-   ``robot.grip_lag_compensation``): the grip then follows each increment within a tick or two, where
+   water ``task.water.start_s`` after lift-off. ``conf/experiment/cup_water.yaml`` runs the robot preset
+   ``panda_reflex`` (``conf/robot/panda_reflex.yaml``: the grip loop at the control rate with its actuator lag
+   compensated): the grip then follows each increment within a tick or two, where
    the 50 Hz loop behind a 25 ms actuator took about four; with that lag a 0.1 kg cup slid up to
    3.1-4.6 mm (seeds 0 and 1) at the pour's first impact (0.3 N, 30 % of its weight) before the reflex
-   caught it (``bench/cup_water_grid.py robot.hand_hz=50 robot.grip_lag_compensation=false``).
+   caught it (``bench/cup_water_grid.py robot=panda``).
 
 Plugins come from the registry: ``ctx.build("robot")``, ``ctx.build("sensor")`` (the tactile
 sensor), ``ctx.build("sensor", experiment.vision)`` (the camera, a second sensor) and
@@ -258,7 +258,7 @@ class CupWaterExperiment:
         grasp = np.asarray(robot.grasp_pose(task), dtype=np.float64)
         if task.object.shape == "box":  # the fingers close on its flat faces: the hand turns with the box's yaw
             grasp[5] += float(task.object.yaw_rad)
-        width = float(tick.percept.finger_width_m) if tick.percept.finger_width_m > 0 else 0.08
+        width = float(tick.percept.finger_width_m) if tick.percept.finger_width_m > 0 else robot.open_width_m(task)
         engine.run(Approach(grasp, self.approach_s, dt, width))
         engine.start_sensing(int(seed))
         hold_cap_n = min(float(robot.grip_force_limit_n), grip_cap_n)

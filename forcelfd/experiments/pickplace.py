@@ -366,7 +366,7 @@ class PickPlaceExperiment:
         """
         seed = ctx.stream_seed("robot")
         obs = robot.reset(task, seed)
-        rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(), dtype=float))
+        rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(task), dtype=float))
         ctx.save("trajectory_robot_frame", rtraj)
         plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
                            hold_s=None, force_cap_n=math.inf, lift_force_tolerance=self.lift_gate_tolerance(),

@@ -174,11 +174,13 @@ def test_overlay_lists_every_parameter_with_its_default(compose):
 
     conf = yaml.safe_load((REPO / "conf/experiment/cup_water.yaml").read_text())
     assert conf["defaults"] == ["/experiment_params/cup_water@experiment", {"override /sensor": "soft_fingertip"},
-                                {"override /learner": "hebbian"}]
+                                {"override /learner": "hebbian"}, {"override /robot": "panda_reflex"}]
+    assert "robot" not in conf  # what the experiment needs of a backend is a robot preset, not backend keys
     assert conf["experiment"] == {"name": "cup_water"}
     exp = yaml.safe_load((REPO / "conf/experiment_params/cup_water.yaml").read_text())
     assert exp == {p.name: p.default for p in registry.get("experiment", "cup_water").parameters()}
     cfg = compose(["+experiment=cup_water"])
     assert cfg.sensor.name == "soft_fingertip" and cfg.learner.name == "hebbian"
     assert cfg.task.water.mass_kg == 0.1 and cfg.task.water.start_s == 12.0 and cfg.task.water.duration_s == 2.0
-    assert cfg.robot.hand_hz == 100.0 and cfg.robot.grip_lag_compensation is True
+    assert cfg.robot.hand_hz == 100.0 and cfg.robot.grip_lag_compensation is True  # conf/robot/panda_reflex.yaml
+    assert cfg.task.object.grasp_depth_m == 0.032
