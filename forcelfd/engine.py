@@ -43,7 +43,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
-           "read_vision"]
+           "read_vision", "tick_row", "columns", "execution_of"]
 
 
 def minimum_jerk(s: float) -> float:
@@ -264,6 +264,47 @@ class Engine:
         if not ticks:
             raise RuntimeError("Engine.execution: no ticks recorded since the reset")
         return execution_of(ticks, self.task, rest_z_m=self.rest_z_m, **meta)
+
+
+def tick_row(tick: Tick) -> dict[str, Any]:
+    """The columns every run records of a tick (one schema: the experiments' records add their controllers'
+    extras to it). Simulator truth included: a record is the judge's and the metrics'. Units: s, m, rad, N, kg.
+
+    ``t_s``; ``desired_pose``, ``ee_pose``, ``cup_pose`` (6,); ``ee_z_m``, ``cup_z_m``; ``grip_cmd_n`` (the force
+    sent per finger, 0 with the fingers position-controlled), ``force_mode``, ``force_limited``;
+    ``measured_grip_n`` (the fingertip sensors' mean normal force) and ``measured_fingers_n`` (per finger);
+    ``grip_n`` and ``true_fingers_n`` the true ones; ``in_contact_fingers``, ``both_contact`` (true contact);
+    ``lifted``; ``slip_m_s`` (largest true slip speed); ``mass_kg`` (with its water); ``vision`` (the camera's
+    state, 0 without one); ``volts`` (the tactile sensor's outputs, V) while it is read.
+    """
+    obs, felt, percept, cmd = tick.obs, tick.felt, tick.percept, tick.command
+    force_mode = cmd is not None and cmd.open_width_m is None
+    true_n = [c.normal_force_n for c in felt]
+    row = {
+        "t_s": obs.t_s, "desired_pose": cmd.pose if cmd is not None else obs.ee_pose, "ee_pose": obs.ee_pose,
+        "cup_pose": obs.object_pose, "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
+        "grip_cmd_n": cmd.grip_force_n if force_mode else 0.0, "force_mode": force_mode,
+        "force_limited": bool(obs.force_limited), "measured_grip_n": obs.grip_force_n,
+        "measured_fingers_n": [c.normal_force_n for c in obs.contacts],
+        "grip_n": sum(true_n) / len(true_n) if true_n else 0.0, "true_fingers_n": true_n,
+        "in_contact_fingers": [bool(c.in_contact) for c in felt], "both_contact": tick.held,
+        "lifted": bool(obs.object_lifted), "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0),
+        "mass_kg": float(obs.object_mass_kg), "vision": float(percept.vision) if percept.vision is not None else 0.0,
+    }
+    if percept.receptors_v is not None:
+        row["volts"] = percept.receptors_v
+    return row
+
+
+def columns(rows: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Rows of :func:`tick_row` (and extras) as one array per column, ticks along the first axis."""
+    if not rows:
+        raise RuntimeError("no ticks recorded")
+    keys = rows[0].keys()
+    bad = next((k for k, r in enumerate(rows) if r.keys() != keys), None)
+    if bad is not None:
+        raise RuntimeError(f"tick {bad} records columns {sorted(rows[bad])}, the first {sorted(keys)}")
+    return {k: np.asarray([r[k] for r in rows]) for k in keys}
 
 
 def execution_of(ticks: Sequence[Tick], task: TaskConfig, *, rest_z_m: float, **meta: Any) -> Execution:

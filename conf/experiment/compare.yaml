@@ -41,6 +41,11 @@ experiment:
       water: {start_s: 1.0, duration_s: 1.0}
     heavy_slippery:       # a heavier, more slippery cup
       object: {mass_kg: 0.3, lateral_friction: 0.5}
+    tug:                  # someone pulls the carried cup down by 1 N for a second (conf/disturbance/tug.yaml)
+      disturbances: [{name: tug, force_n: [0.0, 0.0, -1.0], start_s: 1.0, duration_s: 1.0, rise_s: 0.1}]
+    numb_receptors:       # a third of the fingertip's receptors go dead once the cup is held
+      disturbances: [{name: receptor_fault, indices: [0, 3, 6, 9, 12, 15, 18, 21],
+                      mode: dead, start_s: 3.0}]
   random:                 # ranges of the random condition [low, high]
     mass_kg: [0.1, 0.4]           # kg, empty cup
     lateral_friction: [0.4, 1.0]  # finger-cup friction

@@ -36,7 +36,7 @@ class _Timed(Disturbance):
 class ReceptorFault(_Timed):
     """Tactile receptors that fail: dead (0 V), stuck at their last value, or NaN."""
 
-    receptors: list[int] = param([0], ge=0, doc="indices of the failing receptor outputs")
+    indices: list[int] = param([0], ge=0, doc="indices of the failing receptor outputs")
     mode: Literal["dead", "stuck", "nan"] = param("dead", doc="dead (0 V), stuck (last value) or nan")
     start_s: float = param(0.0, ge=0.0, unit="s", doc="when the fault begins, since reset")
     duration_s: float | None = param(None, gt=0.0, unit="s", doc="how long it lasts; null: to the end")
@@ -44,7 +44,7 @@ class ReceptorFault(_Timed):
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ConfigError(f"receptor_fault.mode: got {self.mode!r}, expected one of {', '.join(MODES)}")
-        self._idx = np.asarray(self.receptors, dtype=np.int64)
+        self._idx = np.asarray(self.indices, dtype=np.int64)
 
     def reset(self, task: TaskConfig, seed: int) -> None:
         self._held: np.ndarray | None = None
@@ -52,7 +52,7 @@ class ReceptorFault(_Timed):
 
     def receptors(self, t_s: float, volts: np.ndarray) -> np.ndarray:  # noqa: D102  (the hook of the base)
         if self._idx.size and self._idx.max() >= volts.size:
-            raise ConfigError(f"receptor_fault.receptors: index {int(self._idx.max())} out of range for a sensor "
+            raise ConfigError(f"receptor_fault.indices: index {int(self._idx.max())} out of range for a sensor "
                               f"with {volts.size} receptor outputs")
         if not self.active(t_s):
             self._last, self._held = volts, None

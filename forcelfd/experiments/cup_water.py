@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 
 from forcelfd.contracts import require
-from forcelfd.engine import Approach, Engine, Percept, Tick, minimum_jerk
+from forcelfd.engine import Approach, Engine, Percept, Tick, columns, minimum_jerk, tick_row
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays
@@ -274,8 +274,7 @@ class CupWaterExperiment:
         ctrl = self.start_trial(engine, task, seed, learner, nodes)
         first = len(engine.ticks)
         engine.run(ctrl, until=self.hold_over(ctrl, task) if learner is not None else None)
-        rows = [hold_row(t, t.extras) for t in engine.ticks[first:]]
-        return TrialRecord({k: np.array([r[k] for r in rows]) for k in rows[0]})
+        return TrialRecord(columns([hold_row(t, t.extras) for t in engine.ticks[first:]]))
 
     @staticmethod
     def hold_over(ctrl: TrialController, task: TaskConfig) -> Callable[[Tick], bool]:
@@ -494,7 +493,7 @@ class TrialController:
         if pose is None:
             return None
         st["grip"] = min(st["grip"], self.grip_cap_n)
-        self._row = {"motor": motor, "phase": st["phase"], "grip_cmd_n": st["grip"]}
+        self._row = {"motor": motor, "phase": st["phase"]}
         return RobotCommand(pose=pose, grip_force_n=st["grip"])
 
     def observe(self, percept: Percept) -> None:
@@ -544,8 +543,9 @@ def trials_of(arrays: dict[str, np.ndarray], n_trials: int) -> list[TrialRecord]
 
 
 def dry(task: TaskConfig) -> TaskConfig:
-    """``task`` without water (the learning lifts, and the demonstrations, use the empty cup)."""
-    return dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0))
+    """``task`` without water and without its other disturbances (the learning lifts, and the demonstrations, use
+    the empty cup, undisturbed: the disturbances are the held task's)."""
+    return dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0), disturbances=[])
 
 
 def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
@@ -598,18 +598,10 @@ def check_robot(robot: Any, key: str = "robot") -> None:
 
 
 def hold_row(tick: Tick, extras: dict) -> dict:
-    """One tick of a trial's record (the :class:`TrialRecord` columns; simulator truth included, for the metrics):
-    ``extras`` are the trial controller's (``motor``, ``phase``, ``grip_cmd_n``, the networks' outputs); forces in
-    N, heights in m, ``volts`` the tactile sensor's reading."""
-    obs, contacts = tick.obs, tick.felt
-    return {
-        "t_s": obs.t_s, "volts": tick.percept.receptors_v, "vision": float(tick.percept.vision), **extras,
-        "grip_n": float(np.mean([c.normal_force_n for c in contacts])),
-        "slip_m_s": max((c.slip_velocity_m_s for c in contacts), default=0.0),
-        "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
-        "ee_pose": obs.ee_pose, "cup_pose": obs.object_pose,
-        "lifted": bool(obs.object_lifted), "mass_kg": float(obs.object_mass_kg), "both_contact": tick.held,
-    }
+    """One tick of a trial's record (the :class:`TrialRecord` columns): the engine's columns of every tick
+    (:func:`forcelfd.engine.tick_row`: truth included, for the metrics) and the trial controller's ``extras``
+    (``motor``, ``phase``, the networks' outputs)."""
+    return {**tick_row(tick), **extras}
 
 
 def _pickup_force(rec: TrialRecord) -> float | None:

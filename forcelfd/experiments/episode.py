@@ -64,7 +64,7 @@ from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import TrialRecord
 from forcelfd.judge import DropRule, Execution, judge_place
 from forcelfd.learner import GripLearner
-from forcelfd.engine import Engine, MoveTo, Percept, Tick, minimum_jerk
+from forcelfd.engine import Engine, MoveTo, Percept, Tick, columns, minimum_jerk, tick_row
 from forcelfd.robot import Robot, RobotCommand
 from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
@@ -372,18 +372,16 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     n_app = len(engine.ticks)
     follow = FollowTrajectory(rtraj, plan, policy, task, robot.open_width_m(task), dt, n_before=n_app)
     engine.run(follow, progress=progress, total=follow.clock.expected_ticks())
-    rows = [_row(t, t.extras) for t in engine.ticks]
-    arrays = {k: np.asarray([r[k] for r in rows]) for k in rows[0]}
+    arrays = columns([_row(t, t.extras) for t in engine.ticks])
     clock = follow.clock
-    hold_end = clock.hold_end if clock.hold_end is not None else len(rows)
+    hold_end = clock.hold_end if clock.hold_end is not None else len(arrays["t_s"])
     gate = follow.gate
     if gate is not None:
         gate.pop("t0_s")
     return EpisodeRecord(arrays, n_app, hold_end, engine.liftoff_t_s, policy.name, gate, engine.rest_z_m)
 
 
-_IDLE = {"nominal_grip_n": 0.0, "grip_cmd_n": 0.0, "force_mode": False, "S_p": 0.0, "S_m": 0.0, "gain": 1.0,
-         "clock_s": 0.0, "carrying": False}
+_IDLE = {"nominal_grip_n": 0.0, "S_p": 0.0, "S_m": 0.0, "gain": 1.0, "clock_s": 0.0, "carrying": False}
 """The extras of a tick before the trajectory starts (the approach)."""
 
 
@@ -440,9 +438,8 @@ class FollowTrajectory:
             grip = 0.0
             cmd = RobotCommand(pose=pose, open_width_m=self.release_w if self.held else self.open_w)
         last = policy.last_
-        self._extras = {"nominal_grip_n": nominal if self.force_mode else 0.0, "grip_cmd_n": grip,
-                        "force_mode": self.force_mode, "S_p": last["S_p"], "S_m": last["S_m"], "gain": last["gain"],
-                        "clock_s": clock.t_s, "carrying": watch.carrying}
+        self._extras = {"nominal_grip_n": nominal if self.force_mode else 0.0, "S_p": last["S_p"],
+                        "S_m": last["S_m"], "gain": last["gain"], "clock_s": clock.t_s, "carrying": watch.carrying}
         return cmd
 
     def extras(self) -> dict[str, Any]:
@@ -478,7 +475,8 @@ def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], 
     empty_kg, mu = task.object.mass_kg, task.object.lateral_friction
 
     def on_tick(tick: Tick) -> None:
-        obs, force_mode = tick.obs, tick.extras.get("force_mode", False)
+        obs, cmd = tick.obs, tick.command
+        force_mode = cmd.open_width_m is None
         mass = obs.object_mass_kg if obs.object_mass_kg > 0 else empty_kg
         water = max(0.0, mass - empty_kg)
         key = None
@@ -497,7 +495,7 @@ def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], 
         if key is not None:
             seen.add(key)
         notes = [f"water {1000 * water:4.0f} g"] if task.water.mass_kg > 0 else []
-        recorder.tick(obs.t_s, tick.extras.get("grip_cmd_n", 0.0), obs.grip_force_n, min_grip_force_n(mass, mu),
+        recorder.tick(obs.t_s, cmd.grip_force_n if force_mode else 0.0, obs.grip_force_n, min_grip_force_n(mass, mu),
                       notes, key)
 
     return on_tick
@@ -647,24 +645,9 @@ class CarryWatch:
 
 
 def _row(tick: Tick, extras: dict[str, Any]) -> dict[str, Any]:
-    """One tick of an :class:`EpisodeRecord` (its columns): the controller's ``extras`` and what happened."""
-    obs, felt, percept = tick.obs, tick.felt, tick.percept
-    return {
-        "t_s": obs.t_s, "desired_pose": tick.command.pose, "ee_pose": np.asarray(obs.ee_pose),
-        "cup_pose": np.asarray(obs.object_pose), "nominal_grip_n": extras["nominal_grip_n"],
-        "grip_cmd_n": extras["grip_cmd_n"], "measured_grip_n": obs.grip_force_n,
-        "grip_n": float(np.mean([c.normal_force_n for c in felt])) if felt else 0.0,
-        "measured_fingers_n": [c.normal_force_n for c in obs.contacts],
-        "true_fingers_n": [c.normal_force_n for c in felt],
-        "in_contact_fingers": [bool(c.in_contact) for c in felt],
-        "both_contact": tick.held, "force_mode": extras["force_mode"],
-        "force_limited": bool(obs.force_limited), "lifted": bool(obs.object_lifted),
-        "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0),
-        "mass_kg": float(obs.object_mass_kg), "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
-        "S_p": extras["S_p"], "S_m": extras["S_m"], "gain": extras["gain"], "clock_s": extras["clock_s"],
-        "carrying": extras["carrying"],
-        "vision": float(percept.vision) if percept.vision is not None else 0.0,
-    }
+    """One tick of an :class:`EpisodeRecord` (its columns): the engine's columns of every tick
+    (:func:`forcelfd.engine.tick_row`) and the episode controller's ``extras``."""
+    return {**tick_row(tick), **extras}
 
 
 # --- metrics --------------------------------------------------------------------------------------
