@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import subprocess
@@ -99,22 +100,89 @@ def compose_config(overrides=(), return_hydra_config=False):
 
 
 def config_runner(tmp_path_factory, base: list[str], reuse: bool = False):
-    """``run(overrides, name) -> (metrics, run folder)``: the project's config composed from ``base +
-    overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures). ``reuse``: each name is run
-    once, later calls with it return that run (for tests of one module that judge the same run)."""
+    """``run(overrides, name, hide_truth=False) -> (metrics, run folder)``: the project's config composed from
+    ``base + overrides`` and run into a fresh folder ``name`` (for module-scoped fixtures); ``hide_truth``: inside
+    :func:`truth_hidden`. ``reuse``: each name is run once, later calls with it return that run (for tests of one
+    module that judge the same run)."""
     from forcelfd.runner import run_experiment
 
     done = {}
 
-    def run(overrides, name):
+    def run(overrides, name, hide_truth=False):
         if reuse and name in done:
             return done[name]
         cfg = compose_config([*base, *overrides])
         out = tmp_path_factory.mktemp(name)
-        done[name] = run_experiment(cfg, out, progress=False), out
+        with truth_hidden() if hide_truth else contextlib.nullcontext():
+            done[name] = run_experiment(cfg, out, progress=False), out
         return done[name]
 
     return run
+
+
+TRUTH = frozenset({"object_pose", "object_velocity_m_s", "object_mass_kg", "object_lifted", "liftoff_t_s",
+                   "true_contacts", "felt_contacts", "scene", "sense", "gripper_wrench", "cup_pose0",
+                   "disturbances"})
+"""What a controller must never read: the simulator's truth, on observations, robots, the engine and the scene."""
+
+
+class TruthRead(AssertionError):
+    """A controller read the simulator's truth."""
+
+
+@contextlib.contextmanager
+def truth_hidden():
+    """Every controller the engine runs (its ``command`` and ``observe``, and what they call: grip policies,
+    learners, the trajectory clock) runs with the simulator's truth hidden: reading a name of :data:`TRUTH` on a
+    robot observation, a robot backend, the engine or the scene raises :class:`TruthRead`. Outside the
+    controllers (the engine's own tick, the sensor models, the judge) the truth reads as always."""
+    from unittest import mock
+
+    from forcelfd.engine import Engine
+    from forcelfd.robot import Robot, RobotObservation
+    from forcelfd.scene import Scene
+
+    active = [False]
+    run = Engine.run
+
+    def guarded(fn):
+        def call(*args, **kwargs):
+            active[0] = True
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                active[0] = False
+        return call
+
+    def hidden_run(self, controller, **kwargs):
+        wrapped = _Guarded(controller, guarded)
+        return run(self, wrapped, **kwargs)
+
+    def getattribute(base):
+        def get(obj, name):
+            if active[0] and name in TRUTH:
+                raise TruthRead(f"a controller read {type(obj).__name__}.{name}: simulator truth")
+            return base(obj, name)
+        return get
+
+    patches = [mock.patch.object(Engine, "run", hidden_run)]
+    for cls in (RobotObservation, Robot, Engine, Scene):
+        patches.append(mock.patch.object(cls, "__getattribute__", getattribute(cls.__getattribute__)))
+    with contextlib.ExitStack() as stack:
+        for patch in patches:
+            stack.enter_context(patch)
+        yield
+
+
+class _Guarded:
+    """A controller whose ``command``, ``observe`` and ``extras`` run guarded (:func:`truth_hidden`)."""
+
+    def __init__(self, controller, guarded):
+        self.name = controller.name
+        self.command = guarded(controller.command)
+        for hook in ("observe", "extras"):
+            if hasattr(controller, hook):
+                setattr(self, hook, guarded(getattr(controller, hook)))
 
 
 def load_bench(monkeypatch, script: str):

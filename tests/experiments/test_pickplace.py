@@ -43,9 +43,10 @@ def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
 @pytest.mark.slow
 @pytest.mark.xdist_group("pickplace_small")
 def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
-    """The reduced run above again, without its figures: the same metrics (drawing them changes nothing)."""
+    """The reduced run above again, without its figures and with the simulator's truth hidden from every controller
+    (helpers.truth_hidden): the same metrics (drawing them changes nothing, and no controller reads the truth)."""
     a, _ = small_run([], "pp")
-    b, _ = small_run(["experiment.figures=false"], "b")
+    b, _ = small_run(["experiment.figures=false"], "b", hide_truth=True)
 
     def timeless(m):
         return {k: v for k, v in m.items() if not k.endswith("wall_s")}
