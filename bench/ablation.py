@@ -17,7 +17,7 @@ default ``+experiment=cup_water``; the departures:
 - ``settle``: the arm lifts once the networks settle, at most 4 s (project), or at once (paper):
   ``experiment.hold_settle_s``;
 - ``hand``: the grip loop at 100 Hz inverting the actuator lag (project) or 50 Hz without (Lin et al.'s
-  BarrettHand): ``robot.hand_hz``, ``robot.grip_lag_compensation``.
+  BarrettHand): the robot presets ``robot=panda_reflex`` and ``robot=panda``.
 
 Columns: success rate (the cup_water targets), mean trials to converge, mean hold-force ratio before and
 after the water (against m g / (2 mu)), mean and worst slip (mm), drops, failed runs.
@@ -31,8 +31,8 @@ pickplace (Lin et al.), over seeds; the paper is ``+experiment=pickplace_paper``
 - ``landing``: the executed trajectory's heights bent smoothly onto the grasp height over a 5 mm band
   (``experiment.landing_m`` 0.005) or a hard clamp (0).
 
-Columns: success rate, mean GLS calibration RMS (N), mean and worst force-tracking RMS (N), lifted and
-placed rates, failed runs.
+Columns: success rate, mean GLS calibration RMS (N), mean and worst force-tracking RMS (N), lifted, dropped
+(forcelfd.judge: the cup left the fingers or slid out of the hand in the air) and placed rates, failed runs.
 
 Jobs run in ``--workers`` processes (default 2: both cores); each job prints one progress line to stderr,
 and the wall time is printed at the end.
@@ -62,8 +62,7 @@ CUP_WATER_DEPARTURES = {  # name: (project's overrides, paper's overrides)
     "threshold": (["learner.strain_threshold_v=0.8"], ["learner.strain_threshold_v=1.5"]),
     "S^a": (["learner.hold_pickup=unseen"], ["learner.hold_pickup=learned"]),
     "settle": (["experiment.hold_settle_s=4.0"], ["experiment.hold_settle_s=0.0"]),
-    "hand": (["robot.hand_hz=100.0", "robot.grip_lag_compensation=true"],
-             ["robot.hand_hz=50.0", "robot.grip_lag_compensation=false"]),
+    "hand": (["robot=panda_reflex"], ["robot=panda"]),
 }
 PICKPLACE_PAPER, PICKPLACE_DEFAULT = "pickplace_paper", "pickplace"
 PICKPLACE_DEPARTURES = {
@@ -212,6 +211,7 @@ def summarise(rows: list[dict], order: list[str], kind: str) -> list[dict]:
                      tracking_rms_n=_mean(m.get("tracking_force_rms_n") for m in ok),
                      tracking_max_n=_max(m.get("tracking_force_rms_n") for m in ok),
                      lifted=_mean(float(bool(m.get("lifted"))) for m in ok),
+                     dropped=_mean(float(bool(m.get("dropped"))) for m in ok),
                      placed=_mean(float(bool(m.get("placed"))) for m in ok),
                      place_error_mm=_mean(None if m.get("place_error_m") is None else 1e3 * m["place_error_m"]
                                           for m in ok))
@@ -225,7 +225,8 @@ TABLE_COLUMNS = {
                   ("max mm", "slip_max_mm", "7.2f"), ("drops", "drops", "5d"), ("errors", "errors", "6d")],
     "pickplace": [("success", "success_rate", "7.0%"), ("gls N", "gls_rms_n", "6.3f"),
                   ("track N", "tracking_rms_n", "7.4f"), ("max N", "tracking_max_n", "6.4f"),
-                  ("lifted", "lifted", "6.0%"), ("placed", "placed", "6.0%"), ("err mm", "place_error_mm", "6.2f"),
+                  ("lifted", "lifted", "6.0%"), ("dropped", "dropped", "7.0%"), ("placed", "placed", "6.0%"),
+                  ("err mm", "place_error_mm", "6.2f"),
                   ("errors", "errors", "6d")],
 }
 """Per experiment, the table's columns: (header, summary key, format spec; the width leads the spec)."""

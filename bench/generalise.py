@@ -13,7 +13,8 @@ least 7 cm from the object. ``gmm_gmr`` replays the demonstrated poses (it has n
 ``tp_gmm`` is asked for the pair's frames (forcelfd.learner.FrameConditioned). Every reproduction
 runs on the robot through pickplace's own ``execute`` stage (judged against the pair's target),
 the jobs spread over ``--jobs`` processes. Prints per N, learner and set: pairs, lifted, placed
-(lifted and set down upright within experiment.place_tolerance_m = 2 cm of the target), the place
+(lifted, not dropped, set down upright within experiment.place_tolerance_m = 2 cm of the target), dropped (the
+cup left the fingers or slid out of the hand, forcelfd.judge), the place
 error (median and max, mm) and the tracking force RMS (mean, N); then the wall time. Writes a PNG of
 the held-out poses coloured by outcome (``--png``, default generalise.png).
 
@@ -102,7 +103,8 @@ def _execute(job: dict) -> dict:
     w = _WORKER
     task = task_at(w["cfg"], job["object"], job["place"])
     _, m = w["exp"].execute(w["ctx"], task, w["robot"], job["traj"])
-    keep = ("lifted", "placed", "place_error_m", "tracking_force_rms_n", "lift_gate_timed_out", "force_limit_hits")
+    keep = ("lifted", "dropped", "placed", "place_error_m", "tracking_force_rms_n", "lift_gate_timed_out",
+            "force_limit_hits")
     return {**{k: job[k] for k in ("n", "learner", "set", "object", "place")}, **{k: m.get(k) for k in keep}}
 
 
@@ -156,8 +158,8 @@ def main() -> None:
     wall = time.perf_counter() - t0
     print(f"\ngeneralisation: demonstrations within {args.spread:g} m of the paper's pose, held-out pairs "
           f"{n_in} inside + {n_out} outside (up to {args.far:g} m), seed {args.seed}")
-    head = (f"{'N':>2} {'learner':<8} {'set':<8} {'pairs':>5} {'lifted':>6} {'placed':>6} {'err med mm':>10} "
-            f"{'err max mm':>10} {'track rms N':>11}")
+    head = (f"{'N':>2} {'learner':<8} {'set':<8} {'pairs':>5} {'lifted':>6} {'dropped':>7} {'placed':>6} "
+            f"{'err med mm':>10} {'err max mm':>10} {'track rms N':>11}")
     print(head)
     print("-" * len(head))
     for n in ns:
@@ -170,7 +172,8 @@ def main() -> None:
                 rms = [r["tracking_force_rms_n"] for r in rows if r["tracking_force_rms_n"] is not None]
                 placed = sum(bool(r["lifted"] and r["placed"]) for r in rows)
                 print(f"{n:>2} {name:<8} {which:<8} {len(rows):>5} {sum(bool(r['lifted']) for r in rows):>6} "
-                      f"{placed:>6} {np.median(err):>10.1f} {err.max():>10.1f} "
+                      f"{sum(bool(r['dropped']) for r in rows):>7} {placed:>6} {np.median(err):>10.1f} "
+                      f"{err.max():>10.1f} "
                       f"{(np.mean(rms) if rms else float('nan')):>11.3f}")
     _figure(results, ns, demo_poses, args)
     print(f"\n{len(results)} executions on {args.jobs} processes; preparation (calibration, demonstrations, fits) "
@@ -191,7 +194,7 @@ def _figure(results: list[dict], ns: list[int], demo_poses: dict, args) -> None:
     fig = Figure(figsize=(5.2 * len(LEARNERS), 4.4 * len(ns)), layout="constrained")
     FigureCanvasAgg(fig)
     axes = np.atleast_2d(fig.subplots(len(ns), len(LEARNERS), squeeze=False))
-    colours = {"placed": "tab:green", "lifted": "tab:orange", "missed": "tab:red"}
+    colours = {"placed": "tab:green", "dropped": "tab:purple", "lifted": "tab:orange", "missed": "tab:red"}
     for i, n in enumerate(ns):
         for j, name in enumerate(LEARNERS):
             ax = axes[i, j]
@@ -202,7 +205,8 @@ def _figure(results: list[dict], ns: list[int], demo_poses: dict, args) -> None:
                 ax.plot(*f["object"].position_m[:2], "s", color="0.3", ms=4)
                 ax.plot(*f["place"].position_m[:2], "D", color="0.3", ms=4)
             for r in (r for r in results if r["n"] == n and r["learner"] == name):
-                outcome = "placed" if r["lifted"] and r["placed"] else ("lifted" if r["lifted"] else "missed")
+                outcome = ("placed" if r["lifted"] and r["placed"] else "dropped" if r["dropped"] else
+                           "lifted" if r["lifted"] else "missed")
                 c = colours[outcome]
                 marker = "o" if r["set"] == "inside" else "^"
                 ax.plot([r["object"][0], r["place"][0]], [r["object"][1], r["place"][1]], color=c, lw=0.6, alpha=0.6)

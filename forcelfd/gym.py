@@ -86,7 +86,7 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.judge import DropMonitor, DropRule
+from forcelfd.judge import CrushMonitor, DropMonitor, DropRule
 from forcelfd.contracts import require
 from forcelfd.engine import Engine
 from forcelfd.experiments.cup_water import (TrialRecord, check_plugins, check_robot, hold_forces, hold_row,
@@ -229,7 +229,7 @@ class CupGraspEnv(gymnasium.Env):
         self._t_liftoff = self._hold_end = None
         self._drops = DropMonitor(task, self.engine.rest_z_m, DropRule(drop_m=exp.drop_m))
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
-        self._below_crush_t = float(self._last.t_s)  # the last tick the grip stood at or below the crush limit
+        self._crush = CrushMonitor(task, self.engine.robot.control_dt_s)  # the judge's crush rule, tick by tick
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
         while True:  # the fingers close with a light force until both settle on the cup
@@ -303,12 +303,8 @@ class CupGraspEnv(gymnasium.Env):
         self._hist["grip_n"].append(row["grip_n"])
         if self._mode == "learn":
             return reward, None
-        limit = self._task_now.object.crush_force_n  # a fragile object: task.object.crush_force_n
-        if limit is not None:
-            if row["grip_n"] <= limit:
-                self._below_crush_t = row["t_s"]
-            elif row["t_s"] - self._below_crush_t >= self._task_now.object.crush_window_s - 1e-9:
-                return reward - self.params.drop_penalty, "crushed"
+        if self._crush.update(row["t_s"], row["grip_n"]):  # a fragile object: task.object.crush_force_n
+            return reward - self.params.drop_penalty, "crushed"
         if self._t_liftoff is not None:
             if drops.dropped:
                 return reward - self.params.drop_penalty, "dropped"

@@ -36,7 +36,7 @@ from forcelfd.io import load_arrays, save_arrays
 from forcelfd.params import param
 from forcelfd.task import TaskConfig, task_from_config
 
-__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict", "DropMonitor",
+__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict", "DropMonitor", "CrushMonitor",
            "judge_place",
            "judge_file"]
 
@@ -216,6 +216,29 @@ class DropMonitor:
             self.dropped, self.drop_t_s = True, float(t_s)
             self.drop_reason = "slid out of the hand" if slid else "left the fingers in the air"
         return self.dropped
+
+
+class CrushMonitor:
+    """:meth:`forcelfd.task.TaskConfig.crush_metrics` tick by tick: after each :meth:`update`, ``crushed`` and
+    ``crush_t_s`` equal ``task.crush_metrics`` of the ticks so far (the true grip force per finger above
+    ``task.object.crush_force_n`` for ``task.object.crush_window_s``), for ticks ``dt_s`` (s) apart."""
+
+    def __init__(self, task: TaskConfig, dt_s: float) -> None:
+        self.limit_n, self.window_s, self.dt_s = task.object.crush_force_n, task.object.crush_window_s, float(dt_s)
+        self.crushed, self.crush_t_s = False, None
+        self._since: float | None = None  # the last tick at or below the limit (one tick before the first)
+
+    def update(self, t_s: float, grip_n: float) -> bool:
+        """One tick: ``t_s`` (s) and the true grip force (N per finger); returns ``crushed``."""
+        if self.limit_n is None or self.crushed:
+            return self.crushed
+        if self._since is None:
+            self._since = t_s - self.dt_s
+        if grip_n <= self.limit_n:
+            self._since = t_s
+        elif t_s - self._since >= self.window_s - 1e-9:
+            self.crushed, self.crush_t_s = True, float(t_s)
+        return self.crushed
 
 
 def judge_place(run: Execution, task: TaskConfig, target_xy: np.ndarray, *, lift_m: float, place_tolerance_m: float,

@@ -35,8 +35,9 @@ import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.robot import Renderable
+from forcelfd.task import TaskConfig
 
-__all__ = ["VideoRecorder", "require_renderable", "run_recorder", "optional_recorder", "count_frames", "FOURCC",
+__all__ = ["VideoRecorder", "film", "require_renderable", "run_recorder", "optional_recorder", "count_frames", "FOURCC",
            "KEY_ORDER", "FPS", "SIZE"]
 
 FOURCC = "mp4v"
@@ -291,6 +292,50 @@ class VideoRecorder:
             self.close()
         else:
             self.abort()
+
+
+def film(recorder: VideoRecorder, task: TaskConfig, *, skip: Sequence[str] = ()) -> Callable[[Any], None]:
+    """The one film hook: an :class:`forcelfd.engine.Engine` hook that feeds ``recorder`` every tick (but those of
+    the phases in ``skip``, e.g. ``("approach",)``): the time, the grip force sent (desired, 0 while the fingers are
+    position-controlled) and sensed (measured), the least force that holds the object with the water poured so
+    far (m·g/(2μ)), the water, and the run's key moments from what happened: ``approach`` (the first tick),
+    ``grasp`` (first force-controlled tick with both fingertips on the object), ``lift`` (the object off the
+    table, held), ``pour`` (the first water), ``poured`` (all of it), ``place`` (the object, lifted before, on the
+    table again), ``release`` (the hand opening after the lift)."""
+    from forcelfd.task import min_grip_force_n
+
+    seen: set[str] = set()
+    empty_kg, mu, full_kg = task.object.mass_kg, task.object.lateral_friction, task.water.mass_kg
+
+    def on_tick(tick) -> None:
+        if tick.phase in skip:
+            return
+        obs, cmd = tick.obs, tick.command
+        force_mode = cmd.open_width_m is None
+        mass = obs.object_mass_kg if obs.object_mass_kg > 0 else empty_kg
+        water = max(0.0, mass - empty_kg)
+        key = None
+        if "approach" not in seen and tick.phase == "approach":
+            key = "approach"
+        elif "grasp" not in seen and force_mode and tick.held:
+            key = "grasp"
+        elif "grasp" in seen and "lift" not in seen and obs.object_lifted and tick.held:
+            key = "lift"
+        elif "lift" in seen and "pour" not in seen and water > 1e-6:
+            key = "pour"
+        elif "pour" in seen and "poured" not in seen and water >= full_kg - 1e-9:
+            key = "poured"
+        elif "lift" in seen and "place" not in seen and not obs.object_lifted:
+            key = "place"
+        elif "lift" in seen and "release" not in seen and not force_mode:
+            key = "release"
+        if key is not None:
+            seen.add(key)
+        notes = [f"water {1000 * water:4.0f} g"] if full_kg > 0 else []
+        recorder.tick(obs.t_s, cmd.grip_force_n if force_mode else 0.0, obs.grip_force_n, min_grip_force_n(mass, mu),
+                      notes, key)
+
+    return on_tick
 
 
 def count_frames(path: str | os.PathLike) -> int:

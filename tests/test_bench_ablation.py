@@ -36,6 +36,10 @@ def test_each_row_flips_its_departure_alone(bench, compose, which):
             key, value = ov.split("=", 1)
             # the project's overrides give the default's value, the paper's the paper preset's
             side, other = ("default", "paper") if ov in project else ("paper", "default")
+            if "." not in key:  # a config group (a robot preset): the whole node
+                flipped = compose([f"+experiment={paper if side == 'default' else default}", ov])
+                assert _get(flipped, key) == _get(base[side], key) != _get(base[other], key), (name, ov)
+                continue
             assert _get(base[side], key) == yaml.safe_load(value), (name, ov)
             assert _get(base[other], key) != yaml.safe_load(value), (name, ov)
         for ov in project:

@@ -138,3 +138,14 @@ def test_no_experiment_config_sets_a_backend_key_and_compare_has_disturbance_con
         assert isinstance(exp, CompareExperiment)
         task = exp.condition_task(RunContext(cfg=cfg, run_dir=REPO, seed=0, progress_enabled=False))
         assert kind in [type(d).__name__ for d in Scene(task).disturbances]
+
+
+def test_each_disturbance_config_lists_its_parameters_with_their_defaults():
+    names = registry.names("disturbance")
+    files = sorted(p.stem for p in (REPO / "conf" / "disturbance").glob("*.yaml"))
+    assert files == sorted(names)
+    for name in names:
+        node = yaml.safe_load((REPO / "conf" / "disturbance" / f"{name}.yaml").read_text())
+        assert node.pop("name") == name
+        assert node == {p.name: p.default for p in registry.get("disturbance", name).parameters()}, name
+        assert list(node) == [p.name for p in registry.get("disturbance", name).parameters()], name

@@ -160,3 +160,19 @@ def test_the_online_monitor_decides_as_the_judge_of_the_whole_record():
             (want["dropped"], want["drop_t_s"], want["drop_reason"])
         assert monitor.carry_slip_mm == pytest.approx(want["carry_slip_mm"], abs=1e-9) or \
             monitor.carry_slip_mm is want["carry_slip_mm"] is None
+
+
+def test_the_online_crush_rule_is_the_tasks():
+    from forcelfd.judge import CrushMonitor
+    from forcelfd.task import task_from_config
+
+    task = task_from_config({"object": {"crush_force_n": 3.0, "crush_window_s": 0.05}})
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        t = 0.01 * np.arange(1, 101)
+        grip = np.clip(2.0 + np.cumsum(rng.normal(0.0, 0.3, t.size)), 0.0, None)
+        monitor = CrushMonitor(task, 0.01)
+        for ti, gi in zip(t, grip):
+            monitor.update(ti, gi)
+        want = task.crush_metrics(t, grip)
+        assert (monitor.crushed, monitor.crush_t_s) == (want["crushed"], want["crush_t_s"])

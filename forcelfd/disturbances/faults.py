@@ -24,8 +24,12 @@ __all__ = ["ReceptorFault", "ForceSensorFault", "CameraDropout"]
 MODES = ("dead", "stuck", "nan")
 
 
+@dataclasses.dataclass
 class _Timed(Disturbance):
     """A fault active from ``start_s`` for ``duration_s`` (None: to the end), on the run's clock (s)."""
+
+    start_s: float = param(0.0, ge=0.0, unit="s", doc="when the fault begins, since reset")
+    duration_s: float | None = param(None, gt=0.0, unit="s", doc="how long it lasts; null: to the end")
 
     def active(self, t_s: float) -> bool:
         return t_s >= self.start_s and (self.duration_s is None or t_s <= self.start_s + self.duration_s)
@@ -38,8 +42,6 @@ class ReceptorFault(_Timed):
 
     indices: list[int] = param([0], ge=0, doc="indices of the failing receptor outputs")
     mode: Literal["dead", "stuck", "nan"] = param("dead", doc="dead (0 V), stuck (last value) or nan")
-    start_s: float = param(0.0, ge=0.0, unit="s", doc="when the fault begins, since reset")
-    duration_s: float | None = param(None, gt=0.0, unit="s", doc="how long it lasts; null: to the end")
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -74,8 +76,6 @@ class ForceSensorFault(_Timed):
 
     finger: int = param(0, ge=0, le=9, doc="index of the fingertip whose sensor fails")
     mode: Literal["dead", "stuck", "nan"] = param("dead", doc="dead (0 N), stuck (last value) or nan")
-    start_s: float = param(0.0, ge=0.0, unit="s", doc="when the fault begins, since reset")
-    duration_s: float | None = param(None, gt=0.0, unit="s", doc="how long it lasts; null: to the end")
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -112,8 +112,6 @@ class CameraDropout(_Timed):
     controller sees the last state that came through (0 before any)."""
 
     drop_fraction: float = param(0.3, ge=0.0, le=1.0, doc="fraction of ticks whose camera state is lost")
-    start_s: float = param(0.0, ge=0.0, unit="s", doc="when the dropouts begin, since reset")
-    duration_s: float | None = param(None, gt=0.0, unit="s", doc="how long they last; null: to the end")
 
     def reset(self, task: TaskConfig, seed: int) -> None:
         self._rng = np.random.default_rng([int(seed), 0xCA3])

@@ -44,7 +44,7 @@ from forcelfd.engine import Engine
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, min_force_curve
 from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
-                                          FixedGrip, GripPolicy, HebbianGrip, episode_metrics, film_episode,
+                                          FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
                                           held_and_placed, run_episode)
 from forcelfd.experiments.pickplace import calibration_metrics, demo_metrics, learning_metrics
 from forcelfd.io import save_arrays
@@ -56,6 +56,7 @@ from forcelfd.runner import RunContext
 from forcelfd.sources import ForceSource, ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import TaskConfig
 from forcelfd.types import DemonstrationSet, Trajectory
+from forcelfd.video import film as film_hook
 from forcelfd.video import optional_recorder, require_renderable
 
 __all__ = ["CombinedExperiment", "Plugins", "BASELINE_KEYS"]
@@ -147,7 +148,7 @@ class CombinedExperiment:
                                        "combined") as film:
                     episodes[name] = run_episode(pl.robot, task, rtraj, policy, plan, seed,
                                                  camera=pl.camera if name == "combined" else None,
-                                                 on_tick=None if film is None else film_episode(film, task))
+                                                 on_tick=None if film is None else film_hook(film, task))
                 if film is not None:
                     metrics.update(film.metrics())
                 m = self.judge(episodes[name], task, rtraj, cup0, pl, policy, trials)

@@ -83,7 +83,7 @@ from forcelfd.engine import Approach, Engine, Percept, Tick, columns, minimum_je
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays
-from forcelfd.judge import DropRule, drop_verdict
+from forcelfd.judge import DropRule, drop_verdict, slide_m
 from forcelfd.learner import GripLearner
 from forcelfd.params import param, to_plain
 from forcelfd.registry import register
@@ -91,11 +91,12 @@ from forcelfd.robot import Robot, RobotCommand
 from forcelfd.runner import RunContext
 from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
 from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
-from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
+from forcelfd.video import film as film_hook
+from forcelfd.video import optional_recorder, require_renderable
 
 __all__ = ["CupWaterExperiment", "TrialController", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
            "replay_learning", "check_plugins",
-           "check_robot", "hold_row", "hold_forces", "min_force_curve", "film_trial"]
+           "check_robot", "hold_row", "hold_forces", "min_force_curve"]
 
 log = logging.getLogger("forcelfd")
 
@@ -187,7 +188,7 @@ class CupWaterExperiment:
             trials, nodes = self.cached_learning(ctx, engine, learner, learn_task)
             with optional_recorder(ctx, self.video, "cup_water", robot, "cup_water: hold") as film:
                 if film is not None:
-                    engine.hooks.append(film_trial(film, task))
+                    engine.hooks.append(film_hook(film, task, skip=("approach",)))
                 hold = self.hold(engine, learner, nodes, task, ctx.stream_seed("hold"))
             execution = engine.execution()
         metrics = self.hold_metrics(task, learner, trials, hold)
@@ -364,8 +365,7 @@ class CupWaterExperiment:
             return out
         t_hold = t - t[i_lift]
         hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
-        gap = hold["ee_z_m"] - hold["cup_z_m"]
-        slide = np.abs(gap[i_lift:] - gap[i_lift])
+        slide = slide_m(hold["ee_z_m"], hold["cup_z_m"], i_lift)
         verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], float(t[i_lift]),
                                float(hold["cup_z_m"][0]), task, DropRule(drop_m=self.drop_m))
         dropped = bool(verdict["dropped"])
@@ -642,38 +642,6 @@ def hold_forces(t_hold_s: np.ndarray, grip_n: np.ndarray, task: TaskConfig, wind
 
 def _ratio(value: float | None, reference: float) -> float | None:
     return None if value is None else float(value / reference)
-
-
-def film_trial(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], None]:
-    """An :class:`forcelfd.engine.Engine` hook that feeds ``recorder`` every tick of a trial from the fingers
-    closing on (the approach left out): the time, the grip force commanded (desired) and sensed (measured), the
-    least force that holds the cup with the water poured so far (m·g/(2μ), as :func:`min_force_curve`), the water,
-    and the key moments: ``grasp`` (both fingertips on the cup), ``lift`` (the cup off the table), ``pour`` (the
-    first water), ``poured`` (all of it)."""
-    seen: set[str] = set()
-    empty_kg, mu, full_kg = task.object.mass_kg, task.object.lateral_friction, task.water.mass_kg
-
-    def on_tick(tick: Tick) -> None:
-        if tick.phase == "approach":
-            return
-        mass = tick.obs.object_mass_kg if tick.obs.object_mass_kg > 0 else empty_kg
-        water = max(0.0, mass - empty_kg)
-        key = None
-        if "grasp" not in seen and tick.held:
-            key = "grasp"
-        elif "grasp" in seen and "lift" not in seen and tick.obs.object_lifted:
-            key = "lift"
-        elif "lift" in seen and "pour" not in seen and water > 1e-6:
-            key = "pour"
-        elif "pour" in seen and "poured" not in seen and water >= full_kg - 1e-9:
-            key = "poured"
-        if key is not None:
-            seen.add(key)
-        notes = [f"water {1000 * water:4.0f} g"] if full_kg > 0 else []
-        recorder.tick(tick.t_s, tick.command.grip_force_n, tick.percept.grip_force_n, min_grip_force_n(mass, mu),
-                      notes, key)
-
-    return on_tick
 
 
 def min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:

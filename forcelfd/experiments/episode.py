@@ -70,11 +70,10 @@ from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
 from forcelfd.task import min_grip_force_n
 from forcelfd.types import Trajectory
-from forcelfd.video import VideoRecorder
 
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
            "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "FollowTrajectory", "CarryWatch", "run_episode", "judge_execution",
-           "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed", "film_episode"]
+           "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
 """Names of the grip policies, in the order tables list them."""
@@ -354,7 +353,7 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     (:class:`forcelfd.engine.MoveTo`, fingers open), then :class:`FollowTrajectory`; see the module doc.
 
     ``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`, to show the ticks as they run.
-    ``on_tick``: an engine hook called with every tick (approach included), e.g. :func:`film_episode`.
+    ``on_tick``: an engine hook called with every tick (approach included), e.g. :func:`forcelfd.video.film`.
 
     Raises
     ------
@@ -464,43 +463,6 @@ class FollowTrajectory:
                    can_time_out=not self.gated)
 
 
-def film_episode(recorder: VideoRecorder, task: TaskConfig) -> Callable[[Tick], None]:
-    """An :class:`forcelfd.engine.Engine` hook (:func:`run_episode`'s ``on_tick``) that feeds ``recorder`` every
-    tick: the time, the grip force sent (desired) and sensed (measured), the least force that holds the cup with
-    the water poured so far (m·g/(2μ)), the water, and the key moments of the episode: ``approach`` (the first
-    tick), ``grasp`` (first force-controlled tick with both fingertips on the cup), ``lift`` (the cup off the table,
-    held), ``pour`` (the first water in the cup), ``place`` (the cup, lifted before, on the table again),
-    ``release`` (the hand opening after the carry)."""
-    seen: set[str] = set()
-    empty_kg, mu = task.object.mass_kg, task.object.lateral_friction
-
-    def on_tick(tick: Tick) -> None:
-        obs, cmd = tick.obs, tick.command
-        force_mode = cmd.open_width_m is None
-        mass = obs.object_mass_kg if obs.object_mass_kg > 0 else empty_kg
-        water = max(0.0, mass - empty_kg)
-        key = None
-        if not seen:
-            key = "approach"
-        elif "grasp" not in seen and force_mode and tick.held:
-            key = "grasp"
-        elif "grasp" in seen and "lift" not in seen and obs.object_lifted and tick.held:
-            key = "lift"
-        elif "lift" in seen and "pour" not in seen and water > 1e-6:
-            key = "pour"
-        elif "lift" in seen and "place" not in seen and not obs.object_lifted:
-            key = "place"
-        elif "lift" in seen and "release" not in seen and not force_mode:
-            key = "release"
-        if key is not None:
-            seen.add(key)
-        notes = [f"water {1000 * water:4.0f} g"] if task.water.mass_kg > 0 else []
-        recorder.tick(obs.t_s, cmd.grip_force_n if force_mode else 0.0, obs.grip_force_n, min_grip_force_n(mass, mu),
-                      notes, key)
-
-    return on_tick
-
-
 def _still_grasp(pose: np.ndarray, grasp_pose: np.ndarray | None, offset: np.ndarray, clock: TrajectoryClock
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pose to command with the hand kept where it closed on the cup (``EpisodePlan.still_grasp``).
@@ -601,7 +563,8 @@ class CarryWatch:
     and when it was set down again.
 
     Lifted off: the hand has risen ``liftoff_m`` above where the lift started with both fingertip sensors
-    touching. Set down, on the way down (``descending``): the hand is back within ``liftoff_m`` of where it lifted
+    touching and the object sticking to them (their slip speed under ``stick_m_s``: fingers that slide up a cup the
+    table still holds have not lifted it). Set down, on the way down (``descending``): the hand is back within ``liftoff_m`` of where it lifted
     the object from (the object about to stand where it stood), or the load the fingers carry (the fingertip
     sensors' summed tangential force, its mean over ``window_s``) falls below ``setdown_fraction`` of the largest
     it reached since the lift-off (at least ``min_load_n``): the table has taken the weight early, an object that
@@ -609,8 +572,8 @@ class CarryWatch:
     """
 
     def __init__(self, dt_s: float, liftoff_m: float = 0.002, setdown_fraction: float = 0.5, window_s: float = 0.05,
-                 min_load_n: float = 0.3) -> None:
-        self.liftoff_m, self.fraction, self.min_load_n = liftoff_m, setdown_fraction, min_load_n
+                 min_load_n: float = 0.3, stick_m_s: float = 0.005) -> None:
+        self.liftoff_m, self.fraction, self.min_load_n, self.stick_m_s = liftoff_m, setdown_fraction, min_load_n, stick_m_s
         self.n = max(1, int(round(window_s / dt_s)))
         self.lift_z: float | None = None
         self.liftoff_t_s: float | None = None
@@ -631,7 +594,8 @@ class CarryWatch:
             self.lift_z = z
             return
         if self.liftoff_t_s is None:
-            if self.lift_z is not None and z - self.lift_z >= self.liftoff_m and percept.touching:
+            if (self.lift_z is not None and z - self.lift_z >= self.liftoff_m and percept.touching
+                    and percept.slip_velocity_m_s < self.stick_m_s):
                 self.liftoff_t_s = float(percept.t_s)
             return
         if self.set_down_t_s is not None:

@@ -50,7 +50,7 @@ import numpy as np
 from forcelfd.contracts import require
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
-from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, EpisodeRecord, ExecutionLog, film_episode,
+from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, EpisodeRecord, ExecutionLog,
                                           judge_execution, lift_gate_metrics, run_episode)
 from forcelfd.experiments.frames import demo_to_robot, rot_z
 from forcelfd.io import write_json
@@ -64,6 +64,7 @@ from forcelfd.sources import CalibrationView, ForceMeasurement, ForceSource, Sav
 from forcelfd.task import TaskConfig
 from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
 from forcelfd.video import VideoRecorder, optional_recorder, require_renderable
+from forcelfd.video import film as film_hook
 
 log = logging.getLogger("forcelfd")
 
@@ -372,7 +373,7 @@ class PickPlaceExperiment:
                            hold_s=None, force_cap_n=math.inf, lift_force_tolerance=self.lift_gate_tolerance(),
                            force_gate_s=self.force_gate_s)
         rec = run_episode(robot, task, rtraj, DemonstratedGrip(), plan, seed, progress=ctx.progress,
-                          on_tick=None if film is None else film_episode(film, task))
+                          on_tick=None if film is None else film_hook(film, task))
         target = self.place_target(task)[0]
         judged = {**self.judge(rec, target, robot.grip_force_limit_n, task), **lift_gate_metrics(rec)}
         self.execution(rec, task, target).save(ctx.path("data", "execution.npz"))

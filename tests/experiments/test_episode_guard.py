@@ -12,8 +12,9 @@ from forcelfd.engine import Percept
 from forcelfd.experiments.episode import CarryWatch
 
 
-def _percept(t_s, z_m, load_n, touching=True):
-    finger = SimpleNamespace(in_contact=touching, normal_force_n=2.0, tangential_force_n=0.5 * load_n)
+def _percept(t_s, z_m, load_n, touching=True, slip_m_s=0.0):
+    finger = SimpleNamespace(in_contact=touching, normal_force_n=2.0, tangential_force_n=0.5 * load_n,
+                             slip_velocity_m_s=slip_m_s)
     return Percept(t_s, (finger, finger), np.array([0.5, 0.0, z_m, np.pi, 0.0, 0.0]), 0.06, 2.0, False)
 
 
@@ -30,6 +31,11 @@ def test_lift_off_is_the_hand_rising_with_the_fingertips_on_the_cup():
     for k in range(20):
         untouched.update(_percept(0.01 * k, 0.07 + 0.001 * max(k - 10, 0), 0.0, touching=False), k >= 10, False)
     assert untouched.liftoff_t_s is None and not untouched.carrying
+    sliding = CarryWatch(0.01)  # the fingers slide up the cup for 5 ticks before it sticks and comes along
+    for k in range(25):
+        z = 0.07 + 0.001 * max(k - 10, 0)
+        sliding.update(_percept(0.01 * k, z, 2.0, slip_m_s=0.01 if k < 17 else 0.0), k >= 10, False)
+    assert sliding.liftoff_t_s == 0.01 * 17
 
 
 def test_set_down_where_it_was_lifted_from_or_when_the_table_takes_the_load_early():
