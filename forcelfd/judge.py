@@ -36,8 +36,8 @@ from forcelfd.io import load_arrays, save_arrays
 from forcelfd.params import param
 from forcelfd.task import TaskConfig, task_from_config
 
-__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict", "DropMonitor", "CrushMonitor",
-           "judge_place",
+__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict",
+           "DropMonitor", "CrushMonitor", "judge_place",
            "judge_file"]
 
 EXECUTION_KIND = "execution"

@@ -41,7 +41,8 @@ class Tug(Disturbance):
     def __post_init__(self) -> None:
         self._f = _vector("tug.force_n", self.force_n)
         if 2 * self.rise_s > self.duration_s:
-            raise ConfigError(f"tug.rise_s: got {self.rise_s:g} s, more than half of duration_s = {self.duration_s:g} s")
+            raise ConfigError(f"tug.rise_s: got {self.rise_s:g} s, more than half of duration_s = "
+                              f"{self.duration_s:g} s")
 
     def load(self, world: WorldState) -> ObjectLoad:
         tau = _window(world.hold_t_s, self.start_s, self.duration_s)

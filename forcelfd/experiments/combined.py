@@ -140,7 +140,7 @@ class CombinedExperiment:
             metrics["learn_wall_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             seed = ctx.stream_seed("robot")
-            rtraj, cup0 = self.robot_trajectory(pl.robot, task, seed, traj)
+            rtraj = self.robot_trajectory(pl.robot, task, traj)
             episodes = {}
             for name in ("combined", *self.baselines):
                 policy = self.make_policy(name, pl, nodes)
@@ -151,7 +151,7 @@ class CombinedExperiment:
                                                  on_tick=None if film is None else film_hook(film, task))
                 if film is not None:
                     metrics.update(film.metrics())
-                m = self.judge(episodes[name], task, rtraj, cup0, pl, policy, trials)
+                m = self.judge(episodes[name], task, pl, policy, trials)
                 if name == "combined":
                     metrics.update(m)
                 else:
@@ -210,17 +210,14 @@ class CombinedExperiment:
         return self.cw_.learn(Engine(pl.robot, tactile=pl.tactile, camera=pl.camera), pl.grasp_learner, dry(task),
                               ctx.stream_seed("learning"), ctx.progress)
 
-    def robot_trajectory(self, robot: Robot, task: TaskConfig, seed: int, traj: Trajectory
-                         ) -> tuple[Trajectory, np.ndarray]:
-        """``traj`` in the robot's frame for the cup of ``robot.reset(task, seed)``, and the cup's pose (6,).
+    def robot_trajectory(self, robot: Robot, task: TaskConfig, traj: Trajectory) -> Trajectory:
+        """``traj`` in the robot's frame for ``task``'s cup where the task declares it (``robot.grasp_pose(task)``).
 
         As in ``pickplace``, with one more constraint: the gripper never goes below the trajectory's
         first pose (the grasp, where it closes on the cup standing on the table), so it does not drag
         the closing fingers down the cup where GMR's blend dips a millimetre during the grasp.
         """
-        obs = robot.reset(task, int(seed))
-        rtraj = self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(task), dtype=float), above_first=True)
-        return rtraj, np.asarray(obs.object_pose, dtype=float)
+        return self.pp_.to_robot_frame(traj, np.asarray(robot.grasp_pose(task), dtype=float), above_first=True)
 
     def make_policy(self, name: str, pl: Plugins, nodes: ReceptorNodes | None) -> GripPolicy:
         """A fresh grip policy ``name``; the Hebbian ones get their own copy of the learned networks."""
@@ -234,8 +231,8 @@ class CombinedExperiment:
         return cls(copy.deepcopy(pl.grasp_learner), nodes, pl.tactile, self.cw_.start_force_n,
                    self.cw_.touch_settle_s, float(pl.robot.control_dt_s))
 
-    def judge(self, rec: EpisodeRecord, task: TaskConfig, rtraj: Trajectory, cup0: np.ndarray, pl: Plugins,
-              policy: GripPolicy, trials: list[TrialRecord] | None) -> dict[str, Any]:
+    def judge(self, rec: EpisodeRecord, task: TaskConfig, pl: Plugins, policy: GripPolicy,
+              trials: list[TrialRecord] | None) -> dict[str, Any]:
         """An episode's metrics (pickplace's judge of the execution, cup_water's hold metrics of the carry,
         :func:`forcelfd.experiments.episode.episode_metrics`) and its success (``held_and_placed``)."""
         learner = policy.learner if isinstance(policy, HebbianGrip) else None

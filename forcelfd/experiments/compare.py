@@ -136,10 +136,10 @@ class CompareExperiment(CombinedExperiment):
             metrics["products_wall_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             seed = ctx.stream_seed("robot")
-            rtraj, cup0 = self.robot_trajectory(pl.robot, task, seed, traj)
+            rtraj = self.robot_trajectory(pl.robot, task, traj)
             policy = self.make_policy(self.policy, pl, nodes)
             rec = run_episode(pl.robot, task, rtraj, policy, plan, seed)
-            metrics.update(self.judge(rec, task, rtraj, cup0, pl, policy, trials))
+            metrics.update(self.judge(rec, task, pl, policy, trials))
             self.pp_.execution(rec, task, self.pp_.place_target(task)[0]).save(ctx.path("data", "execution.npz"))
             metrics["configuration"] = policy.describe(plan)
             metrics["episode_wall_s"] = time.perf_counter() - t0

@@ -94,7 +94,8 @@ from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
 from forcelfd.video import film as film_hook
 from forcelfd.video import optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialController", "TrialRecord", "dry", "learn_from_trial", "trial_arrays", "trials_of",
+__all__ = ["CupWaterExperiment", "TrialController", "TrialRecord", "dry", "learn_from_trial", "trial_arrays",
+           "trials_of",
            "replay_learning", "check_plugins",
            "check_robot", "hold_row", "hold_forces", "min_force_curve"]
 
@@ -205,7 +206,8 @@ class CupWaterExperiment:
     def learn(self, engine: Engine, learner: GripLearner, task: TaskConfig, seed: int,
               progress: Callable[..., Iterable] | None = None) -> tuple[list[TrialRecord], ReceptorNodes]:
         """Learning lifts (section IV-B) on ``task`` (the empty cup) until ``learner`` converges, at most
-        ``max_trials``, on ``engine`` (its robot, tactile sensor and camera); trial ``k`` resets with ``seed + k``. Returns the recorded trials and the receptor
+        ``max_trials``, on ``engine`` (its robot, tactile sensor and camera); trial ``k`` resets with ``seed + k``.
+        Returns the recorded trials and the receptor
         nodes fitted on the first (``progress``: e.g. :meth:`forcelfd.runner.RunContext.progress`)."""
         trials: list[TrialRecord] = []
         nodes = None

@@ -72,7 +72,8 @@ from forcelfd.task import min_grip_force_n
 from forcelfd.types import Trajectory
 
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
-           "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "FollowTrajectory", "CarryWatch", "run_episode", "judge_execution",
+           "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "FollowTrajectory", "CarryWatch", "run_episode",
+           "judge_execution",
            "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
@@ -563,17 +564,18 @@ class CarryWatch:
     and when it was set down again.
 
     Lifted off: the hand has risen ``liftoff_m`` above where the lift started with both fingertip sensors
-    touching and the object sticking to them (their slip speed under ``stick_m_s``: fingers that slide up a cup the
-    table still holds have not lifted it). Set down, on the way down (``descending``): the hand is back within ``liftoff_m`` of where it lifted
-    the object from (the object about to stand where it stood), or the load the fingers carry (the fingertip
-    sensors' summed tangential force, its mean over ``window_s``) falls below ``setdown_fraction`` of the largest
-    it reached since the lift-off (at least ``min_load_n``): the table has taken the weight early, an object that
-    slid down in the hand. Times in s, forces in N, heights in m.
+    touching and the object sticking to them (their slip speed under ``stick_m_s``: fingers that slide up a cup
+    the table still holds have not lifted it). Set down, on the way down (``descending``): the hand is back within
+    ``liftoff_m`` of where it lifted the object from (the object about to stand where it stood), or the load the
+    fingers carry (the fingertip sensors' summed tangential force, its mean over ``window_s``) falls below
+    ``setdown_fraction`` of the largest it reached since the lift-off (at least ``min_load_n``): the table has
+    taken the weight early, an object that slid down in the hand. Times in s, forces in N, heights in m.
     """
 
     def __init__(self, dt_s: float, liftoff_m: float = 0.002, setdown_fraction: float = 0.5, window_s: float = 0.05,
                  min_load_n: float = 0.3, stick_m_s: float = 0.005) -> None:
-        self.liftoff_m, self.fraction, self.min_load_n, self.stick_m_s = liftoff_m, setdown_fraction, min_load_n, stick_m_s
+        self.liftoff_m, self.fraction, self.min_load_n = liftoff_m, setdown_fraction, min_load_n
+        self.stick_m_s = stick_m_s
         self.n = max(1, int(round(window_s / dt_s)))
         self.lift_z: float | None = None
         self.liftoff_t_s: float | None = None

@@ -366,7 +366,6 @@ class PickPlaceExperiment:
         position-controlled otherwise, and the hand opening once the trajectory is over.
         """
         seed = ctx.stream_seed("robot")
-        obs = robot.reset(task, seed)
         rtraj = self.to_robot_frame(traj, np.asarray(robot.grasp_pose(task), dtype=float))
         ctx.save("trajectory_robot_frame", rtraj)
         plan = EpisodePlan(self.approach_s, self.contact_force_n, self.release_clearance_m, self.settle_s,
