@@ -163,7 +163,7 @@ def ik_damping_kwargs(damping: float | None) -> dict[str, tuple[float, ...]]:
 @register("robot", "panda")
 @dataclasses.dataclass
 class PandaRobot(Robot):
-    """PyBullet Franka Panda: cup and water scene, hybrid motion/force control, fingertip force and slip."""
+    """PyBullet Franka Panda: the task's object on a table, hybrid motion/force control, fingertip force and slip."""
 
     gui: bool = param(False, doc="open the PyBullet GUI instead of running headless (DIRECT)")
     gui_speed: float = param(1.0, ge=0.0, le=1000.0, doc="with gui: simulated seconds per wall second "

@@ -108,8 +108,10 @@ class ForceSensorFault(_Timed):
 @register("disturbance", "camera_dropout")
 @dataclasses.dataclass
 class CameraDropout(_Timed):
-    """Dropped camera frames: each tick's state is lost with probability ``drop_fraction`` (seeded), and the
-    controller sees the last state that came through (0 before any)."""
+    """Dropped camera frames: a lost tick shows the last state that came through.
+
+    Each tick's state is lost with probability ``drop_fraction`` (seeded); the controller then sees the last
+    state that came through (0 before any)."""
 
     drop_fraction: float = param(0.3, ge=0.0, le=1.0, doc="fraction of ticks whose camera state is lost")
 

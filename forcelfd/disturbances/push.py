@@ -30,8 +30,10 @@ def _vector(key: str, value) -> tuple[float, float, float]:
 @register("disturbance", "tug")
 @dataclasses.dataclass
 class Tug(Disturbance):
-    """A steady pull on the held object (a hand tugging at the cup): ``force_n`` in the world frame, at its
-    centre, from ``start_s`` after lift-off for ``duration_s``, rising and falling over ``rise_s`` (minimum jerk)."""
+    """A steady pull on the held object, as a hand tugging at the cup.
+
+    ``force_n`` in the world frame, at its centre, from ``start_s`` after lift-off for ``duration_s``, rising and
+    falling over ``rise_s`` (minimum jerk)."""
 
     force_n: list[float] = param([0.0, 0.0, -1.0], ge=-50.0, le=50.0, unit="N", doc="the pull [x, y, z], world frame")
     start_s: float = param(1.0, ge=0.0, unit="s", doc="start after lift-off")
@@ -56,8 +58,10 @@ class Tug(Disturbance):
 @register("disturbance", "shake")
 @dataclasses.dataclass
 class Shake(Disturbance):
-    """A sinusoidal force on the held object (a shaken cup): amplitude ``amplitude_n`` along ``axis`` (world frame)
-    at ``frequency_hz``, from ``start_s`` after lift-off for ``duration_s``."""
+    """A sinusoidal force on the held object, as a shaken cup.
+
+    Amplitude ``amplitude_n`` along ``axis`` (world frame) at ``frequency_hz``, from ``start_s`` after lift-off
+    for ``duration_s``."""
 
     amplitude_n: float = param(1.0, gt=0.0, le=50.0, unit="N", doc="force amplitude")
     axis: list[float] = param([0.0, 1.0, 0.0], doc="direction [x, y, z] (normalised), world frame")
