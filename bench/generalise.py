@@ -139,8 +139,11 @@ def main() -> None:
                 rng = np.random.default_rng(args.seed + 1000)
                 pairs = {"inside": held_out_pairs(exp, pl.robot, rng, n_in, 0.0, args.spread),
                          "outside": held_out_pairs(exp, pl.robot, rng, n_out, args.spread, args.far)}
-            exp.calibrate(ctx, pl.source, pl.flex)
-            demos, _ = exp.demonstrate(ctx, task, pl.source, pl.flex)
+            if exp.demonstrations is not None:  # experiment.demonstrations: a dataset of recorded demonstrations
+                demos = exp.recorded_demonstrations(ctx, pl.learner)
+            else:
+                exp.calibrate(ctx, pl.source, pl.flex)
+                demos, _ = exp.demonstrate(ctx, task, pl.source, pl.flex)
             demo_poses[n] = [demo_frames(d.meta) for d in demos]
             for name in LEARNERS:
                 learner = ctx.build("learner", {**_learner_node(name)}, path="learner")

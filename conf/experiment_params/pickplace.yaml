@@ -22,6 +22,13 @@ landing_m: 0.005            # m, path heights within this band over the grasp he
 lift_force_tolerance: 0.1   # force-gated lift (Lin et al.): the arm holds after the grasp until the measured
                             #   grip is within this fraction of the learned force; 1 = no gate
 force_gate_s: 2.0           # s, the run ends, unsuccessful, if the grip has not got there in this long
+demonstrations: null        # a LeRobot dataset folder of recorded demonstrations (skips calibration and the
+                            #   simulated demonstrator; python -m forcelfd.dataset); null: simulate them
+demo_pose_feature: action.fingertip_pose   # its fingertip poses: 6 (x, y, z, roll, pitch, yaw) or 7 (x, y, z,
+                                           #   qx, qy, qz, qw) values per finger
+demo_force_feature: action.fingertip_force # its fingertip forces: 3 (normal, shear x, shear y N) or 1 per finger
+demo_frame_features: null   # {object: feature, place: feature} the task frames come from (first / last frame);
+                            #   null: the episodes' metadata (what forcelfd exports)
 figures: true
 video: false                # true: figures/pickplace.mp4 of the robot's execution (fixed camera, grip forces on
                             #   each frame) + figures/pickplace_keyframes.png; about 2 s wall per simulated s

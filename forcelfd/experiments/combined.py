@@ -195,14 +195,19 @@ class CombinedExperiment:
 
     def demonstrate(self, ctx: RunContext, task: TaskConfig, pl: Plugins
                     ) -> tuple[Trajectory, dict, DemonstrationSet]:
-        """Calibrate, demonstrate the empty cup and learn the trajectory (pickplace's stages).
+        """Calibrate, demonstrate the empty cup and learn the trajectory (pickplace's stages; with
+        ``experiment.pickplace.demonstrations``, the recorded demonstrations of that dataset instead).
 
         Returns the trajectory (demonstrator's frame), its metrics and the demonstrations.
         """
-        report = self.pp_.calibrate(ctx, pl.demo_sensor, None)
-        demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None)
+        if self.pp_.demonstrations is not None:  # a dataset of recorded demonstrations: no calibration
+            demos, report = self.pp_.recorded_demonstrations(ctx, pl.demo_learner), None
+        else:
+            report = self.pp_.calibrate(ctx, pl.demo_sensor, None)
+            demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None)
         traj = self.pp_.learn(ctx, pl.demo_learner, demos, task)
-        metrics = {**calibration_metrics(report), **demo_metrics(demos), **learning_metrics(traj, demos)}
+        metrics = {**(calibration_metrics(report) if report is not None else {}), **demo_metrics(demos),
+                   **learning_metrics(traj, demos)}
         return traj, metrics, demos
 
     def learn_grasp(self, ctx: RunContext, task: TaskConfig, pl: Plugins) -> tuple[list[TrialRecord], ReceptorNodes]:

@@ -160,6 +160,17 @@ class PickPlaceExperiment:
                                         "the learned force; 1 = no gate")
     force_gate_s: float = param(2.0, gt=0.0, le=30.0, unit="s", doc="the run ends, unsuccessful, if the grip has not "
                                 "reached the learned force this long after the lift should have started")
+    demonstrations: str | None = param(None, doc="a LeRobot dataset folder (v3.0 or v2.1) of recorded "
+                                       "demonstrations: calibration and demonstration are skipped and the learner is "
+                                       "fitted from it (forcelfd.dataset); null: the simulated demonstrator")
+    demo_pose_feature: str = param("action.fingertip_pose", doc="the dataset's feature of the fingertip poses: 6 "
+                                   "values per finger (x, y, z m; roll, pitch, yaw rad) or 7 (position, quaternion "
+                                   "x, y, z, w)")
+    demo_force_feature: str = param("action.fingertip_force", doc="the dataset's feature of the fingertip forces: 3 "
+                                    "values per finger (normal, shear x, shear y N) or 1 (normal)")
+    demo_frame_features: dict | None = param(None, doc="features the task frames come from, e.g. {object: "
+                                             "observation.object_pose, place: observation.place_pose} (the object "
+                                             "at the first frame, the place at the last); null: the episodes' metadata")
     figures: bool = param(True, doc="draw the figures")
     video: bool = param(False, doc="record the robot's execution: figures/pickplace.mp4 (a fixed camera, the "
                         "grip forces written on each frame) and figures/pickplace_keyframes.png; needs a robot "
@@ -177,13 +188,19 @@ class PickPlaceExperiment:
         if self.video:
             require_renderable(pl.robot, needed_by="pickplace")
         metrics: dict[str, Any] = {}
-        stages = ctx.progress(["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
+        recorded = self.demonstrations is not None
+        views = None
+        stages = ctx.progress(["load", "learn", "execute"] if recorded else
+                              ["calibrate", "demonstrate", "learn", "execute"], desc="pickplace")
         with pl.robot:
             for stage in stages:
                 stages.set_postfix_str(stage)
                 t0 = time.perf_counter()
                 if stage == "calibrate":
                     metrics.update(calibration_metrics(self.calibrate(ctx, pl.source, pl.flex)))
+                elif stage == "load":
+                    demos = self.recorded_demonstrations(ctx, pl.learner)
+                    metrics.update(demo_metrics(demos))
                 elif stage == "demonstrate":
                     demos, views = self.demonstrate(ctx, task, pl.source, pl.flex)
                     metrics.update(demo_metrics(demos))
@@ -279,6 +296,25 @@ class PickPlaceExperiment:
                 poses.append(self._demo_frame(centre, 0.0))
             out.append(dict(zip(("object", "place"), poses)))
         return out
+
+    def recorded_demonstrations(self, ctx: RunContext, learner: DemonstrationLearner | None = None
+                                ) -> DemonstrationSet:
+        """The demonstrations of the dataset ``demonstrations`` (its features ``demo_pose_feature`` and
+        ``demo_force_feature``, the frames from ``demo_frame_features`` or the episodes' metadata), saved as
+        ``data/demonstrations.npz``; a frame-conditioned ``learner`` needs every frame it names."""
+        from forcelfd.dataset import load_demonstrations
+
+        demos = load_demonstrations(self.demonstrations, pose_feature=self.demo_pose_feature,
+                                    force_feature=self.demo_force_feature, frame_features=self.demo_frame_features)
+        if isinstance(learner, FrameConditioned):
+            for k, d in enumerate(demos):
+                missing = [n for n in learner.frame_names if n not in demo_frames(d.meta)]
+                if missing:
+                    raise DataError(f"{self.demonstrations}: episode {k} records no {', '.join(missing)} frame, which "
+                                    f"the learner needs; name the features it comes from in "
+                                    f"experiment.demo_frame_features (e.g. {{object: observation.object_pose}})")
+        ctx.save("demonstrations", demos)
+        return demos
 
     def calibrate(self, ctx: RunContext, source: ForceSource, flex: ForceSource | None) -> dict:
         """Calibrate the force source (and the thin-film sensors) per finger at the calibration station;
@@ -416,21 +452,23 @@ class PickPlaceExperiment:
                              lift_m=self.lift_m, place_tolerance_m=self.place_tolerance_m)
 
     # ------------------------------------------------------------------ figures
-    def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict], learner: DemonstrationLearner,
+    def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict] | None, learner: DemonstrationLearner,
                  traj: Trajectory, run: ExecutionLog, task: TaskConfig | None = None) -> None:
         from forcelfd.plots import gmm as gplots
         from forcelfd.plots import nail as nplots
         from forcelfd.plots import pickplace as pplots
 
-        if isinstance(source, CalibrationView) and source.calibration_:
+        # recorded demonstrations (views None): no calibration, no simulated trial to show
+        if views is not None and isinstance(source, CalibrationView) and source.calibration_:
             ctx.save_figure(nplots.segmentation_figure(source.segmentation_steps(FINGERS[0]),
                                                        title=f"{FINGERS[0]} finger"), "fig05_segmentation")
             ctx.save_figure(nplots.gls_validation_figure(source.calibration_), "fig06_gls_validation")
-        v = views[0]
-        truth = {f: (v["true"].t_s, v["true"].force_n[k]) for k, f in enumerate(FINGERS)}
-        nail = dict(zip(FINGERS, v["nail"]))
-        flex = dict(zip(FINGERS, v["flex"])) if v["flex"] else None
-        ctx.save_figure(nplots.nail_vs_flexiforce_figure(truth, nail, flex), "fig07_nail_vs_flexiforce")
+        if views is not None:
+            v = views[0]
+            truth = {f: (v["true"].t_s, v["true"].force_n[k]) for k, f in enumerate(FINGERS)}
+            nail = dict(zip(FINGERS, v["nail"]))
+            flex = dict(zip(FINGERS, v["flex"])) if v["flex"] else None
+            ctx.save_figure(nplots.nail_vs_flexiforce_figure(truth, nail, flex), "fig07_nail_vs_flexiforce")
         if isinstance(learner, TrialsView):
             trials = learner.training_trials()
             if isinstance(learner, MixtureView):
@@ -484,10 +522,13 @@ def calibration_metrics(report: dict) -> dict:
 def demo_metrics(demos: DemonstrationSet) -> dict:
     """Error of the demonstrations' estimated normal force against the true one (N), the frames dropped,
     and the thin-film sensors' error when they were read."""
+    out = {"demo_dropped_frames": int(sum(d.meta.get("dropped_frames", 0) for d in demos)),
+           "demo_trials": len(demos)}
+    if not all("true_force_n" in d.extras for d in demos):  # recorded demonstrations: no true force to compare
+        return {"demo_force_rms_n": None, **out, "demo_source": str(demos.meta.get("source", ""))}
     est = np.concatenate([d.force_n[:, :, 0].ravel() for d in demos])
     true = np.concatenate([d.extras["true_force_n"][:, :, 0].T.ravel() for d in demos])
-    out = {"demo_force_rms_n": float(np.sqrt(np.mean((est - true) ** 2))),
-           "demo_dropped_frames": int(sum(d.meta["dropped_frames"] for d in demos))}
+    out = {"demo_force_rms_n": float(np.sqrt(np.mean((est - true) ** 2))), **out}
     if "flexiforce_n" in demos[0].extras:
         flex = np.concatenate([d.extras["flexiforce_n"][:, :, 0].T.ravel() for d in demos])
         out["flexiforce_rms_n"] = float(np.sqrt(np.mean((flex - true) ** 2)))
@@ -497,8 +538,9 @@ def demo_metrics(demos: DemonstrationSet) -> dict:
 def learning_metrics(traj: Trajectory, demos: DemonstrationSet) -> dict:
     """``gmr_force_rms_n`` / ``gmr_force_rms_vs_true_n``: the learned mean force against the demonstrated
     (estimated / true) one (N, :func:`learned_force_rms`); ``n_components`` where the learner reports it."""
+    with_truth = all("true_force_n" in d.extras for d in demos)
     return {"gmr_force_rms_n": learned_force_rms(traj, demos, "force_n"),
-            "gmr_force_rms_vs_true_n": learned_force_rms(traj, demos, "true"),
+            "gmr_force_rms_vs_true_n": learned_force_rms(traj, demos, "true") if with_truth else None,
             "n_components": (traj.meta or {}).get("n_components")}
 
 
