@@ -198,14 +198,19 @@ def execution_episodes(executions: Sequence[tuple[Any, dict]]) -> tuple[list[Epi
                  "observation.grip_force_true": run.grip_true_n,
                  "observation.in_contact": run.in_contact.astype(np.float64),
                  "action.force_mode": run.force_mode.astype(np.float64)[:, None],
-                 "observation.object_mass": run.object_mass_kg[:, None]}
+                 "observation.object_mass": run.object_mass_kg[:, None],
+                 **{f"observation.{k}": np.asarray(v, dtype=np.float64).reshape(len(run.t_s), -1)
+                    for k, v in run.extras.items()}}
         names = {TIME_FEATURE: ["t_s"], "observation.ee_pose": list(POSE_AXES),
                  "observation.object_pose": list(POSE_AXES), "action.pose": list(POSE_AXES),
                  "action.grip_force": [f"{f}.cmd_n" for f in fingers],
                  "observation.grip_force_measured": [f"{f}.normal_n" for f in fingers],
                  "observation.grip_force_true": [f"{f}.normal_n" for f in fingers],
                  "observation.in_contact": [f"{f}.in_contact" for f in fingers],
-                 "action.force_mode": ["force_mode"], "observation.object_mass": ["mass_kg"]}
+                 "action.force_mode": ["force_mode"], "observation.object_mass": ["mass_kg"],
+                 "observation.receptors_v": [f"receptor{i}_v" for i in range(feats.get(
+                     "observation.receptors_v", np.zeros((0, 0))).shape[1])],
+                 "observation.vision": ["state_+1_0_-1"]}
         episodes.append(Episode(feats, run.t_s - run.t_s[0], "execute: pick and place the cup",
                                 {**run.meta, **meta}))
     dt = float(np.median(np.diff(executions[0][0].t_s)))

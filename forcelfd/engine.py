@@ -325,7 +325,18 @@ def execution_of(ticks: Sequence[Tick], task: TaskConfig, *, rest_z_m: float, **
         force_mode=np.array([t.command is not None and t.command.open_width_m is None for t in ticks]),
         object_mass_kg=np.array([t.obs.object_mass_kg for t in ticks]),
         meta={"rest_z_m": float(rest_z_m), "liftoff_t_s": ticks[-1].liftoff_t_s, "task": dataclasses.asdict(task),
-              **meta})
+              **meta},
+        extras=_sensed(ticks))
+
+
+def _sensed(ticks: Sequence[Tick]) -> dict[str, np.ndarray]:
+    """The tactile and camera readings of ``ticks`` where every tick has them."""
+    out = {}
+    if all(t.percept.receptors_v is not None for t in ticks):
+        out["receptors_v"] = np.array([t.percept.receptors_v for t in ticks])
+    if all(t.percept.vision is not None for t in ticks):
+        out["vision"] = np.array([t.percept.vision for t in ticks], dtype=np.float64)
+    return out
 
 
 # --- controllers every task uses ------------------------------------------------------------------

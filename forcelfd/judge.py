@@ -81,19 +81,28 @@ class Execution:
     force_mode: np.ndarray
     object_mass_kg: np.ndarray
     meta: dict = dataclasses.field(default_factory=dict)
+    extras: dict = dataclasses.field(default_factory=dict)
+    """More per-tick channels where the run read them: ``receptors_v`` (T, R) the tactile sensor's outputs (V),
+    ``vision`` (T,) the camera's state."""
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t_s).shape[0]
         for f in dataclasses.fields(self):
-            if f.name == "meta":
+            if f.name in ("meta", "extras"):
                 continue
             arr = np.asarray(getattr(self, f.name))
             if arr.shape[:1] != (n,):
                 raise DataError(f"Execution.{f.name}: expected {n} ticks (the length of t_s), got shape {arr.shape}")
             object.__setattr__(self, f.name, arr)
+        extras = {str(k): np.asarray(v) for k, v in dict(self.extras).items()}
+        for k, v in extras.items():
+            if v.shape[:1] != (n,):
+                raise DataError(f"Execution.extras[{k!r}]: expected {n} ticks, got shape {v.shape}")
+        object.__setattr__(self, "extras", extras)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "meta"}
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("meta", "extras")}
+        return {**out, **{f"extra.{k}": v for k, v in self.extras.items()}}
 
     def save(self, path) -> Path:
         """Write as a forcelfd file of kind ``execution`` (atomic, no pickles)."""
@@ -102,10 +111,12 @@ class Execution:
     @classmethod
     def load(cls, path) -> Execution:
         arrays, meta = load_arrays(path, EXECUTION_KIND)
-        missing = [f.name for f in dataclasses.fields(cls) if f.name != "meta" and f.name not in arrays]
+        missing = [f.name for f in dataclasses.fields(cls) if f.name not in ("meta", "extras") and f.name not in arrays]
         if missing:
             raise DataError(f"{path}: an execution file without {', '.join(missing)}")
-        return cls(**{k: arrays[k] for k in arrays if k in {f.name for f in dataclasses.fields(cls)}}, meta=meta)
+        extras = {k[len("extra."):]: v for k, v in arrays.items() if k.startswith("extra.")}
+        return cls(**{k: arrays[k] for k in arrays if k in {f.name for f in dataclasses.fields(cls)}}, meta=meta,
+                   extras=extras)
 
     @property
     def liftoff_index(self) -> int | None:

@@ -81,7 +81,9 @@ def test_an_exported_run_passes_lerobot_doctor_and_lists_its_features(tmp_path, 
     Execution(t_s=t, ee_pose=pose, object_pose=pose - [0, 0, 0.05, math.pi, 0, 0], desired_pose=pose,
               grip_cmd_n=grip, grip_measured_n=grip + 0.01, grip_true_n=grip, in_contact=grip > 0.5,
               force_mode=np.ones(n, bool), object_mass_kg=np.full(n, 0.2),
-              meta={"rest_z_m": 0.05, "liftoff_t_s": 1.0}).save(run / "data" / "execution.npz")
+              meta={"rest_z_m": 0.05, "liftoff_t_s": 1.0},
+              extras={"receptors_v": np.sin(np.outer(t, np.arange(1, 25))), "vision": np.sign(np.sin(3 * t))}
+              ).save(run / "data" / "execution.npz")
     assert main(["export", str(run), "--out", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert "demonstrations: 2 episodes" in out and "execution: 1 episodes" in out
@@ -93,6 +95,9 @@ def test_an_exported_run_passes_lerobot_doctor_and_lists_its_features(tmp_path, 
         report = run_checks(load_local(root))
         fails = [(r.name, m.message) for r in report.results for m in r.messages if m.severity == Severity.FAIL]
         assert not fails, fails
+    execution = json.loads((tmp_path / "out" / "execution" / "meta" / "info.json").read_text())["features"]
+    assert execution["observation.receptors_v"]["shape"] == [24] and execution["observation.vision"]["shape"] == [1]
+    assert execution["action.grip_force"]["names"] == ["finger0.cmd_n", "finger1.cmd_n"]
     info = json.loads((tmp_path / "out" / "demonstrations" / "meta" / "info.json").read_text())
     assert info["features"][POSE_FEATURE]["names"][:3] == ["index.x_m", "index.y_m", "index.z_m"]
     assert info["features"][FORCE_FEATURE]["names"][3:6] == ["thumb.normal_n", "thumb.shear_x_n", "thumb.shear_y_n"]
@@ -230,3 +235,16 @@ def test_a_compare_sweep_exports_as_one_dataset_one_episode_per_job(tmp_path):
     rows = pq.read_table(written / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
     assert [json.loads(r["forcelfd_meta"])["policy"] for r in rows] == ["fixed", "combined"]
     assert json.loads((written / "meta" / "info.json").read_text())["total_episodes"] == 2
+
+
+def test_reading_and_writing_need_no_torch(tmp_path):
+    import subprocess
+    import sys
+
+    root = _write(tmp_path, _demos(2))
+    code = ("import sys; from forcelfd.dataset import load_demonstrations, write_dataset, demonstration_episodes; "
+            f"d = load_demonstrations({str(root)!r}); e, n, f = demonstration_episodes(d); "
+            f"write_dataset({str(tmp_path / 'again')!r}, e, fps=f, names=n); "
+            "assert 'torch' not in sys.modules, 'torch imported'; print(len(d))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "2", out.stderr[-2000:]

@@ -191,7 +191,8 @@ class CupWaterExperiment:
                 if film is not None:
                     engine.hooks.append(film_hook(film, task, skip=("approach",)))
                 hold = self.hold(engine, learner, nodes, task, ctx.stream_seed("hold"))
-            execution = engine.execution()
+            # the hold from the grasp on (the hold record's span, every tick with the fingertip and the camera read)
+            execution = engine.execution([t for t in engine.ticks if t.phase != "approach"])
         metrics = self.hold_metrics(task, learner, trials, hold)
         execution.save(ctx.path("data", "execution.npz"))
         if film is not None:

@@ -330,7 +330,8 @@ class EpisodeRecord:
             grip_true_n=a["true_fingers_n"], in_contact=a["in_contact_fingers"], force_mode=a["force_mode"],
             object_mass_kg=a["mass_kg"],
             meta={"rest_z_m": self.rest_z_m, "liftoff_t_s": self.liftoff_t_s, "policy": self.policy,
-                  "task": dataclasses.asdict(task), **meta})
+                  "task": dataclasses.asdict(task), **meta},
+            extras={"receptors_v": a["volts"]} if "volts" in a else {})
 
     def execution_log(self) -> ExecutionLog:
         """The ``pickplace`` execution log of this episode (desired grip = the demonstrated force)."""
