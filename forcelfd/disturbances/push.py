@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from forcelfd.engine import minimum_jerk
 from forcelfd.errors import ConfigError
 from forcelfd.params import param
 from forcelfd.registry import register
@@ -51,7 +52,7 @@ class Tug(Disturbance):
         if tau is None:
             return NO_LOAD
         s = 1.0 if self.rise_s == 0 else min(tau, self.duration_s - tau, self.rise_s) / self.rise_s
-        w = s**3 * (10 - 15 * s + 6 * s * s)
+        w = minimum_jerk(s)
         return ObjectLoad(0.0, ((tuple(w * f for f in self._f), None),))
 
 
