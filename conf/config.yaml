@@ -8,6 +8,7 @@ defaults:
   - _self_
 
 seed: 0  # seeds every random source of the run
+resume: true  # a sweep rerun into the same folder skips each job that completed with the same config
 
 hydra:
   run:

@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 
 from forcelfd import registry
 from forcelfd.errors import ConfigError
-from forcelfd.runner import RunFailed, run_experiment
+from forcelfd.runner import RunFailed, completed_run, run_experiment
 
 __all__ = ["config_dir", "experiment_overlays", "main"]
 
@@ -57,6 +57,12 @@ def _hydra_main(cfg: DictConfig) -> dict | None:
         print(help_text())
         sys.exit(2)
     hc = HydraConfig.get()
+    if hc.mode == RunMode.MULTIRUN and cfg.get("resume", True):
+        done = completed_run(cfg, hc.runtime.output_dir)
+        if done is not None:  # a sweep run again into the same folder: this job completed before
+            print(f"forcelfd: {hc.runtime.output_dir}: completed before with this config, skipped (resume=false "
+                  f"runs it again)", flush=True)
+            return done
     try:
         return run_experiment(cfg, hc.runtime.output_dir, progress=True)
     except (RunFailed, ConfigError) as exc:  # ConfigError: a bad value caught before the run started

@@ -9,6 +9,7 @@ The returned dict becomes ``metrics.json`` together with the keys every run has:
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import math
 import os
@@ -148,7 +149,8 @@ def format_table(rows: list[Mapping[str, Any]], columns: list[str] | None = None
 
 
 def _summary(metrics: Mapping[str, Any]) -> str:
-    rows = [{"metric": k, "value": v} for k, v in metrics.items() if not isinstance(v, (dict, list))]
+    rows = [{"metric": k, "value": v} for k, v in metrics.items()
+            if not isinstance(v, (dict, list)) and k != "config_sha256"]
     return format_table(rows)
 
 
@@ -157,6 +159,31 @@ def check_seed(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ConfigError(f"seed: got {value!r}, expected an integer >= 0 (e.g. seed=7)")
     return int(value)
+
+
+def config_digest(cfg: Any) -> str:
+    """A digest of the run's config (``hydra`` and ``resume`` left out; interpolations as written): two runs of the
+    same command and overrides share it."""
+    import hashlib
+
+    from omegaconf import OmegaConf
+
+    node = OmegaConf.to_container(cfg, resolve=False) if OmegaConf.is_config(cfg) else dict(cfg)
+    node = {k: v for k, v in node.items() if k not in ("hydra", "resume")}
+    return hashlib.sha256(json.dumps(node, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def completed_run(cfg: Any, run_dir: str | os.PathLike) -> dict | None:
+    """The metrics of ``run_dir`` if a run completed there with this config (its ``metrics.json`` whole, without an
+    ``error``, of the same :func:`config_digest`), else None: what a resumed sweep skips."""
+    path = Path(run_dir) / "metrics.json"
+    try:
+        metrics = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(metrics, dict) or "error" in metrics or "success" not in metrics:
+        return None
+    return metrics if metrics.get("config_sha256") == config_digest(cfg) else None
 
 
 def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = True) -> dict:
@@ -188,7 +215,7 @@ def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = Tru
         raise RunFailed(f"experiment {name!r} (seed {seed}) failed: {message.rstrip('.')}. The full "
                         f"traceback is in {tb_path}; partial results are in {run_dir}.") from exc
     metrics = {**base, "success": bool(metrics.pop("success", True)), **metrics,
-               "wall_s": time.perf_counter() - t0}
+               "wall_s": time.perf_counter() - t0, "config_sha256": config_digest(cfg)}
     metrics = json_safe(metrics)
     write_json(run_dir / "metrics.json", metrics)
     print(f"\n{name} (seed {seed}) -> {run_dir}\n{_summary(metrics)}", flush=True)

@@ -74,12 +74,40 @@ def test_bad_task_value_names_key_value_and_range(app, tmp_path):
 TINY_MULTIRUN = ["-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1"]
 
 
-def test_tiny_multirun_basic_launcher(app, tmp_path):
-    """Hydra's basic launcher runs the jobs in this process (the app fixture)."""
+def test_a_sweep_run_again_into_its_folder_skips_the_jobs_that_completed(app, tmp_path):
+    """Hydra's basic launcher runs the jobs in this process (the app fixture). Rerun into the same sweep folder,
+    each job that completed with the same config is skipped, the rest run: the
+    state a sweep killed part way leaves (the job it was in has no metrics.json, nor have those after it; a file
+    another tool left half-written is no completed run), a job whose config changed runs again."""
     sweep = tmp_path / "sweep"
-    code, _, err = app(*TINY_MULTIRUN, "hydra/launcher=basic", f"hydra.sweep.dir={sweep}")
+    args = ["-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1,2,3", "hydra/launcher=basic",
+            f"hydra.sweep.dir={sweep}"]
+    assert app(*args)[0] == 0
+    first = {p.parent.name: p.read_text() for p in sweep.glob("*/metrics.json")}
+    assert sorted(first) == ["0", "1", "2", "3"]
+    assert sorted(json.loads(m)["seed"] for m in first.values()) == [0, 1, 2, 3]
+    (sweep / "2" / "metrics.json").unlink()  # killed in job 2, before job 3
+    (sweep / "3" / "metrics.json").unlink()
+    (sweep / "1" / "metrics.json").write_text(first["1"][:40])  # half a file
+    code, out, err = app(*args)
     assert code == 0, err
-    assert sorted(json.loads(p.read_text())["seed"] for p in sweep.glob("*/metrics.json")) == [0, 1]
+    assert out.count("completed before with this config, skipped") == 1 and f"{sweep / '0'}: completed" in out
+    again = {p.parent.name: p.read_text() for p in sweep.glob("*/metrics.json")}
+    assert sorted(again) == ["0", "1", "2", "3"] and again["0"] == first["0"]  # skipped: untouched
+    assert all(json.loads(again[k])["wall_s"] != json.loads(first[k])["wall_s"] for k in ("2", "3"))  # run anew
+    code, out, _ = app(*args, "resume=false")  # everything again
+    assert code == 0 and "skipped" not in out
+
+
+def test_a_run_completed_with_another_config_is_not_skipped(compose, tmp_path):
+    from forcelfd.runner import completed_run, config_digest, run_experiment
+
+    cfg = compose(["+experiment=check", "experiment.kinds=[]"])
+    run_experiment(cfg, tmp_path, progress=False)
+    assert completed_run(cfg, tmp_path)["config_sha256"] == config_digest(cfg)
+    assert completed_run(compose(["+experiment=check", "experiment.kinds=[]", "task.object.mass_kg=0.25"]),
+                         tmp_path) is None
+    assert config_digest(compose(["+experiment=check", "experiment.kinds=[]", "resume=false"])) == config_digest(cfg)
 
 
 def test_tiny_multirun_joblib_launcher(tmp_path):

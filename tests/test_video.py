@@ -133,8 +133,8 @@ def test_without_video_nothing_is_rendered_or_written(small_run, monkeypatch):
     assert m["lifted"] and "video_frames" not in m
     assert not (out / "figures").exists() or not any((out / "figures").iterdir())
     # and filming changes nothing of the run: the water column and the camera are no physics
-    same = {k for k in m if "wall" not in k}
-    assert same == {k for k in filmed if "wall" not in k and not k.startswith("video_")}
+    same = {k for k in m if "wall" not in k and k != "config_sha256"}  # the digest: another config (video)
+    assert same == {k for k in filmed if "wall" not in k and not k.startswith("video_") and k != "config_sha256"}
     assert {k: m[k] for k in same} == {k: filmed[k] for k in same}
 
 

@@ -143,7 +143,7 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
                                     *limits]), tmp_path / "fresh", progress=False)
 
     def timeless(m):
-        return {k: v for k, v in m.items() if not k.endswith("wall_s")}
+        return {k: v for k, v in m.items() if not k.endswith("wall_s") and k != "config_sha256"}
 
     assert timeless(cached) == timeless(fresh)
 

@@ -24,7 +24,7 @@ CASES = {
 
 
 def timeless(metrics):
-    return {k: v for k, v in metrics.items() if not k.endswith("wall_s")}
+    return {k: v for k, v in metrics.items() if not k.endswith("wall_s") and k != "config_sha256"}
 
 
 @pytest.fixture(scope="module")

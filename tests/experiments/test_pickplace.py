@@ -49,7 +49,7 @@ def test_same_seed_same_metrics_and_a_heavy_cup_fails_cleanly(small_run):
     b, _ = small_run(["experiment.figures=false"], "b", hide_truth=True)
 
     def timeless(m):
-        return {k: v for k, v in m.items() if not k.endswith("wall_s")}
+        return {k: v for k, v in m.items() if not k.endswith("wall_s") and k != "config_sha256"}
 
     assert timeless(a) == timeless(b)
     # a cup the hand cannot hold within its force limit: success false, no crash
