@@ -15,7 +15,7 @@ from forcelfd import registry
 from forcelfd.errors import ConfigError
 from forcelfd.runner import RunFailed, completed_run, run_experiment
 
-__all__ = ["config_dir", "experiment_overlays", "main"]
+__all__ = ["config_dir", "experiment_overlays", "mistyped_override", "main"]
 
 log = logging.getLogger("forcelfd")
 
@@ -76,7 +76,68 @@ def main() -> None:
     """Console entry point."""
     registry.discover()
     _register_search_path()
+    typo = mistyped_override(sys.argv[1:])
+    if typo is not None:  # before Hydra's own advice ("use +key=..."), which is the wrong one for a typo
+        print(f"forcelfd: {typo}", file=sys.stderr)
+        sys.exit(1)
     _hydra_main()
+
+
+def mistyped_override(argv: list[str]) -> str | None:
+    """One line for the first ``key=value`` of ``argv`` whose key the composed config does not have but a close one
+    (``learner.n_basiss`` -> ``learner.n_basis``), else None. Sweeps (``a=1,2``) and flags are left to Hydra."""
+    import difflib
+
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import ConfigCompositionException
+    from omegaconf import OmegaConf
+
+    parser = OverridesParser.create()
+    plain = []
+    for arg in argv:
+        if arg.startswith("-") or "=" not in arg or arg.split("=", 1)[0].startswith("hydra"):
+            continue
+        try:
+            parsed = parser.parse_override(arg)
+        except Exception:  # noqa: BLE001 -- Hydra reports a malformed override itself
+            return None
+        if not parsed.is_sweep_override():
+            plain.append(arg)
+    if not any(a.lstrip("+").startswith("experiment=") for a in plain):
+        return None
+
+    def composed(overrides):
+        GlobalHydra.instance().clear()
+        try:
+            with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+                return compose("config", overrides=overrides)
+        finally:
+            GlobalHydra.instance().clear()
+
+    try:
+        composed(plain)
+        return None
+    except ConfigCompositionException as exc:
+        text = str(exc) + " " + str(exc.__cause__ or "")
+    except Exception:  # noqa: BLE001 -- anything else is Hydra's to report
+        return None
+    bad = next((a for a in plain if f"Could not override '{a.split('=', 1)[0]}'" in text), None)
+    if bad is None:
+        return None
+    key = bad.split("=", 1)[0]
+    parent, _, leaf = key.rpartition(".")
+    try:
+        node = OmegaConf.select(composed([a for a in plain if a != bad]), parent) if parent else None
+    except Exception:  # noqa: BLE001
+        return None
+    keys = [str(k) for k in node.keys()] if OmegaConf.is_dict(node) else []
+    close = difflib.get_close_matches(leaf, keys, n=1, cutoff=0.6)
+    if not close:
+        return None
+    return (f"{key}: no such key; did you mean {parent}.{close[0]}? ({parent} has {', '.join(keys)}; to add a new "
+            f"key on purpose: +{bad})")
 
 
 def _register_search_path() -> None:

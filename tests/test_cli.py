@@ -173,3 +173,15 @@ def test_readme_plugin_tutorial_installs_and_registers(plugin_site, plugin_listi
                  "sensor.noise_n=0.1", f"hydra.run.dir={out}"], cwd=tmp_path, env=env)
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "metrics.json").read_text())["sensor_plugin"] == "loadcell"
+
+
+def test_a_mistyped_override_gets_a_did_you_mean_in_one_line_and_nothing_is_written(app, tmp_path):
+    code, out, err = app("+experiment=pickplace", "learner.n_componets=3")
+    assert code == 1
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines == [lines[0]] and lines[0].startswith("forcelfd: learner.n_componets: no such key; did you mean "
+                                                      "learner.n_components?")
+    assert "+learner.n_componets=3" in lines[0]  # how to add a new key on purpose
+    assert not (tmp_path / "outputs").exists()
+    code, _, err = app("+experiment=check", "experiment.kinds=[learner]", "+learner.n_componets=3")  # on purpose:
+    assert code == 1 and "n_componets" in err  # forcelfd's validation of the learner's parameters still says no
