@@ -4,6 +4,8 @@ import json
 import re
 import time
 
+import numpy as np
+
 import pytest
 
 from helpers import REPO, run_cli
@@ -133,8 +135,10 @@ def test_plugin_listing(capsys):
     assert main([]) == 0
     out = capsys.readouterr().out
     header = out.splitlines()[0].split()
-    assert header == ["kind", "name", "source", "description"]
-    assert re.search(r"^experiment\s+check\s+built-in\s+Build every configured plugin", out, re.M)
+    assert header == ["kind", "name", "source", "protocol", "description"]
+    assert re.search(r"^experiment\s+check\s+built-in\s+run\(\)\s+Build every configured plugin", out, re.M)
+    assert re.search(r"^learner\s+gmm_gmr\s+built-in\s+DemonstrationLearner\s", out, re.M)
+    assert "FAILS" not in out
     assert main(["--kind", "experiment"]) == 0
     assert all(line.startswith(("experiment", "kind", "-")) for line in capsys.readouterr().out.splitlines())
     assert main(["--kind", "nope"]) == 2 and "unknown plugin kind 'nope'" in capsys.readouterr().err
@@ -166,7 +170,8 @@ def test_readme_plugin_tutorial_installs_and_registers(plugin_site, plugin_listi
     for rel in ("pyproject.toml", "forcelfd_loadcell/__init__.py", "forcelfd_loadcell/conf/sensor/loadcell.yaml"):
         assert _readme_block(rel) == (example / rel).read_text(), f"README's {rel} differs from the example"
     r = plugin_listing
-    assert re.search(r"^sensor\s+loadcell\s+forcelfd-loadcell\s+Load cell on the object", r.stdout, re.M), r.stdout
+    assert re.search(r"^sensor\s+loadcell\s+forcelfd-loadcell\s+ForceSource\s+Load cell on the object", r.stdout,
+                     re.M), r.stdout
     env = {"PYTHONPATH": str(plugin_site[0])}
     out = tmp_path / "run"
     r = run_cli(["-m", "forcelfd", "+experiment=check", "experiment.kinds=[sensor]", "sensor=loadcell",
@@ -185,3 +190,47 @@ def test_a_mistyped_override_gets_a_did_you_mean_in_one_line_and_nothing_is_writ
     assert not (tmp_path / "outputs").exists()
     code, _, err = app("+experiment=check", "experiment.kinds=[learner]", "+learner.n_componets=3")  # on purpose:
     assert code == 1 and "n_componets" in err  # forcelfd's validation of the learner's parameters still says no
+
+
+def test_a_plugin_that_fails_its_protocol_is_flagged_and_checked_naming_what_fails(capsys):
+    """The listing flags a learner without generate(); ``--check`` runs one that generates NaN and names its class."""
+    import dataclasses
+
+    from forcelfd import registry
+    from forcelfd.plugins import main
+    from forcelfd.types import Trajectory
+
+    @registry.register("learner", "half_done")
+    @dataclasses.dataclass
+    class HalfDone:
+        """A learner that cannot generate."""
+
+        def fit(self, demos):
+            return self
+
+    @registry.register("learner", "nan_out")
+    @dataclasses.dataclass
+    class NanOut:
+        """A learner whose trajectory is NaN."""
+
+        def fit(self, demos):
+            return self
+
+        def generate(self, t_s=None):
+            t = np.linspace(0.0, 6.0, 50)
+            return Trajectory(t, np.full((50, 6), np.nan), np.zeros((50, 3)))
+
+    try:
+        assert main(["--kind", "learner"]) == 0
+        out = capsys.readouterr().out
+        assert re.search(r"^learner\s+half_done\s+\S+\s+FAILS: lacks generate\(\) \(DemonstrationLearner\)", out,
+                         re.M)
+        assert main(["--check", "half_done"]) == 1
+        assert "lacks generate()" in capsys.readouterr().out
+        assert main(["--check", "nan_out"]) == 1
+        out = capsys.readouterr().out
+        assert "FAIL" in out and "NanOut" in out and "non-finite" in out
+        assert main(["--check", "gmm_gmr"]) == 0 and "generate(): a Trajectory" in capsys.readouterr().out
+    finally:
+        registry.unregister("learner", "half_done")
+        registry.unregister("learner", "nan_out")

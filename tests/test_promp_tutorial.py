@@ -160,7 +160,8 @@ def test_tutorial_installs_lists_and_picks_and_places(plugin_site, plugin_listin
     """Installed for real (conftest's plugin_site, one pip run with the sensor tutorial's), listed by
     ``python -m forcelfd.plugins`` (one listing of all the installed plugins), and run from the command line."""
     r = plugin_listing
-    assert re.search(r"^learner\s+promp\s+forcelfd-promp\s+ProMP learner", r.stdout, re.M), r.stdout + r.stderr
+    assert re.search(r"^learner\s+promp\s+forcelfd-promp\s+DemonstrationLearner\s+ProMP learner", r.stdout, re.M), \
+        r.stdout + r.stderr
     env = {"PYTHONPATH": str(plugin_site[0])}
     out = tmp_path / "run"
     # the demonstrations measured by the thin-film sensor (no nail camera to calibrate or image: the learner is what
