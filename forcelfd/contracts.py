@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from forcelfd.errors import ConfigError
+from forcelfd.errors import ConfigError, PluginError
 
-__all__ = ["protocol_members", "missing_members", "require"]
+__all__ = ["protocol_members", "missing_members", "require", "call"]
 
 
 def protocol_members(protocol: type) -> list[str]:
@@ -68,3 +68,29 @@ def _title(protocol: type) -> str:
             out.append(" ")
         out.append(ch.lower())
     return "".join(out)
+
+
+def call(plugin: Any, method: str, *args: Any, key: str, expect: type | None = None, **kwargs: Any) -> Any:
+    """``plugin.method(*args, **kwargs)``; when it raises, or returns something that is not an ``expect``, one
+    :class:`~forcelfd.errors.PluginError` that names the config key, the plugin's registered name and class, the
+    method and what went wrong, e.g. ``learner (nan_out: my_pkg.NanOut).generate(): pose: non-finite value ...``."""
+    try:
+        out = getattr(plugin, method)(*args, **kwargs)
+    except (KeyboardInterrupt, SystemExit, ConfigError):
+        raise
+    except Exception as exc:  # noqa: BLE001 -- the plugin's own error, with who raised it
+        raise PluginError(f"{_who(plugin, key)}.{method}(): {type(exc).__name__}: {exc} (the plugin's error: "
+                          f"change {key}=... or its parameters {key}.*)") from exc
+    if expect is not None and not isinstance(out, expect):
+        raise PluginError(f"{_who(plugin, key)}.{method}() returned a {type(out).__module__}."
+                          f"{type(out).__qualname__}, expected a {expect.__module__}.{expect.__qualname__}")
+    return out
+
+
+def _who(plugin: Any, key: str) -> str:
+    """``key (name: module.Class)``: the plugin as a config key, its registered name and its class."""
+    from forcelfd import registry
+
+    cls = type(plugin)
+    name = next((s.name for s in registry.specs() if s.target is cls), cls.__name__)
+    return f"{key} ({name}: {cls.__module__}.{cls.__qualname__})"

@@ -31,3 +31,8 @@ class FileFormatError(ForcelfdError, ValueError):
 
 class DataError(ForcelfdError, ValueError):
     """An array has the wrong shape, dtype or non-finite values (names the field)."""
+
+
+class PluginError(ForcelfdError, RuntimeError):
+    """A plugin's method raised or returned something unusable (names the plugin, its class, the method and the
+    config key to change)."""

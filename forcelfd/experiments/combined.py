@@ -203,8 +203,8 @@ class CombinedExperiment:
         if self.pp_.demonstrations is not None:  # a dataset of recorded demonstrations: no calibration
             demos, report = self.pp_.recorded_demonstrations(ctx, pl.demo_learner), None
         else:
-            report = self.pp_.calibrate(ctx, pl.demo_sensor, None)
-            demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None)
+            report = self.pp_.calibrate(ctx, pl.demo_sensor, None, key="experiment.demo_sensor")
+            demos, _ = self.pp_.demonstrate(ctx, dry(task), pl.demo_sensor, None, key="experiment.demo_sensor")
         traj = self.pp_.learn(ctx, pl.demo_learner, demos, task)
         metrics = {**(calibration_metrics(report) if report is not None else {}), **demo_metrics(demos),
                    **learning_metrics(traj, demos)}

@@ -78,7 +78,7 @@ from typing import Any
 
 import numpy as np
 
-from forcelfd.contracts import require
+from forcelfd.contracts import call, require
 from forcelfd.engine import Approach, Engine, Percept, Tick, columns, minimum_jerk, tick_row
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
@@ -559,10 +559,11 @@ def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
     the recorded trials of a run in order gives the same learner as the run.
     """
     if nodes is None:
-        nodes = tactile.fit_nodes(rec["volts"])
-        learner.select_receptors(rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
-                                 exclude=tactile.saturated(rec["volts"]))
-    learner.partial_fit(nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"])
+        nodes = call(tactile, "fit_nodes", rec["volts"], key="sensor")
+        call(learner, "select_receptors", rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
+             exclude=call(tactile, "saturated", rec["volts"], key="sensor"), key="learner")
+    call(learner, "partial_fit", nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"],
+         key="learner")
     return nodes
 
 

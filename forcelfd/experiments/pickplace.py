@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from forcelfd.contracts import require
+from forcelfd.contracts import call, require
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.experiments.demonstrator import FINGERS, DemonstratorConfig, perform, track_poses
 from forcelfd.experiments.episode import (DemonstratedGrip, EpisodePlan, EpisodeRecord, ExecutionLog,
@@ -316,20 +316,20 @@ class PickPlaceExperiment:
         ctx.save("demonstrations", demos)
         return demos
 
-    def calibrate(self, ctx: RunContext, source: ForceSource, flex: ForceSource | None) -> dict:
+    def calibrate(self, ctx: RunContext, source: ForceSource, flex: ForceSource | None, key: str = "sensor") -> dict:
         """Calibrate the force source (and the thin-film sensors) per finger at the calibration station;
         returns the source's JSON-safe report (``rms_n``, ...), also saved in the run's data folder."""
         seed = ctx.stream_seed("calibration")
-        report = source.calibrate(fingers=FINGERS, seed=seed)
+        report = call(source, "calibrate", key=key, expect=dict, fingers=FINGERS, seed=seed)
         if isinstance(source, SavableSource):  # cache the fitted per-finger models in the run folder
             source.save(ctx.path("data", "calibration", "models").parent)
         if flex is not None:
-            flex.calibrate(fingers=FINGERS, seed=seed)
+            call(flex, "calibrate", key="experiment.flexiforce", fingers=FINGERS, seed=seed)
         write_json(ctx.path("data", "calibration_report.json"), json_safe(report))
         return report
 
-    def demonstrate(self, ctx: RunContext, task: TaskConfig, source: ForceSource, flex: ForceSource | None
-                    ) -> tuple[DemonstrationSet, list[dict]]:
+    def demonstrate(self, ctx: RunContext, task: TaskConfig, source: ForceSource, flex: ForceSource | None,
+                    key: str = "sensor") -> tuple[DemonstrationSet, list[dict]]:
         """``n_demos`` trials of the simulated human on ``task``, their forces measured by ``source``.
 
         Returns the demonstrations (saved as ``data/demonstrations.npz``) and, per trial, what the figures
@@ -343,7 +343,8 @@ class PickPlaceExperiment:
             true = perform(task, self.demonstrator, rng, object_pose=_table_pose(frames["object"]),
                            place_pose=_table_pose(frames["place"]))
             seed = ctx.stream_seed(f"demo{i}")
-            nail = [source.measure(f, true.t_s, true.force_n[k], seed + k) for k, f in enumerate(FINGERS)]
+            nail = [call(source, "measure", f, true.t_s, true.force_n[k], seed + k, key=key, expect=ForceMeasurement)
+                    for k, f in enumerate(FINGERS)]
             t_frames = nail[0].t_s
             poses = track_poses(t_frames, true, ctx.rng(f"tracking{i}"), n_cameras=self.n_cameras,
                                 position_sd_m=self.camera_position_sd_m, angle_sd_rad=self.camera_angle_sd_rad)
@@ -352,7 +353,8 @@ class PickPlaceExperiment:
                                                 for k in range(len(FINGERS))], axis=1)}
             flex_m = None
             if flex is not None:
-                flex_m = [flex.measure(f, true.t_s, true.force_n[k], seed + 100 + k) for k, f in enumerate(FINGERS)]
+                flex_m = [call(flex, "measure", f, true.t_s, true.force_n[k], seed + 100 + k, key="experiment.flexiforce",
+                               expect=ForceMeasurement) for k, f in enumerate(FINGERS)]
                 extras["flexiforce_n"] = np.stack([_resample(t_frames, m.t_s, np.nan_to_num(m.force_n))
                                                    for m in flex_m], axis=1)
             meta = {"object": task.object.name, "demonstrator": "simulated", "seed": int(ctx.seed), "trial": i,
@@ -372,7 +374,7 @@ class PickPlaceExperiment:
         (``generate()``: a world-frame learner replays the demonstrated poses). ``meta["frames"]`` of the result
         names the frames it is for (the demonstrations' mean frames for the latter).
         """
-        learner.fit(demos)
+        call(learner, "fit", demos, key="learner")
         traj = self.generate(learner, demos, task)
         ctx.save("trajectory_demo_frame", traj)
         if isinstance(learner, SavableLearner):
@@ -384,10 +386,10 @@ class PickPlaceExperiment:
         """The fitted ``learner``'s trajectory for ``task`` (see :meth:`learn`), ``meta["frames"]`` set."""
         if task is not None and isinstance(learner, FrameConditioned):
             frames = self.task_frames(task)
-            traj = learner.generate_at(frames)
+            traj = call(learner, "generate_at", frames, key="learner", expect=Trajectory)
         else:
             frames = mean_frames(demos)
-            traj = learner.generate()
+            traj = call(learner, "generate", key="learner", expect=Trajectory)
         return dataclasses.replace(traj, meta={**traj.meta, "frames": {n: f.to_meta() for n, f in frames.items()}})
 
     # ------------------------------------------------------------------ robot
