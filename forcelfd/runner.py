@@ -60,6 +60,9 @@ class RunContext:
     run_dir: Path
     seed: int
     progress_enabled: bool = True
+    metrics: dict = dataclasses.field(default_factory=dict)
+    """The run's metrics as its stages finish them: an experiment that fills this as it goes keeps them in a failed
+    run's ``metrics.json``."""
 
     def rng(self, stream: str) -> np.random.Generator:
         """An independent generator per named stream (``"demonstrator"``, ``"camera"``...), from ``seed``."""
@@ -199,10 +202,10 @@ def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = Tru
     name = str(cfg.experiment.name)
     base = {"experiment": name, "seed": seed}
     t0 = time.perf_counter()
+    ctx = RunContext(cfg=cfg, run_dir=run_dir, seed=seed, progress_enabled=progress)
     try:
         experiment = registry.build("experiment", cfg.experiment, path="experiment")
         seed_everything(seed)
-        ctx = RunContext(cfg=cfg, run_dir=run_dir, seed=seed, progress_enabled=progress)
         metrics = dict(experiment.run(ctx) or {})
     except Exception as exc:
         wall = time.perf_counter() - t0
@@ -210,8 +213,11 @@ def run_experiment(cfg: Any, run_dir: str | os.PathLike, *, progress: bool = Tru
         tb_path = run_dir / "traceback.txt"
         tb_path.write_text(traceback.format_exc())
         log.error("experiment %s failed: %s (traceback in %s)", name, message, tb_path)
-        write_json(run_dir / "metrics.json", json_safe({**base, "success": False, "error": message,
-                                                         "wall_s": wall}))
+        # the failure schema: what the finished stages measured, then success, error and message
+        finished = {k: v for k, v in ctx.metrics.items() if k not in ("success", "error", "message")}
+        write_json(run_dir / "metrics.json", json_safe({**base, **finished, "success": False, "error": message,
+                                                         "message": message, "wall_s": wall,
+                                                         "config_sha256": config_digest(cfg)}))
         raise RunFailed(f"experiment {name!r} (seed {seed}) failed: {message.rstrip('.')}. The full "
                         f"traceback is in {tb_path}; partial results are in {run_dir}.") from exc
     metrics = {**base, "success": bool(metrics.pop("success", True)), **metrics,

@@ -281,3 +281,29 @@ def test_a_plugins_bad_output_is_reported_naming_the_plugin_its_class_the_method
             exp.learn(ctx, NanOut(), demos)
     finally:
         registry.unregister("learner", "nan_out")
+
+
+def test_a_run_that_crashes_keeps_the_metrics_of_the_stages_that_finished(compose, tmp_path, monkeypatch):
+    """The failure schema of metrics.json: success false, error and message, and what the finished stages
+    measured (here the calibration and the demonstrations, before the learner's generate() failed)."""
+    import json
+
+    import numpy as np
+
+    from forcelfd.runner import RunFailed, run_experiment
+    from forcelfd.types import Trajectory
+    from learners.gmm_gmr import GMMGMRLearner
+
+    def broken(self, t_s=None):
+        t = np.linspace(0.0, 6.0, 50)
+        return Trajectory(t, np.full((50, 6), np.nan), np.zeros((50, 3)))
+
+    monkeypatch.setattr(GMMGMRLearner, "generate", broken)
+    with pytest.raises(RunFailed, match=r"learner \(gmm_gmr: learners\.gmm_gmr\.GMMGMRLearner\)\.generate\(\)"):
+        run_experiment(compose(["+experiment=pickplace", "experiment.n_demos=2", "sensor=flexiforce",
+                                "experiment.figures=false"]), tmp_path,
+                       progress=False)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["success"] is False and m["message"] == m["error"] and "generate()" in m["message"]
+    assert m["demo_trials"] == 2 and m["gls_rms_n"] is not None  # the calibration and demonstrations had finished
+    assert "lifted" not in m  # the execution never ran

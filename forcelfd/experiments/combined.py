@@ -45,7 +45,7 @@ from forcelfd.errors import ConfigError
 from forcelfd.experiments.cup_water import TrialRecord, check_plugins, dry, min_force_curve
 from forcelfd.experiments.episode import (POLICIES, CombinedGrip, DemonstratedGrip, EpisodePlan, EpisodeRecord,
                                           FixedGrip, GripPolicy, HebbianGrip, episode_metrics,
-                                          held_and_placed, run_episode)
+                                          episode_message, held_and_placed, run_episode)
 from forcelfd.experiments.pickplace import calibration_metrics, demo_metrics, learning_metrics
 from forcelfd.io import save_arrays
 from forcelfd.learner import DemonstrationLearner, GripLearner, TrialsView
@@ -129,7 +129,7 @@ class CombinedExperiment:
         if self.video:
             require_renderable(pl.robot, needed_by="combined")
         plan = self.plan(task, pl.robot)
-        metrics: dict[str, Any] = {}
+        metrics: dict[str, Any] = ctx.metrics  # filled stage by stage: a crash keeps what finished
         with pl.robot:
             t0 = time.perf_counter()
             traj, demo_m, demos = self.demonstrate(ctx, task, pl)
@@ -159,6 +159,8 @@ class CombinedExperiment:
             metrics["execute_wall_s"] = time.perf_counter() - t0
         metrics["success"] = bool(metrics["success"] and metrics.get("trials_to_converge") is not None
                                   and metrics["trials_to_converge"] <= 5)
+        if not metrics["success"] and not metrics.get("message"):
+            metrics["message"] = "the Hebbian networks did not converge within 5 learning trials"
         ctx.save("trajectory_robot_frame", rtraj)
         self.pp_.execution(episodes["combined"], task, self.pp_.place_target(task)[0]).save(
             ctx.path("data", "execution.npz"))
@@ -246,6 +248,8 @@ class CombinedExperiment:
         held = self.cw_.hold_metrics(task, learner, trials or [], rec.carry())
         m = episode_metrics(rec, task, placing=placing, held=held, grip_force_limit_n=limit)
         m["success"] = held_and_placed(m, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)
+        if not m["success"]:
+            m["message"] = episode_message(m, task, max_force_ratio=self.max_force_ratio, max_slip_mm=self.max_slip_mm)
         return m
 
     # ------------------------------------------------------------------ figures

@@ -61,15 +61,22 @@ __all__ = ["CompareExperiment", "RandomConditions", "SummaryCallback", "SUMMARY_
 
 log = logging.getLogger("forcelfd")
 
-SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "configuration", "success", "hold_force_ratio", "hold_force_after_water_ratio",
-                   "slip_mm", "dropped", "crushed", "placed", "force_limit_hits", "force_limit_breaches",
-                   "tracking_force_rms_n", "wall_s")
-"""Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum;
-``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty when it has none;
-``crushed``: the grip crushed the object, ``task.object.crush_force_n``)."""
+SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "configuration", "success", "lifted", "dropped",
+                   "placed", "place_error_m", "crushed", "hold_force_ratio", "hold_force_after_water_ratio", "slip_mm",
+                   "force_limit_hits", "force_limit_breaches", "tracking_force_rms_n", "message", "wall_s")
+"""Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum, of a
+cup that was not dropped; ``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty
+when it has none; ``dropped``: the judge's, forcelfd.judge; ``crushed``: the grip crushed the object,
+``task.object.crush_force_n``; ``message``: why the job did not succeed)."""
 
-_TABLE_COLUMNS = ("policy", "variant", "condition", "seeds", "success_rate", "hold_force_ratio", "hold_force_after_water_ratio",
-                  "slip_mm", "drops", "crushes", "force_limit_hits", "tracking_force_rms_n", "wall_s")
+_TABLE_COLUMNS = ("policy", "variant", "condition", "seeds", "success_rate", "lifted", "placed", "drops", "crushes",
+                  "hold_force_ratio", "hold_force_after_water_ratio", "slip_mm", "force_limit_hits",
+                  "tracking_force_rms_n", "wall_s")
+"""Columns of the printed table: per policy, variant and condition, counts over seeds and ``mean±sd`` over the
+seeds (the ratio after the water and the slip over the seeds that kept the cup)."""
+
+MIN_SEEDS = 3
+"""Fewer seeds than this in a cell, and the summary warns that it judges a variant on too few."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,9 +130,9 @@ class CompareExperiment(CombinedExperiment):
         pl = self.build_plugins(ctx)
         self.pp_.check_reach(pl.robot, task)
         plan = self.plan(task, pl.robot)
-        metrics: dict[str, Any] = {"policy": self.policy, "condition": self.condition,
-                                   "demo_learner": str(ctx.cfg.learner.name), "demo_sensor": str(self.demo_sensor["name"]),
-                                   **_task_metrics(task)}
+        metrics: dict[str, Any] = ctx.metrics  # filled stage by stage: a crash keeps what finished
+        metrics.update({"policy": self.policy, "condition": self.condition, "demo_learner": str(ctx.cfg.learner.name),
+                        "demo_sensor": str(self.demo_sensor["name"]), **_task_metrics(task)})
         with pl.robot:
             t0 = time.perf_counter()
             traj, demo_metrics = self.cached_demonstration(ctx, task, pl)
@@ -268,13 +275,17 @@ def summarize(sweep_dir: str | os.PathLike) -> tuple[list[dict], list[dict]]:
     condition.
 
     Returns ``(rows, table)``: ``rows`` with :data:`SUMMARY_COLUMNS` (plus ``error`` for a failed job),
-    sorted by policy, variant and condition (in sweep order) and seed; ``table`` the means over seeds.
+    sorted by policy, variant and condition (in sweep order) and seed; ``table`` the counts and means over seeds,
+    each mean's spread over the seeds as ``<key>_sd``.
     """
     rows = []
     for _, m in _compare_jobs(sweep_dir):
         row = {c: m.get(c) for c in SUMMARY_COLUMNS}
+        if row["dropped"]:  # a dropped cup's hold force is no measurement of a hold
+            row["hold_force_after_water_ratio"] = None
         if m.get("error"):
             row["error"] = m["error"]
+            row["message"] = row["message"] or m["error"]
         rows.append(row)
     cond_order = {c: i for i, c in enumerate(dict.fromkeys(r["condition"] for r in rows))}
     var_order = {v: i for i, v in enumerate(dict.fromkeys(r["variant"] for r in rows))}
@@ -283,14 +294,37 @@ def summarize(sweep_dir: str | os.PathLike) -> tuple[list[dict], list[dict]]:
     table = []
     for (pol, var, cond) in dict.fromkeys((r["policy"], r["variant"], r["condition"]) for r in rows):
         group = [r for r in rows if r["policy"] == pol and r["variant"] == var and r["condition"] == cond]
+        kept = [r for r in group if not r["dropped"]]
         table.append({"policy": pol, "variant": var, "condition": cond, "seeds": len(group),
                       "success_rate": float(np.mean([bool(r["success"]) for r in group])),
-                      **{k: _mean(group, k) for k in ("hold_force_ratio", "hold_force_after_water_ratio", "slip_mm",
-                                                      "tracking_force_rms_n", "wall_s")},
+                      "lifted": int(sum(bool(r["lifted"]) for r in group)),
+                      "placed": int(sum(bool(r["placed"]) for r in group)),
                       "drops": int(sum(bool(r["dropped"]) for r in group)),
                       "crushes": int(sum(bool(r["crushed"]) for r in group)),
-                      "force_limit_hits": int(sum(r["force_limit_hits"] or 0 for r in group))})
+                      **_spread(kept, ("hold_force_after_water_ratio", "slip_mm")),
+                      **_spread(group, ("hold_force_ratio", "tracking_force_rms_n")),
+                      "force_limit_hits": int(sum(r["force_limit_hits"] or 0 for r in group)),
+                      "wall_s": _mean(group, "wall_s")})
     return rows, table
+
+
+def _spread(rows: list[dict], keys: tuple[str, ...]) -> dict[str, float | None]:
+    """Per key the mean over ``rows`` and, as ``<key>_sd``, the spread over the seeds (None without values)."""
+    out: dict[str, float | None] = {}
+    for key in keys:
+        v = [r[key] for r in rows if r.get(key) is not None]
+        out[key] = float(np.mean(v)) if v else None
+        out[f"{key}_sd"] = float(np.std(v)) if v else None
+    return out
+
+
+def _shown(t: dict) -> dict:
+    """A table row as printed: ``mean±sd`` where the row has a spread over more than one seed."""
+    out = dict(t)
+    for key in ("hold_force_ratio", "hold_force_after_water_ratio", "slip_mm", "tracking_force_rms_n"):
+        mean, sd = t.get(key), t.get(f"{key}_sd")
+        out[key] = None if mean is None else (f"{mean:.3g}" if not sd else f"{mean:.3g}±{sd:.2g}")
+    return out
 
 
 def write_summary(sweep_dir: str | os.PathLike) -> str:
@@ -317,8 +351,20 @@ def write_summary(sweep_dir: str | os.PathLike) -> str:
     plt.close(fig)
     failed = sum(1 for r in rows if "error" in r)
     columns_t = [c for c in _TABLE_COLUMNS if c != "variant" or any(r["variant"] for r in table)]
-    text = format_table(table, columns_t)
+    text = format_table([_shown(t) for t in table], columns_t)
     note = f"\n{failed} job(s) failed: see their metrics.json" if failed else ""
+    few = sorted({t["seeds"] for t in table if t["seeds"] < MIN_SEEDS})
+    if few:
+        note += (f"\nwarning: {sum(t['seeds'] < MIN_SEEDS for t in table)} of {len(table)} cells judged on "
+                 f"{'/'.join(map(str, few))} seed(s), fewer than {MIN_SEEDS}: a difference between variants may be "
+                 f"one seed's luck (runs whose trajectories differ by 1e-15 can track 0.04 or 0.08 N); add seeds")
+    drops = [r for r in rows if r["dropped"] or r.get("error")]
+    if drops:
+        note += "\nwhat happened:" + "".join(f"\n  {r['policy']} {r['condition']} seed {r['seed']}: "
+                                             f"{'dropped' if r['dropped'] else 'failed'}"
+                                             f"{': ' + r['message'] if r.get('message') else ''}" for r in drops[:8])
+        if len(drops) > 8:
+            note += f"\n  ... and {len(drops) - 8} more (summary.csv, message)"
     configs = dict.fromkeys((r["policy"], r.get("configuration")) for r in rows if r.get("configuration"))
     if configs:
         note += "\nconfigurations:" + "".join(f"\n  {pol}: {cfg}" for pol, cfg in configs)

@@ -187,6 +187,7 @@ class CupWaterExperiment:
         engine = Engine(robot, tactile=tactile, camera=camera)
         with robot:
             trials, nodes = self.cached_learning(ctx, engine, learner, learn_task)
+            ctx.metrics.update(learning_trials=len(trials), trials_to_converge=learner.trials_to_converge_)
             with optional_recorder(ctx, self.video, "cup_water", robot, "cup_water: hold") as film:
                 if film is not None:
                     engine.hooks.append(film_hook(film, task, skip=("approach",)))

@@ -74,7 +74,7 @@ from forcelfd.types import Trajectory
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
            "HebbianGrip", "CombinedGrip", "POLICIES", "TrajectoryClock", "FollowTrajectory", "CarryWatch", "run_episode",
            "judge_execution",
-           "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed"]
+           "carry_xy", "lift_gate_metrics", "episode_metrics", "held_and_placed", "episode_message"]
 
 POLICIES = ("fixed", "lfd", "hebbian", "combined")
 """Names of the grip policies, in the order tables list them."""
@@ -731,6 +731,36 @@ def _peak(t_s: np.ndarray, force_n: np.ndarray, window_s: float = 0.1) -> float:
     """Largest running mean of ``force_n`` over ``window_s`` (N)."""
     held = _running_mean(t_s, force_n, window_s)
     return float(held.max()) if held.size else 0.0
+
+
+def episode_message(m: dict[str, Any], task: TaskConfig, *, max_force_ratio: float, max_slip_mm: float) -> str:
+    """Why an episode did not succeed (:func:`held_and_placed`), in one sentence: the first rule it broke."""
+    if m.get("crushed"):
+        return m.get("message") or task.crush_message(m.get("crush_t_s"))
+    if m.get("lift_gate_timed_out"):
+        return (f"the grip reached only {m['lift_gate_force_n']:.2f} N of the learned {m['lift_gate_target_n']:.2f} N "
+                f"at the grasp, so the arm did not lift")
+    if not m.get("lifted"):
+        return "the cup was not lifted"
+    if m.get("dropped"):
+        when = f" at t = {m['drop_t_s']:.2f} s" if m.get("drop_t_s") is not None else ""
+        why = f": it {m['drop_reason']}" if m.get("drop_reason") else ""
+        return f"the cup was dropped{when}{why}"
+    if not m.get("placed"):
+        return (f"the cup was carried but not placed within the tolerance of the target ("
+                f"{1000 * (m.get('place_error_m') or 0):.0f} mm away)")
+    if m.get("force_limit_hits") or m.get("force_limit_breaches"):
+        return (f"the grip met the robot's force limit ({m.get('force_limit_hits') or 0} clamped ticks, "
+                f"{m.get('force_limit_breaches') or 0} held above it)")
+    if m.get("slip_mm") is None or m["slip_mm"] >= max_slip_mm:
+        return f"the cup slid {m.get('slip_mm') or 0:.1f} mm in the hand, the bound is {max_slip_mm:g} mm"
+    ratios = {"before the water": m.get("hold_force_ratio"), "after the water": m.get("hold_force_after_water_ratio"),
+              "at its peak": m.get("peak_force_ratio")}
+    worst = max(((k, r) for k, r in ratios.items() if r is not None), key=lambda kv: kv[1], default=None)
+    if worst is not None and worst[1] > max_force_ratio:
+        return (f"the grip was not gentle: {worst[1]:.2f}x the least force that holds the cup {worst[0]}, the bound "
+                f"is {max_force_ratio:g}x")
+    return "the episode missed a target"
 
 
 def held_and_placed(m: dict[str, Any], *, max_force_ratio: float, max_slip_mm: float) -> bool:

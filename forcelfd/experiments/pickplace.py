@@ -187,7 +187,7 @@ class PickPlaceExperiment:
         self.check_reach(pl.robot, task)
         if self.video:
             require_renderable(pl.robot, needed_by="pickplace")
-        metrics: dict[str, Any] = {}
+        metrics: dict[str, Any] = ctx.metrics  # filled stage by stage: a crash keeps what finished
         recorded = self.demonstrations is not None
         views = None
         stages = ctx.progress(["load", "learn", "execute"] if recorded else

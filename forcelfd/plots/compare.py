@@ -78,8 +78,8 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
     rows : sequence of mappings
         One per (policy, variant, condition, seed) with ``policy``, ``condition``, ``success``, optionally
         ``variant`` (the values of the sweep's other axes: one bar per policy and variant, hatched by variant), and
-        ``hold_force_ratio`` / ``hold_force_after_water_ratio`` (None where not held) and
-        ``tracking_force_rms_n``.
+        ``hold_force_ratio`` / ``hold_force_after_water_ratio`` (None where not held; a ``dropped`` row draws no bar
+        after the water, the count of drops is written at the bar's foot instead) and ``tracking_force_rms_n``.
     policies : sequence of str, optional
         Order of the policies (default: as they first appear).
     """
@@ -98,16 +98,23 @@ def compare_figure(rows: Sequence[Mapping[str, Any]], policies: Sequence[str] | 
               ("tracking_force_rms_n", "RMS grip vs demonstrated force (N)", _mean)]
     for ax, (key, label, stat) in zip(axes, panels):
         for i, (pol, var) in enumerate(series):
-            vals, errs = [], []
+            vals, errs, dropped = [], [], []
             for c in conditions:
-                v = [r.get(key) for r in rows
-                     if r["policy"] == pol and (r.get("variant") or "") == var and r["condition"] == c]
-                mean, err = stat(v)
+                cell = [r for r in rows if r["policy"] == pol and (r.get("variant") or "") == var and r["condition"] == c]
+                if key == "hold_force_after_water_ratio":  # a dropped cup holds nothing: no bar of it, a mark instead
+                    dropped.append(sum(bool(r.get("dropped")) for r in cell))
+                    cell = [r for r in cell if not r.get("dropped")]
+                mean, err = stat([r.get(key) for r in cell])
                 vals.append(mean)
                 errs.append(err)
-            ax.bar(x + (i - (len(series) - 1) / 2) * width, vals, width, yerr=errs, capsize=2,
+            xs = x + (i - (len(series) - 1) / 2) * width
+            ax.bar(xs, vals, width, yerr=errs, capsize=2,
                    color=_COLOURS.get(pol), hatch=_HATCHES[variants.index(var) % len(_HATCHES)],
                    edgecolor="white" if var else None, label=f"{pol} {var}".strip())
+            for xi, n in zip(xs, dropped):
+                if n:
+                    ax.text(xi, 0.02, f"{n} dropped", transform=ax.get_xaxis_transform(), ha="center", va="bottom",
+                            fontsize=7, color=_COLOURS.get(pol), rotation=90)
         if key.endswith("ratio"):
             ax.axhline(1.0, color="k", lw=0.8, ls=":")
         ax.set_title(label, fontsize=10)
