@@ -538,12 +538,19 @@ def demo_metrics(demos: DemonstrationSet) -> dict:
 
 
 def learning_metrics(traj: Trajectory, demos: DemonstrationSet) -> dict:
-    """``gmr_force_rms_n`` / ``gmr_force_rms_vs_true_n``: the learned mean force against the demonstrated
-    (estimated / true) one (N, :func:`learned_force_rms`); ``n_components`` where the learner reports it."""
+    """``learned_force_rms_n`` / ``learned_force_rms_vs_true_n``: the learned mean force against the demonstrated
+    (estimated / true) one (N, :func:`learned_force_rms`), whatever the learner (``gmr_force_rms_n`` and
+    ``gmr_force_rms_vs_true_n`` are the same numbers under their old names); ``learner``: its name;
+    ``n_components`` only where the learner reports one."""
     with_truth = all("true_force_n" in d.extras for d in demos)
-    return {"gmr_force_rms_n": learned_force_rms(traj, demos, "force_n"),
-            "gmr_force_rms_vs_true_n": learned_force_rms(traj, demos, "true") if with_truth else None,
-            "n_components": (traj.meta or {}).get("n_components")}
+    rms = learned_force_rms(traj, demos, "force_n")
+    rms_true = learned_force_rms(traj, demos, "true") if with_truth else None
+    out = {"learner": str((traj.meta or {}).get("learner") or ""), "learned_force_rms_n": rms,
+           "learned_force_rms_vs_true_n": rms_true,
+           "gmr_force_rms_n": rms, "gmr_force_rms_vs_true_n": rms_true}  # the old names, kept as aliases
+    if (traj.meta or {}).get("n_components") is not None:  # a mixture's; other learners have none
+        out["n_components"] = traj.meta["n_components"]
+    return out
 
 
 def mean_frames(demos: DemonstrationSet) -> dict[str, TaskFrame]:

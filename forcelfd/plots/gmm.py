@@ -1,4 +1,4 @@
-"""Figures of the GMM/GMR learner (Lin et al. figures 9-11).
+"""Figures of the GMM/GMR learner (Lin et al. figures 9-11); fig. 11 names whichever learner made the trajectory.
 
 - :func:`gmm_figure`: the demonstrations with the mixture's components drawn as 1-sigma and
   2-sigma ellipses in ``(t, dimension)`` planes (Lin et al. fig. 9/10: the demonstrated
@@ -107,21 +107,25 @@ def gmm_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], weights: np.ndar
 
 def gmr_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], trajectory: Trajectory, *,
              dims: Sequence[int] = DEFAULT_DIMS, labels: Sequence[str] | None = None,
-             title: str = "GMR trajectory (mean ±2σ) over the demonstrations") -> Figure:
-    """The GMR mean with a +/-2-sigma band over the demonstrations (fig. 11).
+             title: str | None = None) -> Figure:
+    """The learned mean with a +/-2-sigma band over the demonstrations (fig. 11, the GMR of Lin et al. for
+    ``gmm_gmr``); titled and labelled with the learner that made ``trajectory`` (its ``meta["learner"]``).
 
     Parameters
     ----------
     trials : list of (t_s (T,), y (T, 9))
         The demonstrations, columns ``[pose (6), force (3)]``.
     trajectory : Trajectory
-        GMR output: mean pose and force with their covariances.
+        The learner's output: mean pose and force with their covariances.
     dims, labels
         As in :func:`gmm_figure`; columns index ``[pose (6), force (3)]``.
     """
     _check_trials(trials, dims)
     if not isinstance(trajectory, Trajectory):
         raise DataError(f"gmr_figure: expected a forcelfd.types.Trajectory, got {type(trajectory).__name__}")
+    who = {"gmm_gmr": "GMR", "tp_gmm": "TP-GMR"}.get(str((trajectory.meta or {}).get("learner")),
+                                                     str((trajectory.meta or {}).get("learner") or "learned"))
+    title = title or f"{who} trajectory (mean ±2σ) over the demonstrations"
     mean = np.hstack([trajectory.pose, trajectory.force_n])
     var = np.hstack([np.diagonal(trajectory.pose_cov, axis1=1, axis2=2),
                      np.diagonal(trajectory.force_cov, axis1=1, axis2=2)])
@@ -132,8 +136,8 @@ def gmr_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], trajectory: Traj
             ax.plot(t, np.asarray(y)[:, d], **_DEMO_STYLE, label="demonstrations" if i == 0 else None)
         t = trajectory.t_s
         ax.fill_between(t, mean[:, d] - 2 * sd[:, d], mean[:, d] + 2 * sd[:, d], color="C0", alpha=0.25,
-                        lw=0, label="GMR ±2σ")
-        ax.plot(t, mean[:, d], color="C0", lw=2.0, label="GMR mean")
+                        lw=0, label=f"{who} ±2σ")
+        ax.plot(t, mean[:, d], color="C0", lw=2.0, label=f"{who} mean")
         ax.set_ylabel(_label(d, labels))
     axes[0].legend(loc="best", fontsize="small")
     axes[-1].set_xlabel("time t (s)")

@@ -20,6 +20,7 @@ def small_run(tmp_path_factory):
 @pytest.mark.xdist_group("pickplace_small")
 def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
     metrics, out = small_run([], "pp")
+    assert metrics["learner"] == "gmm_gmr" and metrics["learned_force_rms_n"] == metrics["gmr_force_rms_n"]  # alias
     for key in ("experiment", "seed", "success", "wall_s", "gls_rms_n", "gmr_force_rms_n", "tracking_force_rms_n",
                 "lifted", "placed"):
         assert key in metrics, key

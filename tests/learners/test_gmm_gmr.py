@@ -224,6 +224,11 @@ def test_figures():
     np.testing.assert_allclose(centres[::2], np.sort(reg.means_[:, 0]))
     fig2 = gmr_figure(learner.trials_, learner.generate(), dims=(0, 2, 6))
     assert len(fig2.axes) == 3 and fig2.axes[2].get_ylabel() == "normal force (N)"
+    assert fig2._suptitle.get_text().startswith("GMR trajectory")
+    other = dataclasses.replace(learner.generate(), meta={"learner": "promp"})  # the figure names who learned it
+    fig3 = gmr_figure(learner.trials_, other, dims=(6,))
+    assert fig3._suptitle.get_text().startswith("promp trajectory")
+    assert [t.get_text() for t in fig3.axes[0].get_legend().get_texts()][-1] == "promp mean"
     fig2.savefig(__import__("io").BytesIO(), format="png")
     with pytest.raises(DataError, match="dims"):
         gmr_figure(learner.trials_, learner.generate(), dims=(12,))
