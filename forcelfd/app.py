@@ -76,11 +76,21 @@ def main() -> None:
     """Console entry point."""
     registry.discover()
     _register_search_path()
+    if not _asks_hydra(sys.argv[1:]) and not any(a.lstrip("+").startswith("experiment=") for a in sys.argv[1:]):
+        print(help_text())  # no experiment: the list of them, and no empty run folder left behind
+        sys.exit(2)
     typo = mistyped_override(sys.argv[1:])
     if typo is not None:  # before Hydra's own advice ("use +key=..."), which is the wrong one for a typo
         print(f"forcelfd: {typo}", file=sys.stderr)
         sys.exit(1)
     _hydra_main()
+
+
+def _asks_hydra(argv: list[str]) -> bool:
+    """Whether ``argv`` asks Hydra itself for something (help, the config, info, the version, a shell completion)."""
+    return any(a in ("-h", "--help", "--hydra-help", "--version", "-c", "--cfg", "-i", "--info", "-p", "--package",
+                     "--shell-completion", "-sc") or a.startswith(("--cfg=", "--info=", "--shell-completion="))
+               for a in argv)
 
 
 def mistyped_override(argv: list[str]) -> str | None:

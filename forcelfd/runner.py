@@ -111,7 +111,8 @@ class RunContext:
         either way)."""
         from tqdm.auto import tqdm
 
-        return tqdm(iterable, desc=desc, total=total, disable=not self.progress_enabled,
+        # bars only on a terminal: a log redirected to a file gets no escape codes
+        return tqdm(iterable, desc=desc, total=total, disable=not (self.progress_enabled and sys.stderr.isatty()),
                     leave=False, dynamic_ncols=True, file=sys.stderr)
 
 
@@ -151,9 +152,10 @@ def format_table(rows: list[Mapping[str, Any]], columns: list[str] | None = None
     return "\n".join(lines)
 
 
-def _summary(metrics: Mapping[str, Any]) -> str:
-    rows = [{"metric": k, "value": v} for k, v in metrics.items()
-            if not isinstance(v, (dict, list)) and k != "config_sha256"]
+def _summary(metrics: Mapping[str, Any], width: int = 80) -> str:
+    """The run's metrics as a two-column table, long texts cut at ``width`` characters (metrics.json has them whole)."""
+    rows = [{"metric": k, "value": (v[:width - 3] + "..." if isinstance(v, str) and len(v) > width else v)}
+            for k, v in metrics.items() if not isinstance(v, (dict, list)) and k != "config_sha256"]
     return format_table(rows)
 
 

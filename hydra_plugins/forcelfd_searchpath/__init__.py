@@ -34,5 +34,9 @@ def _plugin_conf_dirs() -> list[Path]:
 
 class ForcelfdSearchPathPlugin(SearchPathPlugin):
     def manipulate_search_path(self, search_path: ConfigSearchPath) -> None:
-        for d in _plugin_conf_dirs():
-            search_path.append(provider="forcelfd-plugin", path=f"file://{d}")
+        known = {element.path for element in search_path.get_path()}
+        for d in dict.fromkeys(_plugin_conf_dirs()):  # once each, though the plugin may be registered twice
+            path = f"file://{d}"
+            if path not in known:
+                search_path.append(provider="forcelfd-plugin", path=path)
+                known.add(path)
