@@ -146,12 +146,22 @@ def _readme_section_block(name: str) -> str:
     return m.group(1)
 
 
-def test_readme_shows_the_package_files_verbatim():
+def test_readme_shows_the_package_files_verbatim_and_the_module_in_excerpt():
+    """The short files whole; of the module, lines taken in order from the example (its ``...`` lines say what is
+    left out), so the README cannot drift from the package that the tests install."""
     text = (REPO / "README.md").read_text()
     headings = re.findall(r"^## .*$", text, re.M)
     assert headings.index("## Write your own learner plugin") == headings.index("## Write your own sensor plugin") + 1
+    module = "forcelfd_promp/__init__.py"
     for rel in FILES:
-        assert _readme_section_block(rel) == (EXAMPLE / rel).read_text(), f"README's {rel} differs from the example"
+        if rel != module:
+            assert _readme_section_block(rel) == (EXAMPLE / rel).read_text(), f"README's {rel} differs from the example"
+    source = (EXAMPLE / module).read_text().splitlines()
+    shown = [line for line in _readme_section_block(module).splitlines() if line.strip() and "..." not in line]
+    assert len(shown) >= 30 and "    def generate(self, t_s=None) -> Trajectory:" in shown
+    k = 0
+    for line in shown:  # every line of the excerpt, in the file's order
+        k = source.index(line, k) + 1
 
 
 @pytest.mark.slow
