@@ -211,3 +211,32 @@ COMPARE_HEBBIAN = ["+experiment=compare", "experiment.cache_dir=null", "experime
 """One job of the compare sweep, the Hebbian baseline (tests/experiments/test_compare.py; test_determinism.py
 repeats it), from two demonstrations measured by the thin-film sensor instead of three by the nail camera: the
 Hebbian grip uses only their motion."""
+
+
+@contextlib.contextmanager
+def nan_learner(name: str = "nan_out"):
+    """A demonstration learner registered as ``name`` while the block runs, whose trajectory is NaN (for the tests
+    of what a plugin's bad output reports)."""
+    import dataclasses
+
+    import numpy as np
+
+    from forcelfd import registry
+    from forcelfd.types import Trajectory
+
+    @registry.register("learner", name)
+    @dataclasses.dataclass
+    class NanOut:
+        """A learner whose trajectory is NaN."""
+
+        def fit(self, demos):
+            return self
+
+        def generate(self, t_s=None):
+            t = np.linspace(0.0, 6.0, 50)
+            return Trajectory(t, np.full((50, 6), np.nan), np.zeros((50, 3)))
+
+    try:
+        yield NanOut
+    finally:
+        registry.unregister("learner", name)

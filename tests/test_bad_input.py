@@ -246,41 +246,26 @@ def test_the_command_line_prints_one_line_for_a_bad_seed(tmp_path):
 def test_a_plugins_bad_output_is_reported_naming_the_plugin_its_class_the_method_and_the_key(compose, tmp_path):
     """A learner whose trajectory is NaN, or who returns no trajectory at all, fails the pickplace stage naming
     itself (learner, its registered name and class, generate()), not as a bare array error."""
-    import dataclasses
-
     import numpy as np
 
     from forcelfd import registry
     from forcelfd.errors import PluginError
     from forcelfd.runner import RunContext
-    from forcelfd.types import Demonstration, DemonstrationSet, Trajectory
-
-    @registry.register("learner", "nan_out")
-    @dataclasses.dataclass
-    class NanOut:
-        """A learner whose trajectory is NaN."""
-
-        def fit(self, demos):
-            return self
-
-        def generate(self, t_s=None):
-            t = np.linspace(0.0, 6.0, 50)
-            return Trajectory(t, np.full((50, 6), np.nan), np.zeros((50, 3)))
+    from forcelfd.types import Demonstration, DemonstrationSet
+    from helpers import nan_learner
 
     t = np.linspace(0.0, 5.0, 60)
     demos = DemonstrationSet((Demonstration(t, np.zeros((2, 60, 6)), np.ones((2, 60, 3))),))
     cfg = compose(["+experiment=pickplace"])
     exp = registry.build("experiment", cfg.experiment, path="experiment")
     ctx = RunContext(cfg=cfg, run_dir=tmp_path, seed=0, progress_enabled=False)
-    try:
+    with nan_learner() as NanOut:
         with pytest.raises(PluginError, match=r"^learner \(nan_out: .*NanOut\)\.generate\(\): DataError: .*non-finite"):
             exp.learn(ctx, NanOut(), demos)
         NanOut.generate = lambda self, t_s=None: {"t_s": [0, 1]}
         with pytest.raises(PluginError, match=r"\.generate\(\) returned a builtins\.dict, expected a "
                                               r"forcelfd\.types\.Trajectory"):
             exp.learn(ctx, NanOut(), demos)
-    finally:
-        registry.unregister("learner", "nan_out")
 
 
 def test_a_run_that_crashes_keeps_the_metrics_of_the_stages_that_finished(compose, tmp_path, monkeypatch):

@@ -198,7 +198,7 @@ def test_a_plugin_that_fails_its_protocol_is_flagged_and_checked_naming_what_fai
 
     from forcelfd import registry
     from forcelfd.plugins import main
-    from forcelfd.types import Trajectory
+    from helpers import nan_learner
 
     @registry.register("learner", "half_done")
     @dataclasses.dataclass
@@ -208,29 +208,17 @@ def test_a_plugin_that_fails_its_protocol_is_flagged_and_checked_naming_what_fai
         def fit(self, demos):
             return self
 
-    @registry.register("learner", "nan_out")
-    @dataclasses.dataclass
-    class NanOut:
-        """A learner whose trajectory is NaN."""
-
-        def fit(self, demos):
-            return self
-
-        def generate(self, t_s=None):
-            t = np.linspace(0.0, 6.0, 50)
-            return Trajectory(t, np.full((50, 6), np.nan), np.zeros((50, 3)))
-
     try:
-        assert main(["--kind", "learner"]) == 0
-        out = capsys.readouterr().out
-        assert re.search(r"^learner\s+half_done\s+\S+\s+FAILS: lacks generate\(\) \(DemonstrationLearner\)", out,
-                         re.M)
-        assert main(["--check", "half_done"]) == 1
-        assert "lacks generate()" in capsys.readouterr().out
-        assert main(["--check", "nan_out"]) == 1
-        out = capsys.readouterr().out
-        assert "FAIL" in out and "NanOut" in out and "non-finite" in out
-        assert main(["--check", "gmm_gmr"]) == 0 and "generate(): a Trajectory" in capsys.readouterr().out
+        with nan_learner():
+            assert main(["--kind", "learner"]) == 0
+            out = capsys.readouterr().out
+            assert re.search(r"^learner\s+half_done\s+\S+\s+FAILS: lacks generate\(\) \(DemonstrationLearner\)",
+                             out, re.M)
+            assert main(["--check", "half_done"]) == 1
+            assert "lacks generate()" in capsys.readouterr().out
+            assert main(["--check", "nan_out"]) == 1
+            out = capsys.readouterr().out
+            assert "FAIL" in out and "NanOut" in out and "non-finite" in out
+            assert main(["--check", "gmm_gmr"]) == 0 and "generate(): a Trajectory" in capsys.readouterr().out
     finally:
         registry.unregister("learner", "half_done")
-        registry.unregister("learner", "nan_out")
