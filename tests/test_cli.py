@@ -76,27 +76,43 @@ def test_bad_task_value_names_key_value_and_range(app, tmp_path):
 TINY_MULTIRUN = ["-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1"]
 
 
-def test_a_sweep_run_again_into_its_folder_skips_the_jobs_that_completed(app, tmp_path):
-    """Hydra's basic launcher runs the jobs in this process (the app fixture). Rerun into the same sweep folder,
-    each job that completed with the same config is skipped, the rest run: the
-    state a sweep killed part way leaves (the job it was in has no metrics.json, nor have those after it; a file
-    another tool left half-written is no completed run), a job whose config changed runs again."""
+KILLER = """
+import os, signal, sys
+import forcelfd.app as app
+run = app.run_experiment
+
+def killed_at_seed_2(cfg, run_dir, **kw):
+    if int(cfg.seed) == 2:
+        os.kill(os.getpid(), signal.SIGKILL)  # the sweep killed part way, in its third job
+    return run(cfg, run_dir, **kw)
+
+app.run_experiment = killed_at_seed_2
+sys.argv = ["forcelfd", *sys.argv[1:]]
+app.main()
+"""
+
+
+def test_a_sweep_killed_part_way_resumes_when_run_again_into_its_folder(app, tmp_path):
+    """A sweep SIGKILLed in its third job (Hydra's basic launcher, the jobs in one process), run again into the same
+    folder: the jobs that completed with the same config are skipped, the rest run, a file another tool left
+    half-written is no completed run; ``resume=false`` runs every job again."""
+    import signal
+
     sweep = tmp_path / "sweep"
     args = ["-m", "+experiment=check", "experiment.kinds=[]", "seed=0,1,2,3", "hydra/launcher=basic",
             f"hydra.sweep.dir={sweep}"]
-    assert app(*args)[0] == 0
+    killed = run_cli(["-c", KILLER, *args], cwd=tmp_path)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
     first = {p.parent.name: p.read_text() for p in sweep.glob("*/metrics.json")}
-    assert sorted(first) == ["0", "1", "2", "3"]
-    assert sorted(json.loads(m)["seed"] for m in first.values()) == [0, 1, 2, 3]
-    (sweep / "2" / "metrics.json").unlink()  # killed in job 2, before job 3
-    (sweep / "3" / "metrics.json").unlink()
+    assert sorted(first) == ["0", "1"] and not (sweep / "3").exists()  # job 2 died, job 3 never began
+    assert sorted(json.loads(m)["seed"] for m in first.values()) == [0, 1]
     (sweep / "1" / "metrics.json").write_text(first["1"][:40])  # half a file
     code, out, err = app(*args)
     assert code == 0, err
     assert out.count("completed before with this config, skipped") == 1 and f"{sweep / '0'}: completed" in out
     again = {p.parent.name: p.read_text() for p in sweep.glob("*/metrics.json")}
     assert sorted(again) == ["0", "1", "2", "3"] and again["0"] == first["0"]  # skipped: untouched
-    assert all(json.loads(again[k])["wall_s"] != json.loads(first[k])["wall_s"] for k in ("2", "3"))  # run anew
+    assert sorted(json.loads(m)["seed"] for m in again.values()) == [0, 1, 2, 3]
     code, out, _ = app(*args, "resume=false")  # everything again
     assert code == 0 and "skipped" not in out
 
