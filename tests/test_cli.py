@@ -4,8 +4,6 @@ import json
 import re
 import time
 
-import numpy as np
-
 import pytest
 
 from helpers import REPO, run_cli

@@ -90,7 +90,7 @@ from forcelfd.registry import register
 from forcelfd.robot import Robot, RobotCommand
 from forcelfd.runner import RunContext
 from forcelfd.sources import ReceptorArray, ReceptorNodes, VisionSensor
-from forcelfd.task import G_M_S2, TaskConfig, min_grip_force_n
+from forcelfd.task import G_M_S2, TaskConfig
 from forcelfd.video import film as film_hook
 from forcelfd.video import optional_recorder, require_renderable
 

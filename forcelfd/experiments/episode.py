@@ -53,22 +53,20 @@ Imports go one way: this module uses ``cup_water``'s trial record; ``pickplace``
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
+from forcelfd.engine import Engine, MoveTo, Percept, Tick, columns, minimum_jerk, tick_row
 from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import TrialRecord
 from forcelfd.judge import DropRule, Execution, judge_place
 from forcelfd.learner import GripLearner
-from forcelfd.engine import Engine, MoveTo, Percept, Tick, columns, minimum_jerk, tick_row
 from forcelfd.robot import Robot, RobotCommand
 from forcelfd.sources import ReceptorArray, ReceptorNodes
 from forcelfd.task import TaskConfig
-from forcelfd.task import min_grip_force_n
 from forcelfd.types import Trajectory
 
 __all__ = ["EpisodePlan", "EpisodeRecord", "ExecutionLog", "GripPolicy", "FixedGrip", "DemonstratedGrip",
