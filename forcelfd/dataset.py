@@ -187,11 +187,10 @@ def demonstration_episodes(demos: DemonstrationSet) -> tuple[list[Episode], dict
 
 
 def execution_episodes(executions: Sequence[tuple[Any, dict]]) -> tuple[list[Episode], dict[str, list[str]], float]:
-    """Saved executions (:class:`forcelfd.judge.Execution`, each with its episode metadata) as episodes."""
-    episodes, names = [], {}
+    """Saved executions (:class:`forcelfd.judge.Execution`, each with its episode metadata) as episodes, the
+    features' names (from the first execution) and the fps."""
+    episodes = []
     for run, meta in executions:
-        n_f = run.grip_true_n.shape[1]
-        fingers = [f"finger{k}" for k in range(n_f)]
         feats = {TIME_FEATURE: run.t_s[:, None], "observation.ee_pose": run.ee_pose,
                  "observation.object_pose": run.object_pose, "action.pose": run.desired_pose,
                  "action.grip_force": run.grip_cmd_n, "observation.grip_force_measured": run.grip_measured_n,
@@ -201,20 +200,21 @@ def execution_episodes(executions: Sequence[tuple[Any, dict]]) -> tuple[list[Epi
                  "observation.object_mass": run.object_mass_kg[:, None],
                  **{f"observation.{k}": np.asarray(v, dtype=np.float64).reshape(len(run.t_s), -1)
                     for k, v in run.extras.items()}}
-        names = {TIME_FEATURE: ["t_s"], "observation.ee_pose": list(POSE_AXES),
-                 "observation.object_pose": list(POSE_AXES), "action.pose": list(POSE_AXES),
-                 "action.grip_force": [f"{f}.cmd_n" for f in fingers],
-                 "observation.grip_force_measured": [f"{f}.normal_n" for f in fingers],
-                 "observation.grip_force_true": [f"{f}.normal_n" for f in fingers],
-                 "observation.in_contact": [f"{f}.in_contact" for f in fingers],
-                 "action.force_mode": ["force_mode"], "observation.object_mass": ["mass_kg"],
-                 "observation.receptors_v": [f"receptor{i}_v" for i in range(feats.get(
-                     "observation.receptors_v", np.zeros((0, 0))).shape[1])],
-                 "observation.vision": ["state_+1_0_-1"]}
         episodes.append(Episode(feats, run.t_s - run.t_s[0], "execute: pick and place the cup",
                                 {**run.meta, **meta}))
-    dt = float(np.median(np.diff(executions[0][0].t_s)))
-    return episodes, names, 1.0 / dt
+    first = executions[0][0]
+    fingers = [f"finger{k}" for k in range(first.grip_true_n.shape[1])]
+    receptors = np.asarray(first.extras.get("receptors_v", np.zeros((1, 0)))).reshape(len(first.t_s), -1).shape[1]
+    names = {TIME_FEATURE: ["t_s"], "observation.ee_pose": list(POSE_AXES),
+             "observation.object_pose": list(POSE_AXES), "action.pose": list(POSE_AXES),
+             "action.grip_force": [f"{f}.cmd_n" for f in fingers],
+             "observation.grip_force_measured": [f"{f}.normal_n" for f in fingers],
+             "observation.grip_force_true": [f"{f}.normal_n" for f in fingers],
+             "observation.in_contact": [f"{f}.in_contact" for f in fingers],
+             "action.force_mode": ["force_mode"], "observation.object_mass": ["mass_kg"],
+             "observation.receptors_v": [f"receptor{i}_v" for i in range(receptors)],
+             "observation.vision": ["state_+1_0_-1"]}
+    return episodes, names, 1.0 / float(np.median(np.diff(first.t_s)))
 
 
 def export_run(run_dir: str | Path, out: str | Path) -> list[Path]:
@@ -393,10 +393,8 @@ def load_demonstrations(root: str | Path, *, pose_feature: str = POSE_FEATURE, f
         if frame_features:
             meta["frames"] = {name: _frame(ep.features[feat], 0 if name == "object" else -1, feat, where)
                               for name, feat in frame_features.items()}
-        extras = {k[len("observation."):]: v for k, v in ep.features.items()
-                  if k.startswith("observation.") and k not in (pose_feature, force_feature, TIME_FEATURE)
-                  and k[len("observation."):] in ("true_force_n", "flexiforce_n")}
-        extras = {k: v.reshape(T, n_f, -1) for k, v in extras.items() if v.shape[1] == 3 * n_f}
+        extras = {k: ep.features[f"observation.{k}"].reshape(T, n_f, -1) for k in ("true_force_n", "flexiforce_n")
+                  if ep.features.get(f"observation.{k}", np.zeros((T, 0))).shape[1] == 3 * n_f}
         meta.setdefault("source", str(root))
         trials.append(Demonstration(t, pose.transpose(1, 0, 2), force.transpose(1, 0, 2), fingers=fingers,
                                     meta=_json_safe(meta), extras=extras))

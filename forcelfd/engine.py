@@ -30,7 +30,7 @@ new loop.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -43,7 +43,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
-           "read_vision", "tick_row", "columns", "execution_of"]
+           "read_vision", "tick_row", "columns", "record", "execution_of", "execution_from"]
 
 
 def minimum_jerk(s: float) -> float:
@@ -175,7 +175,7 @@ class Engine:
         self.task, self.seed = task, int(seed)
         self.rest_z_m = float(obs.object_pose[2])  # the object's centre standing on the table at reset (m)
         self.ticks, self._sensing = [], False
-        self._tick = self._make(obs, felt, None, "reset", {})
+        self._tick = self._make(obs, felt, None, "reset")
         return self._tick
 
     def start_sensing(self, seed: int | None = None) -> None:
@@ -199,7 +199,7 @@ class Engine:
         """The scene's lift-off time (s since reset; truth), None before."""
         return None if self.scene is None else self.scene.liftoff_t_s
 
-    def step(self, command: RobotCommand, phase: str = "", extras: dict | None = None) -> Tick:
+    def step(self, command: RobotCommand, phase: str = "") -> Tick:
         """One control tick with ``command`` (see the module doc); returns it, recorded."""
         scene = self.scene
         if scene is None:
@@ -208,7 +208,7 @@ class Engine:
         obs = self.robot.step(command)
         felt = self.robot.felt_contacts(obs)
         scene.observe(obs, felt)
-        tick = self._make(obs, felt, command, phase, extras or {})
+        tick = self._make(obs, felt, command, phase)
         self.ticks.append(tick)
         self._tick = tick
         for hook in self.hooks:
@@ -222,18 +222,12 @@ class Engine:
         tick; the last tick. The controller sees only percepts: ``command(percept)``, then ``observe(percept)``
         after its tick; its ``extras()`` after that are the tick's extras. ``progress``: e.g.
         :meth:`forcelfd.runner.RunContext.progress` over the ticks (``total`` expected)."""
-        observe = getattr(controller, "observe", None)
-        extras = getattr(controller, "extras", None)
         bar = progress(iter(int, 1), desc=controller.name, total=total) if progress is not None else None
         while True:
             cmd = controller.command(self.last.percept)
             if cmd is None:
                 break
-            tick = self.step(cmd, controller.name)
-            if observe is not None:
-                observe(tick.percept)
-            if extras is not None:
-                tick.extras.update(extras())
+            tick = self.step_with(controller, cmd)
             if bar is not None:
                 bar.update(1)
             if until is not None and until(tick):
@@ -242,8 +236,21 @@ class Engine:
             bar.close()
         return self.last
 
+    def step_with(self, controller: Controller, command: RobotCommand) -> Tick:
+        """One tick of ``controller``'s ``command``: the step, then its ``observe(percept)``, then its ``extras()``
+        as the tick's extras (what :meth:`run` does each tick; a caller that steps a controller itself, the
+        Gymnasium environment, uses this)."""
+        tick = self.step(command, controller.name)
+        observe = getattr(controller, "observe", None)
+        if observe is not None:
+            observe(tick.percept)
+        extras = getattr(controller, "extras", None)
+        if extras is not None:
+            tick.extras.update(extras())
+        return tick
+
     def _make(self, obs: RobotObservation, felt: tuple[ContactState, ...], command: RobotCommand | None,
-              phase: str, extras: dict) -> Tick:
+              phase: str) -> Tick:
         scene, t = self.scene, float(obs.t_s)
         volts = vision = None
         if self._sensing:
@@ -253,7 +260,7 @@ class Engine:
                 vision = scene.vision(t, read_vision(self.camera, obs))
         percept = Percept(t, scene.contacts(t, obs.contacts), obs.ee_pose, obs.finger_width_m, obs.grip_force_cmd_n,
                           obs.force_limited, volts, vision)
-        return Tick(percept, obs, felt, scene.liftoff_t_s, command, phase, extras)
+        return Tick(percept, obs, felt, scene.liftoff_t_s, command, phase)
 
     # --- the record ------------------------------------------------------------------------------
 
@@ -267,8 +274,8 @@ class Engine:
 
 
 def tick_row(tick: Tick) -> dict[str, Any]:
-    """The columns every run records of a tick (one schema: the experiments' records add their controllers'
-    extras to it). Simulator truth included: a record is the judge's and the metrics'. Units: s, m, rad, N, kg.
+    """The columns every run records of a tick (one schema), then the extras its controller reported (its own
+    columns). Simulator truth included: a record is the judge's and the metrics'. Units: s, m, rad, N, kg.
 
     ``t_s``; ``desired_pose``, ``ee_pose``, ``cup_pose`` (6,); ``ee_z_m``, ``cup_z_m``; ``grip_cmd_n`` (the force
     sent per finger, 0 with the fingers position-controlled), ``force_mode``, ``force_limited``;
@@ -277,6 +284,10 @@ def tick_row(tick: Tick) -> dict[str, Any]:
     ``lifted``; ``slip_m_s`` (largest true slip speed); ``mass_kg`` (with its water); ``vision`` (the camera's
     state, 0 without one); ``volts`` (the tactile sensor's outputs, V) while it is read.
     """
+    return {**_base_row(tick), **tick.extras}
+
+
+def _base_row(tick: Tick) -> dict[str, Any]:
     obs, felt, percept, cmd = tick.obs, tick.felt, tick.percept, tick.command
     force_mode = cmd is not None and cmd.open_width_m is None
     true_n = [c.normal_force_n for c in felt]
@@ -297,7 +308,7 @@ def tick_row(tick: Tick) -> dict[str, Any]:
 
 
 def columns(rows: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Rows of :func:`tick_row` (and extras) as one array per column, ticks along the first axis."""
+    """Rows of :func:`tick_row` as one array per column, ticks along the first axis."""
     if not rows:
         raise RuntimeError("no ticks recorded")
     keys = rows[0].keys()
@@ -307,36 +318,36 @@ def columns(rows: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
     return {k: np.asarray([r[k] for r in rows]) for k in keys}
 
 
+def record(ticks: Sequence[Tick]) -> dict[str, np.ndarray]:
+    """``ticks`` as a record: :func:`tick_row`'s columns (their controllers' extras included), one array each."""
+    return columns([tick_row(t) for t in ticks])
+
+
 def execution_of(ticks: Sequence[Tick], task: TaskConfig, *, rest_z_m: float, **meta: Any) -> Execution:
     """``ticks`` as an :class:`forcelfd.judge.Execution` of ``task`` (``rest_z_m``: the object's centre standing on
-    the table, m)."""
-    n_f = len(ticks[0].felt) or len(ticks[0].obs.contacts)
-    cmd = np.array([t.command.grip_force_n if t.command is not None and t.command.open_width_m is None else 0.0
-                    for t in ticks])
+    the table, m); the camera's states go with it where every tick read the camera."""
+    arrays = columns([_base_row(t) for t in ticks])
+    return execution_from(arrays, task, rest_z_m=rest_z_m, liftoff_t_s=ticks[-1].liftoff_t_s,
+                          with_vision=all(t.percept.vision is not None for t in ticks), **meta)
+
+
+def execution_from(arrays: Mapping[str, np.ndarray], task: TaskConfig, *, rest_z_m: float,
+                   liftoff_t_s: float | None, with_vision: bool = False, **meta: Any) -> Execution:
+    """A record's columns (:func:`record`) as the judge's :class:`forcelfd.judge.Execution`: the receptor outputs
+    go with it where the record has them, the camera's states with ``with_vision``."""
+    a = arrays
+    extras = {"receptors_v": a["volts"]} if "volts" in a else {}
+    if with_vision:
+        extras["vision"] = np.asarray(a["vision"], dtype=np.float64)
     return Execution(
-        t_s=np.array([t.t_s for t in ticks]),
-        ee_pose=np.array([t.obs.ee_pose for t in ticks]),
-        object_pose=np.array([t.obs.object_pose for t in ticks]),
-        desired_pose=np.array([t.command.pose if t.command is not None else t.obs.ee_pose for t in ticks]),
-        grip_cmd_n=np.repeat(cmd[:, None], n_f, axis=1),
-        grip_measured_n=np.array([[c.normal_force_n for c in t.obs.contacts] for t in ticks]),
-        grip_true_n=np.array([[c.normal_force_n for c in (t.felt or t.obs.contacts)] for t in ticks]),
-        in_contact=np.array([[c.in_contact for c in (t.felt or t.obs.contacts)] for t in ticks], dtype=bool),
-        force_mode=np.array([t.command is not None and t.command.open_width_m is None for t in ticks]),
-        object_mass_kg=np.array([t.obs.object_mass_kg for t in ticks]),
-        meta={"rest_z_m": float(rest_z_m), "liftoff_t_s": ticks[-1].liftoff_t_s, "task": dataclasses.asdict(task),
-              **meta},
-        extras=_sensed(ticks))
-
-
-def _sensed(ticks: Sequence[Tick]) -> dict[str, np.ndarray]:
-    """The tactile and camera readings of ``ticks`` where every tick has them."""
-    out = {}
-    if all(t.percept.receptors_v is not None for t in ticks):
-        out["receptors_v"] = np.array([t.percept.receptors_v for t in ticks])
-    if all(t.percept.vision is not None for t in ticks):
-        out["vision"] = np.array([t.percept.vision for t in ticks], dtype=np.float64)
-    return out
+        t_s=a["t_s"], ee_pose=a["ee_pose"], object_pose=a["cup_pose"], desired_pose=a["desired_pose"],
+        grip_cmd_n=np.repeat(np.asarray(a["grip_cmd_n"], dtype=np.float64)[:, None], a["true_fingers_n"].shape[1],
+                             axis=1),
+        grip_measured_n=a["measured_fingers_n"], grip_true_n=a["true_fingers_n"],
+        in_contact=np.asarray(a["in_contact_fingers"], dtype=bool), force_mode=np.asarray(a["force_mode"], dtype=bool),
+        object_mass_kg=a["mass_kg"],
+        meta={"rest_z_m": float(rest_z_m), "liftoff_t_s": liftoff_t_s, "task": dataclasses.asdict(task), **meta},
+        extras=extras)
 
 
 # --- controllers every task uses ------------------------------------------------------------------

@@ -88,8 +88,8 @@ from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.judge import CrushMonitor, DropMonitor, DropRule
 from forcelfd.contracts import require
-from forcelfd.engine import Engine
-from forcelfd.experiments.cup_water import (TrialRecord, check_plugins, check_robot, hold_forces, hold_row,
+from forcelfd.engine import Engine, tick_row
+from forcelfd.experiments.cup_water import (HoldClock, TrialRecord, check_plugins, check_robot, hold_forces,
                                             learn_from_trial)
 from forcelfd.params import param, to_plain, validate
 from forcelfd.sources import ReceptorArray, VisionSensor
@@ -226,7 +226,8 @@ class CupGraspEnv(gymnasium.Env):
         exp = self.experiment
         ctrl = exp.start_trial(self.engine, task, episode_seed, hold=mode == "hold", grip_cap_n=self.max_grip_n)
         self._ctrl, self._st, self._last, self._task_now, self._mode = ctrl, ctrl.state, self.engine.last, task, mode
-        self._t_liftoff = self._hold_end = None
+        self._t_liftoff = None
+        self._clock = HoldClock(ctrl, task.duration_s)  # the task's clock of the hold, as cup_water's
         self._drops = DropMonitor(task, self.engine.rest_z_m, DropRule(drop_m=exp.drop_m))
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
         self._crush = CrushMonitor(task, self.engine.robot.control_dt_s)  # the judge's crush rule, tick by tick
@@ -280,17 +281,14 @@ class CupGraspEnv(gymnasium.Env):
 
     def _tick(self, cmd) -> None:
         """One control tick of the trial's controller (the engine's step, the controller's observation)."""
-        tick = self.engine.step(cmd, self._ctrl.name)
-        self._ctrl.observe(tick.percept)
-        tick.extras.update(self._ctrl.extras())
-        self._last, self._row = tick, hold_row(tick, tick.extras)
+        tick = self.engine.step_with(self._ctrl, cmd)
+        self._last, self._row = tick, tick_row(tick)
         self._volts = np.asarray(tick.percept.receptors_v, dtype=np.float64)
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
         row, exp, st, tick = self._row, self.experiment, self._st, self._last
-        if self._t_liftoff is None and row["lifted"] and st["phase"] >= 1:
-            self._t_liftoff = row["t_s"]
-            self._hold_end = row["t_s"] + self._task_now.duration_s
+        hold_over = self._clock(tick)
+        self._t_liftoff = self._clock.liftoff_t_s
         drops = self._drops  # the judge's drop rule, tick by tick
         drops.update(tick.t_s, tick.obs.ee_pose, tick.obs.object_pose, [c.in_contact for c in tick.felt],
                      self._t_liftoff)
@@ -308,7 +306,7 @@ class CupGraspEnv(gymnasium.Env):
         if self._t_liftoff is not None:
             if drops.dropped:
                 return reward - self.params.drop_penalty, "dropped"
-            if row["t_s"] >= self._hold_end - 1e-9:
+            if hold_over:
                 return reward, "held"
         elif st["t_lift"] is not None and row["t_s"] - st["t_lift"] > exp.hold_lift_s + _NOT_LIFTED_S:
             return reward - self.params.drop_penalty, "not lifted"

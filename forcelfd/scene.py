@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -146,11 +145,3 @@ class Scene:
         for d in self.disturbances:
             state = d.vision(t_s, state)
         return state
-
-    def describe(self) -> list[dict[str, Any]]:
-        """The disturbances as plain config nodes (name and parameters), for a run's metadata."""
-        out = []
-        for d in self.disturbances:
-            node = dataclasses.asdict(d) if dataclasses.is_dataclass(d) else {}
-            out.append({"name": getattr(d, "plugin_name", type(d).__name__), **node})
-        return out

@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 
 from forcelfd.contracts import call, require
-from forcelfd.engine import Approach, Engine, Percept, Tick, columns, minimum_jerk, tick_row
+from forcelfd.engine import Approach, Engine, Percept, Tick, minimum_jerk, record
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.products import cached, product_key
 from forcelfd.io import load_arrays, save_arrays
@@ -94,10 +94,10 @@ from forcelfd.task import G_M_S2, TaskConfig
 from forcelfd.video import film as film_hook
 from forcelfd.video import optional_recorder, require_renderable
 
-__all__ = ["CupWaterExperiment", "TrialController", "TrialRecord", "dry", "learn_from_trial", "trial_arrays",
+__all__ = ["CupWaterExperiment", "TrialController", "HoldClock", "TrialRecord", "dry", "learn_from_trial", "trial_arrays",
            "trials_of",
            "replay_learning", "check_plugins",
-           "check_robot", "hold_row", "hold_forces", "min_force_curve"]
+           "check_robot", "hold_forces", "min_force_curve"]
 
 log = logging.getLogger("forcelfd")
 
@@ -279,20 +279,12 @@ class CupWaterExperiment:
         ctrl = self.start_trial(engine, task, seed, learner, nodes)
         first = len(engine.ticks)
         engine.run(ctrl, until=self.hold_over(ctrl, task) if learner is not None else None)
-        return TrialRecord(columns([hold_row(t, t.extras) for t in engine.ticks[first:]]))
+        return TrialRecord(record(engine.ticks[first:]))
 
     @staticmethod
-    def hold_over(ctrl: TrialController, task: TaskConfig) -> Callable[[Tick], bool]:
-        """The hold's end, on the task's clock (the experimenter's stopwatch, simulator truth; no controller reads
-        it): ``task.duration_s`` after the first tick of the lift phase with the cup off the table."""
-        end: list[float] = []
-
-        def over(tick: Tick) -> bool:
-            if not end and tick.obs.object_lifted and ctrl.state["phase"] >= 1:
-                end.append(tick.t_s + task.duration_s)
-            return bool(end) and tick.t_s >= end[0] - 1e-9
-
-        return over
+    def hold_over(ctrl: TrialController, task: TaskConfig) -> HoldClock:
+        """The hold's end on the task's clock (:class:`HoldClock`): ``task.duration_s`` after lift-off."""
+        return HoldClock(ctrl, task.duration_s)
 
     def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, percept: Percept, hold: bool,
                   dt: float) -> tuple[np.ndarray | None, float]:
@@ -464,6 +456,23 @@ class CupWaterExperiment:
             hold["w_s"], hold["vision"], pour), "fig9_after_learning")
 
 
+class HoldClock:
+    """The task's clock of a trial: the experimenter's stopwatch (simulator truth; no controller reads it).
+
+    Called with each tick, it starts at the first tick of the lift phase with the cup off the table
+    (``liftoff_t_s``, s) and says whether the hold is over: ``duration_s`` after that.
+    """
+
+    def __init__(self, ctrl: TrialController, duration_s: float) -> None:
+        self.ctrl, self.duration_s = ctrl, float(duration_s)
+        self.liftoff_t_s: float | None = None
+
+    def __call__(self, tick: Tick) -> bool:
+        if self.liftoff_t_s is None and tick.obs.object_lifted and self.ctrl.state["phase"] >= 1:
+            self.liftoff_t_s = tick.t_s
+        return self.liftoff_t_s is not None and tick.t_s >= self.liftoff_t_s + self.duration_s - 1e-9
+
+
 class TrialController:
     """One ``cup_water`` trial after the approach, as an engine controller: it reads only the percept.
 
@@ -600,13 +609,6 @@ def check_robot(robot: Any, key: str = "robot") -> None:
     if not isinstance(robot, Robot):
         raise ConfigError(f"{key}: plugin {type(robot).__module__}.{type(robot).__qualname__} is not a "
                           f"forcelfd.robot.Robot (reset, step, close, grasp_pose, open_width_m), e.g. robot=panda")
-
-
-def hold_row(tick: Tick, extras: dict) -> dict:
-    """One tick of a trial's record (the :class:`TrialRecord` columns): the engine's columns of every tick
-    (:func:`forcelfd.engine.tick_row`: truth included, for the metrics) and the trial controller's ``extras``
-    (``motor``, ``phase``, the networks' outputs)."""
-    return {**tick_row(tick), **extras}
 
 
 def _pickup_force(rec: TrialRecord) -> float | None:

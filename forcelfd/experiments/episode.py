@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from forcelfd.engine import Engine, MoveTo, Percept, Tick, columns, minimum_jerk, tick_row
+from forcelfd.engine import Engine, MoveTo, Percept, Tick, execution_from, minimum_jerk, record
 from forcelfd.errors import DataError
 from forcelfd.experiments.cup_water import TrialRecord
 from forcelfd.judge import DropRule, Execution, judge_place
@@ -320,16 +320,8 @@ class EpisodeRecord:
     def execution(self, task: TaskConfig, **meta: Any) -> Execution:
         """The episode's saved execution (:class:`forcelfd.judge.Execution`, what the judge reads; ``meta``: more
         of what a later judge needs, e.g. the place target)."""
-        a = self.arrays
-        n_f = a["true_fingers_n"].shape[1]
-        return Execution(
-            t_s=a["t_s"], ee_pose=a["ee_pose"], object_pose=a["cup_pose"], desired_pose=a["desired_pose"],
-            grip_cmd_n=np.repeat(a["grip_cmd_n"][:, None], n_f, axis=1), grip_measured_n=a["measured_fingers_n"],
-            grip_true_n=a["true_fingers_n"], in_contact=a["in_contact_fingers"], force_mode=a["force_mode"],
-            object_mass_kg=a["mass_kg"],
-            meta={"rest_z_m": self.rest_z_m, "liftoff_t_s": self.liftoff_t_s, "policy": self.policy,
-                  "task": dataclasses.asdict(task), **meta},
-            extras={"receptors_v": a["volts"]} if "volts" in a else {})
+        return execution_from(self.arrays, task, rest_z_m=self.rest_z_m, liftoff_t_s=self.liftoff_t_s,
+                              policy=self.policy, **meta)
 
     def execution_log(self) -> ExecutionLog:
         """The ``pickplace`` execution log of this episode (desired grip = the demonstrated force)."""
@@ -371,7 +363,7 @@ def run_episode(robot: Robot, task: TaskConfig, rtraj: Trajectory, policy: GripP
     n_app = len(engine.ticks)
     follow = FollowTrajectory(rtraj, plan, policy, task, robot.open_width_m(task), dt, n_before=n_app)
     engine.run(follow, progress=progress, total=follow.clock.expected_ticks())
-    arrays = columns([_row(t, t.extras) for t in engine.ticks])
+    arrays = record(engine.ticks)
     clock = follow.clock
     hold_end = clock.hold_end if clock.hold_end is not None else len(arrays["t_s"])
     gate = follow.gate
@@ -607,12 +599,6 @@ class CarryWatch:
         low = z - self.lift_z <= self.liftoff_m  # the hand back where it lifted the object from
         if descending and (low or (self._peak >= self.min_load_n and load < self.fraction * self._peak)):
             self.set_down_t_s = float(percept.t_s)
-
-
-def _row(tick: Tick, extras: dict[str, Any]) -> dict[str, Any]:
-    """One tick of an :class:`EpisodeRecord` (its columns): the engine's columns of every tick
-    (:func:`forcelfd.engine.tick_row`) and the episode controller's ``extras``."""
-    return {**tick_row(tick), **extras}
 
 
 # --- metrics --------------------------------------------------------------------------------------
