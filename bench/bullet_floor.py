@@ -12,7 +12,7 @@ from collections.abc import Callable
 import pybullet as p
 
 from robots import bullet_scene as bs
-from robots.bullet_control import substep_schedule
+from robots.control import substep_schedule
 
 
 def bare_ticks(cid: int, robot_uid: int, physics_hz: float, arm_hz: float, n_ticks: int, per_tick: bool = True,
@@ -21,7 +21,7 @@ def bare_ticks(cid: int, robot_uid: int, physics_hz: float, arm_hz: float, n_tic
     ``stepSimulation`` alone and returns ``(wall s, cpu s)`` of the stepping.
 
     ``per_tick``: one call per control tick with the tick's substeps (``numSubSteps``), as the robot's
-    control clock schedules them (:func:`robots.bullet_control.substep_schedule`: equal ticks when
+    control clock schedules them (:func:`robots.control.substep_schedule`: equal ticks when
     ``physics_hz`` is a multiple of ``arm_hz``); else one call per physics step. The fingers hold the
     cup with their joint motors (``grip_n`` each), so no Python runs between calls.
     """

@@ -70,7 +70,7 @@ from forcelfd.robot import RobotCommand, RobotObservation  # noqa: E402
 from forcelfd.task import ObjectConfig, TaskConfig  # noqa: E402
 from forcelfd.types import ContactState  # noqa: E402
 from robots import bullet_scene as bs  # noqa: E402
-from robots.bullet_control import substep_schedule  # noqa: E402
+from robots.control import substep_schedule  # noqa: E402
 from robots.panda import ik_damping_kwargs  # noqa: E402
 
 

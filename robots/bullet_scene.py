@@ -29,25 +29,19 @@ from pybullet_utils.bullet_client import BulletClient
 from robots.quiet import c_output_silenced
 
 from forcelfd.errors import ConfigError
+from robots.franka import (ARM_EFFORT_NM, DOWN_RPY, FINGER_MAX_M, FINGER_NAMES, FINGERTIP_BELOW_EE_M,  # noqa: F401
+                           READY_Q, TABLE_CENTRE_X_M, TABLE_HALF_M, URDF_RELPATH)
 
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
 MOVABLE_JOINTS = (*ARM_JOINTS, *FINGER_JOINTS)
 """Every joint that moves: the arm's seven, then both fingers."""
-FINGER_NAMES = ("left", "right")
 HAND_LINKS = (8, 9, 10, 11)
 EE_LINK = 11
 SENSED_LINKS = (9, 10, 11)
 """Links whose states one sensing pass reads: both fingers, then the end effector."""
-ARM_EFFORT_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 ARM_LOWER = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 ARM_UPPER = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
-READY_Q = (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785)
-FINGER_MAX_M = 0.04
-"""Travel of each finger (m): the hand opens to 0.08 m."""
-FINGERTIP_BELOW_EE_M = 0.0075
-"""The fingertips reach this far past the end-effector point (m)."""
-DOWN_RPY = (math.pi, 0.0, 0.0)
 
 
 @dataclasses.dataclass
@@ -82,16 +76,16 @@ def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: i
         client.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)
         client.resetDebugVisualizerCamera(0.8, 50, -30, [float(cup_xy_m[0]), float(cup_xy_m[1]), 0.05])
 
-    half = [0.6, 0.6, 0.02]
+    half = list(TABLE_HALF_M)
     table = client.createMultiBody(
         0, client.createCollisionShape(p.GEOM_BOX, halfExtents=half),
         client.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.55, 0.4, 0.3, 1]),
-        basePosition=[0.4, 0.0, -half[2]])
+        basePosition=[TABLE_CENTRE_X_M, 0.0, -half[2]])
     client.changeDynamics(table, -1, lateralFriction=table_friction)
 
     # the meshes are for eyes: only a GUI loads them (pictures come from robots._bullet_render's mirror)
     looks = 0 if client.getConnectionInfo()["connectionMethod"] == p.GUI else p.URDF_IGNORE_VISUAL_SHAPES
-    robot = client.loadURDF("franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True,
+    robot = client.loadURDF(URDF_RELPATH, [0, 0, 0], useFixedBase=True,
                             flags=p.URDF_USE_INERTIA_FROM_FILE | looks)
     mu = task.object.lateral_friction
     for j in FINGER_JOINTS:

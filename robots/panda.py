@@ -23,7 +23,7 @@ Tada et al. (§IV: a 1-DOF gripper whose grasping force is raised while the arm 
   which removes the servos' sag (0.6 mm without, 0.04 mm with).
 - **Hand** (every ``arm_hz / hand_hz`` ticks, 50 Hz): a 1-D grip-force loop on the mean fingertip
   normal force: feedforward of the desired force plus PI on the error against a reference model of
-  the loop's own lag (:class:`robots.bullet_control.GripForceLoop`), so steps do not overshoot
+  the loop's own lag (:class:`robots.control.GripForceLoop`), so steps do not overshoot
   (``grip_lag_compensation``: the loop also inverts the actuator lag and the force follows a
   reference model of half a loop period instead of ``actuator_lag_s`` plus half a period). Its
   output passes a first-order actuator lag (``actuator_lag_s``) and becomes each finger's joint
@@ -75,7 +75,7 @@ resting height.
 Start (``reset``): with ``start="above"`` the gripper is fully open, pointing down,
 ``approach_height_m`` above :meth:`PandaRobot.grasp_pose`; with ``start="around"`` it is at the grasp
 pose with the fingers open ``finger_clearance_m`` away from each side of the cup. Either way the cup
-stands untouched at :attr:`PandaRobot.cup_pose0`.
+stands untouched at :attr:`PandaRobot.object_pose0`.
 
 Usage::
 
@@ -107,7 +107,8 @@ from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObserv
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import bullet_scene as bs
-from robots.bullet_control import FirstOrderLag, GripForceLoop, admittance_step, hybrid_target
+from robots.franka import REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable
+from robots.control import FirstOrderLag, GripForceLoop, admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots.quiet import c_output_silenced
@@ -115,12 +116,6 @@ from robots.quiet import c_output_silenced
 __all__ = ["PandaRobot", "PandaSnapshot", "LiftLog", "REACH_RADIUS_M", "REACH_BEARING_RAD", "REACH_YAW_RAD",
            "ik_damping_kwargs"]
 
-REACH_RADIUS_M = (0.35, 0.75)
-"""Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
-REACH_BEARING_RAD = math.radians(45.0)
-"""Largest bearing (rad) of a grasp or place from the base's +x axis."""
-REACH_YAW_RAD = 1.0
-"""Largest turn (rad) of the grasp about the vertical (the wrist's range with the hand pointing down)."""
 
 _NOISE_BLOCK = 512
 _ZERO7 = (0.0,) * 7
@@ -162,7 +157,7 @@ def ik_damping_kwargs(damping: float | None) -> dict[str, tuple[float, ...]]:
 
 @register("robot", "panda")
 @dataclasses.dataclass
-class PandaRobot(Robot):
+class PandaRobot(FrankaTable, Robot):
     """PyBullet Franka Panda: the task's object on a table, hybrid motion/force control, fingertip force and slip."""
 
     gui: bool = param(False, doc="open the PyBullet GUI instead of running headless (DIRECT)")
@@ -279,12 +274,7 @@ class PandaRobot(Robot):
 
     def _build(self, task: TaskConfig, seed: int) -> RobotObservation:
         r = task.object.radius_m
-        clearance = min(self.finger_clearance_m, bs.FINGER_MAX_M - r)
-        if clearance < 0.002:
-            raise ConfigError(f"task.object.radius_m: got {r:g} m; the Panda hand opens to "
-                              f"{2 * bs.FINGER_MAX_M:g} m, so the object's half grip width (a cylinder's radius, "
-                              f"a box's half-width) must be at most {bs.FINGER_MAX_M - 0.002:g} m to pass between "
-                              f"the fingers")
+        clearance = self.start_clearance_m(task)
         self.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
         rng_cup = np.random.default_rng([seed, 3])
         cup_xy = np.asarray(task.object.xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
@@ -298,7 +288,7 @@ class PandaRobot(Robot):
                                           table_friction=self.table_friction)
         self._cid = sc.cid
         self._snapshots: set[int] = set()  # the engine's saved states of this scene (snapshot(), release())
-        self.cup_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, cup_yaw])
+        self.object_pose0 = np.array([cup_xy[0], cup_xy[1], sc.cup_rest_z_m, 0.0, 0.0, cup_yaw])
         grasp = self.grasp_pose()
         if self.start == "around":
             start, width = grasp, 2 * (r + clearance)
@@ -352,55 +342,6 @@ class PandaRobot(Robot):
         self._grip_cmd = 0.0
         self._limited = False
         return self._observe(samples=None)
-
-    # ------------------------------------------------------------------ poses
-    def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
-        """Gripper pose (6,) that puts the fingertip pads around the cup, ``task.object.grasp_depth_m`` below its rim.
-
-        Without ``task``, for the cup of the last reset (its actual, possibly jittered, position);
-        with ``task``, for that task's cup at its nominal ``task.object.xy_m``. The orientation is the nominal
-        one (pointing down, fingers along world y) whatever the object's yaw: a trajectory turns it.
-        """
-        if task is None:
-            if self._task is None:
-                raise DataError("grasp_pose: call reset(task, seed) first or pass the task")
-            task, xy = self._task, self.cup_pose0[:2]
-        else:
-            xy = np.asarray(task.object.xy_m, float)
-        z = max(task.object.height_m - task.object.grasp_depth_m, bs.FINGERTIP_BELOW_EE_M + 0.004)
-        return np.array([xy[0], xy[1], z, *bs.DOWN_RPY])
-
-    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:
-        """None if the arm grasps (or sets down) an object at ``xy_m`` [x, y] m turned ``yaw_rad`` and carries it
-        above there (:class:`forcelfd.robot.TableReach`); else a ConfigError naming ``key`` (the position's config
-        path; ``yaw_key``, default ``key`` with ``xy_m`` -> ``yaw_rad``, the yaw's), the value and the region."""
-        xy = np.asarray(xy_m, dtype=np.float64).reshape(-1)
-        lo, hi = REACH_RADIUS_M
-        region = (f"the Panda grasps and carries within {lo:g}-{hi:g} m of its base (the origin) at bearings "
-                  f"within +-{math.degrees(REACH_BEARING_RAD):.0f} deg of +x, e.g. [0.5, 0.0]")
-        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
-            raise ConfigError(f"{key}: got {list(np.atleast_1d(xy_m))!r}, expected [x, y] in m; {region}")
-        r, bearing = float(np.hypot(*xy)), float(math.atan2(xy[1], xy[0]))
-        if not (lo <= r <= hi and abs(bearing) <= REACH_BEARING_RAD):
-            raise ConfigError(f"{key}: got [{xy[0]:g}, {xy[1]:g}] m ({r:.3f} m from the base, bearing "
-                              f"{math.degrees(bearing):.0f} deg), out of the robot's reach: {region}")
-        if not (math.isfinite(yaw_rad) and abs(yaw_rad) <= REACH_YAW_RAD):
-            name = yaw_key or key.replace("xy_m", "yaw_rad")
-            raise ConfigError(f"{name}: got {yaw_rad:g} rad, out of the robot's reach: the Panda's wrist turns the "
-                              f"grasp within [-{REACH_YAW_RAD:g}, {REACH_YAW_RAD:g}] rad about the vertical")
-
-    def pregrasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
-        """The grasp pose raised by ``approach_height_m`` (6,): where ``start="above"`` resets to."""
-        pose = self.grasp_pose(task)
-        pose[2] += self.approach_height_m
-        return pose
-
-    def open_width_m(self, task: TaskConfig | None = None) -> float:
-        """Finger opening (m) that clears the cup by ``finger_clearance_m`` per side (or the hand's maximum)."""
-        task = task or self._task
-        if task is None:
-            raise DataError("open_width_m: call reset(task, seed) first or pass the task")
-        return min(2 * (task.object.radius_m + self.finger_clearance_m), 2 * bs.FINGER_MAX_M)
 
     # ------------------------------------------------------------------ stepping
     def step(self, command: RobotCommand) -> RobotObservation:

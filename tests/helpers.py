@@ -121,7 +121,7 @@ def config_runner(tmp_path_factory, base: list[str], reuse: bool = False):
 
 
 TRUTH = frozenset({"object_pose", "object_velocity_m_s", "object_mass_kg", "object_lifted", "liftoff_t_s",
-                   "true_contacts", "felt_contacts", "scene", "sense", "gripper_wrench", "cup_pose0",
+                   "true_contacts", "felt_contacts", "scene", "sense", "gripper_wrench", "object_pose0",
                    "disturbances"})
 """What a controller must never read: the simulator's truth, on observations, robots, the engine and the scene."""
 

@@ -60,8 +60,8 @@ def test_reset_puts_the_cup_on_the_table_and_the_open_hand_above_or_around_it():
             obs = robot.reset(task, seed=0)
             want = robot.pregrasp_pose() if start == "above" else robot.grasp_pose()
             np.testing.assert_allclose(obs.ee_pose[:3], want[:3], atol=1e-3)
-            np.testing.assert_allclose(obs.object_pose[:3], robot.cup_pose0[:3], atol=1e-3)
-            assert robot.cup_pose0[2] == pytest.approx(task.object.height_m / 2)
+            np.testing.assert_allclose(obs.object_pose[:3], robot.object_pose0[:3], atol=1e-3)
+            assert robot.object_pose0[2] == pytest.approx(task.object.height_m / 2)
             assert not any(c.in_contact for c in obs.contacts) and not obs.object_lifted
             assert obs.finger_width_m > 2 * task.object.radius_m
             assert obs.t_s == 0.0 and obs.object_mass_kg == task.object.mass_kg
@@ -352,7 +352,7 @@ def test_one_lightly_damped_ik_iteration_tracks_a_move_as_five_default_ones():
     """``ik_iterations=1 ik_damping=0.06`` (bench/sim.py's cheaper solve) follows a slow move of the held cup
     as closely as the default five iterations at PyBullet's own damping; one iteration at PyBullet's damping
     lags about twice as far, so the damping must reach the solver."""
-    from robots.bullet_control import min_jerk
+    from robots.control import min_jerk
 
     def tracking_error_mm(**ik):
         with make(start="around", **ik) as robot:
@@ -436,7 +436,7 @@ def test_pictures_show_the_arm_as_the_physics_moves_it_though_the_physics_loads_
 
 def test_hybrid_control_presses_with_the_desired_force_and_holds_position():
     """Gripper z force-controlled (5 N down on the table), x, y and orientation position-controlled."""
-    from robots.bullet_control import min_jerk
+    from robots.control import min_jerk
 
     with make(start="around") as robot:
         obs = robot.reset(cup_task(), seed=0)
@@ -471,7 +471,7 @@ def test_1khz_force_samples():
 
 def test_pick_and_place_tick_by_tick():
     """Lin et al.'s task through step() alone: reach, descend, grasp, lift, carry, place, release."""
-    from robots.bullet_control import min_jerk
+    from robots.control import min_jerk
 
     task = cup_task(0.2, 0.7)
     with make() as robot:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from robots.bullet_control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target,
+from robots.control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target,
                                     matrix_from_rotvec, min_jerk, rotvec_from_matrix, substep_schedule)
 
 

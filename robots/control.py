@@ -1,4 +1,4 @@
-"""Controllers and models of the ``panda`` backend that need no physics engine (pure numpy).
+"""Controllers and models of the Panda backends that need no physics engine (pure numpy).
 
 - :class:`GripForceLoop`: the 50 Hz hand force loop (feedforward + PI on the force error,
   the grip-force limit, anti-windup).

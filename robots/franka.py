@@ -1,0 +1,131 @@
+"""The Franka Panda and its table, whatever engine simulates them: the geometry both backends share.
+
+The robot model is the URDF that ``pybullet_data`` installs (``franka_panda/panda.urdf``); the ``panda`` (PyBullet)
+and ``mujoco_panda`` (MuJoCo) backends load the same file, so their arms, hands and reach are the same. World
+frame: the table top is the plane z = 0 and the arm's base stands on it at the origin; with roll-pitch-yaw
+(π, 0, 0) the gripper points down and the fingers close along world y.
+
+:class:`FrankaTable` gives a backend the poses of the robot contract (``grasp_pose``, ``open_width_m``) and the
+reach check (:class:`forcelfd.robot.TableReach`) from that geometry.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.task import TaskConfig
+
+__all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", "FINGER_MAX_M",
+           "FINGERTIP_BELOW_EE_M", "DOWN_RPY", "TABLE_HALF_M", "TABLE_CENTRE_X_M", "REACH_RADIUS_M",
+           "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable"]
+
+URDF_RELPATH = "franka_panda/panda.urdf"
+"""The Panda's URDF inside ``pybullet_data``."""
+ARM_EFFORT_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+"""Joint torque limits of the arm (N·m), the URDF's efforts."""
+READY_Q = (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785)
+"""A posture with the hand above the table in front of the base (rad): where inverse kinematics starts."""
+FINGER_MAX_M = 0.04
+"""Travel of each finger (m): the hand opens to 0.08 m."""
+FINGERTIP_BELOW_EE_M = 0.0075
+"""The fingertips reach this far past the end-effector point (m)."""
+DOWN_RPY = (math.pi, 0.0, 0.0)
+"""Roll-pitch-yaw (rad) of the gripper pointing down, the fingers closing along world y."""
+TABLE_HALF_M = (0.6, 0.6, 0.02)
+"""Half extents of the table (m); its top is z = 0."""
+TABLE_CENTRE_X_M = 0.4
+"""x of the table's centre (m)."""
+FINGER_NAMES = ("left", "right")
+REACH_RADIUS_M = (0.35, 0.75)
+"""Distance (m) of a grasp or place from the arm's base, on the table, that the arm reaches (min, max)."""
+REACH_BEARING_RAD = math.radians(45.0)
+"""Largest bearing (rad) of a grasp or place from the base's +x axis."""
+REACH_YAW_RAD = 1.0
+"""Largest turn (rad) of the grasp about the vertical (the wrist's range with the hand pointing down)."""
+
+
+def urdf_dir() -> str:
+    """The folder of the Panda URDF and its meshes, as ``pybullet_data`` installs it."""
+    import pybullet_data
+
+    return os.path.join(pybullet_data.getDataPath(), os.path.dirname(URDF_RELPATH))
+
+
+def urdf_text() -> str:
+    """The Panda URDF's text."""
+    with open(os.path.join(urdf_dir(), os.path.basename(URDF_RELPATH)), encoding="utf-8") as f:
+        return f.read()
+
+
+class FrankaTable:
+    """Poses and reach of the Panda at its table, for a backend that sets ``_task`` (the last reset's TaskConfig),
+    ``object_pose0`` (where its object stands, (6,)), ``finger_clearance_m`` and ``approach_height_m``."""
+
+    _task: TaskConfig | None
+    finger_clearance_m: float
+    approach_height_m: float
+
+    def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
+        """Gripper pose (6,) that puts the fingertip pads around the object, ``task.object.grasp_depth_m`` below
+        its top.
+
+        Without ``task``, for the object of the last reset (its actual, possibly jittered, position);
+        with ``task``, for that task's object at its nominal ``task.object.xy_m``. The orientation is the nominal
+        one (pointing down, fingers along world y) whatever the object's yaw: a trajectory turns it.
+        """
+        if task is None:
+            if self._task is None:
+                raise DataError("grasp_pose: call reset(task, seed) first or pass the task")
+            task, xy = self._task, self.object_pose0[:2]
+        else:
+            xy = np.asarray(task.object.xy_m, float)
+        z = max(task.object.height_m - task.object.grasp_depth_m, FINGERTIP_BELOW_EE_M + 0.004)
+        return np.array([xy[0], xy[1], z, *DOWN_RPY])
+
+    def pregrasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
+        """The grasp pose raised by ``approach_height_m`` (6,): where ``start="above"`` resets to."""
+        pose = self.grasp_pose(task)
+        pose[2] += self.approach_height_m
+        return pose
+
+    def open_width_m(self, task: TaskConfig | None = None) -> float:
+        """Finger opening (m) that clears the object by ``finger_clearance_m`` per side (or the hand's maximum)."""
+        task = task or self._task
+        if task is None:
+            raise DataError("open_width_m: call reset(task, seed) first or pass the task")
+        return min(2 * (task.object.radius_m + self.finger_clearance_m), 2 * FINGER_MAX_M)
+
+    def start_clearance_m(self, task: TaskConfig) -> float:
+        """The gap per side (m) between the open fingertips and ``task``'s object at the ``around`` start; a
+        ConfigError naming ``task.object.radius_m`` for an object too wide for the hand."""
+        r = task.object.radius_m
+        clearance = min(self.finger_clearance_m, FINGER_MAX_M - r)
+        if clearance < 0.002:
+            raise ConfigError(f"task.object.radius_m: got {r:g} m; the Panda hand opens to "
+                              f"{2 * FINGER_MAX_M:g} m, so the object's half grip width (a cylinder's radius, "
+                              f"a box's half-width) must be at most {FINGER_MAX_M - 0.002:g} m to pass between "
+                              f"the fingers")
+        return clearance
+
+    def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:
+        """None if the arm grasps (or sets down) an object at ``xy_m`` [x, y] m turned ``yaw_rad`` and carries it
+        above there (:class:`forcelfd.robot.TableReach`); else a ConfigError naming ``key`` (the position's config
+        path; ``yaw_key``, default ``key`` with ``xy_m`` -> ``yaw_rad``, the yaw's), the value and the region."""
+        xy = np.asarray(xy_m, dtype=np.float64).reshape(-1)
+        lo, hi = REACH_RADIUS_M
+        region = (f"the Panda grasps and carries within {lo:g}-{hi:g} m of its base (the origin) at bearings "
+                  f"within +-{math.degrees(REACH_BEARING_RAD):.0f} deg of +x, e.g. [0.5, 0.0]")
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise ConfigError(f"{key}: got {list(np.atleast_1d(xy_m))!r}, expected [x, y] in m; {region}")
+        r, bearing = float(np.hypot(*xy)), float(math.atan2(xy[1], xy[0]))
+        if not (lo <= r <= hi and abs(bearing) <= REACH_BEARING_RAD):
+            raise ConfigError(f"{key}: got [{xy[0]:g}, {xy[1]:g}] m ({r:.3f} m from the base, bearing "
+                              f"{math.degrees(bearing):.0f} deg), out of the robot's reach: {region}")
+        if not (math.isfinite(yaw_rad) and abs(yaw_rad) <= REACH_YAW_RAD):
+            name = yaw_key or key.replace("xy_m", "yaw_rad")
+            raise ConfigError(f"{name}: got {yaw_rad:g} rad, out of the robot's reach: the Panda's wrist turns the "
+                              f"grasp within [-{REACH_YAW_RAD:g}, {REACH_YAW_RAD:g}] rad about the vertical")
