@@ -16,7 +16,8 @@ import numpy as np
 
 from forcelfd.engine import minimum_jerk
 
-__all__ = ["FirstOrderLag", "GripForceLoop", "substep_schedule", "min_jerk", "hybrid_target",
+__all__ = ["FirstOrderLag", "GripForceLoop", "substep_schedule", "min_jerk", "hybrid_target", "matrix_from_rpy",
+           "rpy_from_matrix",
            "rotvec_from_matrix", "matrix_from_rotvec", "admittance_step"]
 
 
@@ -211,3 +212,19 @@ def admittance_step(p_ref: np.ndarray, R_ref: np.ndarray, p: np.ndarray, R: np.n
     lead_p = np.clip(lead_p, -max_lead[0], max_lead[0])
     lead_o = np.clip(lead_o, -max_lead[1], max_lead[1])
     return p + R @ lead_p, matrix_from_rotvec(R @ lead_o) @ R
+
+
+def matrix_from_rpy(rpy) -> np.ndarray:
+    """Rotation matrix (3, 3) of roll-pitch-yaw angles (rad): ``Rz(yaw) · Ry(pitch) · Rx(roll)``, PyBullet's
+    convention."""
+    r, p_, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p_), math.sin(p_), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
+    """Roll-pitch-yaw (rad) of a rotation matrix, the inverse of :func:`matrix_from_rpy` (pitch in [-π/2, π/2])."""
+    pitch = math.asin(max(-1.0, min(1.0, -float(R[2, 0]))))
+    return math.atan2(float(R[2, 1]), float(R[2, 2])), pitch, math.atan2(float(R[1, 0]), float(R[0, 0]))

@@ -110,7 +110,7 @@ def _nail_uncalibrated(tmp_path):
 CASES = [
     # --- configs ------------------------------------------------------------------------------
     ("unknown plugin", lambda tp: _build("sensor", name="nail_gsl"), ConfigError, "Did you mean 'nail_gls'"),
-    ("unknown robot", lambda tp: _build("robot", name="ur5"), ConfigError, "Known robot plugins: panda"),
+    ("unknown robot", lambda tp: _build("robot", name="ur5"), ConfigError, "Known robot plugins: mujoco_panda, panda"),
     ("mistyped key", lambda tp: _build("sensor", name="nail_gls", image_size=64), ConfigError,
      "sensor.image_size: unknown parameter. Did you mean 'image_size_px'"),
     ("negative mass", lambda tp: _task(**{"object.mass_kg": -0.2}), ConfigError, "task.object.mass_kg: got -0.2 kg"),

@@ -1,0 +1,565 @@
+"""``mujoco_panda``: the Franka Panda in MuJoCo, through the same robot contract as the PyBullet ``panda``.
+
+The robot model, the table, the object and their frames are the ``panda`` backend's (:mod:`robots.franka`, the same
+URDF; :mod:`robots.mujoco_scene` builds the MuJoCo scene). So is the control, from the same code
+(:mod:`robots.control`):
+
+- **Physics** at ``physics_hz`` (default 500 Hz: MuJoCo's 2 ms step, 5 per tick), run by one ``mj_step`` call per
+  control tick of ``1 / arm_hz``; actuator commands and the scene's forces hold over the tick.
+- **Arm** (every tick): hybrid motion/force control as in ``panda``: along force-controlled directions of the
+  gripper frame the target is a reference pose that integrates ``gain · (wrench_des − wrench_measured)``
+  (:func:`robots.control.admittance_step`), along the others the commanded pose
+  (:func:`robots.control.hybrid_target`); damped-least-squares inverse kinematics of that target (warm-started at
+  the last joint targets, a null-space pull towards the ready posture) gives the joint targets, at most
+  ``max_joint_speed_rad_s`` from the last; the joints' position servos get them with their change over the tick as
+  velocity feed-forward. The arm's weight is compensated on its bodies (MuJoCo's ``gravcomp``).
+- **Hand** (every ``arm_hz / hand_hz`` ticks): the same 1-D grip-force loop on the mean measured fingertip normal
+  force (:class:`robots.control.GripForceLoop`), the same first-order actuator lag, the same drive: both fingers
+  close velocity-limited at ``closing_speed_m_s`` with at most the commanded force until both touch, then each is
+  driven by the force through its contact normal (``τ = (a · n) f``); ``open_width_m`` servos the opening.
+- **Grip-force limit** ``grip_force_limit_n`` per finger, clamped and reported (``force_limited``,
+  ``force_limit_hits``). The URDF's 20 N effort caps are off on the finger joints (see :mod:`robots.mujoco_scene`).
+- **Sensing** (every tick): per fingertip the force it applies to the object from the contact forces of the last
+  physics step (``mj_contactForce``), in the sensor axes of ``panda`` (normal along the closing direction, shear x
+  along the hand's x axis, shear y along its z axis towards the tip) plus Gaussian noise ``force_noise_n`` per axis;
+  the slip speed of the object relative to the fingertip in the contact plane at the contact point; contact or not.
+  MuJoCo's contacts are soft: a held grip reads smoothly step after step, so there is no ``tick_mean`` option.
+- **Contacts**: elliptic friction cones, ``impratio`` 10 and ``noslip_iterations`` 5 by default: MuJoCo's default
+  pyramidal cones let a firmly held cup creep by 1-6 mm/s, which a slip benchmark would read as slip
+  (``bench/engines.py``; the README's "Robot backends").
+
+World: the scene of the core (:class:`forcelfd.scene.Scene`) asks for a load on the object before each tick
+(:meth:`apply_load`): its contents change the object's mass and inertia, its forces push on it over the tick.
+
+Pictures (:class:`forcelfd.robot.Renderable`): MuJoCo's offscreen renderer, headless through EGL (``MUJOCO_GL``,
+default ``egl``; ``osmesa`` is the software fallback); a machine with neither stops ``experiment.video`` with a
+message saying so.
+
+Install: ``pip install ".[mujoco]"`` (the ``mujoco`` wheel; the arm model is the URDF pybullet already installs).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from typing import Literal
+
+import numpy as np
+
+from forcelfd.errors import ConfigError, DataError
+from forcelfd.params import param
+from forcelfd.registry import register
+from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObservation
+from forcelfd.task import TaskConfig
+from forcelfd.types import ContactState
+from robots import franka
+from robots.control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target, matrix_from_rpy,
+                            rotvec_from_matrix, rpy_from_matrix)
+from robots.franka import FrankaTable
+
+try:
+    from robots import mujoco_scene as ms  # first: it chooses MuJoCo's headless GL before MuJoCo loads
+
+    import mujoco
+except ImportError as exc:  # the optional extra
+    mujoco = None
+    _IMPORT_ERROR = exc
+
+__all__ = ["MujocoPandaRobot", "MujocoSnapshot"]
+
+_NOISE_BLOCK = 512
+_MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
+"""How far the force loop's reference pose may lead the arm (m, rad)."""
+_WIDTH_KP, _WIDTH_KV = 2000.0, 40.0
+"""Finger width servo: stiffness (N/m) and damping (N·s/m) of each finger joint."""
+_CLOSE_KV = 400.0
+"""Velocity-limited closing: damping (N·s/m) of the velocity servo, its force capped at the grip command."""
+_NULL_GAIN = 0.05
+"""Inverse kinematics: the share of the way to the ready posture each iteration moves in the null space."""
+_NO_SAMPLES = np.zeros((0, 2, 3))
+_NO_SAMPLES.flags.writeable = False
+_NO_TIMES = np.zeros(0)
+_NO_TIMES.flags.writeable = False
+_WATER_DENSITY_KG_M3 = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class MujocoSnapshot:
+    """A saved state of one scene: MuJoCo's data, the object's mass and a copy of the controller's."""
+
+    scene: object
+    data: object = dataclasses.field(repr=False)
+    controller: dict = dataclasses.field(repr=False)
+
+
+_NOT_SNAPSHOT = frozenset({"_scene", "_task", "_renderers", "_ik_data", "_jacp", "_jacr", "_force6"})
+"""Attributes a snapshot leaves out: the engine's handles, the task and the renderers."""
+
+
+@register("robot", "mujoco_panda")
+@dataclasses.dataclass
+class MujocoPandaRobot(FrankaTable, Robot):
+    """MuJoCo Franka Panda: the task's object on a table, hybrid motion/force control, fingertip force and slip."""
+
+    physics_hz: float = param(500.0, ge=100.0, le=10000.0, unit="Hz", doc="physics rate (MuJoCo steps per s)")
+    arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
+    hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
+    grip_force_limit_n: float = param(20.0, gt=0.0, le=100.0, unit="N", doc="grip force limit per finger")
+    actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
+    force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
+    force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
+    force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
+    grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
+                                        "a command with half a loop period's lag instead of actuator_lag_s more")
+    closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
+    finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
+                                      doc="gap fingertip-object per side at the 'around' start")
+    ik_iterations: int = param(3, ge=1, le=200, doc="damped-least-squares IK iterations per tick")
+    ik_damping: float = param(0.01, gt=0.0, le=1.0, doc="damping of the damped-least-squares IK (m, rad)")
+    max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
+    arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
+                                  doc="admittance along force-controlled translations")
+    arm_torque_gain: float = param(1e-2, ge=0.0, le=0.5, unit="rad/(N*m*s)",
+                                   doc="admittance along force-controlled rotations")
+    table_friction: float = param(0.5, gt=0.0, le=2.0, doc="object-table Coulomb coefficient")
+    object_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m",
+                                      doc="seeded uniform jitter of the object position around task.object.xy_m")
+    approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
+    start: Literal["above", "around"] = param("above", doc="reset pose: above the object or fingers around it")
+    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
+                                    "(RobotObservation.object_lifted)")
+    cone: Literal["elliptic", "pyramidal"] = param("elliptic", doc="friction cone of the contacts")
+    impratio: float = param(10.0, ge=1.0, le=100.0, doc="frictional-to-normal impedance ratio (elliptic cones)")
+    noslip_iterations: int = param(5, ge=0, le=100, doc="noslip solver iterations after the main solver "
+                                   "(0: MuJoCo's default, a held object creeps)")
+
+    def __post_init__(self) -> None:
+        if mujoco is None:
+            raise ConfigError(f"robot=mujoco_panda needs MuJoCo: pip install \".[mujoco]\" ({_IMPORT_ERROR})")
+        ratio = self.arm_hz / self.hand_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(f"robot.hand_hz: got {self.hand_hz:g} Hz; arm_hz / hand_hz must be a whole number "
+                              f">= 1 (arm_hz = {self.arm_hz:g} Hz)")
+        self.control_dt_s = 1.0 / self.arm_hz
+        self._hand_every = int(round(ratio))
+        self._scene = None
+        self._task: TaskConfig | None = None
+        self._renderers: dict = {}
+
+    # ------------------------------------------------------------------ lifecycle
+    def close(self) -> None:
+        """Free the scene and the renderers; safe to call twice."""
+        for r in self._renderers.values():
+            r.close()
+        self._renderers = {}
+        self._scene = None
+
+    def reset(self, task: TaskConfig, seed: int) -> RobotObservation:
+        """Build the scene for ``task`` (object on the table, gripper at the start pose) and observe.
+
+        The whole world is rebuilt, so the same ``task`` and ``seed`` give identical runs.
+        """
+        if not isinstance(task, TaskConfig):
+            raise DataError(f"reset: expected a forcelfd.task.TaskConfig, got {type(task).__name__}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise DataError(f"reset: expected an int seed, got {seed!r}")
+        self.close()
+        seed = int(seed)
+        clearance = self.start_clearance_m(task)
+        self.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
+        rng = np.random.default_rng([seed, 3])
+        xy = np.asarray(task.object.xy_m, float) + rng.uniform(-1, 1, 2) * self.object_xy_jitter_m
+        yaw = float(task.object.yaw_rad)
+        contacts = ms.Contacts(cone=self.cone, impratio=self.impratio, noslip_iterations=self.noslip_iterations)
+        spec = ms.build_model(task, object_xy_m=xy, object_yaw_rad=yaw, physics_hz=self.physics_hz,
+                              table_friction=self.table_friction, contacts=contacts)
+        sc = self._scene = ms.compile_scene(spec, task)
+        self._task = task
+        self.object_pose0 = np.array([xy[0], xy[1], sc.rest_z_m, 0.0, 0.0, yaw])
+        self._ik_data = mujoco.MjData(sc.model)
+        self._jacp, self._jacr = np.zeros((3, sc.model.nv)), np.zeros((3, sc.model.nv))
+        self._force6 = np.zeros(6)
+        self._noise_rng = np.random.default_rng([seed, 1])
+        self._noise_block()
+        if self.start == "around":
+            start, width = self.grasp_pose(), 2 * (task.object.radius_m + clearance)
+        else:
+            start, width = self.pregrasp_pose(), 2 * franka.FINGER_MAX_M
+        q = self._solve_ik(start[:3], matrix_from_rpy(start[3:]), np.array(franka.READY_Q), 200)
+        m, d = sc.model, sc.data
+        d.qpos[sc.arm_qpos] = q
+        d.qpos[sc.finger_qpos] = width / 2
+        mujoco.mj_forward(m, d)
+        pos = d.site_xpos[sc.site]
+        if np.linalg.norm(pos - start[:3]) > 2e-3:
+            raise ConfigError(f"robot: the start pose {np.round(start[:3], 3).tolist()} m is out of the Panda's reach "
+                              f"(inverse kinematics ends {np.linalg.norm(pos - start[:3]) * 1e3:.1f} mm away); move "
+                              f"task.object.xy_m closer to (0.5, 0)")
+        # controller state
+        self._q_cmd = q.copy()
+        self._q_vel = np.zeros(7)
+        self._hybrid_ref = None
+        self._hybrid_sel = None
+        self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
+        hand_dt = self._hand_every * self.control_dt_s
+        comp = self.actuator_lag_s if self.grip_lag_compensation else 0.0
+        self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
+                                   model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
+        self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
+        self._finger_mode: tuple | None = None
+        self._hand_meas: list[float] = []
+        self._tick = 0
+        self._steps = 0
+        self._force_limit_hits = 0
+        self._load: ObjectLoad = NO_LOAD
+        self._fill_kg = 0.0
+        self._mass_kg = task.object.mass_kg
+        self._last_sense = None
+        self._true = None
+        self._set_arm_ctrl()
+        self._drive_width(width)
+        mujoco.mj_step(m, d, nstep=5)  # the object settles on the table and the servos engage before t = 0
+        self._steps = 0
+        self._grip_cmd = 0.0
+        self._limited = False
+        return self._observe()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, command: RobotCommand) -> RobotObservation:
+        """Apply ``command`` for one control tick (``control_dt_s``) and observe.
+
+        Raises
+        ------
+        DataError
+            If ``command`` is not a RobotCommand or holds a non-finite value (nothing is sent to a joint).
+        """
+        sc = self._require_scene("step")
+        _check(command)
+        self._arm(command)
+        if self._tick % self._hand_every == 0:
+            self._hand_loop(command)
+        self._hand_drive(command)
+        self._apply_object_load()
+        n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
+        mujoco.mj_step(sc.model, sc.data, nstep=n)
+        self._steps += n
+        self._tick += 1
+        return self._observe()
+
+    def _arm(self, cmd: RobotCommand) -> None:
+        """Hybrid motion/force tick of the arm: combined pose target → IK → joint servo targets."""
+        sc = self._scene
+        R_des = matrix_from_rpy(cmd.pose[3:])
+        p_des = cmd.pose[:3]
+        if 1.0 in cmd.force_selection.tolist():
+            d = sc.data
+            p_ee, R_ee = d.site_xpos[sc.site].copy(), d.site_xmat[sc.site].reshape(3, 3).copy()
+            sel = cmd.force_selection
+            if self._hybrid_ref is None or not np.array_equal(sel, self._hybrid_sel):
+                self._hybrid_ref, self._hybrid_sel = (p_ee, R_ee), sel.copy()
+            w_err = cmd.wrench_n - self.gripper_wrench
+            gains = np.array([self.arm_force_gain] * 3 + [self.arm_torque_gain] * 3)
+            self._hybrid_ref = admittance_step(*self._hybrid_ref, p_ee, R_ee, w_err, gains, self.control_dt_s, sel,
+                                               (_MAX_LEAD_M, _MAX_LEAD_RAD))
+            p_des, R_des = hybrid_target(p_ee, R_ee, p_des, R_des, *self._hybrid_ref, sel)
+        else:
+            self._hybrid_ref = None
+        q_ik = self._solve_ik(p_des, R_des, self._q_cmd, self.ik_iterations)
+        q = np.clip(q_ik, self._q_cmd - self._max_step, self._q_cmd + self._max_step)
+        q = np.clip(q, sc.model.jnt_range[sc.arm_joint_ids, 0], sc.model.jnt_range[sc.arm_joint_ids, 1])
+        self._q_vel = (q - self._q_cmd) / self.control_dt_s
+        self._q_cmd = q
+        self._set_arm_ctrl()
+
+    def _solve_ik(self, pos_m, R, q0: np.ndarray, iterations: int) -> np.ndarray:
+        """Arm joint angles (7,) rad that put the grasp site at ``pos_m`` turned ``R``: damped least squares from
+        ``q0``, with a pull towards the ready posture in the Jacobian's null space (the arm's redundancy)."""
+        sc, data = self._scene, self._ik_data
+        m, lam2 = sc.model, self.ik_damping ** 2
+        q = np.array(q0, dtype=np.float64)
+        ready = np.asarray(franka.READY_Q)
+        lo, hi = m.jnt_range[sc.arm_joint_ids, 0], m.jnt_range[sc.arm_joint_ids, 1]
+        for _ in range(iterations):
+            data.qpos[sc.arm_qpos] = q
+            mujoco.mj_kinematics(m, data)
+            mujoco.mj_comPos(m, data)
+            mujoco.mj_jacSite(m, data, self._jacp, self._jacr, sc.site)
+            J = np.vstack([self._jacp[:, sc.arm_dof], self._jacr[:, sc.arm_dof]])
+            err = np.concatenate([pos_m - data.site_xpos[sc.site],
+                                  rotvec_from_matrix(R @ data.site_xmat[sc.site].reshape(3, 3).T)])
+            J_pinv = J.T @ np.linalg.inv(J @ J.T + lam2 * np.eye(6))
+            dq = J_pinv @ err
+            dq += (np.eye(7) - J_pinv @ J) @ (_NULL_GAIN * (ready - q))
+            q = np.clip(q + dq, lo, hi)
+        return q
+
+    def _set_arm_ctrl(self) -> None:
+        """The arm servos' targets: the joint targets plus the velocity feed-forward through the servo's damping
+        (``kp (q* + kv/kp q̇* − q) − kv q̇ = kp (q* − q) + kv (q̇* − q̇)``)."""
+        sc = self._scene
+        sc.data.ctrl[sc.arm_act] = self._q_cmd + ms.ARM_KV_OVER_KP * self._q_vel
+
+    def _hand_loop(self, cmd: RobotCommand) -> None:
+        """The grip force loop: desired and measured force → commanded finger force (N)."""
+        if cmd.open_width_m is not None:
+            self._grip.reset()
+            self._grip_cmd, self._limited = 0.0, False
+            return
+        s = self._last_sense
+        both = s is not None and s["touch"][0] and s["touch"][1]
+        meas = sum(self._hand_meas) / len(self._hand_meas) if self._hand_meas else 0.0
+        self._hand_meas = []
+        self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both)
+        self._limited = self._grip.limited
+
+    def _hand_drive(self, cmd: RobotCommand) -> None:
+        """Finger actuators for this tick: the width servo, the velocity-limited closing, or the lagged force."""
+        if cmd.open_width_m is not None:
+            self._lag.value = 0.0
+            self._drive_width(min(cmd.open_width_m, 2 * franka.FINGER_MAX_M))
+            return
+        if cmd.grip_force_n > self.grip_force_limit_n:  # reported even between hand-loop periods
+            self._limited = True
+        u = self._lag.update(self._grip_cmd)
+        s = self._last_sense
+        if s is None or not (s["touch"][0] and s["touch"][1]):
+            self._drive("velocity", -self.closing_speed_m_s, u)
+            return
+        cos = s["cos_normal"]
+        self._drive("force", (-u * cos[0], -u * cos[1]), self.grip_force_limit_n)
+
+    def _drive_width(self, width_m: float) -> None:
+        self._drive("width", width_m / 2, self.grip_force_limit_n)
+
+    def _drive(self, mode: str, ctrl, force_cap_n: float) -> None:
+        """Both finger actuators in ``mode`` (``width``: position servo, ``velocity``: velocity servo, ``force``:
+        a force per finger, N) with ``ctrl`` (m, m/s or (N, N)) and their force capped at ``force_cap_n``."""
+        sc = self._scene
+        m, act = sc.model, sc.finger_act
+        if self._finger_mode != mode:
+            gain, bias = {"width": (_WIDTH_KP, (0.0, -_WIDTH_KP, -_WIDTH_KV)),
+                          "velocity": (_CLOSE_KV, (0.0, 0.0, -_CLOSE_KV)),
+                          "force": (1.0, (0.0, 0.0, 0.0))}[mode]
+            m.actuator_gainprm[act, 0] = gain
+            m.actuator_biasprm[act, :3] = bias
+            self._finger_mode = mode
+        cap = max(force_cap_n, 1e-6)
+        m.actuator_forcerange[act] = (-cap, cap)
+        sc.data.ctrl[act] = ctrl
+
+    def apply_load(self, load: ObjectLoad) -> None:
+        """The scene's load on the object for the next ticks (:meth:`forcelfd.robot.Robot.apply_load`): its contents
+        (kg) change the object's mass and inertia, its forces (N) push at their points (the centre without one)."""
+        if not isinstance(load, ObjectLoad):
+            raise DataError(f"apply_load: expected a forcelfd.scene.ObjectLoad, got {type(load).__name__}")
+        self._load = load
+
+    def _apply_object_load(self) -> None:
+        """This tick's object mass and external wrench from the scene's load (held over the tick's steps)."""
+        sc, load = self._scene, self._load
+        if load.fill_kg != self._fill_kg:
+            self._fill_kg = load.fill_kg
+            self._mass_kg = self._task.object.mass_kg + load.fill_kg
+            self._set_object_mass(self._mass_kg)
+        wrench = np.zeros(6)
+        com = sc.data.xipos[sc.object_body]
+        for force, point in load.forces:
+            f = np.asarray(force, dtype=np.float64)
+            wrench[:3] += f
+            if point is not None:
+                wrench[3:] += np.cross(np.asarray(point, dtype=np.float64) - com, f)
+        sc.data.xfrc_applied[sc.object_body] = wrench
+
+    def _set_object_mass(self, mass_kg: float) -> None:
+        sc = self._scene
+        sc.model.body_mass[sc.object_body] = mass_kg
+        sc.model.body_inertia[sc.object_body] = sc.inertia_per_kg * mass_kg
+
+    # ------------------------------------------------------------------ sensing
+    def _sense(self) -> dict:
+        """Both fingertips' forces on the object (sensor axes, N), contact points (hand axes, m, from the finger's
+        origin), slip speeds (m/s), touch and the cosine of the contact normal to the closing axis."""
+        sc = self._scene
+        m, d = sc.model, sc.data
+        R = d.site_xmat[sc.site].reshape(3, 3)
+        obj = sc.object_geom
+        f6 = self._force6
+        acc = [[np.zeros(3), np.zeros(3), np.zeros(3), 0] for _ in range(2)]
+        geoms = d.contact.geom[:d.ncon]
+        for i in np.flatnonzero((geoms == obj).any(axis=1)).tolist():
+            g1, g2 = int(geoms[i, 0]), int(geoms[i, 1])
+            other = g2 if g1 == obj else g1
+            k = 0 if other in sc.finger_geoms[0] else 1 if other in sc.finger_geoms[1] else -1
+            if k < 0:
+                continue
+            con = d.contact[i]
+            mujoco.mj_contactForce(m, d, i, f6)
+            frame = con.frame.reshape(3, 3)
+            f_on_2 = frame.T @ f6[:3]  # what geom 1 applies to geom 2
+            a = acc[k]
+            a[0] += f_on_2 if g2 == obj else -f_on_2  # the finger's force on the object
+            a[1] += con.pos
+            a[2] += frame[0] if g1 == obj else -frame[0]  # the normal from the object to the finger... either way
+            a[3] += 1
+        v_obj = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, sc.object_body, v_obj, 0)
+        force, points, slip, cos_n, touch = [], np.zeros((2, 3)), [0.0, 0.0], [1.0, 1.0], [False, False]
+        for k, (f, p_sum, n_sum, count) in enumerate(acc):
+            sign = -1.0 if k == 0 else 1.0  # the left finger closes along -y of the hand, the right along +y
+            axis = sign * R[:, 1]
+            force.append([float(f @ axis), float(f @ R[:, 0]), float(f @ R[:, 2])])
+            if count == 0:
+                continue
+            touch[k] = True
+            c = p_sum / count
+            body = sc.finger_body[k]
+            v_f = np.zeros(6)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v_f, 0)
+            rel = (v_obj[3:] + np.cross(v_obj[:3], c - d.xipos[sc.object_body])
+                   - v_f[3:] - np.cross(v_f[:3], c - d.xipos[body]))
+            slip[k] = float(np.linalg.norm(rel - (rel @ axis) * axis))
+            points[k] = R.T @ (c - d.xpos[body])
+            cos_n[k] = float(abs(n_sum @ axis) / max(np.linalg.norm(n_sum), 1e-12))
+        width = float(d.qpos[sc.finger_qpos].sum())
+        return {"force": force, "point": points, "slip": slip, "cos_normal": cos_n, "touch": touch, "width": width}
+
+    def _noise_block(self) -> None:
+        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+        self._noise_i = 0
+
+    def _next_noise(self) -> np.ndarray:
+        if self._noise_i == _NOISE_BLOCK:
+            self._noise_block()
+        self._noise_i += 1
+        return self._noise[self._noise_i - 1]
+
+    def _observe(self) -> RobotObservation:
+        sc = self._scene
+        d = sc.data
+        sense = self._last_sense = self._sense()
+        t = self._steps / self.physics_hz
+        measured = (np.asarray(sense["force"]) + self._next_noise()).tolist()
+        self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
+        if self._limited:
+            self._force_limit_hits += 1
+        self._true = (t, sense)
+        obj = sc.object_body
+        obj_pos = d.xpos[obj].copy()
+        lifted = obj_pos[2] - sc.rest_z_m > self.liftoff_height_m
+        return RobotObservation.trusted(
+            t_s=t, contacts=_contacts(t, sense, measured),
+            ee_pose=np.array([*d.site_xpos[sc.site], *rpy_from_matrix(d.site_xmat[sc.site].reshape(3, 3))]),
+            object_pose=np.array([*obj_pos, *rpy_from_matrix(d.xmat[obj].reshape(3, 3))]),
+            object_velocity_m_s=d.qvel[sc.object_dof:sc.object_dof + 3].copy(), grip_force_cmd_n=self._grip_cmd,
+            force_limited=self._limited, finger_width_m=sense["width"], object_mass_kg=self._mass_kg,
+            object_lifted=bool(lifted), force_limit_hits=self._force_limit_hits, force_samples_t_s=_NO_TIMES,
+            force_samples_n=_NO_SAMPLES)
+
+    @property
+    def true_contacts(self) -> tuple[ContactState, ...]:
+        """The last tick's contact states without sensor noise (simulation ground truth)."""
+        if self._true is None:
+            return ()
+        t, sense = self._true
+        return _contacts(t, sense, sense["force"])
+
+    @property
+    def gripper_wrench(self) -> np.ndarray:
+        """Wrench (6,) the gripper applies to everything it touches after the last tick, in the gripper frame
+        (N, N·m about the grasp point): what the hybrid force loop measures, without sensor noise."""
+        sc = self._require_scene("gripper_wrench")
+        m, d = sc.model, sc.data
+        p_ee, R = d.site_xpos[sc.site], d.site_xmat[sc.site].reshape(3, 3)
+        f_tot, t_tot = np.zeros(3), np.zeros(3)
+        bodies = m.geom_bodyid[d.contact.geom[:d.ncon]]
+        for i in np.flatnonzero(np.isin(bodies, list(sc.hand_bodies)).any(axis=1)).tolist():
+            mujoco.mj_contactForce(m, d, i, self._force6)
+            con = d.contact[i]
+            f = con.frame.reshape(3, 3).T @ self._force6[:3]  # on geom 2
+            if int(bodies[i, 1]) in sc.hand_bodies:
+                f = -f  # geom 2 is the hand: what it applies is the opposite
+            if int(bodies[i, 0]) in sc.hand_bodies and int(bodies[i, 1]) in sc.hand_bodies:
+                continue
+            f_tot += f
+            t_tot += np.cross(con.pos - p_ee, f)
+        return np.concatenate([R.T @ f_tot, R.T @ t_tot])
+
+    @property
+    def water_mass_kg(self) -> float:
+        """Contents (water) the scene has added to the object now (kg)."""
+        return self._fill_kg
+
+    def _require_scene(self, what: str):
+        if self._scene is None:
+            raise DataError(f"{what}: the robot is not reset (call reset(task, seed) first) or was closed")
+        return self._scene
+
+    # ------------------------------------------------------------------ snapshots
+    def snapshot(self) -> MujocoSnapshot:
+        """The simulation and the controller now, to go back to with :meth:`restore` (the ticks after it repeat
+        to the bit)."""
+        sc = self._require_scene("snapshot")
+        settings = {f.name for f in dataclasses.fields(self)}
+        controller = {k: v for k, v in vars(self).items() if k not in settings and k not in _NOT_SNAPSHOT}
+        return MujocoSnapshot(sc, copy.copy(sc.data), copy.deepcopy(controller))
+
+    def restore(self, snapshot: MujocoSnapshot) -> None:
+        """Return the simulation and the controller to ``snapshot`` (see :meth:`snapshot`)."""
+        sc = self._require_scene("restore")
+        if not isinstance(snapshot, MujocoSnapshot) or snapshot.scene is not sc:
+            raise DataError(f"restore: expected a snapshot of this robot's current scene (taken after the last "
+                            f"reset), got {snapshot!r}")
+        mujoco.mj_copyData(sc.data, sc.model, snapshot.data)
+        vars(self).update(copy.deepcopy(snapshot.controller))
+        self._set_object_mass(self._mass_kg)
+        mode, self._finger_mode = self._finger_mode, None  # the actuator gains live in the model: set them again
+        if mode is not None:
+            ctrl = sc.data.ctrl[sc.finger_act].copy()
+            cap = float(sc.model.actuator_forcerange[sc.finger_act[0], 1])
+            self._drive(mode, ctrl, cap)
+
+    # ------------------------------------------------------------------ pictures
+    def render(self, width_px: int, height_px: int) -> np.ndarray:
+        """RGB image (height_px, width_px, 3) uint8 of the scene now from a fixed camera, offscreen (EGL or
+        OSMesa through ``MUJOCO_GL``); the simulation is not changed."""
+        sc = self._require_scene("render")
+        key = (int(width_px), int(height_px))
+        renderer = self._renderers.get(key)
+        if renderer is None:
+            try:
+                renderer = self._renderers[key] = mujoco.Renderer(sc.model, key[1], key[0])
+            except Exception as exc:  # no GL context on this machine
+                raise ConfigError(f"experiment.video: robot=mujoco_panda cannot render here ({type(exc).__name__}: "
+                                  f"{exc}); MuJoCo renders headless through EGL or OSMesa (MUJOCO_GL=egl or osmesa "
+                                  f"with Mesa installed), or run with experiment.video=false") from exc
+        cam = mujoco.MjvCamera()
+        x0, y0 = self.object_pose0[:2]
+        cam.lookat[:] = (x0 - 0.05, y0 + 0.05, 0.18)
+        cam.distance, cam.azimuth, cam.elevation = 1.1, -60.0, -15.0
+        renderer.update_scene(sc.data, camera=cam)
+        return renderer.render()
+
+
+def _check(command: RobotCommand) -> None:
+    if not isinstance(command, RobotCommand):
+        raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
+    total = (float(command.pose.sum()) + float(command.wrench_n.sum()) + float(command.force_selection.sum())
+             + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
+    if not math.isfinite(total):
+        raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
+                        f"grip_force_n={command.grip_force_n}, open_width_m={command.open_width_m}, "
+                        f"wrench_n={command.wrench_n.tolist()}")
+
+
+def _contacts(t: float, sense: dict, force) -> tuple[ContactState, ...]:
+    """Both fingertips' contact states at ``t`` (s) from ``force`` (2 × [normal, shear x, shear y], N)."""
+    if not math.isfinite(float(np.sum(force)) + sum(sense["slip"]) + float(sense["point"].sum())):
+        raise DataError(f"mujoco_panda: the simulation produced non-finite fingertip readings (force {force}, slip "
+                        f"{sense['slip']}); the physics diverged")
+    out = []
+    for k, name in enumerate(franka.FINGER_NAMES):
+        f = force[k]
+        out.append(ContactState.trusted(t, max(f[0], 0.0), math.hypot(f[1], f[2]), sense["slip"][k],
+                                        sense["touch"][k], name, sense["point"][k]))
+    return tuple(out)
