@@ -269,8 +269,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
         q = np.clip(q_ik, self._q_cmd - self._max_step, self._q_cmd + self._max_step)
         q = np.clip(q, sc.model.jnt_range[sc.arm_joint_ids, 0], sc.model.jnt_range[sc.arm_joint_ids, 1])
         self._q_vel = (q - self._q_cmd) / self.control_dt_s
-        self._q_cmd = q
         self._set_arm_ctrl()
+        self._q_cmd = q
 
     def _solve_ik(self, pos_m, R, q0: np.ndarray, iterations: int) -> np.ndarray:
         """Arm joint angles (7,) rad that put the grasp site at ``pos_m`` turned ``R``: damped least squares from
@@ -295,10 +295,12 @@ class MujocoPandaRobot(FrankaTable, Robot):
         return q
 
     def _set_arm_ctrl(self) -> None:
-        """The arm servos' targets: the joint targets plus the velocity feed-forward through the servo's damping
+        """The arm servos' targets over the next tick: from the last joint targets at the joint speeds ``_q_vel``
+        (rad/s), each led by the speed through the servo's damping, its velocity feed-forward
         (``kp (q* + kv/kp q̇* − q) − kv q̇ = kp (q* − q) + kv (q̇* − q̇)``)."""
         sc = self._scene
-        sc.data.ctrl[sc.arm_act] = self._q_cmd + ms.ARM_KV_OVER_KP * self._q_vel
+        sc.data.act[sc.arm_act_adr] = self._q_cmd + ms.ARM_KV_OVER_KP * self._q_vel
+        sc.data.ctrl[sc.arm_act] = self._q_vel
 
     def _hand_loop(self, cmd: RobotCommand) -> None:
         """The grip force loop: desired and measured force → commanded finger force (N)."""

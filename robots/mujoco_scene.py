@@ -16,7 +16,9 @@ What the importer leaves and this module adds through :class:`mujoco.MjSpec`:
 - **The mimic joint** of the right finger becomes an equality in MuJoCo, which PyBullet does not enforce: removed,
   both fingers are driven alike by the backend.
 - **Actuators**: a position servo per arm joint (stiffness and damping of Franka's own impedance defaults, the
-  arm's weight compensated on its bodies, ``gravcomp``), and one general actuator per finger whose gains the
+  arm's weight compensated on its bodies, ``gravcomp``) whose target is an integrator of its control: the backend
+  sets the target at a tick's start and its speed over the tick, so the target ramps smoothly within the tick
+  instead of jumping every 10 ms (a jump shakes a held object against its soft contacts at 100 Hz), and one general actuator per finger whose gains the
   backend sets per mode (width servo, velocity-limited closing, force).
 - **Contacts**: the robot never collides with itself (as PyBullet loads a URDF), only with the table and the object;
   friction between two geoms is that of the geom of
@@ -64,6 +66,8 @@ class Contacts:
     impratio: float = 10.0
     noslip_iterations: int = 5
     torsional_friction: float = 0.005
+    timeconst_s: float = 0.005
+    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
 
 
 @dataclasses.dataclass
@@ -78,6 +82,7 @@ class Scene:
     finger_qpos: np.ndarray
     finger_dof: np.ndarray
     arm_act: np.ndarray
+    arm_act_adr: np.ndarray
     finger_act: np.ndarray
     site: int
     object_body: int
@@ -135,6 +140,7 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
     for k, (name, kp, kv, effort) in enumerate(zip(ARM_JOINTS, ARM_KP, ARM_KV, franka.ARM_EFFORT_NM)):
         a = spec.add_actuator(name=f"arm{k + 1}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         a.gaintype, a.biastype = mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_AFFINE
+        a.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR  # the target ramps at the commanded joint speed within a tick
         a.gainprm[0] = kp
         a.biasprm[:3] = [0.0, -kp, -kv]
         a.forcelimited, a.forcerange = mujoco.mjtLimited.mjLIMITED_TRUE, [-effort, effort]
@@ -162,7 +168,8 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
         geom = dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=[obj.box_depth_m / 2, r, h / 2], rgba=[0.85, 0.65, 0.3, 1])
     else:
         geom = dict(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, h / 2, 0.0], rgba=[0.2, 0.5, 0.9, 1.0])
-    body.add_geom(name="object", priority=1, condim=4, mass=0.0, contype=WORLD_BIT, conaffinity=ROBOT_BIT | WORLD_BIT,
+    body.add_geom(name="object", priority=1, condim=4, mass=0.0, solref=[contacts.timeconst_s, 1.0],
+                  solimp=[*contacts.solimp, 0.5, 2.0], contype=WORLD_BIT, conaffinity=ROBOT_BIT | WORLD_BIT,
                   friction=[obj.lateral_friction, contacts.torsional_friction, 0.0], **geom)
     return spec
 
@@ -191,6 +198,7 @@ def compile_scene(spec: mujoco.MjSpec, task) -> Scene:
     geoms = tuple(frozenset(np.flatnonzero(m.geom_bodyid == b).tolist()) for b in fbody)
     return Scene(model=m, data=d, arm_joint_ids=np.array(jid[:7]), arm_qpos=m.jnt_qposadr[jid[:7]], arm_dof=m.jnt_dofadr[jid[:7]],
                  finger_qpos=m.jnt_qposadr[jid[7:]], finger_dof=m.jnt_dofadr[jid[7:]], arm_act=np.array(aid),
+                 arm_act_adr=m.actuator_actadr[aid],
                  finger_act=np.array(fid), site=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp"),
                  object_body=obj, object_geom=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object"),
                  finger_geoms=geoms, finger_body=fbody, hand_bodies=frozenset((hand, *fbody)),
