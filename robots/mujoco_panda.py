@@ -81,7 +81,10 @@ _NO_SAMPLES = np.zeros((0, 2, 3))
 _NO_SAMPLES.flags.writeable = False
 _NO_TIMES = np.zeros(0)
 _NO_TIMES.flags.writeable = False
-_WATER_DENSITY_KG_M3 = 1000.0
+_NO_POINTS = np.zeros((2, 3))
+_NO_POINTS.flags.writeable = False
+_THREE = np.arange(3)
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,7 +96,7 @@ class MujocoSnapshot:
     controller: dict = dataclasses.field(repr=False)
 
 
-_NOT_SNAPSHOT = frozenset({"_scene", "_task", "_renderers", "_ik_data", "_jacp", "_jacr", "_force6"})
+_NOT_SNAPSHOT = frozenset({"_scene", "_task", "_renderers", "_ik_data", "_force6", "_ik", "_v6"})
 """Attributes a snapshot leaves out: the engine's handles, the task and the renderers."""
 
 
@@ -115,7 +118,9 @@ class MujocoPandaRobot(FrankaTable, Robot):
     closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
     finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
                                       doc="gap fingertip-object per side at the 'around' start")
-    ik_iterations: int = param(3, ge=1, le=200, doc="damped-least-squares IK iterations per tick")
+    ik_iterations: int = param(1, ge=1, le=200, doc="damped-least-squares IK iterations per tick, warm-started at "
+                               "the last targets (a target held still converges over a few ticks; 1-3 track "
+                               "within 0.5 mm of each other)")
     ik_damping: float = param(0.01, gt=0.0, le=1.0, doc="damping of the damped-least-squares IK (m, rad)")
     max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
     arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
@@ -178,8 +183,13 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._task = task
         self.object_pose0 = np.array([xy[0], xy[1], sc.rest_z_m, 0.0, 0.0, yaw])
         self._ik_data = mujoco.MjData(sc.model)
-        self._jacp, self._jacr = np.zeros((3, sc.model.nv)), np.zeros((3, sc.model.nv))
         self._force6 = np.zeros(6)
+        self._v6 = np.zeros((3, 6))  # 6-D velocities (rotation, translation) of the fingers and the object
+        lo, hi = sc.model.jnt_range[sc.arm_joint_ids, 0].copy(), sc.model.jnt_range[sc.arm_joint_ids, 1].copy()
+        jac = np.zeros((6, sc.model.nv))  # rows: translation, rotation; the arm's dofs come first
+        self._ik = {"jacp": jac[:3], "jacr": jac[3:], "J": jac[:, sc.arm_dof_slice], "err": np.zeros(6),
+                    "quat": np.zeros(4), "quat_des": np.zeros(4), "rot": np.zeros(3),
+                    "ready": np.asarray(franka.READY_Q), "damping": self.ik_damping ** 2 * np.eye(6), "lo": lo, "hi": hi}
         self._noise_rng = np.random.default_rng([seed, 1])
         self._noise_block()
         if self.start == "around":
@@ -199,6 +209,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         # controller state
         self._q_cmd = q.copy()
         self._q_vel = np.zeros(7)
+        self._ik_key: bytes | None = None  # the pose target whose solve converged (held without solving again)
         self._hybrid_ref = None
         self._hybrid_sel = None
         self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
@@ -214,6 +225,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._force_limit_hits = 0
         self._load: ObjectLoad = NO_LOAD
         self._fill_kg = 0.0
+        self._pushed = False  # an external wrench is on the object (xfrc_applied)
         self._mass_kg = task.object.mass_kg
         self._last_sense = None
         self._true = None
@@ -265,33 +277,42 @@ class MujocoPandaRobot(FrankaTable, Robot):
             p_des, R_des = hybrid_target(p_ee, R_ee, p_des, R_des, *self._hybrid_ref, sel)
         else:
             self._hybrid_ref = None
-        q_ik = self._solve_ik(p_des, R_des, self._q_cmd, self.ik_iterations)
+        key = None if self._hybrid_ref is not None else cmd.pose.tobytes()
+        if key is not None and key == self._ik_key:  # the same target, already solved: the servos hold it
+            q_ik = self._q_cmd
+        else:
+            q_ik = self._solve_ik(p_des, R_des, self._q_cmd, self.ik_iterations)
+            self._ik_key = key if self._ik_converged else None
         q = np.clip(q_ik, self._q_cmd - self._max_step, self._q_cmd + self._max_step)
-        q = np.clip(q, sc.model.jnt_range[sc.arm_joint_ids, 0], sc.model.jnt_range[sc.arm_joint_ids, 1])
+        q = np.clip(q, self._ik["lo"], self._ik["hi"])
         self._q_vel = (q - self._q_cmd) / self.control_dt_s
         self._set_arm_ctrl()
         self._q_cmd = q
 
     def _solve_ik(self, pos_m, R, q0: np.ndarray, iterations: int) -> np.ndarray:
-        """Arm joint angles (7,) rad that put the grasp site at ``pos_m`` turned ``R``: damped least squares from
-        ``q0``, with a pull towards the ready posture in the Jacobian's null space (the arm's redundancy)."""
-        sc, data = self._scene, self._ik_data
-        m, lam2 = sc.model, self.ik_damping ** 2
+        """Arm joint angles (7,) rad that put the grasp site at ``pos_m`` turned ``R`` (3, 3): damped least squares
+        from ``q0``, with a pull towards the ready posture in the Jacobian's null space (the arm's redundancy),
+        ``dq = z + Jᵀ (J Jᵀ + λ² I)⁻¹ (e − J z)``, ``z`` the pull; it stops once the error is below 1 µm and 1 µrad."""
+        sc, data, ik = self._scene, self._ik_data, self._ik
+        m, arm, J, err, quat = sc.model, sc.arm_qpos_slice, ik["J"], ik["err"], ik["quat"]
+        mujoco.mju_mat2Quat(ik["quat_des"], np.ascontiguousarray(R).reshape(9))
         q = np.array(q0, dtype=np.float64)
-        ready = np.asarray(franka.READY_Q)
-        lo, hi = m.jnt_range[sc.arm_joint_ids, 0], m.jnt_range[sc.arm_joint_ids, 1]
         for _ in range(iterations):
-            data.qpos[sc.arm_qpos] = q
+            data.qpos[arm] = q
             mujoco.mj_kinematics(m, data)
             mujoco.mj_comPos(m, data)
-            mujoco.mj_jacSite(m, data, self._jacp, self._jacr, sc.site)
-            J = np.vstack([self._jacp[:, sc.arm_dof], self._jacr[:, sc.arm_dof]])
-            err = np.concatenate([pos_m - data.site_xpos[sc.site],
-                                  rotvec_from_matrix(R @ data.site_xmat[sc.site].reshape(3, 3).T)])
-            J_pinv = J.T @ np.linalg.inv(J @ J.T + lam2 * np.eye(6))
-            dq = J_pinv @ err
-            dq += (np.eye(7) - J_pinv @ J) @ (_NULL_GAIN * (ready - q))
-            q = np.clip(q + dq, lo, hi)
+            np.subtract(pos_m, data.site_xpos[sc.site], out=err[:3])
+            mujoco.mju_mat2Quat(quat, data.site_xmat[sc.site])
+            mujoco.mju_subQuat(ik["rot"], ik["quat_des"], quat)  # body-frame rotation vector from the site to R
+            err[3:] = data.site_xmat[sc.site].reshape(3, 3) @ ik["rot"]  # in the world frame, as the Jacobian's
+            if float(np.abs(err).max()) < 1e-6:
+                self._ik_converged = True
+                return q
+            mujoco.mj_jacSite(m, data, ik["jacp"], ik["jacr"], sc.site)
+            z = _NULL_GAIN * (ik["ready"] - q)
+            q += z + J.T @ np.linalg.solve(J @ J.T + ik["damping"], err - J @ z)
+            np.clip(q, ik["lo"], ik["hi"], out=q)
+        self._ik_converged = False
         return q
 
     def _set_arm_ctrl(self) -> None:
@@ -364,6 +385,9 @@ class MujocoPandaRobot(FrankaTable, Robot):
             self._fill_kg = load.fill_kg
             self._mass_kg = self._task.object.mass_kg + load.fill_kg
             self._set_object_mass(self._mass_kg)
+        if not load.forces and not self._pushed:
+            return
+        self._pushed = bool(load.forces)
         wrench = np.zeros(6)
         com = sc.data.xipos[sc.object_body]
         for force, point in load.forces:
@@ -380,57 +404,95 @@ class MujocoPandaRobot(FrankaTable, Robot):
 
     # ------------------------------------------------------------------ sensing
     def _sense(self) -> dict:
-        """Both fingertips' forces on the object (sensor axes, N), contact points (hand axes, m, from the finger's
-        origin), slip speeds (m/s), touch and the cosine of the contact normal to the closing axis."""
+        """One sensing pass on the last physics step: per fingertip the force it applies to the object in its
+        sensor axes (N), the mean contact point in the hand's axes from the finger's origin (m), the slip speed of
+        the object at that point in the contact plane (m/s), touch, and the cosine between the mean contact normal
+        and the closing axis. Plain-float arithmetic on a few contacts: numpy's per-call cost would dominate."""
         sc = self._scene
         m, d = sc.model, sc.data
-        R = d.site_xmat[sc.site].reshape(3, 3)
-        obj = sc.object_geom
-        f6 = self._force6
-        acc = [[np.zeros(3), np.zeros(3), np.zeros(3), 0] for _ in range(2)]
-        geoms = d.contact.geom[:d.ncon]
-        for i in np.flatnonzero((geoms == obj).any(axis=1)).tolist():
-            g1, g2 = int(geoms[i, 0]), int(geoms[i, 1])
-            other = g2 if g1 == obj else g1
-            k = 0 if other in sc.finger_geoms[0] else 1 if other in sc.finger_geoms[1] else -1
-            if k < 0:
-                continue
-            con = d.contact[i]
-            mujoco.mj_contactForce(m, d, i, f6)
-            frame = con.frame.reshape(3, 3)
-            f_on_2 = frame.T @ f6[:3]  # what geom 1 applies to geom 2
+        width = float(d.qpos[sc.finger_qpos[0]] + d.qpos[sc.finger_qpos[1]])
+        obj, of_finger = sc.object_geom, sc.geom_finger_list
+        picked = []  # (contact, finger, sign of frameᵀf as the finger's force on the object)
+        for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
+            if g2 == obj and of_finger[g1] >= 0:
+                picked.append((i, of_finger[g1], 1.0))
+            elif g1 == obj and of_finger[g2] >= 0:
+                picked.append((i, of_finger[g2], -1.0))
+        if not picked:
+            return {"force": [[0.0] * 3, [0.0] * 3], "point": _NO_POINTS, "slip": [0.0, 0.0],
+                    "cos_normal": [1.0, 1.0], "touch": [False, False], "width": width}
+        con = d.contact
+        idx = [i for i, _, _ in picked]
+        frames, pos = con.frame[idx].tolist(), con.pos[idx].tolist()
+        forces = self._contact_forces(idx, con.efc_address[idx]).tolist()
+        acc = [[0.0] * 10, [0.0] * 10]  # per finger: force on the object (3), sum of points (3), of normals (3), count
+        for (_, k, sign), fr, pt, (fn, f1, f2) in zip(picked, frames, pos, forces):
             a = acc[k]
-            a[0] += f_on_2 if g2 == obj else -f_on_2  # the finger's force on the object
-            a[1] += con.pos
-            a[2] += frame[0] if g1 == obj else -frame[0]  # the normal from the object to the finger... either way
-            a[3] += 1
-        v_obj = np.zeros(6)
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, sc.object_body, v_obj, 0)
-        force, points, slip, cos_n, touch = [], np.zeros((2, 3)), [0.0, 0.0], [1.0, 1.0], [False, False]
-        for k, (f, p_sum, n_sum, count) in enumerate(acc):
+            a[0] += sign * (fr[0] * fn + fr[3] * f1 + fr[6] * f2)
+            a[1] += sign * (fr[1] * fn + fr[4] * f1 + fr[7] * f2)
+            a[2] += sign * (fr[2] * fn + fr[5] * f1 + fr[8] * f2)
+            a[3] += pt[0]
+            a[4] += pt[1]
+            a[5] += pt[2]
+            a[6] -= sign * fr[0]  # the normal from the object towards the finger
+            a[7] -= sign * fr[1]
+            a[8] -= sign * fr[2]
+            a[9] += 1.0
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = d.site_xmat[sc.site].tolist()  # row-major: the hand's y axis (r1, r4, r7)
+        v = self._v6
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, sc.object_body, v[2], 0)
+        wox, woy, woz, vox, voy, voz = v[2].tolist()
+        ox, oy, oz = d.xipos[sc.object_body].tolist()
+        force, points, slip, cos_n, touch = [], [_ZERO3, _ZERO3], [0.0, 0.0], [1.0, 1.0], [False, False]
+        for k, a in enumerate(acc):
             sign = -1.0 if k == 0 else 1.0  # the left finger closes along -y of the hand, the right along +y
-            axis = sign * R[:, 1]
-            force.append([float(f @ axis), float(f @ R[:, 0]), float(f @ R[:, 2])])
-            if count == 0:
+            ax, ay, az = sign * r1, sign * r4, sign * r7
+            fx, fy, fz = a[0], a[1], a[2]
+            force.append([fx * ax + fy * ay + fz * az, fx * r0 + fy * r3 + fz * r6, fx * r2 + fy * r5 + fz * r8])
+            if a[9] == 0.0:
                 continue
             touch[k] = True
-            c = p_sum / count
+            inv = 1.0 / a[9]
+            cx, cy, cz = a[3] * inv, a[4] * inv, a[5] * inv
             body = sc.finger_body[k]
-            v_f = np.zeros(6)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v_f, 0)
-            rel = (v_obj[3:] + np.cross(v_obj[:3], c - d.xipos[sc.object_body])
-                   - v_f[3:] - np.cross(v_f[:3], c - d.xipos[body]))
-            slip[k] = float(np.linalg.norm(rel - (rel @ axis) * axis))
-            points[k] = R.T @ (c - d.xpos[body])
-            cos_n[k] = float(abs(n_sum @ axis) / max(np.linalg.norm(n_sum), 1e-12))
-        width = float(d.qpos[sc.finger_qpos].sum())
-        return {"force": force, "point": points, "slip": slip, "cos_normal": cos_n, "touch": touch, "width": width}
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, v[k], 0)
+            wfx, wfy, wfz, vfx, vfy, vfz = v[k].tolist()
+            fcx, fcy, fcz = d.xipos[body].tolist()
+            # the object's velocity minus the finger's, at the contact point (v + ω × r for each)
+            rx, ry, rz, sx, sy, sz = cx - ox, cy - oy, cz - oz, cx - fcx, cy - fcy, cz - fcz
+            ux = vox + woy * rz - woz * ry - vfx - (wfy * sz - wfz * sy)
+            uy = voy + woz * rx - wox * rz - vfy - (wfz * sx - wfx * sz)
+            uz = voz + wox * ry - woy * rx - vfz - (wfx * sy - wfy * sx)
+            along = ux * ax + uy * ay + uz * az
+            slip[k] = math.sqrt((ux - along * ax) ** 2 + (uy - along * ay) ** 2 + (uz - along * az) ** 2)
+            bx, by, bz = d.xpos[body].tolist()
+            dx, dy, dz = cx - bx, cy - by, cz - bz  # in the hand's axes (the fingers slide on it)
+            points[k] = (r0 * dx + r3 * dy + r6 * dz, r1 * dx + r4 * dy + r7 * dz, r2 * dx + r5 * dy + r8 * dz)
+            norm = math.sqrt(a[6] ** 2 + a[7] ** 2 + a[8] ** 2)
+            cos_n[k] = abs(a[6] * ax + a[7] * ay + a[8] * az) / max(norm, 1e-12)
+        return {"force": force, "point": np.array(points), "slip": slip, "cos_normal": cos_n, "touch": touch,
+                "width": width}
+
+    def _contact_forces(self, idx: list[int], efc_address: np.ndarray) -> np.ndarray:
+        """Contact-frame forces (n, 3) of the contacts ``idx``: normal, then the two frictional directions (N).
+        With elliptic cones they are the solver's own (``efc_force``); pyramidal ones go through
+        ``mj_contactForce``."""
+        d = self._scene.data
+        if self.cone == "elliptic":
+            return d.efc_force[efc_address[:, None] + _THREE]
+        out = np.empty((len(idx), 3))
+        for row, i in enumerate(idx):
+            mujoco.mj_contactForce(self._scene.model, d, i, self._force6)
+            out[row] = self._force6[:3]
+        return out
 
     def _noise_block(self) -> None:
-        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+        """The next seeded block of sensor noise (N), as lists for the per-tick sums."""
+        self._noise = (self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n).tolist()
         self._noise_i = 0
 
-    def _next_noise(self) -> np.ndarray:
+    def _next_noise(self) -> list:
+        """Sensor noise (2 × 3, N) of the next tick."""
         if self._noise_i == _NOISE_BLOCK:
             self._noise_block()
         self._noise_i += 1
@@ -441,17 +503,19 @@ class MujocoPandaRobot(FrankaTable, Robot):
         d = sc.data
         sense = self._last_sense = self._sense()
         t = self._steps / self.physics_hz
-        measured = (np.asarray(sense["force"]) + self._next_noise()).tolist()
+        (l0, l1, l2), (r0, r1, r2) = sense["force"]
+        (n0, n1, n2), (m0, m1, m2) = self._next_noise()
+        measured = [[l0 + n0, l1 + n1, l2 + n2], [r0 + m0, r1 + m1, r2 + m2]]
         self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
         self._true = (t, sense)
         obj = sc.object_body
-        obj_pos = d.xpos[obj].copy()
+        obj_pos = d.xpos[obj].tolist()
         lifted = obj_pos[2] - sc.rest_z_m > self.liftoff_height_m
         return RobotObservation.trusted(
             t_s=t, contacts=_contacts(t, sense, measured),
-            ee_pose=np.array([*d.site_xpos[sc.site], *rpy_from_matrix(d.site_xmat[sc.site].reshape(3, 3))]),
+            ee_pose=np.array([*d.site_xpos[sc.site].tolist(), *rpy_from_matrix(d.site_xmat[sc.site].reshape(3, 3))]),
             object_pose=np.array([*obj_pos, *rpy_from_matrix(d.xmat[obj].reshape(3, 3))]),
             object_velocity_m_s=d.qvel[sc.object_dof:sc.object_dof + 3].copy(), grip_force_cmd_n=self._grip_cmd,
             force_limited=self._limited, finger_width_m=sense["width"], object_mass_kg=self._mass_kg,

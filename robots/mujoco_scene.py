@@ -79,6 +79,8 @@ class Scene:
     arm_joint_ids: np.ndarray
     arm_qpos: np.ndarray
     arm_dof: np.ndarray
+    arm_qpos_slice: slice
+    arm_dof_slice: slice
     finger_qpos: np.ndarray
     finger_dof: np.ndarray
     arm_act: np.ndarray
@@ -88,6 +90,9 @@ class Scene:
     object_body: int
     object_geom: int
     finger_geoms: tuple[frozenset[int], frozenset[int]]
+    geom_finger: np.ndarray
+    """Per geom: 0 for the left fingertip's, 1 for the right's, -1 for any other."""
+    geom_finger_list: list[int]
     finger_body: tuple[int, int]
     hand_bodies: frozenset[int]
     object_qpos: int
@@ -196,11 +201,24 @@ def compile_scene(spec: mujoco.MjSpec, task) -> Scene:
     obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
     free = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
     geoms = tuple(frozenset(np.flatnonzero(m.geom_bodyid == b).tolist()) for b in fbody)
+    geom_finger = np.full(m.ngeom, -1, dtype=np.int64)
+    for k, ids in enumerate(geoms):
+        geom_finger[list(ids)] = k
     return Scene(model=m, data=d, arm_joint_ids=np.array(jid[:7]), arm_qpos=m.jnt_qposadr[jid[:7]], arm_dof=m.jnt_dofadr[jid[:7]],
                  finger_qpos=m.jnt_qposadr[jid[7:]], finger_dof=m.jnt_dofadr[jid[7:]], arm_act=np.array(aid),
-                 arm_act_adr=m.actuator_actadr[aid],
+                 arm_act_adr=m.actuator_actadr[aid], arm_qpos_slice=_contiguous(m.jnt_qposadr[jid[:7]]),
+                 arm_dof_slice=_contiguous(m.jnt_dofadr[jid[:7]]),
                  finger_act=np.array(fid), site=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp"),
                  object_body=obj, object_geom=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object"),
-                 finger_geoms=geoms, finger_body=fbody, hand_bodies=frozenset((hand, *fbody)),
+                 finger_geoms=geoms, geom_finger=geom_finger,
+                 geom_finger_list=geom_finger.tolist(), finger_body=fbody, hand_bodies=frozenset((hand, *fbody)),
                  object_qpos=int(m.jnt_qposadr[free]), object_dof=int(m.jnt_dofadr[free]),
                  rest_z_m=task.object.height_m / 2, inertia_per_kg=np.asarray(object_inertia_per_kg(task.object)))
+
+
+def _contiguous(ids: np.ndarray) -> slice:
+    """The slice of consecutive indices ``ids`` (the arm's joints are the model's first)."""
+    first = int(ids[0])
+    if not np.array_equal(ids, np.arange(first, first + len(ids))):
+        raise AssertionError(f"expected consecutive indices, got {ids.tolist()}")
+    return slice(first, first + len(ids))

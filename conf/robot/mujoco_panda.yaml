@@ -16,7 +16,7 @@ grip_lag_compensation: false  # the grip loop inverts the actuator lag
 closing_speed_m_s: 0.05       # m/s, finger closing speed in free space (velocity-limited drive)
 finger_clearance_m: 0.008     # m, gap between each open fingertip and the object at start="around"
 # --- arm: hybrid motion/force control
-ik_iterations: 3              # damped-least-squares IK iterations per tick (warm-started at the last targets)
+ik_iterations: 1              # damped-least-squares IK iterations per tick (warm-started at the last targets)
 ik_damping: 0.01              # damping of the damped-least-squares IK
 max_joint_speed_rad_s: 2.0    # rad/s, arm joint speed limit
 arm_force_gain: 0.001         # m/(N*s), admittance along force-controlled translations
