@@ -55,7 +55,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import franka
 from robots.control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target, matrix_from_rpy,
-                            rotvec_from_matrix, rpy_from_matrix)
+                            rpy_from_matrix)
 from robots.franka import FrankaTable
 
 try:
@@ -75,6 +75,8 @@ _WIDTH_KP, _WIDTH_KV = 2000.0, 40.0
 """Finger width servo: stiffness (N/m) and damping (N·s/m) of each finger joint."""
 _CLOSE_KV = 400.0
 """Velocity-limited closing: damping (N·s/m) of the velocity servo, its force capped at the grip command."""
+_REGRIP_S = 0.1
+"""A force drive that has lost touch this long (s) closes velocity-limited again."""
 _NULL_GAIN = 0.05
 """Inverse kinematics: the share of the way to the ready posture each iteration moves in the null space."""
 _NO_SAMPLES = np.zeros((0, 2, 3))
@@ -116,6 +118,10 @@ class MujocoPandaRobot(FrankaTable, Robot):
     grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
                                         "a command with half a loop period's lag instead of actuator_lag_s more")
     closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
+    finger_stiffness_n_m: float = param(2000.0, gt=0.0, le=1e5, unit="N/m", doc="stiffness of each finger's "
+                                        "force drive: its force set each tick at the finger's position, held by a "
+                                        "spring between ticks (a light finger pushed by sliding contacts bounces off)")
+    finger_damping_n_s_m: float = param(20.0, ge=0.0, le=1e4, unit="N*s/m", doc="damping of that drive")
     finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
                                       doc="gap fingertip-object per side at the 'around' start")
     ik_iterations: int = param(1, ge=1, le=200, doc="damped-least-squares IK iterations per tick, warm-started at "
@@ -218,7 +224,9 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
                                    model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
         self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
-        self._finger_mode: tuple | None = None
+        self._finger_mode: str | None = None
+        self._untouched_ticks = 0  # ticks of the force drive without both fingertips touching
+        self._regrip_ticks = max(1, int(round(_REGRIP_S / self.control_dt_s)))
         self._hand_meas: list[float] = []
         self._tick = 0
         self._steps = 0
@@ -346,7 +354,14 @@ class MujocoPandaRobot(FrankaTable, Robot):
             self._limited = True
         u = self._lag.update(self._grip_cmd)
         s = self._last_sense
-        if s is None or not (s["touch"][0] and s["touch"][1]):
+        both = s is not None and s["touch"][0] and s["touch"][1]
+        if both:
+            self._untouched_ticks = 0
+        elif self._finger_mode == "force":
+            self._untouched_ticks += 1
+        # the force drive once both fingertips touch, kept through a brief loss of touch (a sliding object's soft
+        # contacts come and go); until then, or after a longer loss, both close velocity-limited
+        if not both and (self._finger_mode != "force" or self._untouched_ticks > self._regrip_ticks):
             self._drive("velocity", -self.closing_speed_m_s, u)
             return
         cos = s["cos_normal"]
@@ -413,7 +428,10 @@ class MujocoPandaRobot(FrankaTable, Robot):
         width = float(d.qpos[sc.finger_qpos[0]] + d.qpos[sc.finger_qpos[1]])
         obj, of_finger = sc.object_geom, sc.geom_finger_list
         picked = []  # (contact, finger, sign of frameᵀf as the finger's force on the object)
+        active = d.contact.efc_address.tolist()  # -1: found within the margin but out of reach (no force)
         for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
+            if active[i] < 0:
+                continue
             if g2 == obj and of_finger[g1] >= 0:
                 picked.append((i, of_finger[g1], 1.0))
             elif g1 == obj and of_finger[g2] >= 0:

@@ -21,7 +21,8 @@ What the importer leaves and this module adds through :class:`mujoco.MjSpec`:
   instead of jumping every 10 ms (a jump shakes a held object against its soft contacts at 100 Hz), and one general actuator per finger whose gains the
   backend sets per mode (width servo, velocity-limited closing, force).
 - **Contacts**: the robot never collides with itself (as PyBullet loads a URDF), only with the table and the object;
-  friction between two geoms is that of the geom of
+  the object touches each fingertip through a box pad in place of the finger mesh's inner face (a cylinder sliding
+  along the mesh's hull lost its contacts in bursts and fell where PyBullet's slid 3 cm and stopped); friction between two geoms is that of the geom of
   higher ``priority``: the table (``table_friction``) over the object, the object (the task's μ) over the fingers.
   Elliptic friction cones with ``impratio`` and ``noslip_iterations`` stop the creep of a firmly held object that
   MuJoCo's default soft pyramidal contacts allow ("slow slippage" in MuJoCo's modelling guide).
@@ -52,8 +53,19 @@ ARM_KV_OVER_KP = np.asarray(ARM_KV) / np.asarray(ARM_KP)
 """Per arm joint, the servo's damping over its stiffness (s): what turns a velocity feed-forward into a target."""
 ARM_ARMATURE = 0.1
 """Rotor inertia added to each arm joint (kg·m²): what keeps the stiff servos stable at a 2 ms step."""
-ROBOT_BIT, WORLD_BIT = 1, 2
-"""Collision bits: robot geoms touch the world's (table, object), the world's touch both, the robot's never its own."""
+MARGIN_M = 0.0
+"""Contact margin of the object (m): its contacts are found this far out of its surface ..."""
+GAP_M = 0.0
+"""... and push from ``MARGIN_M - GAP_M`` out (m): a grip held at the edge of its contacts does not flicker."""
+ARM_BIT, TABLE_BIT, OBJECT_BIT, FINGER_BIT, PAD_BIT = 1, 2, 4, 8, 16
+"""Collision bits (a pair collides when one's ``conaffinity`` holds the other's ``contype``): the arm and hand touch
+the table and the object, never themselves; the finger meshes touch only the table; the object touches the
+fingertips through their pads (boxes, :data:`PAD_HALF_M`) and stands on the table."""
+PAD_CENTRE_M = (0.0, 0.00187, 0.045)
+"""Centre of a fingertip pad in its finger mesh's frame (m): the mesh's inner face spans x ±0.0104 m, z 0.036-0.054 m
+at y ≈ -0.0001 m (its vertices, ``franka_panda/meshes/collision/finger.obj``)."""
+PAD_HALF_M = (0.0104, 0.002, 0.009)
+"""Half extents of a fingertip pad (m)."""
 GRASP_SITE_Z_M = 0.107 + 0.105
 """The grasp point along link 7's z axis (m): link 8's offset plus the hand's ``panda_grasptarget``."""
 
@@ -66,7 +78,7 @@ class Contacts:
     impratio: float = 10.0
     noslip_iterations: int = 5
     torsional_friction: float = 0.005
-    timeconst_s: float = 0.005
+    timeconst_s: float = 0.01
     solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
 
 
@@ -135,12 +147,17 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
     for eq in list(spec.equalities):  # the URDF's mimic joint: the fingers are driven apart, as in PyBullet
         spec.delete(eq)
     for g in spec.geoms:  # the robot never collides with itself (as PyBullet loads a URDF), only with the world
-        g.contype, g.conaffinity = ROBOT_BIT, WORLD_BIT
+        g.contype, g.conaffinity = ARM_BIT, TABLE_BIT | OBJECT_BIT
     for name in FINGER_BODIES:
-        for g in spec.body(name).geoms:
-            g.name = f"{name}_pad"
-            g.condim = 4  # torsional friction: the object does not pivot about the grip axis
-            g.friction = [task.object.lateral_friction, contacts.torsional_friction, 0.0]
+        (mesh,) = spec.body(name).geoms
+        mesh.name, mesh.contype, mesh.conaffinity = f"{name}_mesh", FINGER_BIT, TABLE_BIT
+        q = np.asarray(mesh.quat, dtype=np.float64)
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, q)
+        spec.body(name).add_geom(  # the fingertip's pad: a box where the mesh's inner face is
+            name=f"{name}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=PAD_HALF_M, pos=R.reshape(3, 3) @ PAD_CENTRE_M,
+            quat=q, contype=PAD_BIT, conaffinity=TABLE_BIT | OBJECT_BIT, condim=4, group=3, mass=0.0,
+            friction=[task.object.lateral_friction, contacts.torsional_friction, 0.0])  # condim 4: no pivoting
 
     for k, (name, kp, kv, effort) in enumerate(zip(ARM_JOINTS, ARM_KP, ARM_KV, franka.ARM_EFFORT_NM)):
         a = spec.add_actuator(name=f"arm{k + 1}", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -158,7 +175,7 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
     world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=franka.TABLE_HALF_M,
                    pos=[franka.TABLE_CENTRE_X_M, 0.0, -franka.TABLE_HALF_M[2]], rgba=[0.55, 0.4, 0.3, 1.0],
                    friction=[table_friction, contacts.torsional_friction, 0.0], priority=2, condim=4,
-                   contype=WORLD_BIT, conaffinity=ROBOT_BIT | WORLD_BIT)
+                   contype=TABLE_BIT, conaffinity=OBJECT_BIT)
     world.add_light(pos=[0.5, -0.5, 1.5], dir=[-0.2, 0.4, -1.0], diffuse=[0.8, 0.8, 0.8])
     obj = task.object
     r, h = obj.radius_m, obj.height_m
@@ -173,8 +190,9 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
         geom = dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=[obj.box_depth_m / 2, r, h / 2], rgba=[0.85, 0.65, 0.3, 1])
     else:
         geom = dict(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, h / 2, 0.0], rgba=[0.2, 0.5, 0.9, 1.0])
-    body.add_geom(name="object", priority=1, condim=4, mass=0.0, solref=[contacts.timeconst_s, 1.0],
-                  solimp=[*contacts.solimp, 0.5, 2.0], contype=WORLD_BIT, conaffinity=ROBOT_BIT | WORLD_BIT,
+    body.add_geom(name="object", priority=1, condim=4, mass=0.0, solref=[contacts.timeconst_s, 1.0], margin=MARGIN_M,
+                  gap=GAP_M,
+                  solimp=[*contacts.solimp, 0.5, 2.0], contype=OBJECT_BIT, conaffinity=TABLE_BIT,
                   friction=[obj.lateral_friction, contacts.torsional_friction, 0.0], **geom)
     return spec
 
