@@ -1,4 +1,5 @@
-"""Benchmark: the ``panda`` backend's control and sensing against bare ``stepSimulation``.
+"""Benchmark: the ``panda`` backend's control and sensing against bare ``stepSimulation`` (and ``mujoco_panda``'s
+against bare ``mj_step``, ``bench/mujoco_floor.py``, in the same table).
 
 Scene: the Panda holding a 0.3 kg cup lifted off the table (two fingertip contacts, the arm's
 servos and gravity compensation active). From the same saved state each peer advances the same
@@ -287,25 +288,49 @@ def ik_errors(physics_hz: float, solver_iterations: int) -> list[tuple[str, floa
     return rows
 
 
+def _print_rows(rows: list[tuple]) -> None:
+    for r in rows:
+        print(f"{r[0]:>10}  {r[1]:<30} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
+              f"{r[7]:>8.2f} {r[8]:>8.2f}")
+
+
+def _has_mujoco() -> bool:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        print("(no mujoco_panda rows: pip install \".[mujoco]\")")
+        return False
+    return True
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--physics-hz", type=float, nargs="+", default=[240.0, 300.0])
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per measurement")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--solver-iterations", type=int, default=10)
+    ap.add_argument("--no-mujoco", action="store_true", help="leave out the mujoco_panda rows")
     args = ap.parse_args()
     print(f"# python {platform.python_version()}, pybullet {p.getAPIVersion()}, {platform.machine()}, "
           f"{os.cpu_count()} cpus, solver iterations {args.solver_iterations}, best of {args.repeats}, "
           f"{args.seconds:g} s simulated per run, control tick 0.01 s")
     print(f"{'physics Hz':>10}  {'peer':<30} {'x real time':>11} {'us/tick':>8} {'vs bare':>8} "
           f"{'cpu us/tick':>11} {'cpu vs bare':>11} {'in-loop':>8} {'vs floor':>8}")
-    costs = []
+    costs, control = [], {}
     for hz in args.physics_hz:
         rows, cost = measure(hz, args.seconds, args.repeats, args.solver_iterations)
         costs.append((hz, cost))
-        for r in rows:
-            print(f"{r[0]:>10}  {r[1]:<30} {r[2]:>11.1f} {r[3]:>8.1f} {r[4]:>8.2f} {r[5]:>11.1f} {r[6]:>11.2f} "
-                  f"{r[7]:>8.2f} {r[8]:>8.2f}")
+        control[f"panda at {hz:g} Hz"] = next(r for r in rows if r[1] == "control, hold")
+        _print_rows(rows)
+    if not args.no_mujoco and _has_mujoco():
+        import mujoco_floor  # bench/mujoco_floor.py
+
+        rows = mujoco_floor.measure(args.seconds, args.repeats)
+        control[f"mujoco_panda at {rows[0][0]} Hz"] = next(r for r in rows if r[1] == "mujoco: control, hold")
+        _print_rows(rows)
+    print()
+    print("control tick (hold), x real time: " + ", ".join(f"{k} {r[2]:.0f}x ({r[3]:.0f} us)"
+                                                           for k, r in control.items()))
     print()
     print(f"{'physics Hz':>10}  {'IK call':>8} {'sensing':>8} {'no physics':>10}   (cpu us per control tick; "
           f"no physics = a held robot.step with stepSimulation a no-op: all but the physics)")

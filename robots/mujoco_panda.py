@@ -263,6 +263,10 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._apply_object_load()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
         mujoco.mj_step(sc.model, sc.data, nstep=n)
+        if sc.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:  # MuJoCo reset the state to go on: not a run
+            raise DataError(f"mujoco_panda: the physics diverged at t = {self._steps / self.physics_hz:.3f} s (MuJoCo: "
+                            f"bad acceleration at dof {sc.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].lastinfo}); "
+                            f"a smaller step (robot.physics_hz) or softer contacts may help")
         self._steps += n
         self._tick += 1
         return self._observe()
@@ -300,7 +304,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
     def _solve_ik(self, pos_m, R, q0: np.ndarray, iterations: int) -> np.ndarray:
         """Arm joint angles (7,) rad that put the grasp site at ``pos_m`` turned ``R`` (3, 3): damped least squares
         from ``q0``, with a pull towards the ready posture in the Jacobian's null space (the arm's redundancy),
-        ``dq = z + Jᵀ (J Jᵀ + λ² I)⁻¹ (e − J z)``, ``z`` the pull; it stops once the error is below 1 µm and 1 µrad."""
+        ``dq = z + Jᵀ (J Jᵀ + λ² I)⁻¹ (e − J z)``, ``z`` the pull; it stops once the error is below 1 µm and 1 µrad or a
+        step moves no joint by 0.1 µrad (where the damping and the pull balance, some 10 µm off)."""
         sc, data, ik = self._scene, self._ik_data, self._ik
         m, arm, J, err, quat = sc.model, sc.arm_qpos_slice, ik["J"], ik["err"], ik["quat"]
         mujoco.mju_mat2Quat(ik["quat_des"], np.ascontiguousarray(R).reshape(9))
@@ -318,8 +323,12 @@ class MujocoPandaRobot(FrankaTable, Robot):
                 return q
             mujoco.mj_jacSite(m, data, ik["jacp"], ik["jacr"], sc.site)
             z = _NULL_GAIN * (ik["ready"] - q)
-            q += z + J.T @ np.linalg.solve(J @ J.T + ik["damping"], err - J @ z)
+            dq = z + J.T @ np.linalg.solve(J @ J.T + ik["damping"], err - J @ z)
+            q += dq
             np.clip(q, ik["lo"], ik["hi"], out=q)
+            if float(np.abs(dq).max()) < 1e-7:  # a fixed point: the damping and the posture pull balance (~10 um)
+                self._ik_converged = True
+                return q
         self._ik_converged = False
         return q
 
@@ -568,6 +577,13 @@ class MujocoPandaRobot(FrankaTable, Robot):
             f_tot += f
             t_tot += np.cross(con.pos - p_ee, f)
         return np.concatenate([R.T @ f_tot, R.T @ t_tot])
+
+    @property
+    def scene(self):
+        """The compiled scene of the last reset (:class:`robots.mujoco_scene.Scene`: MuJoCo's model and data and the
+        ids the backend reads); None before ``reset`` and after ``close``. Simulation ground truth, for tests,
+        benchmarks and pictures: no estimator reads it."""
+        return self._scene
 
     @property
     def water_mass_kg(self) -> float:

@@ -79,7 +79,12 @@ class Contacts:
     noslip_iterations: int = 5
     torsional_friction: float = 0.005
     timeconst_s: float = 0.01
-    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+    """Time constant of the object's contacts (s): 5 ms holds a carried cup stiffer but lets one that starts to slide
+    lose its contacts; 20 ms (MuJoCo's default) lets it sway 2.6 mm in the hand as the arm accelerates."""
+    solimp: tuple[float, float, float] = (0.5, 0.95, 0.005)
+    """Impedance of the object's contacts from 0.5 at first touch to 0.95 at 5 mm: a soft fingertip that engages
+    gradually (1.4 mm deep at 2.8 N), so a grip pushed apart by a sliding contact does not lose it (with MuJoCo's
+    (0.9, 0.95, 0.001) an overloaded cup lost its contacts and fell where Coulomb friction stops it in 7.5 mm)."""
 
 
 @dataclasses.dataclass

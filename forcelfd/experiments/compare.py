@@ -63,9 +63,10 @@ log = logging.getLogger("forcelfd")
 
 SUMMARY_COLUMNS = ("policy", "variant", "condition", "seed", "configuration", "success", "lifted", "dropped",
                    "placed", "place_error_m", "crushed", "hold_force_ratio", "hold_force_after_water_ratio", "slip_mm",
-                   "force_limit_hits", "force_limit_breaches", "tracking_force_rms_n", "message", "wall_s")
+                   "slip_reaction_ms", "force_limit_hits", "force_limit_breaches", "tracking_force_rms_n", "message", "wall_s")
 """Columns of ``summary.csv`` (``hold_force_*_ratio``: mean grip over the hold window / analytic minimum, of a
-cup that was not dropped; ``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty
+cup that was not dropped; ``slip_reaction_ms``: the grip's first reaction to the first slip after the pour,
+None where nothing slipped or nothing reacted; ``variant``: the job's values of the sweep's other axes, e.g. ``learner=promp``, empty
 when it has none; ``dropped``: the judge's, forcelfd.judge; ``crushed``: the grip crushed the object,
 ``task.object.crush_force_n``; ``message``: why the job did not succeed)."""
 
