@@ -358,6 +358,7 @@ class CupWaterExperiment:
             out.update(hold_force_n=None, hold_force_after_water_n=None, slip_mm=None, dropped=False,
                        lifted=False, slip_reaction_ms=None, slip_command_ms=None, slip_force_rise_ms=None,
                        slip_reaction_max_ms=None, **crush, success=False)
+            out.setdefault("message", "the cup was not lifted")
             return out
         t_hold = t - t[i_lift]
         hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
@@ -386,6 +387,8 @@ class CupWaterExperiment:
             and all(r is None or 1.0 <= r <= 1.3
                     for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
             and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))
+        if not out["success"] and not out.get("message"):
+            out["message"] = _missed_target(out)
         return out
 
     def slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
@@ -655,3 +658,19 @@ def min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:
     """Analytic minimum grip force over the hold from the reported mass (N), or the empty cup's."""
     mass = np.where(hold["mass_kg"] > 0, hold["mass_kg"], task.object.mass_kg)
     return mass * G_M_S2 / (2 * task.object.lateral_friction)
+
+
+def _missed_target(m: dict[str, Any]) -> str:
+    """Why a hold that was judged missed its targets: the first of them it broke (the module doc's ``success``)."""
+    if m.get("trials_to_converge") is None or m["trials_to_converge"] > 5:
+        return f"the weights did not converge within 5 learning trials ({m.get('learning_trials')} run)"
+    if m.get("dropped"):
+        return f"the cup was dropped at t = {m.get('drop_t_s'):.2f} s" if m.get("drop_t_s") is not None \
+            else "the cup was dropped"
+    for key, when in (("hold_force_ratio", "before"), ("hold_force_after_water_ratio", "after")):
+        r = m.get(key)
+        if r is not None and not 1.0 <= r <= 1.3:
+            return f"the hold force {when} the water was {r:.2f}x the least that holds the cup, the bounds are 1.0-1.3x"
+    if m["slip_mm"] >= 3.0:
+        return f"the cup slid {m['slip_mm']:.1f} mm in the hand, the bound is 3 mm"
+    return f"the grip reacted to the slip after {m['slip_reaction_ms']:.0f} ms, the bound is 60 ms"

@@ -102,7 +102,7 @@ def test_a_carried_cup_sways_in_its_soft_contacts_and_the_fingertips_feel_no_mor
 def test_an_overloaded_cup_slides_and_the_fingers_catch_it_as_coulomb_friction_says():
     """At 1.1x its least grip, a 0.6 N downward pull for 0.05 s overloads the grip (2.56 N against 2.16 N of
     friction): the cup slides, and once the pull ends it decelerates and stops. Coulomb friction says 7.5 mm
-    (2 m/s² for 0.05 s, then 1 m/s² of braking); PyBullet's cup slides 7.9 mm, this one 9.5 mm."""
+    (2 m/s² for 0.05 s, then 1 m/s² of braking); PyBullet's cup slides 7.9 mm, this one 6.5 mm."""
     with _robot() as robot:
         _, top, grip = _held(robot, grip_ratio=1.1)
         z0 = robot.step(RobotCommand(pose=top, grip_force_n=grip)).object_pose[2]
