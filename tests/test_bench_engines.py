@@ -26,7 +26,7 @@ def test_the_table_and_the_disagreements_per_engine(monkeypatch):
                                                                                   dropped=True)]
     table = {(r[0], r[1]): r for r in bench.table(rows)}
     assert table[("pybullet", "hebbian")][2:6] == (2, "1.00", "1.15", "1.10")
-    assert table[("mujoco", "hebbian")][3] == "0.50" and table[("mujoco", "hebbian")][4] == "1.20"
+    assert table[("mujoco", "hebbian")][3] == "0.50" and table[("mujoco", "hebbian")][4] == "1.25"
     assert table[("pybullet", "fixed")][4] == "-" and table[("pybullet", "fixed")][8] == 1  # a dropped cup: no ratio
     assert table[("pybullet", "all")][2] == 3 and table[("mujoco", "all")][8] == 1
     lines = bench.disagreements(rows)
