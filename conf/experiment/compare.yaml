@@ -6,6 +6,7 @@
 #   python -m forcelfd +experiment=compare seed=0,1,2,3 experiment.condition=nominal,dry   # another grid
 #   python -m forcelfd +experiment=compare experiment.condition=random seed='range(100)'     # random conditions
 #   python -m forcelfd +experiment=compare hydra/launcher=slurm hydra.launcher.partition=cpu  # on a cluster
+#   python -m forcelfd +experiment=compare robot=panda_tick_mean,mujoco_panda       # both engines (bench/engines.py)
 # Every policy runs the combined experiment's episode: its parameters (conf/experiment/combined.yaml) apply.
 defaults:
   - combined                          # the combined experiment's settings (same folder)
