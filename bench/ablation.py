@@ -69,7 +69,28 @@ PICKPLACE_DEPARTURES = {
     "tare": (["experiment.tare_s=0.3"], ["experiment.tare_s=0.0"]),
     "carry": (["experiment.demonstrator.transport_m=0.15"], ["experiment.demonstrator.transport_m=0.0"]),
     "landing": (["experiment.landing_m=0.005"], ["experiment.landing_m=0.0"]),
+    "lag": (["sensor.lag_compensation=true"], ["sensor.lag_compensation=false"]),
+    "Sigma": (["sensor.sigma=full"], ["sensor.sigma=diag"]),
+    "shear": (["sensor.calib_friction=0.4"], ["sensor.calib_friction=0.0"]),
+    "regions": (["sensor.region_grid=12"], ["sensor.region_grid=48"]),
 }
+SIGN_STEPS_N = (0.005, 0.01, 0.02, 0.035, 0.05, 0.1)
+"""The sign rule's step per tick swept (N): the paper gives none; the paper preset's is 0.035 N."""
+OFFSETS_DN = (0.0, 1.0, 2.0)
+"""The demonstration station's light offset swept (DN, ``sensor.demo_offset_dn``): the tare's benefit depends on it."""
+
+
+def sensitivity_rows() -> tuple[list[tuple[str, str, list[str]]], list[tuple[str, str, list[str]]]]:
+    """The sensitivity rows (cup_water, pickplace): the sign rule's step from the paper and from the default, and
+    the pickplace default with and without the tare at each demonstration light offset."""
+    cw = [(f"paper, sign step {x:g} N", CUP_WATER_PAPER, [f"learner.sign_step_n={x}"]) for x in SIGN_STEPS_N
+          if x != 0.035]  # 0.035 N: the paper row itself
+    cw += [(f"default, sign step {x:g} N", CUP_WATER_DEFAULT, ["learner.grip_rule=sign", f"learner.sign_step_n={x}"])
+           for x in SIGN_STEPS_N]
+    pp = [(f"default, offset {o:g} DN{' - tare' if not tare else ''}", PICKPLACE_DEFAULT,
+           [f"sensor.demo_offset_dn={o}", *([] if tare else ["experiment.tare_s=0.0"])])
+          for o in OFFSETS_DN for tare in (True, False)]
+    return cw, pp
 QUICK_POINTS = [(0.1, 1.0, 0.05), (0.2, 0.7, 0.1), (0.3, 0.4, 0.2)]  # light/grippy, default, heavy/slippery
 
 
@@ -83,6 +104,11 @@ def variants(paper: str, default: str, departures: dict, paper_extra: list[str] 
     rows.append(("default", default, []))
     rows += [(f"default - {name}", default, paper_) for name, (_, paper_) in departures.items()]
     return rows
+
+
+def corner_points() -> list[tuple[float, float, float]]:
+    """The cup_water grid's 8 corners and its centre (the default cup)."""
+    return [*cup_water_grid.grid(corners=True), (0.2, 0.7, 0.1)]
 
 
 # ---------------------------------------------------------------------------------------------- jobs
@@ -208,6 +234,7 @@ def summarise(rows: list[dict], order: list[str], kind: str) -> list[dict]:
                      drops=sum(bool(m.get("dropped")) or not m.get("lifted", False) for m in ok))
         else:
             s.update(gls_rms_n=_mean(m.get("gls_rms_n") for m in ok),
+                     gls_normal_n=_mean(m.get("gls_rms_normal_n") for m in ok),
                      tracking_rms_n=_mean(m.get("tracking_force_rms_n") for m in ok),
                      tracking_max_n=_max(m.get("tracking_force_rms_n") for m in ok),
                      lifted=_mean(float(bool(m.get("lifted"))) for m in ok),
@@ -224,6 +251,7 @@ TABLE_COLUMNS = {
                   ("ratio", "ratio", "6.3f"), ("after", "after", "6.3f"), ("slip mm", "slip_mm", "7.2f"),
                   ("max mm", "slip_max_mm", "7.2f"), ("drops", "drops", "5d"), ("errors", "errors", "6d")],
     "pickplace": [("success", "success_rate", "7.0%"), ("gls N", "gls_rms_n", "6.3f"),
+                  ("normal N", "gls_normal_n", "8.3f"),
                   ("track N", "tracking_rms_n", "7.4f"), ("max N", "tracking_max_n", "6.4f"),
                   ("lifted", "lifted", "6.0%"), ("dropped", "dropped", "7.0%"), ("placed", "placed", "6.0%"),
                   ("err mm", "place_error_mm", "6.2f"),
@@ -231,7 +259,9 @@ TABLE_COLUMNS = {
 }
 """Per experiment, the table's columns: (header, summary key, format spec; the width leads the spec)."""
 TABLE_NOTES = {
-    "cup_water": "  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted)"}
+    "cup_water": "  ratio / after / slip: means over the runs that kept the cup (drops: dropped or never lifted); "
+                 "trials: Tada et al. converged in 5",
+    "pickplace": "  gls N: held-out RMS over the three axes; normal N: over the normal axis, Lin et al.'s 0.3012 N"}
 
 
 def print_summary(kind: str, summary: list[dict]) -> None:
@@ -259,12 +289,23 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2: both cores)")
     parser.add_argument("--out", type=Path, default=None, help="write every run's metrics and the summaries (JSON)")
     parser.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
+    parser.add_argument("--rows", choices=("departures", "sensitivity", "all"), default="all",
+                        help="the departures' rows, the sensitivity sweeps (the sign rule's step, the light offset "
+                        "under the tare), or both")
+    parser.add_argument("--corners", action="store_true", help="cup_water on the grid's 8 corners and its centre "
+                        "instead of all 27 points")
     args = parser.parse_args(argv)
     seeds = range(args.seeds if args.seeds is not None else (1 if args.quick else 3))
     pp_seeds = range(args.pickplace_seeds if args.pickplace_seeds is not None else (2 if args.quick else 10))
-    points = QUICK_POINTS if args.quick else cup_water_grid.grid(corners=False)
-    cw_rows = variants(CUP_WATER_PAPER, CUP_WATER_DEFAULT, CUP_WATER_DEPARTURES)
-    pp_rows = variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES)
+    points = QUICK_POINTS if args.quick else (corner_points() if args.corners else cup_water_grid.grid(corners=False))
+    cw_rows, pp_rows = [], []
+    if args.rows in ("departures", "all"):
+        cw_rows += variants(CUP_WATER_PAPER, CUP_WATER_DEFAULT, CUP_WATER_DEPARTURES)
+        pp_rows += variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES)
+    if args.rows in ("sensitivity", "all"):
+        cw_sens, pp_sens = sensitivity_rows()
+        cw_rows += cw_sens
+        pp_rows += pp_sens
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         folder = str(args.keep or tmp)

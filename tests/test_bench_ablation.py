@@ -75,3 +75,28 @@ def test_one_cup_water_job_in_process(bench, tmp_path):
                                                       "task.water.start_s=1", "task.water.duration_s=1"])
     (m,) = bench.run_jobs(jobs, workers=0)
     assert "error" not in m and m["row"] == "paper" and m["seed"] == 0 and m["mass_kg"] == 0.2
+
+
+def test_the_sensitivity_rows_sweep_one_setting_each(bench, compose):
+    """The sign rule's step from the paper and from the default (with the sign rule), and the light offset with and
+    without the tare: each row composes, and differs from its preset only in the swept settings."""
+    cw, pp = bench.sensitivity_rows()
+    steps = [float(r[2][-1].split("=")[1]) for r in cw]
+    assert sorted(set(steps)) == sorted(bench.SIGN_STEPS_N)
+    assert 0.035 not in [float(r[2][-1].split("=")[1]) for r in cw if r[1] == bench.CUP_WATER_PAPER]
+    for name, overlay, overrides in cw[:1] + cw[-1:]:
+        cfg = compose([f"+experiment={overlay}", *overrides])
+        assert cfg.learner.grip_rule == "sign" and cfg.learner.sign_step_n == steps[cw.index((name, overlay,
+                                                                                              overrides))]
+    offsets = {(r[2][0], "tare_s" in " ".join(r[2])) for r in pp}
+    assert len(offsets) == 2 * len(bench.OFFSETS_DN)
+    untared = compose([f"+experiment={pp[1][1]}", *pp[1][2]])
+    assert untared.experiment.tare_s == 0.0 and untared.sensor.demo_offset_dn == bench.OFFSETS_DN[0]
+
+
+def test_the_paper_preset_uses_lins_nail_imaging(compose):
+    cfg = compose(["+experiment=pickplace_paper"])
+    assert (cfg.sensor.calib_friction, cfg.sensor.region_grid, cfg.sensor.sigma, cfg.sensor.lag_compensation) == (
+        0.0, 48, "diag", False)
+    default = compose(["+experiment=pickplace"])
+    assert (default.sensor.calib_friction, default.sensor.region_grid, default.sensor.sigma) == (0.4, 12, "full")

@@ -1,11 +1,13 @@
 # @package _global_
 # pickplace as Lin et al. wrote it: the four stages of the demonstration (grasp, lift, place back, release: no
 # sideways carry), K = 4 Gaussians, no tare of the nail-camera estimate, no landing band (the project's additions
-# off).
+# off), and their nail-imaging force source (conf/sensor/nail_gls_paper.yaml: a normal-force calibration, all
+# pixels, a diagonal Sigma, the coloration lag not inverted).
 #   python -m forcelfd +experiment=pickplace_paper
 #   python bench/ablation.py          # each of these departures alone, against the project's defaults
 defaults:
   - pickplace                   # pickplace's settings (same folder)
+  - override /sensor: nail_gls_paper
   - _self_
 
 learner:
