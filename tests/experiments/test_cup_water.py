@@ -199,6 +199,7 @@ def test_on_mujoco_the_default_cup_meets_the_targets(compose, tmp_path):
 def test_a_hold_that_misses_its_targets_says_which(compose, tmp_path):
     """A hand too weak for the cup once it is full (2 N per finger against the 2.1 N the filled cup needs): the run
     completes, fails, and its message names the first target it missed."""
-    m = run(compose, tmp_path, "robot.grip_force_limit_n=2.0", *SHORT_HOLD)
+    m = run(compose, tmp_path, "robot.grip_force_limit_n=2.0", "task.duration_s=4", "task.water.start_s=1",
+            "task.water.duration_s=1", "experiment.max_trials=3")
     assert m["success"] is False and m["message"]
     assert any(word in m["message"] for word in ("dropped", "slid", "hold force")), m["message"]
