@@ -81,12 +81,16 @@ OFFSETS_DN = (0.0, 1.0, 2.0)
 
 
 def sensitivity_rows() -> tuple[list[tuple[str, str, list[str]]], list[tuple[str, str, list[str]]]]:
-    """The sensitivity rows (cup_water, pickplace): the sign rule's step from the paper and from the default, and
-    the pickplace default with and without the tare at each demonstration light offset."""
+    """The sensitivity rows (cup_water, pickplace): the sign rule's step from the paper and from the default, two
+    choices Tada et al. leave open (the PVDF node's threshold on its normalised magnitude, 0.4, and the learning
+    ramp's time constant, 1 s) either side, and the pickplace default with and without the tare at each
+    demonstration light offset."""
     cw = [(f"paper, sign step {x:g} N", CUP_WATER_PAPER, [f"learner.sign_step_n={x}"]) for x in SIGN_STEPS_N
           if x != 0.035]  # 0.035 N: the paper row itself
     cw += [(f"default, sign step {x:g} N", CUP_WATER_DEFAULT, ["learner.grip_rule=sign", f"learner.sign_step_n={x}"])
            for x in SIGN_STEPS_N]
+    cw += [(f"default, p_k threshold {x:g}", CUP_WATER_DEFAULT, [f"sensor.pvdf_threshold={x}"]) for x in (0.2, 0.6)]
+    cw += [(f"default, ramp tau {x:g} s", CUP_WATER_DEFAULT, [f"experiment.ramp_tau_s={x}"]) for x in (0.5, 2.0)]
     pp = [(f"default, offset {o:g} DN{' - tare' if not tare else ''}", PICKPLACE_DEFAULT,
            [f"sensor.demo_offset_dn={o}", *([] if tare else ["experiment.tare_s=0.0"])])
           for o in OFFSETS_DN for tare in (True, False)]
