@@ -81,6 +81,8 @@ def test_the_sensitivity_rows_sweep_one_setting_each(bench, compose):
     """The sign rule's step from the paper and from the default (with the sign rule), and the light offset with and
     without the tare: each row composes, and differs from its preset only in the swept settings."""
     cw, pp = bench.sensitivity_rows()
+    others = [r for r in cw if "sign step" not in r[0]]
+    cw = [r for r in cw if "sign step" in r[0]]
     steps = [float(r[2][-1].split("=")[1]) for r in cw]
     assert sorted(set(steps)) == sorted(bench.SIGN_STEPS_N)
     assert 0.035 not in [float(r[2][-1].split("=")[1]) for r in cw if r[1] == bench.CUP_WATER_PAPER]
@@ -88,6 +90,11 @@ def test_the_sensitivity_rows_sweep_one_setting_each(bench, compose):
         cfg = compose([f"+experiment={overlay}", *overrides])
         assert cfg.learner.grip_rule == "sign" and cfg.learner.sign_step_n == steps[cw.index((name, overlay,
                                                                                               overrides))]
+    for name, overlay, overrides in others:  # the interpretations either side of the default, one key each
+        assert overlay == bench.CUP_WATER_DEFAULT and len(overrides) == 1
+        key, value = overrides[0].split("=")
+        assert _get(compose([f"+experiment={overlay}", *overrides]), key) == float(value)
+        assert _get(compose([f"+experiment={overlay}"]), key) != float(value)
     offsets = {(r[2][0], "tare_s" in " ".join(r[2])) for r in pp}
     assert len(offsets) == 2 * len(bench.OFFSETS_DN)
     untared = compose([f"+experiment={pp[1][1]}", *pp[1][2]])
