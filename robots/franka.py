@@ -17,11 +17,12 @@ import os
 import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.robot import ObjectLoad, RobotCommand
 from forcelfd.task import TaskConfig
 
 __all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", "FINGER_MAX_M",
            "FINGERTIP_BELOW_EE_M", "DOWN_RPY", "TABLE_HALF_M", "TABLE_CENTRE_X_M", "REACH_RADIUS_M",
-           "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable"]
+           "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable", "checked_seed", "check_command"]
 
 URDF_RELPATH = "franka_panda/panda.urdf"
 """The Panda's URDF inside ``pybullet_data``."""
@@ -61,9 +62,32 @@ def urdf_text() -> str:
         return f.read()
 
 
+def checked_seed(task: TaskConfig, seed) -> int:
+    """``seed`` as an int, after checking the arguments of a backend's ``reset(task, seed)``."""
+    if not isinstance(task, TaskConfig):
+        raise DataError(f"reset: expected a forcelfd.task.TaskConfig, got {type(task).__name__}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise DataError(f"reset: expected an int seed, got {seed!r}")
+    return int(seed)
+
+
+def check_command(command: RobotCommand) -> None:
+    """Refuse what ``step`` must not send to a joint: not a RobotCommand, or one holding a non-finite value (a frozen
+    dataclass can still hold an array changed after validation; one sum: any NaN or inf makes it non-finite)."""
+    if not isinstance(command, RobotCommand):
+        raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
+    total = (sum(command.pose.tolist()) + sum(command.wrench_n.tolist()) + sum(command.force_selection.tolist())
+             + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
+    if not math.isfinite(total):
+        raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
+                        f"grip_force_n={command.grip_force_n}, open_width_m={command.open_width_m}, "
+                        f"wrench_n={command.wrench_n.tolist()}")
+
+
 class FrankaTable:
-    """Poses and reach of the Panda at its table, for a backend that sets ``_task`` (the last reset's TaskConfig),
-    ``object_pose0`` (where its object stands, (6,)), ``finger_clearance_m`` and ``approach_height_m``."""
+    """Poses and reach of the Panda at its table, and the scene's load on its object, for a backend that sets
+    ``_task`` (the last reset's TaskConfig), ``object_pose0`` (where its object stands, (6,)),
+    ``finger_clearance_m`` and ``approach_height_m``, and applies ``_load`` each tick."""
 
     _task: TaskConfig | None
     finger_clearance_m: float
@@ -110,6 +134,14 @@ class FrankaTable:
                               f"a box's half-width) must be at most {FINGER_MAX_M - 0.002:g} m to pass between "
                               f"the fingers")
         return clearance
+
+    def apply_load(self, load: ObjectLoad) -> None:
+        """The scene's load on the object for the next ticks (:meth:`forcelfd.robot.Robot.apply_load`): its contents
+        (kg) change the object's mass and inertia, its forces (N) push at their points (the centre without one); the
+        backend applies ``_load`` each tick."""
+        if not isinstance(load, ObjectLoad):
+            raise DataError(f"apply_load: expected a forcelfd.scene.ObjectLoad, got {type(load).__name__}")
+        self._load = load
 
     def check_reach(self, xy_m, yaw_rad: float = 0.0, *, key: str, yaw_key: str | None = None) -> None:
         """None if the arm grasps (or sets down) an object at ``xy_m`` [x, y] m turned ``yaw_rad`` and carries it

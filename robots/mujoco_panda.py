@@ -56,7 +56,7 @@ from forcelfd.types import ContactState
 from robots import franka
 from robots.control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target, matrix_from_rpy,
                             rpy_from_matrix)
-from robots.franka import FrankaTable
+from robots.franka import FrankaTable, check_command, checked_seed
 
 try:
     from robots import mujoco_scene as ms  # first: it chooses MuJoCo's headless GL before MuJoCo loads
@@ -118,10 +118,6 @@ class MujocoPandaRobot(FrankaTable, Robot):
     grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
                                         "a command with half a loop period's lag instead of actuator_lag_s more")
     closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
-    finger_stiffness_n_m: float = param(2000.0, gt=0.0, le=1e5, unit="N/m", doc="stiffness of each finger's "
-                                        "force drive: its force set each tick at the finger's position, held by a "
-                                        "spring between ticks (a light finger pushed by sliding contacts bounces off)")
-    finger_damping_n_s_m: float = param(20.0, ge=0.0, le=1e4, unit="N*s/m", doc="damping of that drive")
     finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
                                       doc="gap fingertip-object per side at the 'around' start")
     ik_iterations: int = param(1, ge=1, le=200, doc="damped-least-squares IK iterations per tick, warm-started at "
@@ -171,12 +167,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
 
         The whole world is rebuilt, so the same ``task`` and ``seed`` give identical runs.
         """
-        if not isinstance(task, TaskConfig):
-            raise DataError(f"reset: expected a forcelfd.task.TaskConfig, got {type(task).__name__}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise DataError(f"reset: expected an int seed, got {seed!r}")
+        seed = checked_seed(task, seed)
         self.close()
-        seed = int(seed)
         clearance = self.start_clearance_m(task)
         self.check_reach(task.object.xy_m, task.object.yaw_rad, key="task.object.xy_m")
         rng = np.random.default_rng([seed, 3])
@@ -255,7 +247,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
             If ``command`` is not a RobotCommand or holds a non-finite value (nothing is sent to a joint).
         """
         sc = self._require_scene("step")
-        _check(command)
+        check_command(command)
         self._arm(command)
         if self._tick % self._hand_every == 0:
             self._hand_loop(command)
@@ -394,13 +386,6 @@ class MujocoPandaRobot(FrankaTable, Robot):
         cap = max(force_cap_n, 1e-6)
         m.actuator_forcerange[act] = (-cap, cap)
         sc.data.ctrl[act] = ctrl
-
-    def apply_load(self, load: ObjectLoad) -> None:
-        """The scene's load on the object for the next ticks (:meth:`forcelfd.robot.Robot.apply_load`): its contents
-        (kg) change the object's mass and inertia, its forces (N) push at their points (the centre without one)."""
-        if not isinstance(load, ObjectLoad):
-            raise DataError(f"apply_load: expected a forcelfd.scene.ObjectLoad, got {type(load).__name__}")
-        self._load = load
 
     def _apply_object_load(self) -> None:
         """This tick's object mass and external wrench from the scene's load (held over the tick's steps)."""
@@ -639,17 +624,6 @@ class MujocoPandaRobot(FrankaTable, Robot):
         cam.distance, cam.azimuth, cam.elevation = 1.1, -60.0, -15.0
         renderer.update_scene(sc.data, camera=cam)
         return renderer.render()
-
-
-def _check(command: RobotCommand) -> None:
-    if not isinstance(command, RobotCommand):
-        raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
-    total = (float(command.pose.sum()) + float(command.wrench_n.sum()) + float(command.force_selection.sum())
-             + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
-    if not math.isfinite(total):
-        raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
-                        f"grip_force_n={command.grip_force_n}, open_width_m={command.open_width_m}, "
-                        f"wrench_n={command.wrench_n.tolist()}")
 
 
 def _contacts(t: float, sense: dict, force) -> tuple[ContactState, ...]:

@@ -107,7 +107,7 @@ from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObserv
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import bullet_scene as bs
-from robots.franka import REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable
+from robots.franka import REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable, check_command, checked_seed
 from robots.control import FirstOrderLag, GripForceLoop, admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
@@ -260,14 +260,11 @@ class PandaRobot(FrankaTable, Robot):
 
         The whole world is rebuilt, so the same ``task`` and ``seed`` give identical runs.
         """
-        if not isinstance(task, TaskConfig):
-            raise DataError(f"reset: expected a forcelfd.task.TaskConfig, got {type(task).__name__}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise DataError(f"reset: expected an int seed, got {seed!r}")
+        seed = checked_seed(task, seed)
         try:
             if self._client is None:
                 self._client = bs.connect(self.gui)
-            return self._build(task, int(seed))
+            return self._build(task, seed)
         except BaseException:
             self.close()
             raise
@@ -353,7 +350,7 @@ class PandaRobot(FrankaTable, Robot):
             If ``command`` is not a RobotCommand or holds a non-finite value (nothing is sent to a joint).
         """
         self._require_scene("step")
-        self._check(command)
+        check_command(command)
         self._arm(command)
         if self._tick % self._hand_every == 0:
             self._hand_loop(command)
@@ -371,19 +368,6 @@ class PandaRobot(FrankaTable, Robot):
         ahead = self._pace_t0 + self._steps / (self.physics_hz * self.gui_speed) - time.perf_counter()
         if ahead > 0:
             time.sleep(ahead)
-
-    @staticmethod
-    def _check(command: RobotCommand) -> None:
-        if not isinstance(command, RobotCommand):
-            raise DataError(f"step: expected a forcelfd.robot.RobotCommand, got {type(command).__name__}")
-        # a frozen dataclass can still hold an array changed after validation: re-check before any joint
-        # (one sum: any NaN or inf makes it non-finite)
-        total = (sum(command.pose.tolist()) + sum(command.wrench_n.tolist()) + sum(command.force_selection.tolist())
-                 + command.grip_force_n + (0.0 if command.open_width_m is None else command.open_width_m))
-        if not math.isfinite(total):
-            raise DataError(f"step: non-finite command rejected: pose={command.pose.tolist()}, "
-                            f"grip_force_n={command.grip_force_n}, open_width_m={command.open_width_m}, "
-                            f"wrench_n={command.wrench_n.tolist()}")
 
     def _arm(self, cmd: RobotCommand) -> None:
         """Hybrid motion/force tick of the arm: combined pose target → IK → joint position servos.
@@ -546,13 +530,6 @@ class PandaRobot(FrankaTable, Robot):
         p.setJointMotorControlArray(self._scene.robot, bs.FINGER_JOINTS, p.POSITION_CONTROL,
                                     targetPositions=[width / 2] * 2, forces=[self.grip_force_limit_n] * 2,
                                     positionGains=[0.05] * 2, physicsClientId=self._cid)
-
-    def apply_load(self, load: ObjectLoad) -> None:
-        """The scene's load on the cup for the next ticks (:meth:`forcelfd.robot.Robot.apply_load`): its contents
-        (kg) change the cup's mass and inertia, its forces (N) push at their points (the centre without one)."""
-        if not isinstance(load, ObjectLoad):
-            raise DataError(f"apply_load: expected a forcelfd.scene.ObjectLoad, got {type(load).__name__}")
-        self._load = load
 
     def _apply_object_load(self) -> None:
         """This tick's cup mass and external forces from the scene's load (held over the tick's physics steps)."""
