@@ -10,7 +10,7 @@ Two families, one protocol each, beside the sensor protocols of :mod:`forcelfd.s
 
 Optional capabilities a learner may offer (experiments test them with ``isinstance`` and
 skip what a learner lacks): :class:`SavableLearner` (files) and, for the figures of
-Lin et al. (figs. 9-11), :class:`TrialsView` (the trials as the learner saw them) and
+Lin et al. (figs. 10-11), :class:`TrialsView` (the trials as the learner saw them) and
 :class:`MixtureView` (the Gaussian components over ``[t, pose, force]``); a task-parameterised learner
 offers :class:`FrameConditioned` (the trajectory for new task frames) and :class:`FramesFigure`.
 
@@ -83,7 +83,7 @@ class Mixture:
 
 @runtime_checkable
 class MixtureView(Protocol):
-    """A demonstration learner whose model is a Gaussian mixture over time, pose and force (figs. 9-10)."""
+    """A demonstration learner whose model is a Gaussian mixture over time, pose and force (fig. 10)."""
 
     def mixture(self) -> Mixture:
         """The fitted components."""
@@ -158,7 +158,8 @@ class GripLearner(Protocol):
     weight_change_: list[float]
     """Relative change of the strain weights per learning trial."""
     history_: list[dict[str, np.ndarray]]
-    """Per learning trial, the network outputs and weights tick by tick (``S_p``, ``S_s``, ``S_m``, ``w_s``, ...)."""
+    """Per learning trial, the network outputs and weights after each tick: ``S_p``, ``S_s``, ``S_a``, ``S_m`` (T,),
+    ``w_s`` (T, N), ``w_p`` (T, K) and ``w_v`` (T,) (cup_water's fig. 8 draws ``w_s``, ``w_p``, ``S_m``, ``w_v``)."""
     strain_idx_: np.ndarray | None
     """Indices of the selected strain gauges among the R receptors (None before selection)."""
     pvdf_idx_: np.ndarray | None

@@ -447,7 +447,7 @@ class CupWaterExperiment:
             [r["t_s"] for r in trials], [r["vision"] for r in trials],
             [nodes.strain(r["volts"])[:, learner.strain_idx_] for r in trials],
             [nodes.pvdf(r["volts"])[:, learner.pvdf_idx_] for r in trials],
-            [h["w_s"] for h in learner.history_], [h["w_p"] for h in learner.history_]), "fig8_learning")
+            *([h[key] for h in learner.history_] for key in ("w_s", "w_p", "S_m", "w_v"))), "fig8_learning")
         i_lift = hold.liftoff_index
         t0 = hold["t_s"][i_lift] if i_lift is not None else 0.0
         pour = (t0 + task.water.start_s, t0 + task.water.start_s + task.water.duration_s) \

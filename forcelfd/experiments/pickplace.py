@@ -221,7 +221,7 @@ class PickPlaceExperiment:
             log.warning("pickplace: %s", metrics["message"])
         if self.figures:
             t0 = time.perf_counter()
-            self._figures(ctx, pl.source, views, pl.learner, traj, run_log, task)
+            self._figures(ctx, pl.source, views, demos, pl.learner, traj, run_log, task)
             metrics["figures_wall_s"] = time.perf_counter() - t0
         return metrics
 
@@ -454,8 +454,9 @@ class PickPlaceExperiment:
                              lift_m=self.lift_m, place_tolerance_m=self.place_tolerance_m)
 
     # ------------------------------------------------------------------ figures
-    def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict] | None, learner: DemonstrationLearner,
-                 traj: Trajectory, run: ExecutionLog, task: TaskConfig | None = None) -> None:
+    def _figures(self, ctx: RunContext, source: ForceSource, views: list[dict] | None, demos: DemonstrationSet,
+                 learner: DemonstrationLearner, traj: Trajectory, run: ExecutionLog, task: TaskConfig | None = None
+                 ) -> None:
         from forcelfd.plots import gmm as gplots
         from forcelfd.plots import nail as nplots
         from forcelfd.plots import pickplace as pplots
@@ -468,20 +469,32 @@ class PickPlaceExperiment:
         if views is not None:
             v = views[0]
             truth = {f: (v["true"].t_s, v["true"].force_n[k]) for k, f in enumerate(FINGERS)}
-            nail = dict(zip(FINGERS, v["nail"]))
-            flex = dict(zip(FINGERS, v["flex"])) if v["flex"] else None
-            ctx.save_figure(nplots.nail_vs_flexiforce_figure(truth, nail, flex), "fig07_nail_vs_flexiforce")
+            ctx.save_figure(nplots.nail_force_figure(dict(zip(FINGERS, v["nail"])), truth), "fig07_nail_force")
+            if v["flex"]:
+                ctx.save_figure(nplots.flexiforce_figure(dict(zip(FINGERS, v["flex"])), truth), "fig08_flexiforce")
+        finger = "index" if "index" in demos.fingers else demos.fingers[0]
+        ctx.save_figure(gplots.demonstrations_figure(demos, finger), "fig09_demonstrations")
         if isinstance(learner, TrialsView):
             trials = learner.training_trials()
             if isinstance(learner, MixtureView):
                 mix = learner.mixture()
-                ctx.save_figure(gplots.gmm_figure(trials, mix.weights, mix.means, mix.covariances), "fig09_10_gmm")
+                ctx.save_figure(gplots.gmm_figure(trials, mix.weights, mix.means, mix.covariances,
+                                                  title=_gmm_title(traj, len(trials), mix.weights.size)), "fig10_gmm")
             ctx.save_figure(gplots.gmr_figure(trials, traj), "fig11_gmr")
         ctx.save_figure(pplots.execution_figure(run), "fig12_robot_execution")
         if isinstance(learner, FramesFigure):  # a frame-conditioned learner's view of its frames
             frames = self.task_frames(task) if task is not None and isinstance(learner, FrameConditioned) else None
             name = str((traj.meta or {}).get("learner") or "learner")
             ctx.save_figure(learner.frames_figure(frames), f"{name}_frames")
+
+
+def _gmm_title(traj: Trajectory, n_trials: int, n_components: int) -> str:
+    """Fig. 10's title: the mixture and the signal its learner fitted (``traj.meta["finger"]``: a finger's, or the
+    two fingers' mean by default, where Lin et al. fit the index finger's)."""
+    finger = str((traj.meta or {}).get("finger") or "mean")
+    signal = ("the two fingers' mean force and midpoint pose" if finger == "mean"
+              else f"the {finger} finger's force and pose")
+    return f"GMM of {n_trials} demonstrations, K = {n_components}\nover {signal} (learner.finger={finger})"
 
 
 def _failure_message(m: dict, task) -> str:

@@ -1,13 +1,17 @@
-"""Figures of the GMM/GMR learner (Lin et al. figures 9-11); fig. 11 names whichever learner made the trajectory.
+"""Figures of the demonstrations and the GMM/GMR learner (Lin et al. figures 9-11); fig. 11 names whichever
+learner made the trajectory.
 
-- :func:`gmm_figure`: the demonstrations with the mixture's components drawn as 1-sigma and
-  2-sigma ellipses in ``(t, dimension)`` planes (Lin et al. fig. 9/10: the demonstrated
-  normal force and height, and the 4-component model of grasp, lift, place, release).
-- :func:`gmr_figure`: the GMR mean with a +/-2-sigma band over the demonstrations (fig. 11).
+- :func:`demonstrations_figure` (fig. 9): the demonstrated dataset, one finger's normal force and height
+  over each trial (the index finger, as the paper draws it).
+- :func:`gmm_figure` (fig. 10): the trials as the learner fitted them with the mixture's components drawn
+  as 1-sigma and 2-sigma ellipses in ``(t, dimension)`` planes (the normal force and height, and the
+  4-component model of grasp, lift, place, release).
+- :func:`gmr_figure` (fig. 11): the GMR mean with a +/-2-sigma band over the demonstrations.
 
-Both take plain arrays and core types (no learner import): demonstrations as a list of
-``(t_s (T,), y (T, 9))`` trials whose columns are ``[pose (6), force (3)]``, the mixture over
-the joint space ``[t, y]``, and the GMR output as a :class:`forcelfd.types.Trajectory`.
+They take plain arrays and core types (no learner import): the demonstrations as a
+:class:`forcelfd.types.DemonstrationSet` or as the learner's list of ``(t_s (T,), y (T, 9))`` trials whose
+columns are ``[pose (6), force (3)]``, the mixture over the joint space ``[t, y]``, and the GMR output as a
+:class:`forcelfd.types.Trajectory`.
 """
 
 from __future__ import annotations
@@ -23,9 +27,9 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
 from forcelfd.errors import DataError  # noqa: E402
-from forcelfd.types import Trajectory  # noqa: E402
+from forcelfd.types import DemonstrationSet, Trajectory  # noqa: E402
 
-__all__ = ["gmm_figure", "gmr_figure", "OUTPUT_LABELS", "DEFAULT_DIMS"]
+__all__ = ["demonstrations_figure", "gmm_figure", "gmr_figure", "OUTPUT_LABELS", "DEFAULT_DIMS"]
 
 OUTPUT_LABELS = ("x (m)", "y (m)", "height z (m)", "roll (rad)", "pitch (rad)", "yaw (rad)",
                  "normal force (N)", "shear force x (N)", "shear force y (N)")
@@ -67,10 +71,40 @@ def _ellipse(ax, mean: np.ndarray, cov: np.ndarray, n_sigma: float, color, alpha
     return e
 
 
+def demonstrations_figure(demos: DemonstrationSet, finger: str = "index", title: str = "") -> Figure:
+    """The demonstrated dataset of one finger (fig. 9): its normal force (N) and its height (mm) over each
+    trial, time from the trial's start (s).
+
+    The force is the one the learner is given (the force source's estimate, e.g. from the nail images); the
+    height is the tracked fingertip's. Lin et al. draw the index finger's.
+    """
+    if not isinstance(demos, DemonstrationSet):
+        raise DataError(f"demonstrations_figure: expected a forcelfd.types.DemonstrationSet, got "
+                        f"{type(demos).__name__}")
+    if finger not in demos.fingers:
+        raise DataError(f"demonstrations_figure: finger {finger!r} is not one of {list(demos.fingers)}")
+    k = demos.fingers.index(finger)
+    fig = Figure(figsize=(7.0, 5.2))
+    ax_f, ax_z = fig.subplots(2, 1, sharex=True)
+    for i, demo in enumerate(demos):
+        t = demo.t_s - demo.t_s[0]
+        ax_f.plot(t, demo.force_n[k, :, 0], lw=1.0, color=f"C{i % 10}", label=f"trial {i + 1}")
+        ax_z.plot(t, demo.pose[k, :, 2] * 1e3, lw=1.0, color=f"C{i % 10}")
+    ax_f.set_ylabel(f"{finger} normal force (N)")
+    ax_z.set_ylabel(f"{finger} fingertip height (mm)")
+    ax_z.set_xlabel("time t (s)")
+    ax_f.legend(loc="upper right", fontsize="small")
+    for ax in (ax_f, ax_z):
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or f"The demonstrated dataset: {finger} finger, {len(demos)} trials")
+    fig.tight_layout()
+    return fig
+
+
 def gmm_figure(trials: Sequence[tuple[np.ndarray, np.ndarray]], weights: np.ndarray, means: np.ndarray,
              covariances: np.ndarray, *, dims: Sequence[int] = DEFAULT_DIMS,
              labels: Sequence[str] | None = None, title: str = "Demonstrations and GMM components") -> Figure:
-    """Demonstrations with the mixture's components as 1-sigma / 2-sigma ellipses (fig. 9/10).
+    """Demonstrations with the mixture's components as 1-sigma / 2-sigma ellipses (fig. 10).
 
     Parameters
     ----------

@@ -6,8 +6,12 @@
 - :func:`gls_validation_figure` (fig. 6): GLS estimate against the force sensor over time on the
   held-out calibration set, per finger (axes the force log lacks, e.g. the shear of a normal-only
   model, say "not measured").
-- :func:`nail_vs_flexiforce_figure` (figs. 7-8): during a demonstration, the nail-imaging estimate
-  (with its 2-sigma band and its invalid frames) and the FlexiForce reading against the true force.
+- :func:`nail_force_figure` (fig. 7): the normal force of each finger during a demonstration, estimated
+  from the nail images (with its 2-sigma band and its invalid frames), one panel per finger (index, thumb).
+- :func:`flexiforce_figure` (fig. 8): the same demonstration measured by the FlexiForce thin-film sensors.
+
+Both draw the simulation's true force as a thin grey reference (the paper had none) and print each
+reading's RMS error against it, so the two figures compare as the paper compares them.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from forcelfd.sources import ForceMeasurement  # noqa: E402
 
-__all__ = ["segmentation_figure", "gls_validation_figure", "nail_vs_flexiforce_figure"]
+__all__ = ["segmentation_figure", "gls_validation_figure", "nail_force_figure", "flexiforce_figure"]
 
 AXIS_NAMES = ("normal", "shear x", "shear y")
 
@@ -144,48 +148,61 @@ def gls_validation_figure(validation: Mapping[str, Mapping[str, np.ndarray]], ti
     return fig
 
 
-def nail_vs_flexiforce_figure(truth: Mapping[str, tuple[np.ndarray, np.ndarray]],
-                              nail: Mapping[str, ForceMeasurement],
-                              flexiforce: Mapping[str, ForceMeasurement] | None = None, title: str = "") -> Figure:
-    """Normal force during a demonstration: nail imaging vs FlexiForce vs truth (figs. 7-8).
+def _finger_force_figure(readings: Mapping[str, ForceMeasurement],
+                         truth: Mapping[str, tuple[np.ndarray, np.ndarray]] | None, name: str, colour: str,
+                         title: str) -> Figure:
+    """One panel per finger: ``readings``' normal force (N, its 2-sigma band where it has a covariance, its
+    invalid frames marked at 0) over the true force, time from the true trial's start (s)."""
+    fingers = list(readings)
+    fig, axes = plt.subplots(len(fingers), 1, figsize=(8, 2.8 * len(fingers)), sharex=True, squeeze=False)
+    for i, finger in enumerate(fingers):
+        ax, m = axes[i, 0], readings[finger]
+        t_true, f_true = truth[finger] if truth is not None and finger in truth else (None, None)
+        t0 = float(t_true[0]) if t_true is not None else float(m.t_s[0])
+        info = ""
+        if t_true is not None:
+            ax.plot(np.asarray(t_true) - t0, np.asarray(f_true)[:, 0], "-", color="0.45", lw=0.9,
+                    label="true (simulated)")
+            ref = np.interp(m.t_s, t_true, np.asarray(f_true)[:, 0])
+            info = f", {_rms_text(np.where(m.valid, m.force_n[:, 0], np.nan) - ref)} against the true force"
+        ax.plot(m.t_s - t0, m.force_n[:, 0], "-", color=colour, lw=1.0, label=name)
+        if m.force_cov is not None:
+            sd = np.sqrt(np.maximum(m.force_cov[:, 0, 0], 0))
+            ax.fill_between(m.t_s - t0, m.force_n[:, 0] - 2 * sd, m.force_n[:, 0] + 2 * sd, color=colour,
+                            alpha=0.2, lw=0, label=f"{name} 2σ")
+        bad = ~np.asarray(m.valid, bool)
+        if np.any(bad):
+            ax.plot(m.t_s[bad] - t0, np.zeros(bad.sum()), "x", color=colour, ms=4, label="invalid frame")
+        ax.set_ylabel("normal force (N)")
+        who = finger if finger == "thumb" else f"{finger} finger"
+        ax.set_title(f"({'ABCDEFGH'[i]}) {who}: {int(bad.sum())} of {bad.size} frames invalid{info}", fontsize=9)
+        ax.legend(fontsize=8, loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def nail_force_figure(nail: Mapping[str, ForceMeasurement],
+                      truth: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None, title: str = "") -> Figure:
+    """The force estimated from the fingernail images during a pick-and-place demonstration (fig. 7).
 
     Parameters
     ----------
-    truth : mapping finger -> (t_s (T,), force_n (T, 3))
-        The true fingertip force (N).
     nail : mapping finger -> ForceMeasurement
-        The nail-imaging estimate; its covariance, when given, draws a 2-sigma band, and invalid
-        frames are marked at the bottom.
-    flexiforce : mapping finger -> ForceMeasurement, optional
-        The thin-film sensor's reading.
+        The nail-imaging estimate per finger (index, thumb: panels A, B); its covariance, when given, draws a
+        2-sigma band, and invalid frames are marked at 0 N.
+    truth : mapping finger -> (t_s (T,), force_n (T, 3)), optional
+        The true fingertip force (N), drawn as a reference.
     """
-    fingers = list(nail)
-    fig, axes = plt.subplots(len(fingers), 1, figsize=(8, 2.8 * len(fingers)), sharex=True, squeeze=False)
-    for i, finger in enumerate(fingers):
-        ax = axes[i, 0]
-        t_true, f_true = truth[finger]
-        t0 = float(t_true[0])
-        ax.plot(np.asarray(t_true) - t0, np.asarray(f_true)[:, 0], "k-", lw=1.2, label="true")
-        m = nail[finger]
-        ax.plot(m.t_s - t0, m.force_n[:, 0], "-", color="tab:red", lw=1.0, label="nail imaging (GLS)")
-        if m.force_cov is not None:
-            sd = np.sqrt(np.maximum(m.force_cov[:, 0, 0], 0))
-            ax.fill_between(m.t_s - t0, m.force_n[:, 0] - 2 * sd, m.force_n[:, 0] + 2 * sd, color="tab:red",
-                            alpha=0.2, lw=0, label="nail 2σ")
-        bad = ~m.valid
-        if np.any(bad):
-            ax.plot(m.t_s[bad] - t0, np.zeros(bad.sum()), "x", color="tab:red", ms=4, label="invalid frame")
-        if flexiforce is not None and finger in flexiforce:
-            ff = flexiforce[finger]
-            ax.plot(ff.t_s - t0, ff.force_n[:, 0], "-", color="tab:blue", lw=0.7, alpha=0.8, label="FlexiForce")
-        ax.set_ylabel(f"{finger}: normal (N)")
-        ax.set_title(f"({'ABCDEFGH'[i]}) {finger}: {int(bad.sum())} of {bad.size} frames invalid", fontsize=9)
-    handles = {}
-    for ax in axes[:, 0]:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(lab, h)
-    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=len(handles), fontsize=8)
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle(title or "Fingertip normal force during a demonstration")
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
-    return fig
+    return _finger_force_figure(nail, truth, "nail imaging (GLS)", "tab:red",
+                                title or "Estimated force during a pick-and-place from the fingernail images")
+
+
+def flexiforce_figure(flexiforce: Mapping[str, ForceMeasurement],
+                      truth: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None, title: str = "") -> Figure:
+    """The force measured by the FlexiForce thin-film sensors on the object during the same demonstration
+    (fig. 8): arguments as :func:`nail_force_figure`."""
+    return _finger_force_figure(flexiforce, truth, "FlexiForce", "tab:blue",
+                                title or "Measured force during a pick-and-place by the FlexiForce sensors")

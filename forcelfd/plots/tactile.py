@@ -2,8 +2,8 @@
 
 - :func:`receptor_outputs_figure` (their fig. 7): the vision state, strain gauges and PVDF films
   during one lift whose grip force the designer raises.
-- :func:`learning_figure` (fig. 8): vision, the selected strain and PVDF nodes and the weights
-  ``w^s``, ``w^p`` over the learning trials, one after the other.
+- :func:`learning_figure` (fig. 8): vision, the selected strain and PVDF nodes, the weights ``w^s``, ``w^p``,
+  the motor network's output ``S^m`` and its weight ``w^v`` over the learning trials, one after the other.
 - :func:`after_learning_figure` (fig. 9): grip force against the analytic minimum, the receptor nodes,
   ``w^s`` and the (recorded, unused) vision state over the hold, the pour shaded.
 """
@@ -73,22 +73,22 @@ def _concat(parts: Sequence[np.ndarray], t_parts: Sequence[np.ndarray]) -> tuple
 
 
 def learning_figure(t_s: Sequence[np.ndarray], vision: Sequence[np.ndarray], strain_nodes: Sequence[np.ndarray],
-                    pvdf_nodes: Sequence[np.ndarray], w_s: Sequence[np.ndarray], w_p: Sequence[np.ndarray]) -> Figure:
-    """Sensor nodes and weights over the learning trials (fig. 8); one list entry per trial.
+                    pvdf_nodes: Sequence[np.ndarray], w_s: Sequence[np.ndarray], w_p: Sequence[np.ndarray],
+                    s_m: Sequence[np.ndarray], w_v: Sequence[np.ndarray]) -> Figure:
+    """Sensor nodes, weights and the motor network over the learning trials (fig. 8); one list entry per trial.
 
-    ``strain_nodes`` (T, N) and ``pvdf_nodes`` (T, K) are the selected nodes; ``w_s`` (T, N) and
-    ``w_p`` (T, K) the weights after each tick.
+    ``strain_nodes`` (T, N) and ``pvdf_nodes`` (T, K) are the selected nodes; ``w_s`` (T, N), ``w_p`` (T, K)
+    and ``w_v`` (T,) the weights after each tick; ``s_m`` (T,) the motor output ``S^m`` of eq. 6 (with the
+    learning's motor command ``m = +1`` in it).
     """
     t, v, starts = _concat(vision, t_s)
-    _, s, _ = _concat(strain_nodes, t_s)
-    _, p, _ = _concat(pvdf_nodes, t_s)
-    _, ws, _ = _concat(w_s, t_s)
-    _, wp, _ = _concat(w_p, t_s)
-    fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
+    panels = [(_concat(data, t_s)[1], name) for data, name in (
+        (strain_nodes, "strain nodes $s_n$"), (pvdf_nodes, "PVDF nodes $p_k$"), (w_s, "weights $w^s_n$"),
+        (w_p, "weights $w^p_k$"), (s_m, "motor output $S^m$"), (w_v, "motor weight $w^v$"))]
+    fig, axes = plt.subplots(1 + len(panels), 1, figsize=(8, 12), sharex=True)
     _vision_axis(axes[0], t, v)
-    for ax, data, name in ((axes[1], s, "strain nodes $s_n$"), (axes[2], p, "PVDF nodes $p_k$"),
-                           (axes[3], ws, "weights $w^s_n$"), (axes[4], wp, "weights $w^p_k$")):
-        if data.ndim == 2 and data.shape[1]:
+    for ax, (data, name) in zip(axes[1:], panels):
+        if data.ndim == 1 or data.shape[1]:
             ax.plot(t, data, lw=0.8)
         ax.set_ylabel(name)
     for ax in axes:
@@ -105,6 +105,9 @@ def after_learning_figure(t_s: np.ndarray, grip_n: np.ndarray, grip_cmd_n: np.nd
                           pour_s: tuple[float, float] | None = None) -> Figure:
     """Grip force, receptor nodes, weights and the recorded vision after learning (fig. 9).
 
+    The networks take ``v = 0`` after learning; the camera is recorded, as in the paper, and reads +1 while the arm
+    lifts the cup and 0 while it holds it still.
+
     ``min_force_n`` (T,) is the analytic minimum m·g/(2μ) with the current mass; ``pour_s`` the pour's
     (start, end) time (s), shaded.
     """
@@ -120,7 +123,7 @@ def after_learning_figure(t_s: np.ndarray, grip_n: np.ndarray, grip_cmd_n: np.nd
         if data.ndim == 2 and data.shape[1]:
             ax.plot(t, data, lw=0.8)
         ax.set_ylabel(name)
-    _vision_axis(axes[4], t, vision, "vision (unused)")
+    _vision_axis(axes[4], t, vision, "vision v (unused)")
     if pour_s is not None:
         for ax in axes:
             ax.axvspan(pour_s[0] - t_s[0], pour_s[1] - t_s[0], color="tab:blue", alpha=0.12, lw=0)

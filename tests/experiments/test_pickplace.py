@@ -1,5 +1,6 @@
 """A reduced-size pickplace run end to end (Lin et al.): metrics, figures, data files, determinism."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -29,8 +30,8 @@ def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
     assert 0 < metrics["gls_rms_n"] < 0.6
     assert json.loads((out / "metrics.json").read_text()) == metrics
     figures = {p.stem for p in (out / "figures").glob("*.png")}
-    assert {"fig05_segmentation", "fig06_gls_validation", "fig07_nail_vs_flexiforce", "fig09_10_gmm", "fig11_gmr",
-            "fig12_robot_execution"} <= figures
+    assert {"fig05_segmentation", "fig06_gls_validation", "fig07_nail_force", "fig08_flexiforce",
+            "fig09_demonstrations", "fig10_gmm", "fig11_gmr", "fig12_robot_execution"} <= figures
     demos = io.load(out / "data" / "demonstrations.npz", "demonstration_set")
     assert len(demos) == 2 and demos.fingers == ("index", "thumb")
     # the learner saw the estimated force, not the true one
@@ -39,6 +40,33 @@ def test_reduced_pickplace_lifts_places_and_leaves_its_files(small_run):
     traj = io.load(out / "data" / "trajectory_robot_frame.npz", "trajectory")
     assert traj.meta["frame"] == "robot_world" and traj.force_n[:, 0].max() > 1.0
     assert sorted(p.name for p in (out / "data" / "calibration").glob("*.npz")) == ["gls_index.npz", "gls_thumb.npz"]
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("pickplace_small")
+def test_fig9_is_the_index_finger_of_the_saved_demonstrations(small_run, tmp_path):
+    """Lin et al. fig. 9 as the paper draws it: the index finger's force and height over each demonstration (the
+    run's saved ones), not the thumb's nor the two fingers' mean the learner fits."""
+    from matplotlib.image import imread
+
+    from forcelfd.plots.gmm import demonstrations_figure
+    from forcelfd.runner import RunContext
+    from forcelfd.types import DemonstrationSet
+
+    _, out = small_run([], "pp")
+    demos = io.load(out / "data" / "demonstrations.npz", "demonstration_set")
+    ctx = RunContext(None, tmp_path, 0)
+
+    def drawn(name, figure):
+        return imread(ctx.save_figure(figure, name))
+
+    run_fig = imread(out / "figures" / "fig09_demonstrations.png")
+    np.testing.assert_array_equal(run_fig, drawn("index", demonstrations_figure(demos, "index")))
+    mean = DemonstrationSet(tuple(dataclasses.replace(d, force_n=np.repeat(d.force_n.mean(0, keepdims=True), 2, 0))
+                                  for d in demos))
+    for name, other in (("thumb", demonstrations_figure(demos, "thumb")), ("mean", demonstrations_figure(mean))):
+        img = drawn(name, other)
+        assert img.shape != run_fig.shape or not np.array_equal(img, run_fig), name
 
 
 @pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Figures 5-7 of Lin et al. from a (reduced) calibrated nail_gls source and a FlexiForce."""
+"""Figures 5-8 of Lin et al. from a (reduced) calibrated nail_gls source and a FlexiForce."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from forcelfd import registry
-from forcelfd.plots.nail import gls_validation_figure, nail_vs_flexiforce_figure, segmentation_figure
+from forcelfd.plots.nail import flexiforce_figure, gls_validation_figure, nail_force_figure, segmentation_figure
 
 pytestmark = pytest.mark.xdist_group("test_nail_plots")  # one xdist worker: its module fixtures are made once
 
@@ -39,18 +39,31 @@ def test_gls_validation_figure_draws_the_held_out_set(sources):
     assert np.allclose(est_line.get_ydata(), cal["index"]["estimated_n"][:, 0], equal_nan=True)
 
 
-def test_nail_vs_flexiforce_figure(sources, tmp_path):
+def test_nail_force_and_flexiforce_figures_draw_each_finger_s_own_reading(sources, tmp_path):
+    """Fig. 7 (nail imaging) and fig. 8 (FlexiForce) apart, as the paper draws them: panel (A) the index finger,
+    (B) the thumb, each the finger's own reading over the true force, with its RMS error in the title."""
     nail, flexi = sources
     t = np.arange(0, 4, 0.001)
     f = np.zeros((t.size, 3))
     f[:, 0] = 4 * np.sin(np.pi * t / 4) ** 2
-    truth = {k: (t, f) for k in ("index", "thumb")}
-    fig = nail_vs_flexiforce_figure(truth, {k: nail.measure(k, t, f, 0) for k in truth},
-                                    {k: flexi.measure(k, t, f, 0) for k in truth})
-    assert len(fig.axes) == 2
-    labels = {t.get_text() for t in fig.legends[0].get_texts()}
-    assert {"true", "nail imaging (GLS)", "FlexiForce"} <= labels
-    fig.savefig(tmp_path / "fig7.png")
+    truth = {"index": (t, f), "thumb": (t, 0.5 * f)}
+    for source, draw, label in ((nail, nail_force_figure, "nail imaging (GLS)"),
+                                (flexi, flexiforce_figure, "FlexiForce")):
+        readings = {k: source.measure(k, t, truth[k][1], 0) for k in truth}
+        fig = draw(readings, truth)
+        assert len(fig.axes) == 2
+        for ax, finger in zip(fig.axes, ("index", "thumb")):
+            lines = {line.get_label(): line for line in ax.lines}
+            assert set(lines) >= {"true (simulated)", label} and "FlexiForce" not in set(lines) - {label}
+            m = readings[finger]
+            np.testing.assert_allclose(lines[label].get_ydata(), m.force_n[:, 0], equal_nan=True)
+            np.testing.assert_allclose(lines["true (simulated)"].get_ydata(), truth[finger][1][:, 0])
+            err = np.where(m.valid, m.force_n[:, 0], np.nan) - np.interp(m.t_s, t, truth[finger][1][:, 0])
+            rms = np.sqrt(np.nanmean(err ** 2))
+            assert ax.get_title().startswith("(A) index finger" if finger == "index" else "(B) thumb")
+            assert f"RMS {rms:.3f} N against the true force" in ax.get_title()
+        fig.savefig(tmp_path / f"{label}.png")
+    assert not nail_force_figure({"index": readings["index"]}).axes[0].get_title().endswith("force")  # no truth
 
 
 def test_gls_validation_figure_of_a_normal_only_model():
