@@ -9,6 +9,19 @@ the hand's motion the cup follows:
   **+1** (picking-up success, the cup moves with the hand);
 - otherwise **-1** (picking-up failure: the fingers slide along the cup).
 
+A failure is reported once ``failure_frames`` consecutive frames show it (2); success and stop at once.
+The tracking noise (``position_noise_m``, 0.05 mm per frame and axis) makes the velocity of two frames
+``window_s`` (67 ms) apart uncertain by about 1.1 mm/s per axis. One frame alone then sometimes reads a
+failure that is not there: a still hand as moving faster than ``hand_moving_m_s`` (5 mm/s) with the cup left
+behind (4 times in 1200 s over 20 seeds), and, far more often, a hand speeding up or slowing down through
+5-8 mm/s (the ends of a minimum-jerk lift) as one the cup does not follow, where the follow test's margin (half
+the hand's speed) is two to three noise deviations (at the ends of 7 of the 100 lifts of a firmly held cup in
+``tests/sensors/test_vision.py``). Such a frame reported -1 for one frame period: the hold after learning showed
+it at 1.66 s (the end of its lift) and at 6.22 s (the hand still), seed 0. Consecutive frames' velocities share
+no frame (the window spans two frame periods), so a false failure now needs two independent such draws in a row
+(none in those lifts nor in the 1200 s); a real failure (the fingers sliding while the hand moves) is reported
+one frame period (33 ms) later.
+
 The state a reading returns was computed ``delay_s`` earlier (image processing and transport), and it
 changes only at frame times.
 """
@@ -52,6 +65,8 @@ class SlipCamera:
     window_s: float = param(0.067, gt=0.0, le=1.0, unit="s", doc="span of frames a velocity is estimated over")
     hand_moving_m_s: float = param(0.005, gt=0.0, unit="m/s", doc="below this hand speed the state is 0")
     follow_ratio: float = param(0.5, gt=0.0, lt=1.0, doc="fraction of the hand's speed the cup must follow for +1")
+    failure_frames: int = param(2, ge=1, le=30, doc="a failure (-1) is reported once this many consecutive frames "
+                                "show it (1: every frame's own state, one-frame noise flips included)")
 
     def __post_init__(self) -> None:
         if self.window_s < 1.0 / self.frame_rate_hz:
@@ -62,7 +77,8 @@ class SlipCamera:
     def reset(self, seed: int) -> None:
         """Start an episode: new noise stream, frames forgotten."""
         self._rng = np.random.default_rng([int(seed), 0x7151])
-        self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._frames: deque[tuple[float, np.ndarray, np.ndarray, int]] = deque()  # (t, hand, cup, state reported)
+        self._raw: deque[int] = deque(maxlen=self.failure_frames)  # the newest frames' own states
         self._t0: float | None = None
         self._last_frame = -1
         self._t_prev: float | None = None
@@ -86,17 +102,26 @@ class SlipCamera:
         noise = self.position_noise_m * self._rng.standard_normal((2, 3))
         hand = np.asarray(obs.ee_pose, dtype=np.float64)[:3] + noise[0]
         cup = np.asarray(obs.object_pose, dtype=np.float64)[:3] + noise[1]
-        self._frames.append((t, hand, cup))
+        self._raw.append(self._frame_state(t, hand, cup))
+        reported = self._frames[-1][3] if self._frames else 0
+        if self._raw[-1] != -1 or (len(self._raw) == self.failure_frames and set(self._raw) == {-1}):
+            reported = self._raw[-1]
+        self._frames.append((t, hand, cup, reported))
         keep = self.window_s + self.delay_s + 2.0 / self.frame_rate_hz
         while self._frames and self._frames[0][0] < t - keep:
             self._frames.popleft()
 
-    def _state_at(self, t: float) -> int:
-        """State from the newest frame at or before ``t`` and the frame about ``window_s`` before it."""
-        ready = [f for f in self._frames if f[0] <= t + 1e-9]
-        if len(ready) < 2:
+    def _frame_state(self, t1: float, hand1: np.ndarray, cup1: np.ndarray) -> int:
+        """One frame's own state: from it and the earlier frame about ``window_s`` before it (0 for the first)."""
+        if not self._frames:
             return 0
-        t1, hand1, cup1 = ready[-1]
-        t0, hand0, cup0 = min(ready[:-1], key=lambda f: abs((t1 - f[0]) - self.window_s))
+        t0, hand0, cup0, _ = min(self._frames, key=lambda f: abs((t1 - f[0]) - self.window_s))
         span = t1 - t0
         return slip_state((hand1 - hand0) / span, (cup1 - cup0) / span, self.hand_moving_m_s, self.follow_ratio)
+
+    def _state_at(self, t: float) -> int:
+        """The state reported with the newest frame at or before ``t`` (0 before the first)."""
+        for frame in reversed(self._frames):
+            if frame[0] <= t + 1e-9:
+                return frame[3]
+        return 0

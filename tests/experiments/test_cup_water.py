@@ -56,6 +56,44 @@ def test_default_cup_learns_its_minimum_grip_and_tracks_the_water(shared_run):
     hold, _ = load_arrays(tmp_path / "data" / "hold.npz", "cup_water_hold")
     assert len(meta["receptors"]) == 24 and meta["selected_strain"] and len(meta["selected_pvdf"]) == 1
     assert learning["trial0.volts"].shape[1] == 24 and hold["w_s"].shape[1] == len(meta["selected_strain"])
+    # the cup is held from the lift on, and the camera says so: +1 while the arm lifts it, 0 while it stands
+    # still (one-frame noise failures at the lift's end, 1.66 s, and with the hand still, 6.22 s, are gone)
+    i_lift = int(np.flatnonzero(hold["lifted"])[0])
+    assert not (hold["vision"] == -1).any() and (hold["vision"][i_lift:] == 1).any()
+    assert set(hold["vision"][hold["phase"] == 2][10:]) == {0}
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("cup_water_default")
+def test_learning_figure_draws_the_run_s_motor_network(shared_run, compose, tmp_path):
+    """Tada et al. fig. 8 of the default run is the figure of its saved learning trials: vision, the selected
+    nodes, w^s, w^p and the motor network's S^m and w^v (the learner's history, trial by trial)."""
+    from matplotlib.image import imread
+
+    from forcelfd.plots.tactile import learning_figure
+    from forcelfd.runner import RunContext
+
+    _, out = shared_run(["+experiment=cup_water"])
+    learning, meta = load_arrays(out / "data" / "learning.npz", "cup_water_learning")
+    trials = [k for k in range(50) if f"trial{k}.t_s" in learning]
+    assert len(trials) >= 2 and all(learning[f"trial{k}.net.S_m"].shape == learning[f"trial{k}.t_s"].shape
+                                    and learning[f"trial{k}.net.w_v"].shape == learning[f"trial{k}.t_s"].shape
+                                    for k in trials)
+    nodes = registry.build("sensor", compose(["+experiment=cup_water"]).sensor).fit_nodes(learning["trial0.volts"])
+    strain, pvdf = meta["selected_strain"], meta["selected_pvdf"]
+
+    def col(name):
+        return [learning[f"trial{k}.{name}"] for k in trials]
+
+    def draw(s_m, w_v):
+        fig = learning_figure(col("t_s"), col("vision"), [nodes.strain(v)[:, strain] for v in col("volts")],
+                              [nodes.pvdf(v)[:, pvdf] for v in col("volts")], col("net.w_s"), col("net.w_p"), s_m, w_v)
+        return imread(RunContext(None, tmp_path, 0).save_figure(fig, "fig8"))
+
+    drawn = imread(out / "figures" / "fig8_learning.png")
+    np.testing.assert_array_equal(drawn, draw(col("net.S_m"), col("net.w_v")))
+    other = draw([-x for x in col("net.S_m")], col("net.w_v"))  # the S^m panel is the run's own
+    assert other.shape != drawn.shape or not np.array_equal(other, drawn)
 
 
 @pytest.fixture(scope="module")

@@ -80,3 +80,47 @@ def test_bad_config_and_input_fail_clearly(camera):
     camera.read(obs(0.1, 0.07, 0.05))
     with pytest.raises(DataError, match="time must increase"):
         camera.read(obs(0.05, 0.07, 0.05))
+
+
+def lift_profile(n_ticks=250, start_s=0.5, lift_s=1.0, height_m=0.05, z0_m=0.07):
+    """A minimum-jerk lift of the hand (the hold's lift after learning): still, ``height_m`` in ``lift_s``, still."""
+    s = np.clip((np.arange(n_ticks) * DT - start_s) / lift_s, 0.0, 1.0)
+    return z0_m + height_m * (10 * s**3 - 15 * s**4 + 6 * s**5)
+
+
+def failures(v):
+    """How many times ``v`` turns to -1."""
+    return int((np.diff(np.r_[0, (v == -1).astype(int)]) == 1).sum())
+
+
+def test_a_one_frame_noise_failure_is_not_reported():
+    """A hand that lifts a firmly held cup, or holds it still: nothing fails. The tracking noise (0.05 mm per frame
+    and axis, about 1.1 mm/s per axis over the two-frame window) made single frames read failure where the hand
+    passes 5-8 mm/s at the lift's ends (the follow test's margin, half the hand's speed, is two to three noise
+    deviations there) and, rarely, a still hand as moving; the hold after learning showed it (1.66 s and 6.22 s at
+    seed 0). A failure is now reported once two frames in a row show it."""
+    hand = lift_profile()
+    cup = hand - 0.02
+    per_frame = registry.build("sensor", {"name": "vision", "failure_frames": 1})
+    confirmed = registry.build("sensor", {"name": "vision"})
+    assert confirmed.failure_frames == 2
+    old = [failures(run(per_frame, hand, cup, seed)) for seed in range(100)]
+    new = [failures(run(confirmed, hand, cup, seed)) for seed in range(100)]
+    assert sum(old) >= 3 and sum(new) == 0  # 7 of these 100 lifts had one
+    v = run(confirmed, hand, cup, 0)
+    assert set(v[:50]) == {0} and (v == 1).sum() > 50  # still, then the lift seen as a success
+    still = np.full(6000, 0.07)
+    assert sum(failures(run(confirmed, still, still - 0.02, seed)) for seed in range(5)) == 0
+
+
+def test_a_real_failure_is_reported_one_frame_later(camera):
+    """The fingers slide along the cup (the hand lifts, the cup stays): reported as before, one frame period
+    (33 ms) later than a single frame would have."""
+    speed = 0.01
+    hand = np.r_[np.zeros(100), speed * DT * np.arange(1, 101)] + 0.07
+    cup = np.full(200, 0.05)
+    per_frame = run(registry.build("sensor", {"name": "vision", "failure_frames": 1}), hand, cup)
+    confirmed = run(camera, hand, cup)
+    first_old, first_new = (int(np.flatnonzero(v == -1)[0]) for v in (per_frame, confirmed))
+    assert 0 < (first_new - first_old) * DT <= 1 / camera.frame_rate_hz + DT
+    assert set(confirmed[first_new:]) == {-1}
