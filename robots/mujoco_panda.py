@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import logging
 import math
 from typing import Literal
 
@@ -65,6 +66,9 @@ try:
 except ImportError as exc:  # the optional extra
     mujoco = None
     _IMPORT_ERROR = exc
+else:  # MuJoCo's warnings go to the log, not to a MUJOCO_LOG.TXT in the user's folder
+    _DIVERGED = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+    mujoco.set_mju_user_warning(lambda message: logging.getLogger("forcelfd").warning("mujoco: %s", message))
 
 __all__ = ["MujocoPandaRobot", "MujocoSnapshot"]
 
@@ -255,10 +259,11 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._apply_object_load()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
         mujoco.mj_step(sc.model, sc.data, nstep=n)
-        if sc.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:  # MuJoCo reset the state to go on: not a run
-            raise DataError(f"mujoco_panda: the physics diverged at t = {self._steps / self.physics_hz:.3f} s (MuJoCo: "
-                            f"bad acceleration at dof {sc.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].lastinfo}); "
-                            f"a smaller step (robot.physics_hz) or softer contacts may help")
+        for kind in _DIVERGED:  # MuJoCo reset the state to go on: not a run
+            if sc.data.warning[kind].number:
+                raise DataError(f"mujoco_panda: the physics diverged at t = {self._steps / self.physics_hz:.3f} s "
+                                f"(MuJoCo: {kind.name} at dof {sc.data.warning[kind].lastinfo}); a smaller step "
+                                f"(robot.physics_hz) or softer contacts may help")
         self._steps += n
         self._tick += 1
         return self._observe()

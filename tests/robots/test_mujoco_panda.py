@@ -159,3 +159,15 @@ def test_bad_settings_and_an_object_out_of_reach_fail_clearly():
             robot.reset(task_from_config({"object": {"xy_m": [1.2, 0.0]}}), 0)
         with pytest.raises(DataError, match="reset"):
             robot.step(RobotCommand(pose=np.zeros(6)))
+
+
+def test_a_diverged_simulation_raises_instead_of_going_on_from_a_reset(caplog):
+    """MuJoCo resets a diverged state and goes on; the backend stops the run, naming the time, and MuJoCo's warning
+    lands in the log, not in a file in the user's folder."""
+    with _robot() as robot:
+        robot.reset(TASK, 0)
+        sc = robot.scene
+        sc.data.qvel[sc.object_dof:sc.object_dof + 3] = 1e12  # the object flung at an absurd speed
+        with pytest.raises(DataError, match="diverged at t = "):
+            robot.step(RobotCommand(pose=robot.grasp_pose(TASK), open_width_m=0.07))
+    assert any("mujoco: " in r.getMessage() for r in caplog.records)
