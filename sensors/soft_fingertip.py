@@ -22,6 +22,15 @@ Receptor model, per control tick, from the :class:`~forcelfd.types.ContactState`
   for deeper receptors); softer rubber strains more per unit stress (outer layer harder).
 - amplifier (random gain and offset), clipping at the rails, ADC quantisation and white noise.
 
+The model runs as one vectorised pass over the receptors (and, with :meth:`SoftFingertip.read_record`, over
+the ticks of a recorded contact history): each tick's loads per fingertip map linearly onto every receptor's
+terms (one matrix product, :func:`_model_factors`), the kernel, the texture and the ADC are array expressions on
+those, and the rubber's low-pass is a scan over the ticks (:func:`first_order_lag`). ``read`` gives the values
+of the model written as separate passes per tick (the load, static strain, stick-slip, roughness, kernel,
+low-pass and digitising), within float rounding of the analog values; the ADC's levels are the same unless an
+analog value lies within rounding of a level's edge (``tests/sensors/test_soft_fingertip.py`` keeps that model
+as its reference). ``python bench/gym.py`` times both against the other peers of a tick.
+
 Receptor order within a fingertip (``receptor_names``): inner strain gauges 0-5, outer strain gauges
 6-11, inner PVDF films 12-17, outer PVDF films 18-23. As in the paper (whose A/D converter had too few
 channels for both fingertips) only one fingertip is instrumented by default: ``read`` returns the 24
@@ -49,12 +58,13 @@ from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP"]
+__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP", "first_order_lag"]
 
 N_PER_KIND_LAYER = 6
 RECEPTORS_PER_FINGERTIP = 4 * N_PER_KIND_LAYER
 _N_TEXTURE_WAVES = 6    # sinusoids in the object's roughness profile
 _TEXTURE_RMS = np.sqrt(2.0 / _N_TEXTURE_WAVES)  # scales their sum to RMS 1
+_N_LOADS = 8            # a tick's loads per fingertip, as the receptor model maps them (_model_factors)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -128,7 +138,7 @@ class SoftFingertip:
             raise ConfigError(f"sensor.tau_deep_s: got {self.tau_deep_s} s, expected >= tau_surface_s "
                               f"= {self.tau_surface_s} s (deeper receptors are low-passed more)")
         self._layout = _place_receptors(self)
-        self._texture_u2 = self.texture_gain * self._layout["u"] ** 2  # the texture term's constant factor (F, 24)
+        self._coef = _model_factors(self, self._layout)
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -163,19 +173,32 @@ class SoftFingertip:
         """Depth of each receptor below the skin (m)."""
         return (self.radius_m - self._layout["r_m"]).reshape(-1)
 
+    @property
+    def layout(self) -> dict[str, np.ndarray]:
+        """The receptors' random places and amplifiers, arrays of shape (F, 24) (read-only copies).
+
+        ``r_m`` (m from the axis), ``u`` (0 at the rod, 1 at the skin), ``h_m`` (depth, m), ``phi`` (rad around
+        the pad centre), ``z_m`` (m along the finger), ``theta`` (rad, orientation), ``axial``, ``modulus`` (1
+        inner, ``outer_hardness_ratio`` outer), ``tau_s`` (s, rubber low-pass), ``gain``, ``offset_v`` (V),
+        ``tex_wavelength_m`` and ``tex_phase`` (F, 24, 6: the object's texture); ``is_strain`` (24,).
+        """
+        return {k: v.copy() for k, v in self._layout.items()}
+
     # --- episode --------------------------------------------------------------------------------
 
     def reset(self, seed: int) -> None:
         """Start an episode: a new noise and stick-slip stream from ``seed``; filters cleared."""
+        F = self.n_fingertips
         self._rng = np.random.default_rng([int(seed), self.placement_seed, 0x50F7])
         self._t_prev: float | None = None
-        self._strain_lp: np.ndarray | None = None   # low-passed strain (F, 24), force units (N)
-        self._slip_lp = np.zeros((self.n_fingertips, RECEPTORS_PER_FINGERTIP))
-        self._slip_x_m = np.zeros(self.n_fingertips)
-        self._origin_m = np.zeros((self.n_fingertips, 3))  # first contact point per fingertip (F, 3) m, 0 before
-        self._untouched: np.ndarray | None = np.ones(self.n_fingertips, bool)  # None once every one has touched
-        self._filter_dt_s: float | None = None      # the period (s) the low-pass coefficients _filter_a are for
-        self._filter_a: np.ndarray | None = None
+        self._strain_lp = np.zeros((1, F, RECEPTORS_PER_FINGERTIP))   # low-passed strain, in force units (N)
+        self._slip_lp = np.zeros((1, F, RECEPTORS_PER_FINGERTIP))     # low-passed stick-slip (V)
+        self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
+        self._origin_m = [(0.0, 0.0, 0.0)] * F  # first contact point per fingertip (m), 0 before
+        self._untouched: list[bool] | None = [True] * F  # None once every one has touched
+        self._filter_dt_s: float | None = None      # the period (s) the cached low-pass factors are for
+        self._filter_a: np.ndarray | None = None    # (1, F, 24)
+        self._rate_w: np.ndarray | None = None      # w_rate / period (1, F, 24)
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -184,34 +207,62 @@ class SoftFingertip:
         ``contacts`` are the robot's fingertip contact states of this tick; the first
         ``n_fingertips`` are instrumented. Ticks must come in increasing time.
         """
-        load = self._load(contacts)
-        t = float(contacts[0].t_s)
-        dt = None if self._t_prev is None else t - self._t_prev
-        if dt is not None and dt <= 0:
-            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after "
-                            f"{self._t_prev} (call reset() for a new episode)")
-        if dt is not None:
-            self._slip_x_m += load["slip"] * dt
-        kernel = self._kernel(load["point"])
-        strain = self._static_strain(load, kernel)
-        stick_slip = self._stick_slip(load, kernel)
-        if dt is None:
-            self._strain_lp, rate = strain, np.zeros_like(strain)
-            self._slip_lp = np.zeros_like(stick_slip)
-        else:
-            if dt != self._filter_dt_s:  # the low-pass coefficients of this period (the same every tick)
-                self._filter_dt_s, self._filter_a = dt, 1.0 - np.exp(-dt / self._layout["tau_s"])
-            a = self._filter_a
-            previous = self._strain_lp
-            self._strain_lp = previous + a * (strain - previous)
-            self._slip_lp = self._slip_lp + a * (stick_slip - self._slip_lp)
-            rate = (self._strain_lp - previous) / dt
-        self._t_prev = t
-        lay = self._layout
-        physical = np.where(lay["is_strain"],
-                            self.strain_gain_v_per_n * self._strain_lp,
-                            self.pvdf_gain_v_s_per_n * rate + self._slip_lp)
-        return self._digitise(lay["gain"] * physical + lay["offset_v"]).reshape(-1)
+        F = self.n_fingertips
+        if len(contacts) < F:
+            raise DataError(f"soft_fingertip.read: {F} instrumented fingertips need {F} contact states, got "
+                            f"{len(contacts)}")
+        used = contacts[:F]
+        for c in used:
+            if not isinstance(c, ContactState):
+                raise DataError(f"soft_fingertip.read: expected ContactState, got {type(c).__name__}")
+        t = float(used[0].t_s)
+        prev = self._t_prev
+        if prev is not None and not t > prev:
+            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
+                            f"reset() for a new episode)")
+        dt = None if prev is None else t - prev
+        noise = self._rng.standard_normal(F * (1 + RECEPTORS_PER_FINGERTIP))
+        self._phase = phase = -self._phase
+        loads = []
+        for f, (c, z) in enumerate(zip(used, noise[:F].tolist())):  # the one or two fingertips' scalars
+            if c.in_contact:
+                if self._untouched is not None and self._untouched[f]:
+                    self._touched(f, tuple(c.contact_point_m.tolist()))
+                _, y0, z0 = self._origin_m[f]
+                _, y, zz = c.contact_point_m.tolist()
+                y, zz = y - y0, zz - z0
+                fn, ft, slip = c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s
+            else:
+                y = zz = fn = ft = slip = 0.0
+            if dt is not None:
+                self._slip_x_m[f] += slip * dt
+            burst = phase * (1.0 + 0.3 * z)
+            loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
+                          self._slip_x_m[f]))
+        return self._receptors(np.array([loads]), noise[F:].reshape(1, F, -1), dt, t).reshape(-1)
+
+    def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
+        """Receptor voltages (V) of a recorded contact history, shape ``(T, 24 * n_fingertips)``, in one pass.
+
+        The same as :meth:`read` of each tick in turn (within float rounding; the same noise stream), from
+        the sensor's state now, which it leaves as those reads would. ``t_s`` (T,) s, increasing;
+        ``normal_n``, ``tangential_n`` (N), ``slip_m_s`` (m/s) and ``in_contact`` (bool) of shape (T, F)
+        for the ``n_fingertips`` instrumented fingertips; ``contact_point_m`` (T, F, 3) m, in the
+        fingertip frame (see the module doc).
+        """
+        F = self.n_fingertips
+        t = as_array("soft_fingertip.read_record t_s", t_s, (None,))
+        T = t.shape[0]
+        loads = [as_array(f"soft_fingertip.read_record {name}", x, (T, F))
+                 for name, x in (("normal_n", normal_n), ("tangential_n", tangential_n), ("slip_m_s", slip_m_s))]
+        on = np.asarray(in_contact)
+        if on.shape != (T, F) or on.dtype != bool:
+            raise DataError(f"soft_fingertip.read_record in_contact: expected bool of shape ({T}, {F}), got "
+                            f"{on.dtype} {on.shape}")
+        point = as_array("soft_fingertip.read_record contact_point_m", contact_point_m, (T, F, 3))
+        if T == 0:
+            return np.zeros((0, self.n_receptors))
+        return self._run(t, on, *loads, point).reshape(T, -1)
 
     def fit_nodes(self, volts: np.ndarray, baseline_ticks: int = 5) -> ReceptorNodes:
         """The node transform fitted on a record ``volts`` (T, R) that starts without contact.
@@ -237,70 +288,128 @@ class SoftFingertip:
 
     # --- model ----------------------------------------------------------------------------------
 
-    def _load(self, contacts: Sequence[ContactState]) -> dict[str, np.ndarray]:
-        if len(contacts) < self.n_fingertips:
-            raise DataError(f"soft_fingertip.read: {self.n_fingertips} instrumented fingertips need "
-                            f"{self.n_fingertips} contact states, got {len(contacts)}")
-        used = contacts[: self.n_fingertips]
-        for c in used:
-            if not isinstance(c, ContactState):
-                raise DataError(f"soft_fingertip.read: expected ContactState, got {type(c).__name__}")
-        on, fn, ft, slip = np.array([(c.in_contact, c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s)
-                                     for c in used], dtype=np.float64).T
-        point = np.array([c.contact_point_m for c in used])
-        if self._untouched is not None:  # until every fingertip has touched once
-            first = on.astype(bool) & self._untouched
-            if first.any():
-                self._origin_m[first] = point[first]
-                self._untouched = self._untouched & ~first
-                if not self._untouched.any():
-                    self._untouched = None
-        return {"fn": on * fn, "ft": on * ft, "slip": on * slip,
-                "point": np.where(on[:, None] > 0, point - self._origin_m, 0.0)}
+    def _run(self, t: np.ndarray, on: np.ndarray, fn: np.ndarray, ft: np.ndarray, slip: np.ndarray,
+             point: np.ndarray) -> np.ndarray:
+        """The receptor model over T recorded ticks: voltages (T, F, 24) V, the state moved on past the last.
 
-    def _static_strain(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
-        """Strain at every receptor, in force units (N), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24)."""
-        lay = self._layout
-        fn, ft = load["fn"][:, None], load["ft"][:, None]
-        bend = lay["1-u"] * (lay["cos_phi_cos_2theta"] * fn + lay["axial"] * ft)
-        local = lay["u"] * kernel * (lay["cos_theta"] * fn + lay["sin_theta"] * ft)
-        texture = self._texture_u2 * kernel * fn * self._roughness()
-        return (bend + local + texture) / lay["modulus"]
-
-    def _kernel(self, point_m: np.ndarray) -> np.ndarray:
-        """Local stress under the contact patch at each receptor, 1 right under it (F, 24).
-
-        Boussinesq-like decay with the distance along the skin, relative to depth plus patch radius:
-        deep receptors see a broad, smooth field; shallow ones only what is right above them.
+        ``t`` (T,) s; ``on`` (T, F) bool; ``fn``, ``ft`` (N), ``slip`` (m/s) (T, F); ``point`` (T, F, 3) m. The
+        episode's first tick (no period yet: the filters start there) is a pass of its own.
         """
-        lay = self._layout
-        dy = lay["y_m"] - point_m[:, 1:2]
-        dz = lay["z_m"] - point_m[:, 2:3]
-        h2 = lay["h2_m2"]
-        return (h2 / (h2 + dy**2 + dz**2)) ** 2.5
+        T, F = on.shape
+        prev = self._t_prev
+        times = t if prev is None else np.concatenate([[prev], t])
+        dt = np.diff(times)                           # (T - 1,) from the episode's first tick, else (T,)
+        if dt.size and not (dt > 0).all():
+            k = int(np.argmin(dt > 0))
+            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={times[k + 1]} after "
+                            f"{times[k]} (call reset() for a new episode)")
+        if self._untouched is not None:  # the pad centre: where each fingertip first touches
+            for f in np.flatnonzero(on.any(axis=0) & np.array(self._untouched)):
+                self._touched(int(f), tuple(point[on[:, f].argmax(), f].tolist()))
+        rel = (point - np.array(self._origin_m)) * on[..., None]  # from the pad centre, 0 without contact
+        fn, ft, slip = fn * on, ft * on, slip * on
+        moved = slip * (np.r_[0.0, dt] if prev is None else dt)[:, None]   # nothing on the episode's first tick
+        slip_x = np.cumsum(np.concatenate([[self._slip_x_m], moved]), axis=0)[1:]  # tick after tick, as read() adds
+        self._slip_x_m = slip_x[-1].tolist()
+        noise = self._rng.standard_normal((T, F * (1 + RECEPTORS_PER_FINGERTIP)))
+        phase = -self._phase * np.where(np.arange(T) % 2 == 0, 1.0, -1.0)[:, None]   # alternating tick by tick
+        self._phase = float(phase[-1, 0])
+        burst = phase * (1.0 + 0.3 * noise[:, :F])
+        yz = rel[..., 1:3]
+        loads = np.concatenate([np.ones((T, F, 1)), yz, np.square(yz).sum(axis=-1, keepdims=True),
+                                np.stack([fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst, slip_x], axis=-1)],
+                               axis=-1)
+        unit_noise = noise[:, F:].reshape(T, F, -1)
+        if prev is not None:
+            return self._receptors(loads, unit_noise, dt, t[-1])
+        head = self._receptors(loads[:1], unit_noise[:1], None, t[0])
+        if T == 1:
+            return head
+        return np.concatenate([head, self._receptors(loads[1:], unit_noise[1:], dt, t[-1])])
 
-    def _roughness(self) -> np.ndarray:
-        """The object's texture under each receptor after ``slip_x_m`` of sliding, RMS 1 (F, 24)."""
-        lay = self._layout
-        x = self._slip_x_m[:, None, None] + lay["z_m"][..., None]                     # (F, 24, 1)
-        waves = np.sin(2 * np.pi * x / lay["tex_wavelength_m"] + lay["tex_phase"])
-        return waves.sum(axis=-1) * _TEXTURE_RMS
+    def _touched(self, f: int, point_m: tuple[float, float, float]) -> None:
+        """Fingertip ``f`` touches for the first time, at ``point_m`` (its pad centre from now on)."""
+        self._origin_m[f] = point_m
+        self._untouched[f] = False
+        if not any(self._untouched):
+            self._untouched = None
 
-    def _stick_slip(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
-        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24).
-        The strain gauges' entries are computed alike and never read (:meth:`read` takes them from the strain)."""
-        lay = self._layout
-        strength = load["ft"] * load["slip"] / (load["slip"] + self.slip_ref_m_s)      # (F,)
-        self._phase = -self._phase  # the vibration is faster than the control rate: it aliases
-        burst = self._phase * (1.0 + 0.3 * self._rng.standard_normal(strength.shape))
-        coupling = 0.3 + lay["u"] * kernel
-        return self.stick_slip_gain_v_per_n * (strength * burst)[:, None] * coupling / lay["modulus"]
+    def _receptors(self, loads: np.ndarray, unit_noise: np.ndarray, dt: np.ndarray | float | None,
+                   t_last: float) -> np.ndarray:
+        """One pass of the receptor model over T ticks: voltages (T, F, 24) V (terms: :func:`_model_factors`).
 
-    def _digitise(self, volts: np.ndarray) -> np.ndarray:
-        noisy = volts + self.noise_v * self._rng.standard_normal(volts.shape)
-        clipped = np.minimum(np.maximum(noisy, -self.rail_v), self.rail_v)  # np.clip's values, without its overhead
-        lsb = 2 * self.rail_v / (2**self.adc_bits - 1)
-        return np.rint((clipped + self.rail_v) / lsb) * lsb - self.rail_v
+        ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
+        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None
+        for the episode's first tick (then T = 1). The low-pass filters run as a scan over the ticks
+        (:func:`first_order_lag`).
+        """
+        c = self._coef
+        R = RECEPTORS_PER_FINGERTIP
+        T = loads.shape[0]
+        terms = (c["map"] @ loads[..., None])[..., 0]                                  # (T, F, 288)
+        q = c["h2_m2"] / terms[..., :R]
+        kernel = q * q * np.sqrt(q)                      # the contact's local stress, 1 right under it (T, F, 24)
+        waves = np.sin(terms[..., 6 * R:]) @ c["wave_sum"]                             # the texture (T, F, 24)
+        strain = terms[..., R:2 * R] + kernel * (terms[..., 2 * R:3 * R] + terms[..., 3 * R:4 * R] * waves)  # N
+        stick_slip = terms[..., 4 * R:5 * R] + kernel * terms[..., 5 * R:6 * R]                              # V
+        # the rubber's low-pass and the PVDF's rate, then the amplifier: in ADC steps above -rail_v
+        if dt is None:  # the filters start at the strain and at no stick-slip
+            strain_lp, slip_lp = strain, np.zeros_like(stick_slip)
+            level = c["w_strain"] * strain_lp + c["level0"]
+        else:
+            a = self._lag_factors(dt)
+            previous = self._strain_lp
+            strain_lp = first_order_lag(strain, a, previous)
+            slip_lp = first_order_lag(stick_slip, a, self._slip_lp)
+            before = previous if T == 1 else np.concatenate([previous, strain_lp[:-1]])
+            level = (c["w_strain"] * strain_lp + self._rate_weights(dt) * (strain_lp - before)
+                     + c["w_slip"] * slip_lp + c["level0"])
+        self._strain_lp, self._slip_lp, self._t_prev = strain_lp[-1:], slip_lp[-1:], float(t_last)
+        return self._digitise(level, unit_noise)
+
+    def _lag_factors(self, dt: np.ndarray | float) -> np.ndarray:
+        """The low-pass factors ``a = 1 - exp(-dt / tau)`` per tick and receptor, (T, F, 24); for one tick (a float
+        ``dt``) of the period before, the same array again."""
+        tau = self._coef["tau_s"]
+        if not isinstance(dt, float):
+            return 1.0 - np.exp(-dt[:, None, None] / tau)
+        if dt != self._filter_dt_s:  # the factors of this period (the same every tick)
+            self._filter_dt_s, self._filter_a = dt, 1.0 - np.exp(-dt / tau)
+            self._rate_w = self._coef["w_rate"] / dt
+        return self._filter_a
+
+    def _rate_weights(self, dt: np.ndarray | float) -> np.ndarray:
+        """The weight of each tick's change of the low-passed strain (V per N): the PVDF's gains over the period."""
+        if not isinstance(dt, float):
+            return self._coef["w_rate"] / dt[:, None, None]
+        return self._rate_w
+
+    def _digitise(self, level: np.ndarray, unit_noise: np.ndarray) -> np.ndarray:
+        """White noise, the rails and the ADC's levels on ``level`` (the amplifier's output in ADC steps above
+        ``-rail_v``); ``unit_noise``: standard normal, alike. Volts (V)."""
+        c = self._coef
+        noisy = level + c["noise_steps"] * unit_noise
+        clipped = np.minimum(np.maximum(noisy, 0.0), c["top_steps"])  # np.clip's values, without its overhead
+        return np.rint(clipped) * c["lsb_v"] - self.rail_v
+
+
+def first_order_lag(x: np.ndarray, a: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """The first-order low-pass ``y[k] = y[k-1] + a[k] (x[k] - y[k-1])`` over the first axis (ticks), from
+    ``y[-1] = y0``, in ``ceil(log2 T)`` array passes (a parallel prefix scan of ``y[k] = b[k] y[k-1] + c[k]``).
+
+    ``x`` (T, ...); ``a`` broadcastable to it, in [0, 1]; ``y0`` broadcastable to ``x[0]``. One tick is the
+    recursion itself; longer records equal it within float rounding.
+    """
+    if x.shape[0] == 1:
+        return y0 + a * (x - y0)
+    b = np.broadcast_to(1.0 - a, x.shape).copy()
+    c = a * x
+    s = 1
+    while s < x.shape[0]:
+        c[s:] = b[s:] * c[:-s] + c[s:]   # the right sides are evaluated before the slices are written
+        b[s:] = b[s:] * b[:-s]
+        s *= 2
+    return b * y0 + c
 
 
 def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
@@ -339,3 +448,52 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
                    "sin_theta": np.sin(theta), "y_m": cfg.radius_m * phi,
                    "h2_m2": layout["h_m"] ** 2 + cfg.contact_radius_m**2})
     return layout
+
+
+def _model_factors(cfg: SoftFingertip, lay: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The receptor model's constant factors, computed once from the layout: arrays (1, F, 24) and the ``map``.
+
+    Per fingertip, a tick's loads ``v = [1, y, z, y^2 + z^2, fn, ft, s, x]`` (the contact point from the pad centre
+    along and across the pad, m; the normal and tangential force, N; the stick-slip strength times its burst, N;
+    the distance slid, m) map linearly (``map`` (F, 288, 8)) onto each receptor's terms:
+
+    - ``h2 + d^2``: its depth plus the patch radius, squared, plus its squared distance to the contact along the
+      skin (m^2); the contact kernel is ``(h2 / (h2 + d^2))^2.5``, Boussinesq-like: deep receptors see a broad,
+      smooth field, shallow ones only what is right above them;
+    - the rod's bending (``fn``, ``ft`` by the side and orientation; deep receptors), the local stress under the
+      contact and the texture (times the kernel; shallow ones), all over the layer's modulus: the static strain
+      (N) = ``bend + kernel * (local + texture * waves)``;
+    - the stick-slip's coupling (V) = ``base + kernel * near``;
+    - the phases of the object's texture under the receptor after sliding ``x`` (6 per receptor), whose sines
+      summed are ``waves``.
+
+    The output before the ADC (``level``, in ADC steps above ``-rail_v``) = ``w_strain * strain_lp + w_rate *
+    d(strain_lp) / dt + w_slip * slip_lp + level0``: a strain gauge reads its low-passed strain, a PVDF film its
+    rate plus the stick-slip, through its amplifier's gain and offset.
+    """
+    u, mod, strain = lay["u"], lay["modulus"], lay["is_strain"]
+    pvdf = ~strain
+    F, R = u.shape
+    tex_k = 2 * np.pi / lay["tex_wavelength_m"]
+    y, z, h2 = lay["y_m"], lay["z_m"], lay["h2_m2"]
+    m = np.zeros((F, 6 * R + R * _N_TEXTURE_WAVES, _N_LOADS))
+    rows = [slice(k * R, (k + 1) * R) for k in range(6)]
+    m[:, rows[0], 0], m[:, rows[0], 1], m[:, rows[0], 2], m[:, rows[0], 3] = h2 + y**2 + z**2, -2 * y, -2 * z, 1.0
+    m[:, rows[1], 4], m[:, rows[1], 5] = (1.0 - u) * lay["cos_phi_cos_2theta"] / mod, (1.0 - u) * lay["axial"] / mod
+    m[:, rows[2], 4], m[:, rows[2], 5] = u * lay["cos_theta"] / mod, u * lay["sin_theta"] / mod
+    m[:, rows[3], 4] = cfg.texture_gain * u**2 * _TEXTURE_RMS / mod
+    m[:, rows[4], 6] = cfg.stick_slip_gain_v_per_n * 0.3 / mod
+    m[:, rows[5], 6] = cfg.stick_slip_gain_v_per_n * u / mod
+    m[:, 6 * R:, 0] = (tex_k * z[..., None] + lay["tex_phase"]).reshape(F, -1)
+    m[:, 6 * R:, 7] = tex_k.reshape(F, -1)
+    lsb = 2 * cfg.rail_v / (2**cfg.adc_bits - 1)  # the ADC's step (V); the amplifier's output in steps above -rail_v
+    factors = {
+        "h2_m2": h2, "tau_s": lay["tau_s"], "level0": (lay["offset_v"] + cfg.rail_v) / lsb,
+        "w_strain": lay["gain"] * cfg.strain_gain_v_per_n * strain / lsb,
+        "w_rate": lay["gain"] * cfg.pvdf_gain_v_s_per_n * pvdf / lsb, "w_slip": lay["gain"] * pvdf / lsb,
+    }
+    # (1, F, 24): the shape of one tick's arrays, so a tick's passes broadcast nothing
+    out = {k: np.ascontiguousarray(np.broadcast_to(v, (F, R))[None]) for k, v in factors.items()}
+    out.update(map=m, wave_sum=np.repeat(np.eye(R), _N_TEXTURE_WAVES, axis=0), lsb_v=lsb, noise_steps=cfg.noise_v / lsb,
+               top_steps=2 * cfg.rail_v / lsb)
+    return out

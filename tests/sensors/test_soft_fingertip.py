@@ -174,3 +174,150 @@ def test_bad_config_and_input_fail_clearly():
         s.read([contact(0.1, 1.0)])
     with pytest.raises(DataError, match="baseline_ticks"):
         s.fit_nodes(np.zeros((3, 24)), baseline_ticks=3)
+
+
+# --- the vectorised model against the model as separate passes ----------------------------------------------
+
+
+class PassReference:
+    """The receptor model as it was written before it became one vectorised pass: the load, the contact
+    kernel, the static strain, the roughness, the stick-slip, the low-pass and the ADC, each its own numpy
+    pass over the receptors of one tick. Reads the sensor's parameters and public layout; the same seeded
+    noise stream."""
+
+    def __init__(self, s: SoftFingertip, seed: int) -> None:
+        self.s, self.lay = s, s.layout
+        lay = self.lay
+        lay.update({"1-u": 1.0 - lay["u"], "cos_phi_cos_2theta": np.cos(lay["phi"]) * np.cos(2 * lay["theta"]),
+                    "cos_theta": np.cos(lay["theta"]), "sin_theta": np.sin(lay["theta"]), "y_m": s.radius_m * lay["phi"],
+                    "h2_m2": lay["h_m"] ** 2 + s.contact_radius_m**2})
+        F = s.n_fingertips
+        self.rng = np.random.default_rng([int(seed), s.placement_seed, 0x50F7])
+        self.t_prev, self.strain_lp, self.slip_lp = None, None, np.zeros((F, 24))
+        self.slip_x, self.origin, self.touched, self.phase = np.zeros(F), np.zeros((F, 3)), np.zeros(F, bool), 1.0
+
+    def read(self, contacts):
+        s, lay = self.s, self.lay
+        used = contacts[: s.n_fingertips]
+        on, fn, ft, slip = np.array([(c.in_contact, c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s)
+                                     for c in used], dtype=np.float64).T
+        point = np.array([c.contact_point_m for c in used])
+        first = on.astype(bool) & ~self.touched
+        self.origin[first] = point[first]
+        self.touched |= first
+        fn, ft, slip = on * fn, on * ft, on * slip
+        point = np.where(on[:, None] > 0, point - self.origin, 0.0)
+        t = float(used[0].t_s)
+        dt = None if self.t_prev is None else t - self.t_prev
+        if dt is not None:
+            self.slip_x += slip * dt
+        dy, dz = lay["y_m"] - point[:, 1:2], lay["z_m"] - point[:, 2:3]
+        kernel = (lay["h2_m2"] / (lay["h2_m2"] + dy**2 + dz**2)) ** 2.5
+        x = self.slip_x[:, None, None] + lay["z_m"][..., None]
+        rough = np.sin(2 * np.pi * x / lay["tex_wavelength_m"] + lay["tex_phase"]).sum(axis=-1) * np.sqrt(2.0 / 6)
+        bend = lay["1-u"] * (lay["cos_phi_cos_2theta"] * fn[:, None] + lay["axial"] * ft[:, None])
+        local = lay["u"] * kernel * (lay["cos_theta"] * fn[:, None] + lay["sin_theta"] * ft[:, None])
+        texture = s.texture_gain * lay["u"] ** 2 * kernel * fn[:, None] * rough
+        strain = (bend + local + texture) / lay["modulus"]
+        strength = ft * slip / (slip + s.slip_ref_m_s)
+        self.phase = -self.phase
+        burst = self.phase * (1.0 + 0.3 * self.rng.standard_normal(strength.shape))
+        stick_slip = s.stick_slip_gain_v_per_n * (strength * burst)[:, None] * (0.3 + lay["u"] * kernel) / lay["modulus"]
+        if dt is None:
+            self.strain_lp, rate, self.slip_lp = strain, np.zeros_like(strain), np.zeros_like(stick_slip)
+        else:
+            a = 1.0 - np.exp(-dt / lay["tau_s"])
+            previous = self.strain_lp
+            self.strain_lp = previous + a * (strain - previous)
+            self.slip_lp = self.slip_lp + a * (stick_slip - self.slip_lp)
+            rate = (self.strain_lp - previous) / dt
+        self.t_prev = t
+        physical = np.where(lay["is_strain"], s.strain_gain_v_per_n * self.strain_lp,
+                            s.pvdf_gain_v_s_per_n * rate + self.slip_lp)
+        volts = lay["gain"] * physical + lay["offset_v"]
+        self.analog = volts.reshape(-1)
+        noisy = volts + s.noise_v * self.rng.standard_normal(volts.shape)
+        lsb = 2 * s.rail_v / (2**s.adc_bits - 1)
+        return (np.rint((np.clip(noisy, -s.rail_v, s.rail_v) + s.rail_v) / lsb) * lsb - s.rail_v).reshape(-1)
+
+
+def grasp_history(n_fingertips=1, T=300, seed=0, dt=DT):
+    """A grasp's contact history: closing, a squeeze with tangential load, a slide over the pad, release."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T) * dt + 0.37
+    ramp = np.clip((np.arange(T) - 20) / 60, 0, 1) * (np.arange(T) < T - 30)
+    fn = np.abs(3.0 * ramp[:, None] + 0.05 * rng.standard_normal((T, n_fingertips)) * ramp[:, None])
+    ft = np.abs(0.6 * fn + 0.02 * rng.standard_normal((T, n_fingertips)))
+    slip = np.where((np.arange(T) > 120) & (np.arange(T) < 200), 0.004 + 0.01 * rng.uniform(size=T), 0.0)
+    slip = np.repeat(slip[:, None], n_fingertips, axis=1)
+    on = fn > 0.01
+    point = 0.002 * np.cumsum(rng.standard_normal((T, n_fingertips, 3)), axis=0) * 0.05 + 0.003
+    on[25:27, -1] = False  # a finger loses touch for two ticks
+    return t, fn, ft, slip, on, point
+
+
+def contacts_at(k, t, fn, ft, slip, on, point):
+    return [ContactState(t[k], fn[k, f] if on[k, f] else 0.0, ft[k, f], slip[k, f], bool(on[k, f]), "left",
+                         point[k, f]) for f in range(fn.shape[1])]
+
+
+@pytest.mark.parametrize("n_fingertips", [1, 2])
+def test_one_pass_model_equals_the_pass_by_pass_model(n_fingertips):
+    s = SoftFingertip(placement_seed=4, n_fingertips=n_fingertips)
+    hist = grasp_history(n_fingertips)
+    s.reset(7)
+    ref = PassReference(s, 7)
+    lsb = 2 * s.rail_v / (2**s.adc_bits - 1)
+    got, want, analog = [], [], []
+    for k in range(hist[0].size):
+        c = contacts_at(k, *hist)
+        got.append(s.read(c))
+        want.append(ref.read(c))
+        analog.append(ref.analog)
+    got, want, analog = np.array(got), np.array(want), np.array(analog)
+    assert np.ptp(analog[:, ~s.is_strain]) > 1.0 and np.ptp(analog[:, s.is_strain]) > 1.0  # the history moves both kinds
+    # the ADC's levels: the same unless the analog value sits within rounding of a level's edge
+    edge = np.abs(((analog + s.rail_v) / lsb) % 1.0 - 0.5) < 1e-6
+    np.testing.assert_array_equal(got[~edge], want[~edge])
+    assert np.abs(got - want).max() <= lsb * 1.000001
+    assert edge.mean() < 1e-3
+
+
+@pytest.mark.parametrize("n_fingertips", [1, 2])
+def test_a_recorded_history_in_one_call_equals_reading_it_tick_by_tick(n_fingertips):
+    s = SoftFingertip(placement_seed=2, n_fingertips=n_fingertips)
+    t, fn, ft, slip, on, point = grasp_history(n_fingertips, T=257, seed=3)
+    s.reset(11)
+    ticks = np.array([s.read(contacts_at(k, t, fn, ft, slip, on, point)) for k in range(t.size)])
+    lsb = 2 * s.rail_v / (2**s.adc_bits - 1)
+    fn_on = np.where(on, fn, 0.0)
+    s.reset(11)
+    whole = s.read_record(t, fn_on, ft, slip, on, point)
+    assert whole.shape == ticks.shape == (t.size, 24 * n_fingertips)
+    assert np.abs(whole - ticks).max() <= lsb * 1.000001 and (whole != ticks).mean() < 1e-3
+    # in pieces, the state carries over: the first 100 ticks, then the rest, then one more tick by read()
+    s.reset(11)
+    head = s.read_record(t[:100], fn_on[:100], ft[:100], slip[:100], on[:100], point[:100])
+    tail = s.read_record(t[100:-1], fn_on[100:-1], ft[100:-1], slip[100:-1], on[100:-1], point[100:-1])
+    last = s.read(contacts_at(t.size - 1, t, fn, ft, slip, on, point))
+    pieces = np.vstack([head, tail, last[None]])
+    assert np.abs(pieces - ticks).max() <= lsb * 1.000001 and (pieces != ticks).mean() < 1e-3
+    with pytest.raises(DataError, match="time must increase"):
+        s.read_record(t[:3], fn_on[:3], ft[:3], slip[:3], on[:3], point[:3])
+    with pytest.raises(DataError, match=r"normal_n.*shape"):
+        s.read_record(t[:3], fn_on[:2], ft[:3], slip[:3], on[:3], point[:3])
+
+
+def test_the_scan_low_pass_equals_its_recursion():
+    from sensors.soft_fingertip import first_order_lag
+
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((1000, 2, 5))
+    a = rng.uniform(0.01, 1.0, (1000, 1, 5))
+    y0 = rng.standard_normal((1, 2, 5))
+    want, y = [], y0[0]
+    for k in range(x.shape[0]):
+        y = y + a[k] * (x[k] - y)
+        want.append(y)
+    np.testing.assert_allclose(first_order_lag(x, a, y0), np.array(want), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(first_order_lag(x[:1], a[:1], y0), y0 + a[:1] * (x[:1] - y0))
