@@ -258,9 +258,11 @@ class Engine:
                 volts = scene.receptors(t, self.tactile.read(felt))
             if self.camera is not None:
                 vision = scene.vision(t, read_vision(self.camera, obs))
-        percept = Percept(t, scene.contacts(t, obs.contacts), obs.ee_pose, obs.finger_width_m, obs.grip_force_cmd_n,
-                          obs.force_limited, volts, vision)
-        return Tick(percept, obs, felt, scene.liftoff_t_s, command, phase)
+        percept = _new(Percept, t_s=t, contacts=scene.contacts(t, obs.contacts), ee_pose=obs.ee_pose,
+                       finger_width_m=obs.finger_width_m, grip_force_cmd_n=obs.grip_force_cmd_n,
+                       force_limited=obs.force_limited, receptors_v=volts, vision=vision)
+        return _new(Tick, percept=percept, obs=obs, felt=felt, liftoff_t_s=scene.liftoff_t_s, command=command,
+                    phase=phase, extras={})
 
     # --- the record ------------------------------------------------------------------------------
 
@@ -271,6 +273,14 @@ class Engine:
         if not ticks:
             raise RuntimeError("Engine.execution: no ticks recorded since the reset")
         return execution_of(ticks, self.task, rest_z_m=self.rest_z_m, **meta)
+
+
+def _new(cls, **fields: Any):
+    """An instance of the frozen dataclass ``cls`` with every field given, built without its per-field
+    ``__setattr__`` (a tick's own values, made every tick; the same object the constructor gives)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 def tick_row(tick: Tick) -> dict[str, Any]:

@@ -88,14 +88,15 @@ from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.judge import CrushMonitor, DropMonitor, DropRule
 from forcelfd.contracts import require
-from forcelfd.engine import Engine, tick_row
+from forcelfd.engine import Engine, Tick
 from forcelfd.experiments.cup_water import (HoldClock, TrialRecord, check_plugins, check_robot, hold_forces,
                                             learn_from_trial)
 from forcelfd.params import param, to_plain, validate
 from forcelfd.sources import ReceptorArray, VisionSensor
 from forcelfd.task import TaskConfig, min_grip_force_n, task_from_config
 
-__all__ = ["ENV_ID", "CupGraspEnv", "CupGraspParams", "HebbianPolicy", "compose_config", "register_envs"]
+__all__ = ["ENV_ID", "CupGraspEnv", "CupGraspParams", "HebbianPolicy", "compose_config", "register_envs",
+           "tick_values"]
 
 ENV_ID = "forcelfd/CupGrasp-v0"
 EXPERIMENT = "cup_water"
@@ -282,7 +283,7 @@ class CupGraspEnv(gymnasium.Env):
     def _tick(self, cmd) -> None:
         """One control tick of the trial's controller (the engine's step, the controller's observation)."""
         tick = self.engine.step_with(self._ctrl, cmd)
-        self._last, self._row = tick, tick_row(tick)
+        self._last, self._row = tick, tick_values(tick)
         self._volts = np.asarray(tick.percept.receptors_v, dtype=np.float64)
 
     def _reward_and_outcome(self) -> tuple[float, str | None]:
@@ -447,6 +448,22 @@ def _learning_lift(env, seed: int | None, task: Mapping[str, float] | None):
         motor.append(step_info["motor"])
     drawn = {k: float(info["task"][k]) for k in TASK_KEYS}
     return np.asarray(volts, dtype=np.float64), np.asarray(vision, dtype=np.float64), np.asarray(motor), drawn
+
+
+def tick_values(tick: Tick) -> dict[str, Any]:
+    """The columns of :func:`forcelfd.engine.tick_row` that the environment's reward, termination and info read
+    (the same values; ``tests/test_gym.py`` checks them against it), without building the whole row each tick:
+    ``t_s``, ``phase``, ``motor``, ``grip_cmd_n``, ``grip_n``, ``slip_m_s``, ``lifted``, ``both_contact``,
+    ``mass_kg``, ``vision``."""
+    obs, felt, cmd, extras = tick.obs, tick.felt, tick.command, tick.extras
+    true_n = [c.normal_force_n for c in felt]
+    vision = tick.percept.vision
+    return {"t_s": obs.t_s, "phase": extras["phase"], "motor": extras["motor"],
+            "grip_cmd_n": cmd.grip_force_n if cmd is not None and cmd.open_width_m is None else 0.0,
+            "grip_n": sum(true_n) / len(true_n) if true_n else 0.0,
+            "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0), "lifted": bool(obs.object_lifted),
+            "both_contact": tick.held, "mass_kg": float(obs.object_mass_kg),
+            "vision": float(vision) if vision is not None else 0.0}
 
 
 def _parse_options(options: Mapping[str, Any] | None) -> tuple[str, dict[str, float]]:

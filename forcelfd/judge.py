@@ -209,14 +209,14 @@ class DropMonitor:
         first = self._gap0 is None
         if first:
             self._gap0, self.carry_slip_mm = gap, 0.0
-        height = float(object_bottom_m(object_pose, self.task)[0]) - self.table_z
+        height = self._bottom_m(object_pose) - self.table_z
         air, off = height > self.rule.above_table_m, height > self.rule.table_contact_m
         carried = off or (not first and self._off and not off)
         self._off = off
         slide = abs(gap - self._gap0)
         if carried:
             self.carry_slip_mm = max(self.carry_slip_mm, slide * 1e3)
-        held = bool(np.all(in_contact))
+        held = all(in_contact)
         if held or self._since is None:
             self._since = t_s
         if self.dropped:
@@ -227,6 +227,15 @@ class DropMonitor:
             self.dropped, self.drop_t_s = True, float(t_s)
             self.drop_reason = "slid out of the hand" if slid else "left the fingers in the air"
         return self.dropped
+
+
+    def _bottom_m(self, pose) -> float:
+        """:func:`object_bottom_m` of one pose (6,), the same floats: numpy's cosines, the rest on floats."""
+        cr, cp = np.cos(np.asarray(pose, dtype=np.float64)[3:5]).tolist()
+        cos_tilt = min(max(cr * cp, -1.0), 1.0)
+        sin_tilt = math.sqrt(1.0 - cos_tilt * cos_tilt)
+        obj = self.task.object
+        return float(pose[2]) - 0.5 * obj.height_m * abs(cos_tilt) - obj.half_extent_m * sin_tilt
 
 
 class CrushMonitor:

@@ -122,7 +122,10 @@ class Scene:
         if self.liftoff_t_s is None and obs.object_lifted and held:
             self.liftoff_t_s = t
         hold_t = None if self.liftoff_t_s is None else t - self.liftoff_t_s
-        self._world = WorldState(t, hold_t, obs.object_pose, obs.object_velocity_m_s, obs.ee_pose, held)
+        world = object.__new__(WorldState)  # the frozen dataclass without its per-field __setattr__ (every tick)
+        world.__dict__.update(t_s=t, hold_t_s=hold_t, object_pose=obs.object_pose,
+                              object_velocity_m_s=obs.object_velocity_m_s, ee_pose=obs.ee_pose, held=held)
+        self._world = world
 
     def load(self) -> ObjectLoad:
         """The disturbances' load on the object over the next tick."""

@@ -64,6 +64,11 @@ N_PER_KIND_LAYER = 6
 RECEPTORS_PER_FINGERTIP = 4 * N_PER_KIND_LAYER
 _N_TEXTURE_WAVES = 6    # sinusoids in the object's roughness profile
 _TEXTURE_RMS = np.sqrt(2.0 / _N_TEXTURE_WAVES)  # scales their sum to RMS 1
+# the rows of the model's terms per receptor (_model_factors) and of the filters' state
+_HD2, _BEND, _SLIP_BASE, _LOCAL, _SLIP_NEAR, _TEXTURE, _WAVES = 0, 1, 2, 3, 4, 5, 6
+_TERM_ROWS = _WAVES + _N_TEXTURE_WAVES
+_LP, _RATE, _ONE, _NOISE, _STATE_ROWS = 0, 2, 4, 5, 6
+_PERIODS_KEPT = 64      # tick periods whose low-pass factors a sensor keeps (a simulation has a few)
 _N_LOADS = 8            # a tick's loads per fingertip, as the receptor model maps them (_model_factors)
 
 
@@ -139,6 +144,7 @@ class SoftFingertip:
                               f"= {self.tau_surface_s} s (deeper receptors are low-passed more)")
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
+        self._tick_buffers: dict[str, np.ndarray] | None = None
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -191,14 +197,16 @@ class SoftFingertip:
         F = self.n_fingertips
         self._rng = np.random.default_rng([int(seed), self.placement_seed, 0x50F7])
         self._t_prev: float | None = None
-        self._strain_lp = np.zeros((1, F, RECEPTORS_PER_FINGERTIP))   # low-passed strain, in force units (N)
-        self._slip_lp = np.zeros((1, F, RECEPTORS_PER_FINGERTIP))     # low-passed stick-slip (V)
+        # the filters' state per fingertip and receptor: the low-passed strain (N) and stick-slip (V), this tick's
+        # change of each, and a row of ones (the amplifier's offset); rows of one buffer, (1, F, 5, 24)
+        self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
+        self._state[:, :, _ONE] = 1.0
+        row = self._state[0, 0, _NOISE] if F == 1 else None
+        self._noise_row = row  # the ADC noise's row, where one array (one fingertip); else drawn, then copied
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
         self._origin_m = [(0.0, 0.0, 0.0)] * F  # first contact point per fingertip (m), 0 before
         self._untouched: list[bool] | None = [True] * F  # None once every one has touched
-        self._filter_dt_s: float | None = None      # the period (s) the cached low-pass factors are for
-        self._filter_a: np.ndarray | None = None    # (1, F, 24)
-        self._rate_w: np.ndarray | None = None      # w_rate / period (1, F, 24)
+        self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -221,10 +229,10 @@ class SoftFingertip:
             raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
                             f"reset() for a new episode)")
         dt = None if prev is None else t - prev
-        noise = self._rng.standard_normal(F * (1 + RECEPTORS_PER_FINGERTIP))
+        bursts = self._rng.standard_normal(F).tolist()
         self._phase = phase = -self._phase
         loads = []
-        for f, (c, z) in enumerate(zip(used, noise[:F].tolist())):  # the one or two fingertips' scalars
+        for f, (c, z) in enumerate(zip(used, bursts)):  # the one or two fingertips' scalars
             if c.in_contact:
                 if self._untouched is not None and self._untouched[f]:
                     self._touched(f, tuple(c.contact_point_m.tolist()))
@@ -239,7 +247,7 @@ class SoftFingertip:
             burst = phase * (1.0 + 0.3 * z)
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
-        return self._receptors(np.array([loads]), noise[F:].reshape(1, F, -1), dt, t).reshape(-1)
+        return self._receptors(np.array([loads]), None, dt, t).reshape(-1)
 
     def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
         """Receptor voltages (V) of a recorded contact history, shape ``(T, 24 * n_fingertips)``, in one pass.
@@ -340,57 +348,97 @@ class SoftFingertip:
 
         ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
         24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None
-        for the episode's first tick (then T = 1). The low-pass filters run as a scan over the ticks
-        (:func:`first_order_lag`).
+        for the episode's first tick (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
+        (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
+        longer record run as a scan over its ticks (:func:`first_order_lag`).
         """
         c = self._coef
-        R = RECEPTORS_PER_FINGERTIP
         T = loads.shape[0]
-        terms = (c["map"] @ loads[..., None])[..., 0]                                  # (T, F, 288)
-        q = c["h2_m2"] / terms[..., :R]
-        kernel = q * q * np.sqrt(q)                      # the contact's local stress, 1 right under it (T, F, 24)
-        waves = np.sin(terms[..., 6 * R:]) @ c["wave_sum"]                             # the texture (T, F, 24)
-        strain = terms[..., R:2 * R] + kernel * (terms[..., 2 * R:3 * R] + terms[..., 3 * R:4 * R] * waves)  # N
-        stick_slip = terms[..., 4 * R:5 * R] + kernel * terms[..., 5 * R:6 * R]                              # V
-        # the rubber's low-pass and the PVDF's rate, then the amplifier: in ADC steps above -rail_v
-        if dt is None:  # the filters start at the strain and at no stick-slip
-            strain_lp, slip_lp = strain, np.zeros_like(stick_slip)
-            level = c["w_strain"] * strain_lp + c["level0"]
-        else:
-            a = self._lag_factors(dt)
-            previous = self._strain_lp
-            strain_lp = first_order_lag(strain, a, previous)
-            slip_lp = first_order_lag(stick_slip, a, self._slip_lp)
-            before = previous if T == 1 else np.concatenate([previous, strain_lp[:-1]])
-            level = (c["w_strain"] * strain_lp + self._rate_weights(dt) * (strain_lp - before)
-                     + c["w_slip"] * slip_lp + c["level0"])
-        self._strain_lp, self._slip_lp, self._t_prev = strain_lp[-1:], slip_lp[-1:], float(t_last)
-        return self._digitise(level, unit_noise)
+        b = self._buffers(T)
+        terms = b["terms"]                                         # (T, F, 12, 24): the rows of _model_factors
+        np.matmul(c["map"], loads[..., None], out=b["terms_col"])
+        kernel = b["kernel"]                                       # (T, F, 1, 24)
+        np.power(terms[:, :, _HD2:_HD2 + 1], -2.5, out=kernel)     # the contact's local stress, 1 right under it
+        waves = b["waves"]
+        np.sin(terms[:, :, _WAVES:], out=b["sines"])
+        np.add.reduce(b["sines"], axis=2, out=waves)               # the texture under each receptor (T, F, 24)
+        np.multiply(terms[:, :, _TEXTURE], waves, out=waves)
+        near = terms[:, :, _LOCAL:_LOCAL + 2]                      # the local stress and texture; the stick-slip's
+        np.add(near[:, :, 0], waves, out=near[:, :, 0])
+        np.multiply(near, kernel, out=near)
+        inputs = b["inputs"]                                       # (T, F, 2, 24): static strain (N), stick-slip (V)
+        np.add(terms[:, :, _BEND:_BEND + 2], near, out=inputs)
+        if T == 1:
+            state = self._state
+            if unit_noise is not None:  # drawn with a record's
+                state[:, :, _NOISE] = unit_noise
+            elif self._noise_row is None:  # the ADC's noise, drawn straight into its row where that is one array
+                self._rng.standard_normal(out=b["noise"])
+                state[:, :, _NOISE] = b["noise"]
+            else:
+                self._rng.standard_normal(out=self._noise_row)
+            if dt is None:  # the episode's first tick: the filters start at the strain and at no stick-slip
+                state[:, :, _LP] = inputs[:, :, 0]
+                state[:, :, _LP + 1] = 0.0
+                state[:, :, _RATE:_RATE + 2] = 0.0
+                weights = c["w_first"]
+            else:
+                a, weights = self._period(dt)
+                change = state[:, :, _RATE:_RATE + 2]
+                np.subtract(inputs, state[:, :, _LP:_LP + 2], out=change)
+                np.multiply(change, a, out=change)
+                np.add(state[:, :, _LP:_LP + 2], change, out=state[:, :, _LP:_LP + 2])
+            rows = state
+        else:  # the filters over the record's ticks as a scan, from the state before it
+            rows = np.empty((T, *self._state.shape[1:]))
+            a = 1.0 - np.exp(-dt[:, None, None, None] / c["tau_s"])
+            lp = rows[:, :, _LP:_LP + 2]
+            lp[:] = first_order_lag(inputs, a, self._state[:, :, _LP:_LP + 2])
+            rows[:, :, _RATE:_RATE + 2] = lp - np.concatenate([self._state[:, :, _LP:_LP + 2], lp[:-1]])
+            rows[:, :, _ONE] = 1.0
+            rows[:, :, _NOISE] = unit_noise
+            weights = np.broadcast_to(c["w_first"], rows.shape).copy()
+            weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt[:, None, None]
+            self._state[:, :, :_ONE] = rows[-1:, :, :_ONE]
+        self._t_prev = float(t_last)
+        # the amplifier (in ADC steps above -rail_v), its noise, the rails and the ADC's levels
+        level = b["level"]
+        np.multiply(rows, weights, out=b["products"])
+        np.add.reduce(b["products"], axis=2, out=level)
+        np.maximum(level, 0.0, out=level)
+        np.minimum(level, c["top_steps"], out=level)              # np.clip's values, without its overhead
+        np.rint(level, out=level)
+        out = level * c["lsb_v"]
+        out -= self.rail_v
+        return out
 
-    def _lag_factors(self, dt: np.ndarray | float) -> np.ndarray:
-        """The low-pass factors ``a = 1 - exp(-dt / tau)`` per tick and receptor, (T, F, 24); for one tick (a float
-        ``dt``) of the period before, the same array again."""
-        tau = self._coef["tau_s"]
-        if not isinstance(dt, float):
-            return 1.0 - np.exp(-dt[:, None, None] / tau)
-        if dt != self._filter_dt_s:  # the factors of this period (the same every tick)
-            self._filter_dt_s, self._filter_a = dt, 1.0 - np.exp(-dt / tau)
-            self._rate_w = self._coef["w_rate"] / dt
-        return self._filter_a
+    def _buffers(self, T: int) -> dict[str, np.ndarray]:
+        """The arrays a pass over T ticks writes into (those of one tick made once, a longer record's each time)."""
+        if T == 1 and self._tick_buffers is not None:
+            return self._tick_buffers
+        F, R = self.n_fingertips, RECEPTORS_PER_FINGERTIP
+        col = np.empty((T, F, _TERM_ROWS * R, 1))
+        b = {"terms_col": col, "terms": col.reshape(T, F, _TERM_ROWS, R), "kernel": np.empty((T, F, 1, R)),
+             "sines": np.empty((T, F, _N_TEXTURE_WAVES, R)), "waves": np.empty((T, F, R)),
+             "inputs": np.empty((T, F, 2, R)), "products": np.empty((T, F, _STATE_ROWS, R)),
+             "level": np.empty((T, F, R)), "noise": np.empty((T, F, R))}
+        if T == 1:
+            self._tick_buffers = b
+        return b
 
-    def _rate_weights(self, dt: np.ndarray | float) -> np.ndarray:
-        """The weight of each tick's change of the low-passed strain (V per N): the PVDF's gains over the period."""
-        if not isinstance(dt, float):
-            return self._coef["w_rate"] / dt[:, None, None]
-        return self._rate_w
-
-    def _digitise(self, level: np.ndarray, unit_noise: np.ndarray) -> np.ndarray:
-        """White noise, the rails and the ADC's levels on ``level`` (the amplifier's output in ADC steps above
-        ``-rail_v``); ``unit_noise``: standard normal, alike. Volts (V)."""
-        c = self._coef
-        noisy = level + c["noise_steps"] * unit_noise
-        clipped = np.minimum(np.maximum(noisy, 0.0), c["top_steps"])  # np.clip's values, without its overhead
-        return np.rint(clipped) * c["lsb_v"] - self.rail_v
+    def _period(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24) and the output weights of the state's rows
+        (1, F, 5, 24; the PVDF's rate over ``dt``) of a tick of ``dt`` (s), computed once per period: a
+        simulation's ticks have a few periods, equal to the last bit."""
+        factors = self._by_period.get(dt)
+        if factors is None:
+            if len(self._by_period) >= _PERIODS_KEPT:
+                self._by_period.clear()
+            c = self._coef
+            weights = c["w_first"].copy()
+            weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt
+            factors = self._by_period[dt] = (1.0 - np.exp(-dt / c["tau_s"]), weights)
+        return factors
 
 
 def first_order_lag(x: np.ndarray, a: np.ndarray, y0: np.ndarray) -> np.ndarray:
@@ -451,49 +499,47 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
 
 
 def _model_factors(cfg: SoftFingertip, lay: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The receptor model's constant factors, computed once from the layout: arrays (1, F, 24) and the ``map``.
+    """The receptor model's constant factors, computed once from the layout.
 
     Per fingertip, a tick's loads ``v = [1, y, z, y^2 + z^2, fn, ft, s, x]`` (the contact point from the pad centre
     along and across the pad, m; the normal and tangential force, N; the stick-slip strength times its burst, N;
-    the distance slid, m) map linearly (``map`` (F, 288, 8)) onto each receptor's terms:
+    the distance slid, m) map linearly (``map`` (F, 12 * 24, 8)) onto each receptor's terms, rows of 24:
 
-    - ``h2 + d^2``: its depth plus the patch radius, squared, plus its squared distance to the contact along the
-      skin (m^2); the contact kernel is ``(h2 / (h2 + d^2))^2.5``, Boussinesq-like: deep receptors see a broad,
+    - ``h2 + d^2`` (m^2): its depth plus the patch radius, squared, plus its squared distance to the contact along
+      the skin; the contact kernel is ``(h2 / (h2 + d^2))^2.5``, Boussinesq-like: deep receptors see a broad,
       smooth field, shallow ones only what is right above them;
-    - the rod's bending (``fn``, ``ft`` by the side and orientation; deep receptors), the local stress under the
-      contact and the texture (times the kernel; shallow ones), all over the layer's modulus: the static strain
-      (N) = ``bend + kernel * (local + texture * waves)``;
-    - the stick-slip's coupling (V) = ``base + kernel * near``;
-    - the phases of the object's texture under the receptor after sliding ``x`` (6 per receptor), whose sines
-      summed are ``waves``.
+    - the rod's bending (``fn``, ``ft`` by the side and orientation; deep receptors) and the stick-slip's base
+      coupling; the local stress under the contact (shallow ones) and the stick-slip's near coupling, both times
+      the kernel; the texture's depth, times the kernel and ``waves``: all over the layer's modulus, so the static
+      strain (N) = ``bend + kernel * (local + texture * waves)`` and the stick-slip (V) = ``base + kernel * near``;
+    - the phases of the object's texture under the receptor after sliding ``x`` (6 rows), whose sines summed are
+      ``waves``.
 
-    The output before the ADC (``level``, in ADC steps above ``-rail_v``) = ``w_strain * strain_lp + w_rate *
-    d(strain_lp) / dt + w_slip * slip_lp + level0``: a strain gauge reads its low-passed strain, a PVDF film its
-    rate plus the stick-slip, through its amplifier's gain and offset.
+    The output before the ADC (in ADC steps above ``-rail_v``) weighs the filters' state (``w_first``, per row:
+    the low-passed strain and stick-slip, their change over the tick, the offset): a strain gauge reads its
+    low-passed strain, a PVDF film its rate (``w_rate`` / dt) plus the stick-slip, through its amplifier.
     """
     u, mod, strain = lay["u"], lay["modulus"], lay["is_strain"]
     pvdf = ~strain
     F, R = u.shape
-    tex_k = 2 * np.pi / lay["tex_wavelength_m"]
+    tex_k = 2 * np.pi / lay["tex_wavelength_m"]                  # (F, 24, 6) rad/m
     y, z, h2 = lay["y_m"], lay["z_m"], lay["h2_m2"]
-    m = np.zeros((F, 6 * R + R * _N_TEXTURE_WAVES, _N_LOADS))
-    rows = [slice(k * R, (k + 1) * R) for k in range(6)]
-    m[:, rows[0], 0], m[:, rows[0], 1], m[:, rows[0], 2], m[:, rows[0], 3] = h2 + y**2 + z**2, -2 * y, -2 * z, 1.0
-    m[:, rows[1], 4], m[:, rows[1], 5] = (1.0 - u) * lay["cos_phi_cos_2theta"] / mod, (1.0 - u) * lay["axial"] / mod
-    m[:, rows[2], 4], m[:, rows[2], 5] = u * lay["cos_theta"] / mod, u * lay["sin_theta"] / mod
-    m[:, rows[3], 4] = cfg.texture_gain * u**2 * _TEXTURE_RMS / mod
-    m[:, rows[4], 6] = cfg.stick_slip_gain_v_per_n * 0.3 / mod
-    m[:, rows[5], 6] = cfg.stick_slip_gain_v_per_n * u / mod
-    m[:, 6 * R:, 0] = (tex_k * z[..., None] + lay["tex_phase"]).reshape(F, -1)
-    m[:, 6 * R:, 7] = tex_k.reshape(F, -1)
-    lsb = 2 * cfg.rail_v / (2**cfg.adc_bits - 1)  # the ADC's step (V); the amplifier's output in steps above -rail_v
-    factors = {
-        "h2_m2": h2, "tau_s": lay["tau_s"], "level0": (lay["offset_v"] + cfg.rail_v) / lsb,
-        "w_strain": lay["gain"] * cfg.strain_gain_v_per_n * strain / lsb,
-        "w_rate": lay["gain"] * cfg.pvdf_gain_v_s_per_n * pvdf / lsb, "w_slip": lay["gain"] * pvdf / lsb,
-    }
-    # (1, F, 24): the shape of one tick's arrays, so a tick's passes broadcast nothing
-    out = {k: np.ascontiguousarray(np.broadcast_to(v, (F, R))[None]) for k, v in factors.items()}
-    out.update(map=m, wave_sum=np.repeat(np.eye(R), _N_TEXTURE_WAVES, axis=0), lsb_v=lsb, noise_steps=cfg.noise_v / lsb,
-               top_steps=2 * cfg.rail_v / lsb)
-    return out
+    m = np.zeros((F, _TERM_ROWS, R, _N_LOADS))
+    m[:, _HD2, :, 0], m[:, _HD2, :, 1], m[:, _HD2, :, 2], m[:, _HD2, :, 3] = 1.0 + (y**2 + z**2) / h2, -2 * y / h2, \
+        -2 * z / h2, 1.0 / h2
+    m[:, _BEND, :, 4], m[:, _BEND, :, 5] = (1.0 - u) * lay["cos_phi_cos_2theta"] / mod, (1.0 - u) * lay["axial"] / mod
+    m[:, _LOCAL, :, 4], m[:, _LOCAL, :, 5] = u * lay["cos_theta"] / mod, u * lay["sin_theta"] / mod
+    m[:, _TEXTURE, :, 4] = cfg.texture_gain * u**2 * _TEXTURE_RMS / mod
+    m[:, _SLIP_BASE, :, 6] = cfg.stick_slip_gain_v_per_n * 0.3 / mod
+    m[:, _SLIP_NEAR, :, 6] = cfg.stick_slip_gain_v_per_n * u / mod
+    m[:, _WAVES:, :, 0] = np.moveaxis(tex_k * z[..., None] + lay["tex_phase"], -1, 1)
+    m[:, _WAVES:, :, 7] = np.moveaxis(tex_k, -1, 1)
+    lsb = 2 * cfg.rail_v / (2**cfg.adc_bits - 1)  # the ADC's step (V)
+    w = np.zeros((1, F, _STATE_ROWS, R))
+    w[0, :, _LP] = lay["gain"] * cfg.strain_gain_v_per_n * strain / lsb
+    w[0, :, _LP + 1] = lay["gain"] * pvdf / lsb
+    w[0, :, _ONE] = (lay["offset_v"] + cfg.rail_v) / lsb
+    w[0, :, _NOISE] = cfg.noise_v / lsb
+    return {"map": m.reshape(F, _TERM_ROWS * R, _N_LOADS), "tau_s": lay["tau_s"][None, :, None],
+            "w_first": w, "w_rate": (lay["gain"] * cfg.pvdf_gain_v_s_per_n * pvdf / lsb)[None, :, None],
+            "lsb_v": lsb, "top_steps": 2 * cfg.rail_v / lsb}

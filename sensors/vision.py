@@ -16,6 +16,7 @@ changes only at frame times.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections import deque
 
 import numpy as np
@@ -66,6 +67,8 @@ class SlipCamera:
         self._t0: float | None = None
         self._last_frame = -1
         self._t_prev: float | None = None
+        self._state_newest = self._state_against = math.nan  # the frames (s) the last state was computed from
+        self._state = 0
 
     def read(self, observation: RobotObservation) -> int:
         """The state (+1, 0, -1) the camera reports at ``observation.t_s``."""
@@ -76,7 +79,7 @@ class SlipCamera:
         self._t_prev = t
         if self._t0 is None:
             self._t0 = t
-        frame = int(np.floor((t - self._t0) * self.frame_rate_hz + 1e-9))
+        frame = math.floor((t - self._t0) * self.frame_rate_hz + 1e-9)
         if frame > self._last_frame:
             self._last_frame = frame
             self._capture(t, observation)
@@ -92,11 +95,24 @@ class SlipCamera:
             self._frames.popleft()
 
     def _state_at(self, t: float) -> int:
-        """State from the newest frame at or before ``t`` and the frame about ``window_s`` before it."""
-        ready = [f for f in self._frames if f[0] <= t + 1e-9]
-        if len(ready) < 2:
+        """State from the newest frame at or before ``t`` and the frame about ``window_s`` before it.
+
+        The frames at or before ``t`` are the first ones kept (in time order). The state changes only with the
+        newest of them, or when the frame it was taken against is dropped (the oldest go as new frames come): it
+        is computed again only then."""
+        frames = self._frames
+        k = len(frames)
+        while k and frames[k - 1][0] > t + 1e-9:  # the frames still being processed (delay_s: one or two)
+            k -= 1
+        if k < 2:
             return 0
-        t1, hand1, cup1 = ready[-1]
-        t0, hand0, cup0 = min(ready[:-1], key=lambda f: abs((t1 - f[0]) - self.window_s))
-        span = t1 - t0
-        return slip_state((hand1 - hand0) / span, (cup1 - cup0) / span, self.hand_moving_m_s, self.follow_ratio)
+        newest = frames[k - 1][0]
+        if newest != self._state_newest or frames[0][0] > self._state_against:
+            ready = [frames[i] for i in range(k)]
+            t1, hand1, cup1 = ready[-1]
+            t0, hand0, cup0 = min(ready[:-1], key=lambda f: abs((t1 - f[0]) - self.window_s))
+            span = t1 - t0
+            self._state_newest, self._state_against = newest, t0
+            self._state = slip_state((hand1 - hand0) / span, (cup1 - cup0) / span, self.hand_moving_m_s,
+                                     self.follow_ratio)
+        return self._state

@@ -184,3 +184,16 @@ def test_bad_arguments_fail_clearly(short_env):
     with pytest.raises(gym.error.ResetNeeded):
         fresh.step(np.zeros(1, dtype=np.float32))
     fresh.close()
+
+
+def test_the_values_each_step_reads_are_the_engine_row_s(short_env):
+    """The env reads a tick's reward and info inputs without building the whole record row: the same values."""
+    from forcelfd.engine import tick_row
+
+    short_env.reset(seed=4)
+    for k in range(60):
+        short_env.step(np.array([1.0 if k < 20 else 0.0], dtype=np.float32))
+        tick = short_env.engine.last
+        row, values = tick_row(tick), fgym.tick_values(tick)
+        assert values == {key: row[key] for key in values}
+    assert values["both_contact"] and values["grip_n"] > 0 and values["phase"] >= 1
