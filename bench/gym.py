@@ -1,40 +1,49 @@
-"""Benchmark: ``env.step`` of ``forcelfd/CupGrasp-v0`` per second, in one process and through
-``gymnasium.vector.AsyncVectorEnv``, against the robot backend's ``step`` and bare ``stepSimulation``.
+"""Benchmark: ``env.step`` of ``forcelfd/CupGrasp-v0`` per second, in one process and on several cores (the
+vector env ``gymnasium.make_vec`` builds, and Gymnasium's ``AsyncVectorEnv``), against the robot backend's
+``step``, the receptor model and bare physics stepping; a set of rows per robot backend.
 
 Scene: the env's ``hold`` mode as ``gymnasium.make("forcelfd.gym:forcelfd/CupGrasp-v0", ...)`` makes it,
 with a fixed cup (0.3 kg, friction 0.7, no water; the cup of ``bench/sim.py``) and a fixed open-loop
 policy: action +1 for the ticks that raise the grip command from the experiment's ``start_force_n`` to
 4 N, then 0 (the grip stays there; 0.1 s later the arm lifts the cup and holds it). Every measurement
-starts from ``env.reset(seed=0)`` (env ``i`` of the vector env: seed ``i``), so each peer starts from
+starts from ``env.reset(seed=0)`` (env ``i`` of a vector env: seed ``i``), so each peer starts from
 the same state each time, and runs ``--ticks`` control ticks (10 ms each); no episode ends within them
-(checked, so the vector env's autoreset never runs inside a timed loop). Peers:
+(checked, so a vector env's autoreset never runs inside a timed loop). Peers:
 
 - ``env.step``: the environment's tick (the experiment's plan, the robot's step, the tactile sensor,
   the camera, the reward, the observation and info, the Gymnasium wrappers of ``make``);
-- ``robot.step (panda)``: ``PandaRobot.step`` alone, replaying the commands ``env.step`` sent it
-  (recorded on an untimed run from the same reset): arm control, the grip loop, the physics and the
-  robot's observation, without the env's planning, sensing and reward;
-- ``bare``: ``stepSimulation`` alone on the same scene from the same reset (the cup on the table between
-  the closed fingers) at the same physics rate, one call per control tick with the robot's substeps,
-  the fingers holding the cup with their joint motors, the arm on its last motor commands (the ``bare``
-  peer of ``bench/sim.py``, shared through ``bench/bullet_floor.py``): the physics floor.
+- ``robot.step``: the backend's ``step`` alone, replaying the commands ``env.step`` sent it (recorded on an
+  untimed run from the same reset): arm control, the grip loop, the physics and the robot's observation,
+  without the env's planning, sensing and reward;
+- ``receptors``: the tactile sensor's ``read`` alone (the soft fingertip's receptor model, one vectorised pass
+  over its 24 receptors a tick) on the contact states the env's ticks gave it; ``receptors, recorded``: the
+  same ticks in one ``read_record`` call (one pass over receptors and ticks), per tick;
+- ``bare``: the backend's physics stepping alone on the same scene from the same reset, one call per control
+  tick with the robot's substeps (PyBullet: ``stepSimulation``, the fingers holding the cup with their joint
+  motors, the arm on its last motor commands: the ``bare`` peer of ``bench/sim.py``, shared through
+  ``bench/bullet_floor.py``; another backend gives its own with a method ``bare_ticks(n_ticks)`` returning a
+  function that steps ``n_ticks``, else the backend has no ``bare`` row and no ``vs bare`` ratios).
 
-Each runs in one process (``processes`` 1) and in ``--workers`` processes at once (default: one per
-core): ``env.step`` through ``AsyncVectorEnv`` (one env per worker process, a batch of actions per
-call, observations through shared memory), the two other peers in the same worker processes through
-``AsyncVectorEnv.call`` (one call runs all the ticks in every worker).
+Each runs in one process (``processes`` 1) and in ``--workers`` processes at once (default: one per core):
+``env.step (make_vec)`` through :class:`forcelfd.vector.CupGraspVectorEnv` (what ``gymnasium.make_vec`` builds
+for this env: the first env in this process, one worker process per other env, the arrays of a step in shared
+memory), ``env.step (AsyncVectorEnv)`` through Gymnasium's ``AsyncVectorEnv`` (one worker process per env;
+observations in shared memory, commands, results and infos pickled through pipes), a batch of actions per call;
+``robot.step`` and ``bare`` in the processes of the make_vec env, all at once (``CupGraspVectorEnv.call``).
 
 Peers run interleaved, best of ``--repeats``, single-threaded numerics on every side (OMP, OpenBLAS
 and MKL threads set to 1 before numpy loads; the workers inherit them). ``steps/s``: control ticks per
 wall second, summed over the processes (the wall clock of this process around the whole run);
-``us/step``: ``1e6 / steps/s``; ``vs bare``: ``steps/s`` against ``bare`` with the same number of
-processes (the fraction of the physics floor reached; its inverse is the slowdown over bare physics);
-``scaling``: ``steps/s`` against the same peer in one process. Resets are excluded from the step rates:
-each reset runs untimed before its measurement; the best reset time is reported on its own line.
+``us/step``: ``1e6 / steps/s``; ``vs bare``: ``steps/s`` against ``bare`` of the same backend with the same
+number of processes (the fraction of the physics floor reached; its inverse is the slowdown over bare
+physics); ``scaling``: ``steps/s`` against the same peer in one process (``env.step`` for the vector envs).
+Resets are excluded from the step rates: each reset runs untimed before its measurement; the best reset time
+is reported on its own line. The last line says how much CPU other processes took during the bench (from
+``/proc/stat``): the ratios hold on a quiet machine.
 
 Usage::
 
-    python bench/gym.py [--quick] [--ticks 400] [--repeats 5] [--workers N]
+    python bench/gym.py [--quick] [--ticks 400] [--repeats 5] [--workers N] [--robots panda ...] [overrides ...]
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ import argparse  # noqa: E402
 import functools  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
+import resource  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -59,17 +69,22 @@ import numpy as np  # noqa: E402
 import pybullet as p  # noqa: E402
 
 from bullet_floor import bare_ticks  # noqa: E402  (bench/bullet_floor.py)
+from forcelfd import registry  # noqa: E402
+from forcelfd.vector import CupGraspVectorEnv  # noqa: E402
 
 ENV = "forcelfd.gym:forcelfd/CupGrasp-v0"
 CUP = {"mass_kg": 0.3, "lateral_friction": 0.7, "water_kg": 0.0}
 GRIP_N = 4.0   # N, the grip command the policy raises to (bench/sim.py's grip)
 SEED = 0
-PEERS = ("env.step", "robot.step (panda)", "bare")
+PEERS = ("env.step", "robot.step", "receptors", "receptors, recorded", "bare")
+"""The peers in one process."""
+VECTOR_PEERS = ("env.step", "robot.step", "bare")
+"""The peers in the processes of the make_vec env (the AsyncVectorEnv side runs env.step only)."""
 
 
 class BenchEnv(gymnasium.Wrapper):
-    """The env as ``gymnasium.make`` gives it, with the bench's peers as methods (``AsyncVectorEnv.call``
-    runs them in the worker processes). Each measurement must follow a ``reset(seed=...)``."""
+    """The env as ``gymnasium.make`` gives it, with the bench's peers as methods (a vector env's ``call`` runs
+    them in its processes). Each measurement must follow a ``reset(seed=...)``."""
 
     def bench_actions(self, n_ticks: int) -> np.ndarray:
         """The fixed policy's actions (n_ticks, 1): +1 until the grip command reaches ``GRIP_N``, then 0."""
@@ -80,16 +95,23 @@ class BenchEnv(gymnasium.Wrapper):
         return acts
 
     def bench_record(self, actions: np.ndarray) -> dict[str, Any]:
-        """Run the policy once (untimed, after a reset), recording the robot's commands for its peer."""
+        """Run the policy once (untimed, after a reset), recording the robot's commands and the contact states
+        the tactile sensor read, for their peers."""
         self._acts = [a for a in np.asarray(actions, dtype=np.float32)]
-        robot = self.unwrapped.robot
-        cmds, real = [], robot.step
+        base = self.unwrapped
+        robot, tactile = base.robot, base.tactile
+        cmds, felt = [], []
+        real_step, real_read = robot.step, tactile.read
 
-        def record(cmd):
+        def step(cmd):
             cmds.append(cmd)
-            return real(cmd)
+            return real_step(cmd)
 
-        robot.step = record
+        def read(contacts):
+            felt.append(contacts)
+            return real_read(contacts)
+
+        robot.step, tactile.read = step, read
         try:
             for k, a in enumerate(self._acts):
                 _, _, terminated, truncated, info = self.env.step(a)
@@ -97,34 +119,79 @@ class BenchEnv(gymnasium.Wrapper):
                     raise RuntimeError(f"bench/gym.py: the episode ended at tick {k + 1} ({info['outcome']!r}) "
                                        f"before the {len(self._acts)} ticks to measure; ask for fewer --ticks")
         finally:
-            del robot.step
+            del robot.step, tactile.read
         self._cmds = cmds
+        self._felt = felt[-len(self._acts):]  # the sensor's reads of the measured ticks
+        self._sensing_seed = base.engine.seed
+        F = getattr(tactile, "n_fingertips", 1)
+        used = [c[:F] for c in self._felt]
+        self._record = {"t_s": np.array([c[0].t_s for c in used]),
+                        "normal_n": np.array([[x.normal_force_n for x in c] for c in used]),
+                        "tangential_n": np.array([[x.tangential_force_n for x in c] for c in used]),
+                        "slip_m_s": np.array([[x.slip_velocity_m_s for x in c] for c in used]),
+                        "in_contact": np.array([[x.in_contact for x in c] for c in used], dtype=bool),
+                        "contact_point_m": np.array([[x.contact_point_m for x in c] for c in used])}
+        self._record["normal_n"] = np.where(self._record["in_contact"], self._record["normal_n"], 0.0)
         return {"phase": info["phase"], "held": info["held"], "grip_n": info["grip_n"],
-                "min_grip_n": info["min_grip_n"], "t_s": info["t_s"]}
+                "min_grip_n": info["min_grip_n"], "t_s": info["t_s"],
+                "receptors": getattr(tactile, "read_record", None) is not None}
 
     def bench_run(self, peer: str) -> int:
         """Run ``peer`` for the recorded ticks; returns the number of episodes that ended (0 expected)."""
+        base = self.unwrapped
         if peer == "env.step":
             step, ends = self.env.step, 0
             for a in self._acts:
                 _, _, terminated, truncated, _ = step(a)
                 ends += terminated or truncated
             return ends
-        robot = self.unwrapped.robot
-        if peer == "robot.step (panda)":
+        robot = base.robot
+        if peer == "robot.step":
             step = robot.step
             for c in self._cmds:
                 step(c)
             return 0
+        if peer == "receptors":
+            tactile = base.tactile
+            tactile.reset(self._sensing_seed)
+            read = tactile.read
+            for c in self._felt:
+                read(c)
+            return 0
+        if peer == "receptors, recorded":
+            base.tactile.reset(self._sensing_seed)
+            base.tactile.read_record(**self._record)
+            return 0
         if peer == "bare":
-            bare_ticks(robot.scene.cid, robot.scene.robot, robot.physics_hz, robot.arm_hz, len(self._acts))()
+            bare_stepper(robot, len(self._acts))()
             return 0
         raise ValueError(f"bench/gym.py: unknown peer {peer!r}; expected one of {list(PEERS)}")
+
+    def bench_has_bare(self) -> bool:
+        return bare_stepper(self.unwrapped.robot, 1) is not None
+
+
+def bare_stepper(robot, n_ticks: int):
+    """The backend's bare stepping of ``n_ticks`` ticks (a function), or None if the bench knows none."""
+    scene = getattr(robot, "scene", None)
+    if getattr(scene, "cid", None) is not None and hasattr(robot, "physics_hz"):  # a PyBullet backend
+        return bare_ticks(scene.cid, scene.robot, robot.physics_hz, robot.arm_hz, n_ticks)
+    own = getattr(robot, "bare_ticks", None)
+    return own(n_ticks) if callable(own) else None
 
 
 def make_env(overrides: Sequence[str] = ()) -> BenchEnv:
     """``gymnasium.make`` of the env with the bench's cup (without importing forcelfd.gym first)."""
     return BenchEnv(gymnasium.make(ENV, overrides=list(overrides), **CUP))
+
+
+def robot_overrides(name: str, overrides: Sequence[str]) -> list[str]:
+    """The env's overrides for robot backend ``name``: the experiment's own robot preset for its backend
+    (cup_water's ``panda_reflex`` for ``panda``), else ``robot=<name>``."""
+    from forcelfd.gym import compose_config
+
+    default = compose_config(list(overrides)).robot.name
+    return list(overrides) if name == default else [*overrides, f"robot={name}"]
 
 
 class _InProcess:
@@ -144,9 +211,12 @@ class _InProcess:
 
 
 class _Vector:
-    def __init__(self, vec: gymnasium.vector.AsyncVectorEnv) -> None:
-        self.vec, self.processes = vec, vec.num_envs
-        self.label = f"{vec.num_envs}" if vec.num_envs > 1 else "1 (vector)"
+    """A vector env's side: ``make_vec``'s (env.step, and the other peers in its processes through ``call``) or
+    Gymnasium's ``AsyncVectorEnv`` (env.step only)."""
+
+    def __init__(self, vec, name: str) -> None:
+        self.vec, self.name, self.processes = vec, name, vec.num_envs
+        self.label = f"{vec.num_envs}"
 
     def reset(self) -> None:
         self.vec.reset(seed=SEED)
@@ -166,27 +236,39 @@ class _Vector:
         return ends
 
 
-def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str] = ()) -> tuple[list[dict], dict]:
-    """The bench's rows (``peer``, ``processes``, ``steps_per_s``, ``us_per_step``, ``vs_bare``, ``scaling``)
-    in one process and, with ``workers`` >= 1, through an ``AsyncVectorEnv`` of ``workers`` envs; and
-    ``{"reset_s": {processes label: best reset wall s}, "last_tick": the recorded run's last info}``;
-    ``processes`` is a label: the number of processes, ``"1 (vector)"`` for a vector env of one worker."""
-    vec = None
-    if workers:  # made first: the workers start from a process without a physics client
-        vec = gymnasium.vector.AsyncVectorEnv([functools.partial(make_env, tuple(overrides))] * workers)
-    env = make_env(overrides)
+def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str] = (),
+            robot: str | None = None) -> tuple[list[dict], dict]:
+    """The bench's rows of one robot backend (``robot``: its registered name, default the env's own) in one
+    process and, with ``workers`` >= 1, in ``workers`` processes: dicts of ``peer``, ``processes``,
+    ``steps_per_s``, ``us_per_step``, ``vs_bare`` (None without a bare peer) and ``scaling``; and
+    ``{"reset_s": {side: best reset wall s}, "last_tick": the recorded run's last info}``. ``processes`` is a
+    label: the number of processes."""
+    overrides = robot_overrides(robot, overrides) if robot is not None else list(overrides)
+    make = functools.partial(make_env, tuple(overrides))
+    vecs: list[_Vector] = []
+    env = None
     try:
-        sides = [_InProcess(env)] + ([_Vector(vec)] if vec is not None else [])
+        if workers:  # Gymnasium's first: its workers start from a process without a physics client
+            vecs.append(_Vector(gymnasium.vector.AsyncVectorEnv([make] * workers), "AsyncVectorEnv"))
+            vecs.append(_Vector(CupGraspVectorEnv(workers, env_fn=make), "make_vec"))
+        env = make()
+        sides: list[Any] = [_InProcess(env), *vecs]
         actions = env.bench_actions(ticks)
         last = {}
-        for side in sides:  # untimed: record the robot's commands (and warm every side up)
+        for side in sides:  # untimed: record the robot's commands and the sensor's input (and warm every side up)
             side.reset()
-            last[side.label] = side.record(actions)
-        best = {(peer, s): math.inf for s in sides for peer in PEERS}
-        reset_s = {s.label: math.inf for s in sides}
+            last[side] = side.record(actions)
+        has_bare = env.bench_has_bare()
+        peers = {sides[0]: [pr for pr in PEERS if (pr != "bare" or has_bare)
+                            and (not pr.startswith("receptors") or last[sides[0]]["receptors"])]}
+        for side in vecs:
+            peers[side] = ["env.step"] if side.name == "AsyncVectorEnv" else \
+                [pr for pr in VECTOR_PEERS if pr != "bare" or has_bare]
+        best = {(peer, s): math.inf for s in sides for peer in peers[s]}
+        reset_s = {s: math.inf for s in sides}
         for _ in range(repeats):
             for side in sides:
-                for peer in PEERS:
+                for peer in peers[side]:
                     t0 = time.perf_counter()
                     side.reset()
                     t1 = time.perf_counter()
@@ -194,18 +276,57 @@ def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str]
                     t2 = time.perf_counter()
                     if ends:
                         raise RuntimeError(f"bench/gym.py: {ends} episode(s) ended in a timed run of {peer!r}")
-                    reset_s[side.label] = min(reset_s[side.label], t1 - t0)
+                    reset_s[side] = min(reset_s[side], t1 - t0)
                     best[peer, side] = min(best[peer, side], t2 - t1)
     finally:
-        env.close()
-        if vec is not None:
-            vec.close()
+        if env is not None:
+            env.close()
+        for v in vecs:
+            v.vec.close()
+    backend = robot or env.unwrapped.cfg.robot.name
     rows = []
+    bare = {s.processes: best[("bare", s)] for s in sides if ("bare", s) in best}
+    one = {peer: ticks / wall for (peer, s), wall in best.items() if s is sides[0]}
     for (peer, side), wall in best.items():
         rate = side.processes * ticks / wall
-        rows.append({"peer": peer, "processes": side.label, "steps_per_s": rate, "us_per_step": 1e6 / rate,
-                     "vs_bare": best["bare", side] / wall, "scaling": rate / (ticks / best[peer, sides[0]])})
-    return rows, {"reset_s": reset_s, "last_tick": last["1"]}
+        name = peer if peer != "env.step" or not isinstance(side, _Vector) else f"env.step ({side.name})"
+        if peer == "robot.step":
+            name = f"robot.step ({backend})"
+        base_bare = bare.get(side.processes)
+        rows.append({"robot": backend, "peer": name, "processes": side.label, "steps_per_s": rate,
+                     "us_per_step": 1e6 / rate, "vs_bare": None if base_bare is None else base_bare / wall,
+                     "scaling": rate / one[peer]})
+    return rows, {"reset_s": {s.label if not isinstance(s, _Vector) else f"{s.label} ({s.name})": v
+                              for s, v in reset_s.items()}, "last_tick": last[sides[0]]}
+
+
+class _MachineLoad:
+    """The CPU other processes used while this bench ran (cores, from /proc/stat), or None off Linux."""
+
+    def __init__(self) -> None:
+        self.start = self._busy(), time.perf_counter(), self._ours()
+
+    @staticmethod
+    def _busy() -> float | None:
+        try:
+            with open("/proc/stat") as f:
+                v = [int(x) for x in f.readline().split()[1:]]
+        except OSError:
+            return None
+        return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+
+    @staticmethod
+    def _ours() -> float:
+        own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+    def others(self, workers_cpu_s: float = 0.0) -> float | None:
+        busy0, t0, ours0 = self.start
+        busy1 = self._busy()
+        if busy0 is None or busy1 is None:
+            return None
+        ours = self._ours() - ours0 + workers_cpu_s
+        return max(busy1 - busy0 - ours, 0.0) / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -213,7 +334,9 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=None, help="control ticks per measurement (default 400, quick 100)")
     ap.add_argument("--repeats", type=int, default=None, help="best of this many runs (default 5, quick 2)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                    help="envs (one process each) of the AsyncVectorEnv; 0: one process only (default: one per core)")
+                    help="envs (one process each) of the vector envs; 0: one process only (default: one per core)")
+    ap.add_argument("--robots", nargs="+", default=None, metavar="NAME",
+                    help="robot backends to measure (registered names; default: every registered one)")
     ap.add_argument("--quick", action="store_true", help="a short run: 100 ticks, best of 2")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of the env's config, e.g. robot.physics_hz=600")
     args = ap.parse_args()
@@ -221,23 +344,36 @@ def main() -> None:
     repeats = args.repeats or (2 if args.quick else 5)
     if ticks < 1 or repeats < 1 or args.workers < 0:
         ap.error("--ticks and --repeats must be >= 1, --workers >= 0")
-    rows, extra = measure(ticks, repeats, args.workers, args.overrides)
-    last = extra["last_tick"]
+    registry.discover()
+    robots = args.robots or registry.names("robot")
+    unknown = sorted(set(robots) - set(registry.names("robot")))
+    if unknown:
+        ap.error(f"--robots: unknown robot backend {unknown[0]!r}; registered: {registry.names('robot')}")
+    load = _MachineLoad()
+    results = [(name, *measure(ticks, repeats, args.workers, args.overrides, robot=name)) for name in robots]
+    others = load.others()
     print(f"# python {platform.python_version()}, gymnasium {gymnasium.__version__}, pybullet {p.getAPIVersion()}, "
           f"{platform.machine()}, {os.cpu_count()} cpus, best of {repeats}, {ticks} ticks (10 ms) per run "
           f"from reset(seed={SEED}); cup 0.3 kg, mu 0.7, no water; grip command to {GRIP_N:g} N")
-    print(f"# last tick (t = {last['t_s']:.2f} s): phase {last['phase']} (2 = holding), cup "
-          f"{'held' if last['held'] else 'NOT held'}, true grip {last['grip_n']:.2f} N "
-          f"(least {last['min_grip_n']:.2f} N)"
-          + (f"; overrides {' '.join(args.overrides)}" if args.overrides else ""))
-    print(f"{'peer':<20} {'processes':>9} {'steps/s':>9} {'us/step':>9} {'vs bare':>8} {'scaling':>8}")
-    for r in rows:
-        print(f"{r['peer']:<20} {r['processes']:>9} {r['steps_per_s']:>9.1f} {r['us_per_step']:>9.1f} "
-              f"{r['vs_bare']:>8.2f} {r['scaling']:>8.2f}")
+    for name, _, extra in results:
+        last = extra["last_tick"]
+        print(f"# {name}: last tick (t = {last['t_s']:.2f} s): phase {last['phase']} (2 = holding), cup "
+              f"{'held' if last['held'] else 'NOT held'}, true grip {last['grip_n']:.2f} N "
+              f"(least {last['min_grip_n']:.2f} N)" + (f"; overrides {' '.join(args.overrides)}" if args.overrides else ""))
+    print(f"{'robot':<13} {'peer':<28} {'processes':>9} {'steps/s':>9} {'us/step':>9} {'vs bare':>8} {'scaling':>8}")
+    for name, rows, _ in results:
+        for r in rows:
+            vs = "-" if r["vs_bare"] is None else f"{r['vs_bare']:.2f}"
+            print(f"{r['robot']:<13} {r['peer']:<28} {r['processes']:>9} {r['steps_per_s']:>9.1f} "
+                  f"{r['us_per_step']:>9.1f} {vs:>8} {r['scaling']:>8.2f}")
     print()
-    print("env.reset (untimed in the rates; approach, closing, first observation): "
-          + ", ".join(f"{s * 1e3:.0f} ms ({n} process{'' if n == '1' else 'es, all envs at once'})"
-                      for n, s in extra["reset_s"].items()))
+    for name, _, extra in results:
+        print(f"env.reset ({name}; untimed in the rates; approach, closing, first observation): "
+              + ", ".join(f"{s * 1e3:.0f} ms ({n} process{'' if n == '1' else 'es, all envs at once'})"
+                          for n, s in extra["reset_s"].items()))
+    if others is not None:
+        print(f"other processes on this machine used {others:.2f} cores on average during the bench "
+              f"({'quiet' if others < 0.05 else 'NOT quiet: the ratios are not those of a quiet machine'})")
     print(f"wall time of the whole bench: {time.perf_counter() - _T0:.1f} s")
 
 

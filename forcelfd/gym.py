@@ -95,20 +95,25 @@ from forcelfd.params import param, to_plain, validate
 from forcelfd.sources import ReceptorArray, VisionSensor
 from forcelfd.task import TaskConfig, min_grip_force_n, task_from_config
 
-__all__ = ["ENV_ID", "CupGraspEnv", "CupGraspParams", "HebbianPolicy", "compose_config", "register_envs",
-           "tick_values"]
+__all__ = ["ENV_ID", "STEP_INFO", "CupGraspEnv", "CupGraspParams", "HebbianPolicy", "compose_config",
+           "register_envs", "tick_values"]
 
 ENV_ID = "forcelfd/CupGrasp-v0"
 EXPERIMENT = "cup_water"
 MODES = ("hold", "learn")
 TASK_KEYS = ("mass_kg", "lateral_friction", "water_kg")
 _NOT_LIFTED_S = 0.5   # grace after the lift motion before "not lifted"
+STEP_INFO: tuple[tuple[str, type], ...] = (
+    ("t_s", float), ("phase", int), ("grip_cmd_n", float), ("grip_n", float), ("min_grip_n", float),
+    ("slip_m_s", float), ("slide_mm", float), ("lifted", bool), ("held", bool), ("vision", int), ("motor", float),
+    ("mass_kg", float), ("reward", float))
+"""The keys of every step's (and reset's) ``info`` and their types (the vector env passes them as one array)."""
 
 
 def register_envs() -> None:
     """Register ``forcelfd/CupGrasp-v0`` with Gymnasium (done on import; safe to call again)."""
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv")
+        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv", vector_entry_point="forcelfd.vector:CupGraspVectorEnv")
 
 
 def compose_config(overrides: Sequence[str] = ()) -> Any:

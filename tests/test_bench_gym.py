@@ -19,7 +19,9 @@ def bench(monkeypatch):
 
 def test_measure_in_one_process_gives_positive_finite_rates(bench):
     rows, extra = bench.measure(ticks=5, repeats=1, workers=0)
-    assert [(r["peer"], r["processes"]) for r in rows] == [(peer, "1") for peer in bench.PEERS]
+    assert [(r["peer"], r["processes"]) for r in rows] == [
+        ("env.step", "1"), ("robot.step (panda)", "1"), ("receptors", "1"), ("receptors, recorded", "1"), ("bare", "1")]
+    assert {r["robot"] for r in rows} == {"panda"}
     for r in rows:
         for key in ("steps_per_s", "us_per_step", "vs_bare", "scaling"):
             assert math.isfinite(r[key]) and r[key] > 0, (r["peer"], key, r[key])
@@ -27,3 +29,17 @@ def test_measure_in_one_process_gives_positive_finite_rates(bench):
     assert {r["peer"]: r["vs_bare"] for r in rows}["bare"] == 1.0
     assert 0 < extra["reset_s"]["1"] < math.inf
     assert extra["last_tick"]["phase"] == 1  # 5 ticks: the grip is rising, the cup not yet lifted
+
+
+def test_the_robots_measured_default_to_every_registered_backend(bench, monkeypatch):
+    from forcelfd import registry
+
+    measured = []
+    monkeypatch.setattr(bench, "measure", lambda *a, robot=None, **k: (measured.append(robot), ([], {
+        "reset_s": {}, "last_tick": {"t_s": 0.0, "phase": 0, "held": False, "grip_n": 0.0, "min_grip_n": 1.0}}))[1])
+    monkeypatch.setattr("sys.argv", ["gym.py", "--quick", "--workers", "0"])
+    bench.main()
+    assert measured == registry.names("robot") and "panda" in measured
+    monkeypatch.setattr("sys.argv", ["gym.py", "--robots", "no_such_robot"])
+    with pytest.raises(SystemExit):
+        bench.main()

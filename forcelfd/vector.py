@@ -1,0 +1,468 @@
+"""``forcelfd/CupGrasp-v0`` on several cores: :class:`CupGraspVectorEnv`, what ``gymnasium.make_vec`` builds.
+
+    import gymnasium as gym
+    import forcelfd.gym  # noqa: F401  registers forcelfd/CupGrasp-v0 and this vector env
+    envs = gym.make_vec("forcelfd/CupGrasp-v0", num_envs=2, overrides=["task.duration_s=6"])
+    obs, info = envs.reset(seed=0)            # env i: seed + i
+    obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+
+Each env runs in a process of its own, the first in the calling process, so ``num_envs`` envs step in
+``num_envs`` processes at once (one per core: two envs on a two-core machine). A step moves no Python objects
+between the processes: the actions, observations, rewards, flags and the numeric per-tick ``info`` (the keys
+of :data:`forcelfd.gym.STEP_INFO`) live in one block of shared memory, and each worker is told to step and
+says it has stepped with one small message on a pipe of its own. Only what an episode's end or a reset adds
+to ``info`` (``outcome``, ``episode``, ``task``, ``closing``) is pickled, once per episode.
+
+Gymnasium's own :class:`gymnasium.vector.AsyncVectorEnv` (``make_vec(..., vectorization_mode="async")``) works
+too, but pays for every step with pickled commands and results through ``multiprocessing`` pipes, the
+per-key merging of each env's ``info`` and a copy of the observations, all in the process that waits; on a
+two-core machine that costs more than the second core gives (``python bench/gym.py``).
+
+``info`` follows Gymnasium's vector convention: each key an array over the envs, with the mask ``_key`` of the
+envs that have it. Autoreset: ``autoreset_mode="NextStep"`` (Gymnasium's default: the step after an episode's
+end resets that env, with reward 0) or ``"SameStep"`` (the ending step returns the reset's observation and
+puts the last one and its info in ``info["final_obs"]`` and ``info["final_info"]``, as Stable-Baselines3
+expects).
+"""
+
+from __future__ import annotations
+
+import functools
+import multiprocessing as mp
+import os
+import pickle
+import select
+import struct
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from forcelfd.gym import STEP_INFO, CupGraspEnv
+
+__all__ = ["CupGraspVectorEnv"]
+
+_HEADER = struct.Struct("<cI")  # a message: its kind (1 byte) and the length of what follows (bytes)
+_STEP, _RESET, _CALL, _CLOSE = b"s", b"r", b"c", b"q"
+_DONE, _EXTRA, _VALUE, _ERROR = b"d", b"x", b"v", b"!"
+_STEP_KEYS = tuple(k for k, _ in STEP_INFO)
+_KINDS = {float: np.float64, int: np.int64, bool: np.bool_}
+_KEYS_OF = {kind: tuple(k for k, t in STEP_INFO if t is kind) for kind in _KINDS}   # the per-tick keys by type
+_MASK_KEYS = tuple(f"_{k}" for k in _STEP_KEYS)
+
+
+class CupGraspVectorEnv(VectorEnv):
+    """``num_envs`` copies of ``forcelfd/CupGrasp-v0`` stepping in parallel processes (see the module doc).
+
+    Parameters
+    ----------
+    num_envs : int
+        Envs, one process each (the first is the calling process).
+    autoreset_mode : ``"NextStep"`` or ``"SameStep"``
+        When an env that ended starts its next episode (see the module doc).
+    env_fn : callable, optional
+        A picklable function of no arguments that builds one env (e.g. a wrapped :class:`CupGraspEnv`); default
+        ``CupGraspEnv(**env_kwargs)``.
+    context : str, optional
+        The ``multiprocessing`` start method of the workers (default: the platform's).
+    spin_s : float
+        How long (s) each side of a step waits awake for the other's message before it sleeps on the pipe
+        (a wake-up costs tens of microseconds); 0 when there are more envs than cores.
+    **env_kwargs
+        :class:`forcelfd.gym.CupGraspEnv`'s keyword arguments (``overrides``, ``mass_kg``, ...).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, *, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 env_fn: Callable[[], gymnasium.Env] | None = None, context: str | None = None,
+                 spin_s: float = 2e-4, **env_kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"CupGraspVectorEnv: num_envs must be an int >= 1, got {num_envs!r}")
+        mode = AutoresetMode(autoreset_mode)
+        if mode == AutoresetMode.DISABLED:
+            raise ValueError("CupGraspVectorEnv: autoreset_mode must be 'NextStep' or 'SameStep'")
+        env_kwargs.pop("max_episode_steps", None)  # make_vec's: the episode ends by the task's clock
+        if env_fn is not None and env_kwargs:
+            raise ValueError(f"CupGraspVectorEnv: pass env_fn or the env's keyword arguments, not both (got "
+                             f"{sorted(env_kwargs)})")
+        make = env_fn if env_fn is not None else functools.partial(CupGraspEnv, **env_kwargs)
+        self.num_envs = num_envs
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = None
+        self._workers: list[_Worker] = []
+        self._local: _Stepper | None = None
+        self.closed = False
+        try:
+            env = make()
+            self._local = _Stepper(env, None, 0, mode)
+            self.single_observation_space = env.observation_space
+            self.single_action_space = env.action_space
+            self.observation_space = batch_space(self.single_observation_space, num_envs)
+            self.action_space = batch_space(self.single_action_space, num_envs)
+            ctx = mp.get_context(context)
+            self._mem = _Shared(num_envs, self.single_observation_space, self.single_action_space, ctx)
+            self._local = _Stepper(env, self._mem, 0, mode)
+            spin = spin_s if num_envs <= (os.cpu_count() or 1) else 0.0  # more envs than cores: no one waits awake
+            self._workers = [_Worker(ctx, make, self._mem, i, mode, spin) for i in range(1, num_envs)]
+        except BaseException:
+            self.close()
+            raise
+
+    # --- Gymnasium's vector API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset every env (env i with ``seed + i``, or ``seed[i]``); the observations and info, batched."""
+        seeds = _seeds(seed, self.num_envs)
+        for w, s in zip(self._workers, seeds[1:]):
+            w.send(_RESET, pickle.dumps((s, options)))
+        infos = [self._local.reset(seeds[0], options)]
+        infos += [w.result() for w in self._workers]
+        return self._mem.observations(), self._merge(infos)
+
+    def step(self, actions):
+        """One tick of every env with ``actions`` (``num_envs`` actions); ``(obs, rewards, terminated, truncated,
+        info)``, batched (a fresh copy each step)."""
+        mem = self._mem
+        a = np.asarray(actions, dtype=mem.action.dtype)
+        if a.shape != mem.action.shape:
+            raise ValueError(f"CupGraspVectorEnv.step: expected actions of shape {mem.action.shape}, got {a.shape}")
+        mem.action[...] = a
+        for w in self._workers:
+            w.send(_STEP)
+        extras = {0: self._local.step()}
+        for i, w in enumerate(self._workers, start=1):
+            extra = w.result()
+            if extra is not None:
+                extras[i] = extra
+        info = mem.step_info(self.num_envs)
+        for i, extra in extras.items():
+            if extra:
+                self._add_info(info, extra, i)
+        return (mem.observations(), mem.reward.copy(), mem.terminated.copy(), mem.truncated.copy(), info)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """``getattr(env, name)(*args, **kwargs)`` in every env at once (an attribute's value if not callable)."""
+        msg = pickle.dumps((name, args, kwargs))
+        for w in self._workers:
+            w.send(_CALL, msg)
+        out = [_call(self._local.env, name, args, kwargs)]
+        out += [w.result() for w in self._workers]
+        return tuple(out)
+
+    @property
+    def worker_processes(self) -> tuple[Any, ...]:
+        """The worker processes (``multiprocessing.Process``) of envs 1 to ``num_envs - 1``; env 0 steps in this one."""
+        return tuple(w.process for w in self._workers)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """The attribute ``name`` of every env."""
+        return self.call(name)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for w in self._workers:
+            w.stop()
+        self._workers = []
+        local = getattr(self, "_local", None)
+        if local is not None:
+            local.env.close()
+            self._local = None
+
+    def _merge(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for i, info in enumerate(infos):
+            self._add_info(out, info, i)
+        return out
+
+
+# --- the shared block ------------------------------------------------------------------------------------
+
+
+class _Shared:
+    """The shared memory of a vector env: per env its action, observation, reward, flags and step info."""
+
+    def __init__(self, n: int, obs_space, action_space, ctx) -> None:
+        fields = [("action", action_space.dtype, (n, *action_space.shape))]
+        self.obs_keys = list(obs_space.spaces)
+        for key in self.obs_keys:
+            sub = obs_space[key]
+            fields.append((f"obs.{key}", sub.dtype, (n, *sub.shape)))
+        fields += [("reward", np.float64, (n,)), ("terminated", np.bool_, (n,)), ("truncated", np.bool_, (n,)),
+                   *((f"info.{kind.__name__}", dtype, (len(_KEYS_OF[kind]), n)) for kind, dtype in _KINDS.items()),
+                   ("sent", np.int64, (n,)), ("answered", np.int64, (n,))]  # messages per worker, each way
+        self.fields, size = [], 0
+        for name, dtype, shape in fields:
+            dtype = np.dtype(dtype)
+            size = -(-size // 8) * 8  # every field 8-byte aligned
+            self.fields.append((name, dtype, shape, size))
+            size += dtype.itemsize * int(np.prod(shape))
+        self.buffer = ctx.RawArray("b", max(size, 1))
+        self._views()
+
+    def _views(self) -> None:
+        base = np.frombuffer(self.buffer, dtype=np.uint8)
+        self.views = {name: base[off:off + dtype.itemsize * int(np.prod(shape))].view(dtype).reshape(shape)
+                      for name, dtype, shape, off in self.fields}
+        self.action, self.reward = self.views["action"], self.views["reward"]
+        self.terminated, self.truncated = self.views["terminated"], self.views["truncated"]
+        self.info = {kind: self.views[f"info.{kind.__name__}"] for kind in _KINDS}  # (keys, n) per type
+        self.obs = {key: self.views[f"obs.{key}"] for key in self.obs_keys}
+        self.sent, self.answered = self.views["sent"], self.views["answered"]
+
+    def __getstate__(self):
+        return {"fields": self.fields, "buffer": self.buffer, "obs_keys": self.obs_keys}
+
+    def __setstate__(self, state) -> None:
+        self.__dict__.update(state)
+        self._views()
+
+    def observations(self) -> dict[str, np.ndarray]:
+        return {key: view.copy() for key, view in self.obs.items()}
+
+    def step_info(self, n: int) -> dict[str, Any]:
+        """The step info of every env as Gymnasium's vector info (one mask for all keys: every env has them)."""
+        out: dict[str, Any] = dict.fromkeys(_MASK_KEYS, np.ones(n, dtype=np.bool_))
+        for kind, block in self.info.items():
+            out.update(zip(_KEYS_OF[kind], block.copy()))
+        return out
+
+
+# --- one env's stepping, in whichever process holds it ----------------------------------------------------
+
+
+class _Stepper:
+    """One env of a vector env, writing its results into row ``i`` of the shared block."""
+
+    def __init__(self, env: gymnasium.Env, mem: _Shared | None, i: int, mode: AutoresetMode) -> None:
+        self.env, self.mem, self.i, self.mode = env, mem, i, mode
+        self.ended = False
+        if mem is not None:  # None: only holding the env (to close it) until the block exists
+            self._obs = [mem.obs[key][i:i + 1] for key in mem.obs_keys]  # views (1, ...) of the rows
+            self._info_cols = [(block[:, i], _KEYS_OF[kind]) for kind, block in mem.info.items()]
+
+    def reset(self, seed: int | None, options: dict[str, Any] | None) -> dict[str, Any]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.ended = False
+        self._write(obs, 0.0, False, False)
+        return info
+
+    def step(self) -> dict[str, Any]:
+        """One step (or, after an episode's end with ``NextStep``, the reset); the ``info`` keys beyond the
+        per-tick ones (those this step's results in the shared block do not hold)."""
+        mem, i = self.mem, self.i
+        if self.ended and self.mode == AutoresetMode.NEXT_STEP:
+            obs, info = self.env.reset()
+            self.ended = False
+            self._write(obs, 0.0, False, False)
+            return self._rest(info)
+        obs, reward, terminated, truncated, info = self.env.step(mem.action[i])
+        if (terminated or truncated) and self.mode == AutoresetMode.SAME_STEP:
+            final = {"final_obs": obs, "final_info": info}
+            obs, info = self.env.reset()
+            self._write(obs, reward, terminated, truncated)
+            return {**final, **self._rest(info)}
+        self.ended = bool(terminated or truncated)
+        self._write(obs, reward, terminated, truncated)
+        return self._rest(info)
+
+    def _write(self, obs: dict[str, Any], reward: float, terminated: bool, truncated: bool) -> None:
+        mem, i = self.mem, self.i
+        for view, key in zip(self._obs, mem.obs_keys):
+            view[...] = obs[key]
+        mem.reward[i], mem.terminated[i], mem.truncated[i] = reward, terminated, truncated
+
+    def _rest(self, info: dict[str, Any]) -> dict[str, Any]:
+        """Writes the per-tick info into the shared block; returns the other keys (an env without all the per-tick
+        keys: its whole info, with zeros in the block)."""
+        try:
+            for column, keys in self._info_cols:
+                column[:] = [info[key] for key in keys]
+        except KeyError:
+            for column, _ in self._info_cols:
+                column[:] = 0
+            return dict(info)
+        if len(info) == len(_STEP_KEYS):
+            return {}
+        return {k: v for k, v in info.items() if k not in _STEP_INFO_SET}
+
+
+_STEP_INFO_SET = frozenset(_STEP_KEYS)
+
+
+def _call(env: gymnasium.Env, name: str, args: tuple, kwargs: dict) -> Any:
+    attr = getattr(env, name)
+    return attr(*args, **kwargs) if callable(attr) else attr
+
+
+# --- a worker process ------------------------------------------------------------------------------------
+
+
+class _Worker:
+    """A worker process of one env and the two pipes to it: commands in, results out.
+
+    A step is one small message each way. Each side, once its own work is done, watches a counter in the shared
+    block for a while (``spin_s``) before it sleeps on the pipe, so a step that answers within that time
+    wakes no one: the other side writes its message first and bumps the counter after."""
+
+    def __init__(self, ctx, make: Callable[[], gymnasium.Env], mem: _Shared, i: int, mode: AutoresetMode,
+                 spin_s: float) -> None:
+        self.i, self.mem, self.spin_s = i, mem, spin_s
+        cmd_r, cmd_w = ctx.Pipe(duplex=False)
+        res_r, res_w = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, cmd_r, res_w, (cmd_w, res_r),
+                                                       spin_s, os.getpid()),
+                                   daemon=True, name=f"CupGraspVectorEnv-{i}")
+        self.process.start()
+        cmd_r.close()
+        res_w.close()
+        self._cmd, self._res = cmd_w, res_r  # kept open: their file descriptors are the pipes' ends
+        self.cmd_w, self.res_r = cmd_w.fileno(), res_r.fileno()
+        self.sent = self.answered = 0
+        self.result()  # the env is built
+
+    def send(self, kind: bytes, payload: bytes = b"") -> None:
+        _write(self.cmd_w, kind, payload)
+        self.sent += 1
+        self.mem.sent[self.i] = self.sent  # after the message: a worker that sees the count finds it there
+
+    def result(self) -> Any:
+        """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
+        raised here)."""
+        _wait(self.mem.answered, self.i, self.answered, self.spin_s)
+        kind, payload = _read(self.res_r)
+        self.answered += 1
+        if kind == _ERROR:
+            name, text = pickle.loads(payload)
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i} (its worker process) failed: {name}\n{text}")
+        if kind == _DONE:
+            return None
+        if not kind:
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+                               f"{self.process.exitcode})")
+        return pickle.loads(payload)
+
+    def stop(self) -> None:
+        try:
+            _write(self.cmd_w, _CLOSE)
+        except OSError:
+            pass
+        self.process.join(timeout=10)
+        if self.process.is_alive():
+            self.process.terminate()
+        self._cmd.close()
+        self._res.close()
+
+
+def _wait(counter: np.ndarray, i: int, seen: int, spin_s: float) -> bool:
+    """Watch ``counter[i]`` for up to ``spin_s`` until it passes ``seen``; whether it did (then the next message
+    is in its pipe, written before the count)."""
+    if counter[i] != seen:
+        return True
+    if spin_s > 0:
+        clock = time.perf_counter
+        deadline = clock() + spin_s
+        while counter[i] == seen:
+            if clock() > deadline:
+                return False
+        return True
+    return False
+
+
+def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends, spin_s: float,
+          parent_pid: int) -> None:
+    """A worker's loop: build the env, then answer commands until told to stop (or the parent is gone)."""
+    for conn in parent_ends:  # a forked worker holds the parent's ends too: close them (EOF when the parent goes)
+        conn.close()
+    cmd_r, res_w = cmd_conn.fileno(), res_conn.fileno()
+    stepper, seen, answered = None, 0, 0
+
+    def answer(kind: bytes, payload: bytes = b"") -> None:
+        nonlocal answered
+        _write(res_w, kind, payload)
+        answered += 1
+        mem.answered[i] = answered
+
+    try:
+        stepper = _Stepper(make(), mem, i, AutoresetMode(mode))
+        answer(_VALUE, pickle.dumps(None))
+        while True:
+            if not _wait(mem.sent, i, seen, spin_s):
+                while not select.select([cmd_r], [], [], 1.0)[0]:
+                    if os.getppid() != parent_pid:  # orphaned: the parent died without closing us
+                        return
+            kind, payload = _read(cmd_r)
+            seen += 1
+            try:
+                if kind == _STEP:
+                    extra = stepper.step()
+                    if extra:
+                        answer(_EXTRA, pickle.dumps(extra))
+                    else:
+                        answer(_DONE)
+                elif kind == _RESET:
+                    answer(_VALUE, pickle.dumps(stepper.reset(*pickle.loads(payload))))
+                elif kind == _CALL:
+                    name, args, kwargs = pickle.loads(payload)
+                    answer(_VALUE, pickle.dumps(_call(stepper.env, name, args, kwargs)))
+                elif kind in (_CLOSE, b""):
+                    break
+            except Exception as exc:  # the main process raises it, naming this env
+                answer(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+    except (KeyboardInterrupt, BrokenPipeError):
+        pass
+    except Exception as exc:  # building the env failed
+        try:
+            answer(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+        except OSError:
+            pass
+    finally:
+        if stepper is not None:
+            stepper.env.close()
+        sys.stdout.flush()
+
+
+def _write(fd: int, kind: bytes, payload: bytes = b"") -> None:
+    data = memoryview(_HEADER.pack(kind, len(payload)) + payload)
+    while data:
+        data = data[os.write(fd, data):]
+
+
+def _read(fd: int) -> tuple[bytes, bytes]:
+    header = _read_exactly(fd, _HEADER.size)
+    if not header:
+        return b"", b""
+    kind, size = _HEADER.unpack(header)
+    return kind, _read_exactly(fd, size) if size else b""
+
+
+def _read_exactly(fd: int, n: int) -> bytes:
+    chunks, got = [], 0
+    while got < n:
+        chunk = os.read(fd, n - got)
+        if not chunk:
+            if got:
+                raise EOFError("CupGraspVectorEnv: a worker's pipe closed mid-message")
+            return b""
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
+def _seeds(seed, n: int) -> list[int | None]:
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"CupGraspVectorEnv.reset: expected {n} seeds, got {len(seeds)}")
+    return seeds
+
+

@@ -1,0 +1,105 @@
+"""The vector env of forcelfd/CupGrasp-v0 (forcelfd/vector.py): what gymnasium.make_vec builds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import forcelfd.gym as fgym  # noqa: E402
+from forcelfd.vector import CupGraspVectorEnv  # noqa: E402
+
+SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s=0.1", "experiment.hold_settle_s=0.3",
+         "experiment.hold_lift_s=0.3"]
+"""Episodes of about 1.2 s (120 ticks): a few end within a test."""
+
+pytestmark = pytest.mark.xdist_group("vector_env")
+
+
+@pytest.fixture(scope="module")
+def vec():
+    envs = gym.make_vec(fgym.ENV_ID, num_envs=2, overrides=SHORT)
+    yield envs
+    envs.close()
+
+
+@pytest.fixture(scope="module")
+def singles():
+    envs = [fgym.CupGraspEnv(overrides=SHORT) for _ in range(2)]
+    yield envs
+    for e in envs:
+        e.close()
+
+
+def test_make_vec_builds_it_on_one_process_per_env(vec):
+    assert isinstance(vec, CupGraspVectorEnv) and vec.num_envs == 2
+    assert vec.single_observation_space == fgym.CupGraspEnv(overrides=SHORT).observation_space
+    assert vec.action_space.shape == (2, 1)
+    (worker,) = vec.worker_processes
+    assert worker.is_alive()
+
+
+def test_steps_equal_those_of_the_single_envs_with_the_same_seeds_and_actions(vec, singles):
+    """Observations, rewards, flags and infos, episode ends and autoresets included, to the bit."""
+    obs, info = vec.reset(seed=11)
+    for i, env in enumerate(singles):
+        o, inf = env.reset(seed=11 + i)
+        np.testing.assert_array_equal(obs["receptors_v"][i], o["receptors_v"])
+        assert all(info["task"][k][i] == v for k, v in inf["task"].items())
+    rng = np.random.default_rng(0)
+    ended, ends = [False, False], 0
+    for _ in range(300):
+        actions = rng.uniform(-0.2, 1.0, (2, 1)).astype(np.float32)
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            if ended[i]:  # Gymnasium's NextStep autoreset: the step after an end resets, reward 0
+                o, inf = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, inf = env.step(actions[i])
+            ended[i] = te or tr
+            for key in o:
+                np.testing.assert_array_equal(obs[key][i], o[key])
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr)
+            assert all(info[key][i] == inf[key] and info[f"_{key}"][i] for key, _ in fgym.STEP_INFO)
+            if "outcome" in inf:
+                ends += 1
+                assert info["_outcome"][i] and info["outcome"][i] == inf["outcome"]
+                assert info["episode"]["return"][i] == inf["episode"]["return"]
+            else:
+                assert "_outcome" not in info or not info["_outcome"][i]
+    assert ends >= 3 and reward.dtype == np.float64 and info["phase"].dtype == np.int64
+
+
+def test_same_step_autoreset_returns_the_final_observation_in_info():
+    envs = CupGraspVectorEnv(1, autoreset_mode="SameStep", overrides=SHORT)
+    try:
+        envs.reset(seed=3)
+        for _ in range(400):
+            obs, reward, terminated, truncated, info = envs.step(np.ones((1, 1), dtype=np.float32))
+            if terminated[0] or truncated[0]:
+                break
+        assert terminated[0] or truncated[0]
+        assert info["_final_obs"][0] and info["final_info"]["outcome"][0] in ("held", "dropped", "not lifted")
+        assert info["t_s"][0] < info["final_info"]["t_s"][0]  # the reset's first observation, not the last
+        assert obs["grip_cmd_n"][0, 0] == pytest.approx(0.3, abs=1e-6)  # the closing force of a new episode
+    finally:
+        envs.close()
+
+
+def test_a_worker_s_error_names_its_env_and_call_reaches_every_env(vec):
+    vec.reset(seed=0)
+    assert vec.call("max_grip_n") == (10.0, 10.0)
+    with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: DataError: .*finite grip increment"):
+        vec.step(np.array([[0.0], [np.nan]], dtype=np.float32))
+    vec.reset(seed=0)  # still usable
+    with pytest.raises(ValueError, match=r"actions of shape \(2, 1\)"):
+        vec.step(np.zeros(2, dtype=np.float32))
+
+
+def test_close_ends_the_worker_processes():
+    envs = CupGraspVectorEnv(2, overrides=SHORT)
+    processes = envs.worker_processes
+    envs.close()
+    assert len(processes) == 1 and not processes[0].is_alive() and envs.closed and envs.worker_processes == ()
