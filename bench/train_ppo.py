@@ -5,7 +5,8 @@ The env: the cup_water hold with a random cup each episode (mass 0.15-0.35 kg, f
 water; the env's defaults), a shorter hold than the experiment's (``task.duration_s=4``, the water poured 2 s
 after lift-off for 1 s; change with the positional overrides). Training: PPO (``MlpPolicy``, 64x64) on
 :class:`forcelfd.rl.SB3VecEnv` (``--envs`` processes, default one per core), observations and rewards
-normalised by SB3's ``VecNormalize``, single-threaded torch. Every ``--eval-every`` steps the policy (its mean
+normalised by SB3's ``VecNormalize``, the policy's initial action spread ``exp(-1)`` (a wide one clips at the
+action's bounds, where it no longer tells better grips from worse), single-threaded torch. Every ``--eval-every`` steps the policy (its mean
 action) holds the cups of the evaluation seeds (``--eval-seeds``, reset seeds 1000, 1001, ...) in an env of its
 own; so does the Hebbian policy (:class:`forcelfd.gym.HebbianPolicy`, its learning lifts on the cup of seed 0),
 and a fixed grip (``squeeze``: the grip command straight to 6 N, then held). Prints the curve as a table and
@@ -93,7 +94,7 @@ def main() -> None:
 
     venv = VecNormalize(SB3VecEnv(args.envs, overrides=overrides), norm_obs=True, norm_reward=True, gamma=0.995)
     model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=256, n_epochs=10, gamma=0.995, gae_lambda=0.95,
-                learning_rate=3e-4, seed=args.seed, device="cpu", verbose=0)
+                learning_rate=3e-4, policy_kwargs={"log_std_init": -1.0}, seed=args.seed, device="cpu", verbose=0)
     curve: list[dict] = []
 
     def evaluate(steps: int) -> None:

@@ -258,11 +258,11 @@ class CupGraspEnv(gymnasium.Env):
         st = self._st
         if st is None:
             raise gymnasium.error.ResetNeeded(f"{ENV_ID}: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (1,) or not math.isfinite(a[0]):
+        a = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+        if len(a) != 1 or not math.isfinite(a[0]):
             raise DataError(f"{ENV_ID}: expected an action of shape (1,) with a finite grip increment in [-1, 1], "
                             f"got {np.asarray(action).tolist()!r}")
-        a = min(max(float(a[0]), -1.0), 1.0)
+        a = min(max(a[0], -1.0), 1.0)
         hold = self._mode == "hold"
         if hold:
             st["grip"] = min(max(st["grip"] + a * self.params.max_step_n, 0.0), self.max_grip_n)

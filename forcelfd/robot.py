@@ -75,6 +75,22 @@ class RobotCommand:
             set_(self, "wrench_n", as_array("RobotCommand.wrench_n", self.wrench_n, (6,)))
 
 
+    @classmethod
+    def motion(cls, pose: np.ndarray, grip_force_n: float) -> RobotCommand:
+        """A pose with a grip force and no force-controlled axes, built without re-checking the pose: for a
+        controller's own per-tick command, ``pose`` a float64 array (6,) it computed (m, rad). The grip force is
+        checked as the constructor checks it (a finite force >= 0 N, else the same error); the result equals
+        ``RobotCommand(pose=pose, grip_force_n=grip_force_n)``. The backend rejects non-finite commands."""
+        g = float(grip_force_n)
+        if not (0.0 <= g < math.inf) or not (isinstance(pose, np.ndarray) and pose.dtype == np.float64
+                                              and pose.shape == (6,)):
+            return cls(pose=pose, grip_force_n=grip_force_n)
+        cmd = object.__new__(cls)
+        cmd.__dict__.update(pose=pose, grip_force_n=g, open_width_m=None, force_selection=_NO_FORCE_AXES,
+                            wrench_n=_NO_FORCE_AXES)
+        return cmd
+
+
 @dataclasses.dataclass(frozen=True)
 class ObjectLoad:
     """What the scene asks the robot backend to apply to the object over the next tick.

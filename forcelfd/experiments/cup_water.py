@@ -507,7 +507,7 @@ class TrialController:
             return None
         st["grip"] = min(st["grip"], self.grip_cap_n)
         self._row = {"motor": motor, "phase": st["phase"]}
-        return RobotCommand(pose=pose, grip_force_n=st["grip"])
+        return RobotCommand.motion(pose, st["grip"])
 
     def observe(self, percept: Percept) -> None:
         st, learner = self.state, self.learner
