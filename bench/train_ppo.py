@@ -94,7 +94,8 @@ def main() -> None:
 
     venv = VecNormalize(SB3VecEnv(args.envs, overrides=overrides), norm_obs=True, norm_reward=True, gamma=0.995)
     model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=256, n_epochs=10, gamma=0.995, gae_lambda=0.95,
-                learning_rate=3e-4, policy_kwargs={"log_std_init": -1.0}, seed=args.seed, device="cpu", verbose=0)
+                learning_rate=3e-4, use_sde=True, policy_kwargs={"squash_output": True, "log_std_init": -1.0},
+                seed=args.seed, device="cpu", verbose=0)
     curve: list[dict] = []
 
     def evaluate(steps: int) -> None:

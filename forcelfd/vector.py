@@ -123,8 +123,7 @@ class CupGraspVectorEnv(VectorEnv):
         seeds = _seeds(seed, self.num_envs)
         for w, s in zip(self._workers, seeds[1:]):
             w.send(_RESET, pickle.dumps((s, options)))
-        infos = [self._local.reset(seeds[0], options)]
-        infos += [w.result() for w in self._workers]
+        infos = self._answers(lambda: self._local.reset(seeds[0], options))
         return self._mem.observations(), self._merge(infos)
 
     def step(self, actions):
@@ -137,13 +136,9 @@ class CupGraspVectorEnv(VectorEnv):
         mem.action[...] = a
         for w in self._workers:
             w.send(_STEP)
-        extras = {0: self._local.step()}
-        for i, w in enumerate(self._workers, start=1):
-            extra = w.result()
-            if extra is not None:
-                extras[i] = extra
+        extras = self._answers(self._local.step)
         info = mem.step_info(self.num_envs)
-        for i, extra in extras.items():
+        for i, extra in enumerate(extras):
             if extra:
                 self._add_info(info, extra, i)
         return (mem.observations(), mem.reward.copy(), mem.terminated.copy(), mem.truncated.copy(), info)
@@ -153,9 +148,25 @@ class CupGraspVectorEnv(VectorEnv):
         msg = pickle.dumps((name, args, kwargs))
         for w in self._workers:
             w.send(_CALL, msg)
-        out = [_call(self._local.env, name, args, kwargs)]
-        out += [w.result() for w in self._workers]
-        return tuple(out)
+        return tuple(self._answers(lambda: _call(self._local.env, name, args, kwargs)))
+
+    def _answers(self, local: Callable[[], Any]) -> list[Any]:
+        """``local()`` here while the workers do what they were sent, then their answers: every env's, in order.
+        All are collected before the first error is raised, so the next command starts in step."""
+        out: list[Any] = [None] * self.num_envs
+        error: BaseException | None = None
+        try:
+            out[0] = local()
+        except Exception as exc:
+            error = exc
+        for i, w in enumerate(self._workers, start=1):
+            try:
+                out[i] = w.result()
+            except Exception as exc:
+                error = error or exc
+        if error is not None:
+            raise error
+        return out
 
     @property
     def worker_processes(self) -> tuple[Any, ...]:

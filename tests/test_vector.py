@@ -8,6 +8,7 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 import forcelfd.gym as fgym  # noqa: E402
+from forcelfd.errors import DataError  # noqa: E402
 from forcelfd.vector import CupGraspVectorEnv  # noqa: E402
 
 SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s=0.1", "experiment.hold_settle_s=0.3",
@@ -93,7 +94,10 @@ def test_a_worker_s_error_names_its_env_and_call_reaches_every_env(vec):
     assert vec.call("max_grip_n") == (10.0, 10.0)
     with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: DataError: .*finite grip increment"):
         vec.step(np.array([[0.0], [np.nan]], dtype=np.float32))
-    vec.reset(seed=0)  # still usable
+    with pytest.raises(DataError, match="finite grip increment"):  # this process's env: every answer read first
+        vec.step(np.array([[np.nan], [0.0]], dtype=np.float32))
+    vec.reset(seed=0)  # still usable, in step
+    assert vec.call("max_grip_n") == (10.0, 10.0)
     with pytest.raises(ValueError, match=r"actions of shape \(2, 1\)"):
         vec.step(np.zeros(2, dtype=np.float32))
 
