@@ -10,7 +10,8 @@ action's bounds, where it no longer tells better grips from worse), single-threa
 action) holds the cups of the evaluation seeds (``--eval-seeds``, reset seeds 1000, 1001, ...) in an env of its
 own; so does the Hebbian policy (:class:`forcelfd.gym.HebbianPolicy`, its learning lifts on the cup of seed 0),
 and a fixed grip (``squeeze``: the grip command straight to 6 N, then held). Prints the curve as a table and
-saves the figure (``--out``, default ``docs/img/ppo_learning_curve.png``) and its numbers beside it (``.json``).
+saves the figure (``--out``, default ``docs/img/ppo_learning_curve.png``: the median return over the cups
+with its quartiles, and the cups held with their hold-force ratio) and its numbers beside it (``.json``).
 
 Usage::
 
@@ -53,7 +54,9 @@ def run_episodes(env, policy, seeds) -> list[dict]:
 def summarise(episodes: list[dict]) -> dict:
     returns = np.array([e["return"] for e in episodes])
     ratios = [e["hold_force_ratio"] for e in episodes if e["hold_force_ratio"] is not None and e["outcome"] == "held"]
-    return {"mean_return": float(returns.mean()), "sd_return": float(returns.std()),
+    q1, median, q3 = np.percentile(returns, [25, 50, 75])
+    return {"mean_return": float(returns.mean()), "sd_return": float(returns.std()), "median_return": float(median),
+            "q1_return": float(q1), "q3_return": float(q3), "returns": returns.tolist(),
             "held": sum(e["outcome"] == "held" for e in episodes), "episodes": len(episodes),
             "outcomes": [e["outcome"] for e in episodes],
             "median_hold_force_ratio": float(np.median(ratios)) if ratios else None}
@@ -67,8 +70,12 @@ def main() -> None:
     ap.add_argument("--eval-seeds", type=int, default=8, help="evaluation episodes (reset seeds 1000, 1001, ...)")
     ap.add_argument("--seed", type=int, default=0, help="PPO's seed (and the training envs', seed + i)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs/img/ppo_learning_curve.png")
+    ap.add_argument("--figure-only", action="store_true", help="draw the figure again from the .json beside --out")
     ap.add_argument("overrides", nargs="*", help=f"Hydra overrides of the env (default {' '.join(OVERRIDES)})")
     args = ap.parse_args()
+    if args.figure_only:
+        figure(json.loads(args.out.with_suffix(".json").read_text()), args.out)
+        return
 
     import gymnasium
     import torch
@@ -103,8 +110,9 @@ def main() -> None:
             return model.predict(venv.normalize_obs(obs[None]), deterministic=True)[0][0]
         row = {"timesteps": steps, "wall_s": time.perf_counter() - t_start, **summarise(run_episodes(flat, act, seeds))}
         curve.append(row)
-        print(f"{steps:>10} {row['mean_return']:>10.1f} {row['sd_return']:>8.1f} {row['held']:>3}/{row['episodes']:<3} "
-              f"{row['wall_s']:>8.0f}", flush=True)
+        ratio = row["median_hold_force_ratio"]
+        print(f"{steps:>10} {row['median_return']:>10.1f} {row['mean_return']:>10.1f} {row['held']:>3}/{row['episodes']:<3} "
+              f"{'-' if ratio is None else f'{ratio:.2f}':>7} {row['wall_s']:>8.0f}", flush=True)
 
     class Every(BaseCallback):
         def _on_step(self) -> bool:
@@ -115,9 +123,9 @@ def main() -> None:
     print(f"# PPO on forcelfd/CupGrasp-v0 ({' '.join(overrides)}), {args.envs} envs, seed {args.seed}; "
           f"evaluation on reset seeds {seeds[0]}-{seeds[-1]}")
     for name, b in baselines.items():
-        print(f"# {name}: mean return {b['mean_return']:.1f} (sd {b['sd_return']:.1f}), held {b['held']}/{b['episodes']}, "
-              f"median hold force ratio {b['median_hold_force_ratio']}")
-    print(f"{'timesteps':>10} {'return':>10} {'sd':>8} {'held':>7} {'wall s':>8}")
+        print(f"# {name}: median return {b['median_return']:.1f} (mean {b['mean_return']:.1f}), held "
+              f"{b['held']}/{b['episodes']}, median hold force ratio {b['median_hold_force_ratio']:.2f}")
+    print(f"{'timesteps':>10} {'median':>10} {'mean':>10} {'held':>7} {'ratio':>7} {'wall s':>8}")
     evaluate(0)
     t0 = time.perf_counter()
     model.learn(args.timesteps, callback=Every())
@@ -138,6 +146,8 @@ def main() -> None:
 
 
 def figure(data: dict, path: Path) -> None:
+    """The learning curve: PPO's median return over the evaluation cups with its quartiles, against the
+    baselines' medians; below, how many cups each held to the end and at what hold-force ratio."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -145,19 +155,36 @@ def figure(data: dict, path: Path) -> None:
 
     curve = data["curve"]
     x = np.array([r["timesteps"] for r in curve]) / 1e3
-    y = np.array([r["mean_return"] for r in curve])
-    sd = np.array([r["sd_return"] for r in curve])
-    fig, ax = plt.subplots(figsize=(7.5, 4.2), constrained_layout=True)
-    ax.plot(x, y, "o-", color="C0", label="PPO (mean action)")
-    ax.fill_between(x, y - sd, y + sd, color="C0", alpha=0.15, label="PPO ±1 sd over the cups")
+    med = np.array([r["median_return"] for r in curve])
+    q1, q3 = np.array([r["q1_return"] for r in curve]), np.array([r["q3_return"] for r in curve])
+    names = {"hebbian": "Hebbian networks (Tada et al.)", "squeeze": f"fixed grip {SQUEEZE_N:g} N"}
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, height_ratios=[3, 1.3],
+                                 constrained_layout=True)
+    ax.plot(x, med, "o-", color="C0", label="PPO (its mean action): median")
+    ax.fill_between(x, q1, q3, color="C0", alpha=0.2, label="PPO: quartiles over the cups")
     for (name, b), color, style in zip(data["baselines"].items(), ("C3", "0.4"), ("--", ":")):
-        label = {"hebbian": "Hebbian networks (Tada et al.)", "squeeze": f"fixed grip {SQUEEZE_N:g} N"}.get(name, name)
-        ax.axhline(b["mean_return"], color=color, ls=style, label=f"{label}: {b['mean_return']:.0f}")
-    ax.set_xlabel("PPO training steps (thousands; all envs)")
-    ax.set_ylabel(f"return per episode (mean of {len(data['eval_seeds'])} cups)")
+        ax.axhline(b["median_return"], color=color, ls=style, label=f"{names.get(name, name)}: {b['median_return']:.0f}")
+    low = min(-150.0, float(np.min(q1)) - 20)
+    ax.set_ylim(max(low, -400.0), max(float(np.max(q3)), *(b["q3_return"] for b in data["baselines"].values())) + 40)
+    for xi, r in zip(x, curve):  # a median below the axis: say where it is
+        if r["median_return"] < ax.get_ylim()[0]:
+            ax.annotate(f"{r['median_return']:.0f}", (xi, ax.get_ylim()[0]), xytext=(0, 8), textcoords="offset points",
+                        ha="center", fontsize=7, color="C0")
+    ax.set_ylabel(f"return per episode ({len(data['eval_seeds'])} cups)")
     ax.set_title(f"PPO on forcelfd/CupGrasp-v0, {data['envs']} envs ({' '.join(data['overrides'])})", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
+    held = np.array([r["held"] for r in curve])
+    bx.bar(x, held, width=(x[1] - x[0]) * 0.5 if len(x) > 1 else 5, color="C0", alpha=0.6)
+    bx.set_ylim(0, len(data["eval_seeds"]) + 0.5)
+    bx.set_ylabel("cups held")
+    for xi, r in zip(x, curve):
+        if r["median_hold_force_ratio"] is not None:
+            bx.annotate(f"{r['median_hold_force_ratio']:.1f}x", (xi, r["held"]), xytext=(0, 2), textcoords="offset points",
+                        ha="center", fontsize=6)
+    hb = data["baselines"]["hebbian"]["median_hold_force_ratio"]
+    bx.set_xlabel("PPO training steps (thousands; all envs). Labels: median hold force / least force of the held"
+                  + (f" (Hebbian: {hb:.1f}x)" if hb else ""), fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

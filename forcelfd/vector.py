@@ -51,6 +51,7 @@ __all__ = ["CupGraspVectorEnv"]
 _HEADER = struct.Struct("<cI")  # a message: its kind (1 byte) and the length of what follows (bytes)
 _STEP, _RESET, _CALL, _CLOSE = b"s", b"r", b"c", b"q"
 _DONE, _EXTRA, _VALUE, _ERROR = b"d", b"x", b"v", b"!"
+_BARE = {kind: _HEADER.pack(kind, 0) for kind in (_STEP, _RESET, _CALL, _CLOSE, _DONE, _EXTRA, _VALUE, _ERROR)}
 _STEP_KEYS = tuple(k for k, _ in STEP_INFO)
 _KINDS = {float: np.float64, int: np.int64, bool: np.bool_}
 _KEYS_OF = {kind: tuple(k for k, t in STEP_INFO if t is kind) for kind in _KINDS}   # the per-tick keys by type
@@ -440,15 +441,20 @@ def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends
 
 
 def _write(fd: int, kind: bytes, payload: bytes = b"") -> None:
+    if not payload:  # a header alone: one write of a few bytes, whole (pipes write up to PIPE_BUF at once)
+        os.write(fd, _BARE[kind])
+        return
     data = memoryview(_HEADER.pack(kind, len(payload)) + payload)
     while data:
         data = data[os.write(fd, data):]
 
 
 def _read(fd: int) -> tuple[bytes, bytes]:
-    header = _read_exactly(fd, _HEADER.size)
-    if not header:
-        return b"", b""
+    header = os.read(fd, _HEADER.size)
+    if len(header) != _HEADER.size:  # the pipe closed, or (never for a header alone) a part of it came
+        header += _read_exactly(fd, _HEADER.size - len(header)) if header else b""
+        if not header:
+            return b"", b""
     kind, size = _HEADER.unpack(header)
     return kind, _read_exactly(fd, size) if size else b""
 
