@@ -69,6 +69,7 @@ def main() -> None:
     ap.add_argument("--eval-every", type=int, default=25_000, help="steps between evaluations")
     ap.add_argument("--eval-seeds", type=int, default=8, help="evaluation episodes (reset seeds 1000, 1001, ...)")
     ap.add_argument("--seed", type=int, default=0, help="PPO's seed (and the training envs', seed + i)")
+    ap.add_argument("--lr", type=float, default=1e-4, help="PPO's learning rate")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs/img/ppo_learning_curve.png")
     ap.add_argument("--figure-only", action="store_true", help="draw the figure again from the .json beside --out")
     ap.add_argument("overrides", nargs="*", help=f"Hydra overrides of the env (default {' '.join(OVERRIDES)})")
@@ -101,7 +102,7 @@ def main() -> None:
 
     venv = VecNormalize(SB3VecEnv(args.envs, overrides=overrides), norm_obs=True, norm_reward=True, gamma=0.995)
     model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=256, n_epochs=10, gamma=0.995, gae_lambda=0.95,
-                learning_rate=3e-4, use_sde=True, policy_kwargs={"squash_output": True, "log_std_init": -1.0},
+                learning_rate=args.lr, use_sde=True, policy_kwargs={"squash_output": True, "log_std_init": -1.0},
                 seed=args.seed, device="cpu", verbose=0)
     curve: list[dict] = []
 

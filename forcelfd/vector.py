@@ -131,10 +131,13 @@ class CupGraspVectorEnv(VectorEnv):
         """One tick of every env with ``actions`` (``num_envs`` actions); ``(obs, rewards, terminated, truncated,
         info)``, batched (a fresh copy each step)."""
         mem = self._mem
-        a = np.asarray(actions, dtype=mem.action.dtype)
-        if a.shape != mem.action.shape:
-            raise ValueError(f"CupGraspVectorEnv.step: expected actions of shape {mem.action.shape}, got {a.shape}")
-        mem.action[...] = a
+        if getattr(actions, "shape", None) != mem.action.shape:
+            a = np.asarray(actions, dtype=mem.action.dtype)
+            if a.shape != mem.action.shape:
+                raise ValueError(f"CupGraspVectorEnv.step: expected actions of shape {mem.action.shape}, got "
+                                 f"{a.shape}")
+            actions = a
+        mem.action[...] = actions
         for w in self._workers:
             w.send(_STEP)
         extras = self._answers(self._local.step)
@@ -186,6 +189,14 @@ class CupGraspVectorEnv(VectorEnv):
         if local is not None:
             local.env.close()
             self._local = None
+
+    def __del__(self) -> None:
+        """An env dropped without ``close()`` still ends its workers."""
+        if not getattr(self, "closed", True):
+            try:
+                self.close()
+            except Exception:  # the interpreter is shutting down
+                pass
 
     def _merge(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -347,7 +358,8 @@ class _Worker:
     def result(self) -> Any:
         """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
         raised here)."""
-        _wait(self.mem.answered, self.i, self.answered, self.spin_s)
+        if self.mem.answered[self.i] == self.answered:  # not yet: watch for it a while, then sleep on the pipe
+            _wait(self.mem.answered, self.i, self.answered, self.spin_s)
         kind, payload = _read(self.res_r)
         self.answered += 1
         if kind == _ERROR:
