@@ -131,7 +131,7 @@ def main() -> None:
     t0 = time.perf_counter()
     model.learn(args.timesteps, callback=Every())
     train_s = time.perf_counter() - t0
-    if curve[-1]["timesteps"] != model.num_timesteps:
+    if model.num_timesteps - curve[-1]["timesteps"] > args.eval_every // 4:
         evaluate(model.num_timesteps)
     venv.close()
     env.close()
@@ -139,7 +139,7 @@ def main() -> None:
           f"evaluations included)")
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    data = {"overrides": overrides, "envs": args.envs, "seed": args.seed, "eval_seeds": seeds, "curve": curve,
+    data = {"overrides": overrides, "envs": args.envs, "seed": args.seed, "lr": args.lr, "eval_seeds": seeds, "curve": curve,
             "baselines": baselines, "train_s": train_s}
     args.out.with_suffix(".json").write_text(json.dumps(data, indent=1))
     figure(data, args.out)
@@ -179,8 +179,9 @@ def figure(data: dict, path: Path) -> None:
     bx.bar(x, held, width=(x[1] - x[0]) * 0.5 if len(x) > 1 else 5, color="C0", alpha=0.6)
     bx.set_ylim(0, len(data["eval_seeds"]) + 0.5)
     bx.set_ylabel("cups held")
-    for xi, r in zip(x, curve):
-        if r["median_hold_force_ratio"] is not None:
+    spacing = np.median(np.diff(x)) if len(x) > 1 else 1.0
+    for k, (xi, r) in enumerate(zip(x, curve)):  # (a last evaluation just after another: one label)
+        if r["median_hold_force_ratio"] is not None and (k + 1 == len(x) or x[k + 1] - xi > 0.5 * spacing):
             bx.annotate(f"{r['median_hold_force_ratio']:.1f}x", (xi, r["held"]), xytext=(0, 2), textcoords="offset points",
                         ha="center", fontsize=6)
     hb = data["baselines"]["hebbian"]["median_hold_force_ratio"]
