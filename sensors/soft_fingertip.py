@@ -22,6 +22,15 @@ Receptor model, per control tick, from the :class:`~forcelfd.types.ContactState`
   for deeper receptors); softer rubber strains more per unit stress (outer layer harder).
 - amplifier (random gain and offset), clipping at the rails, ADC quantisation and white noise.
 
+The model runs as one vectorised pass over the receptors (and, with :meth:`SoftFingertip.read_record`, over
+the ticks of a recorded contact history): each tick's loads per fingertip map linearly onto every receptor's
+terms (one matrix product, :func:`_model_factors`), the kernel, the texture and the ADC are array expressions on
+those, and the rubber's low-pass is a scan over the ticks (:func:`first_order_lag`). ``read`` gives the values
+of the model written as separate passes per tick (the load, static strain, stick-slip, roughness, kernel,
+low-pass and digitising), within float rounding of the analog values; the ADC's levels are the same unless an
+analog value lies within rounding of a level's edge (``tests/sensors/test_soft_fingertip.py`` keeps that model
+as its reference). ``python bench/gym.py`` times both against the other peers of a tick.
+
 Receptor order within a fingertip (``receptor_names``): inner strain gauges 0-5, outer strain gauges
 6-11, inner PVDF films 12-17, outer PVDF films 18-23. As in the paper (whose A/D converter had too few
 channels for both fingertips) only one fingertip is instrumented by default: ``read`` returns the 24
@@ -49,12 +58,18 @@ from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.types import ContactState, as_array
 
-__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP"]
+__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP", "first_order_lag"]
 
 N_PER_KIND_LAYER = 6
 RECEPTORS_PER_FINGERTIP = 4 * N_PER_KIND_LAYER
 _N_TEXTURE_WAVES = 6    # sinusoids in the object's roughness profile
 _TEXTURE_RMS = np.sqrt(2.0 / _N_TEXTURE_WAVES)  # scales their sum to RMS 1
+# the rows of the model's terms per receptor (_model_factors) and of the filters' state
+_HD2, _BEND, _SLIP_BASE, _LOCAL, _SLIP_NEAR, _TEXTURE, _WAVES = 0, 1, 2, 3, 4, 5, 6
+_TERM_ROWS = _WAVES + _N_TEXTURE_WAVES
+_LP, _RATE, _ONE, _NOISE, _STATE_ROWS = 0, 2, 4, 5, 6
+_PERIODS_KEPT = 64      # tick periods whose low-pass factors a sensor keeps (a simulation has a few)
+_N_LOADS = 8            # a tick's loads per fingertip, as the receptor model maps them (_model_factors)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -128,7 +143,8 @@ class SoftFingertip:
             raise ConfigError(f"sensor.tau_deep_s: got {self.tau_deep_s} s, expected >= tau_surface_s "
                               f"= {self.tau_surface_s} s (deeper receptors are low-passed more)")
         self._layout = _place_receptors(self)
-        self._texture_u2 = self.texture_gain * self._layout["u"] ** 2  # the texture term's constant factor (F, 24)
+        self._coef = _model_factors(self, self._layout)
+        self._tick_buffers: dict[str, np.ndarray] | None = None
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -163,19 +179,34 @@ class SoftFingertip:
         """Depth of each receptor below the skin (m)."""
         return (self.radius_m - self._layout["r_m"]).reshape(-1)
 
+    @property
+    def layout(self) -> dict[str, np.ndarray]:
+        """The receptors' random places and amplifiers, arrays of shape (F, 24) (read-only copies).
+
+        ``r_m`` (m from the axis), ``u`` (0 at the rod, 1 at the skin), ``h_m`` (depth, m), ``phi`` (rad around
+        the pad centre), ``z_m`` (m along the finger), ``theta`` (rad, orientation), ``axial``, ``modulus`` (1
+        inner, ``outer_hardness_ratio`` outer), ``tau_s`` (s, rubber low-pass), ``gain``, ``offset_v`` (V),
+        ``tex_wavelength_m`` and ``tex_phase`` (F, 24, 6: the object's texture); ``is_strain`` (24,).
+        """
+        return {k: v.copy() for k, v in self._layout.items()}
+
     # --- episode --------------------------------------------------------------------------------
 
     def reset(self, seed: int) -> None:
         """Start an episode: a new noise and stick-slip stream from ``seed``; filters cleared."""
+        F = self.n_fingertips
         self._rng = np.random.default_rng([int(seed), self.placement_seed, 0x50F7])
         self._t_prev: float | None = None
-        self._strain_lp: np.ndarray | None = None   # low-passed strain (F, 24), force units (N)
-        self._slip_lp = np.zeros((self.n_fingertips, RECEPTORS_PER_FINGERTIP))
-        self._slip_x_m = np.zeros(self.n_fingertips)
-        self._origin_m = np.zeros((self.n_fingertips, 3))  # first contact point per fingertip (F, 3) m, 0 before
-        self._untouched: np.ndarray | None = np.ones(self.n_fingertips, bool)  # None once every one has touched
-        self._filter_dt_s: float | None = None      # the period (s) the low-pass coefficients _filter_a are for
-        self._filter_a: np.ndarray | None = None
+        # the filters' state per fingertip and receptor: the low-passed strain (N) and stick-slip (V), this tick's
+        # change of each, and a row of ones (the amplifier's offset); rows of one buffer, (1, F, 5, 24)
+        self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
+        self._state[:, :, _ONE] = 1.0
+        row = self._state[0, 0, _NOISE] if F == 1 else None
+        self._noise_row = row  # the ADC noise's row, where one array (one fingertip); else drawn, then copied
+        self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
+        self._origin_m = [(0.0, 0.0, 0.0)] * F  # first contact point per fingertip (m), 0 before
+        self._untouched: list[bool] | None = [True] * F  # None once every one has touched
+        self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -184,34 +215,62 @@ class SoftFingertip:
         ``contacts`` are the robot's fingertip contact states of this tick; the first
         ``n_fingertips`` are instrumented. Ticks must come in increasing time.
         """
-        load = self._load(contacts)
-        t = float(contacts[0].t_s)
-        dt = None if self._t_prev is None else t - self._t_prev
-        if dt is not None and dt <= 0:
-            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after "
-                            f"{self._t_prev} (call reset() for a new episode)")
-        if dt is not None:
-            self._slip_x_m += load["slip"] * dt
-        kernel = self._kernel(load["point"])
-        strain = self._static_strain(load, kernel)
-        stick_slip = self._stick_slip(load, kernel)
-        if dt is None:
-            self._strain_lp, rate = strain, np.zeros_like(strain)
-            self._slip_lp = np.zeros_like(stick_slip)
-        else:
-            if dt != self._filter_dt_s:  # the low-pass coefficients of this period (the same every tick)
-                self._filter_dt_s, self._filter_a = dt, 1.0 - np.exp(-dt / self._layout["tau_s"])
-            a = self._filter_a
-            previous = self._strain_lp
-            self._strain_lp = previous + a * (strain - previous)
-            self._slip_lp = self._slip_lp + a * (stick_slip - self._slip_lp)
-            rate = (self._strain_lp - previous) / dt
-        self._t_prev = t
-        lay = self._layout
-        physical = np.where(lay["is_strain"],
-                            self.strain_gain_v_per_n * self._strain_lp,
-                            self.pvdf_gain_v_s_per_n * rate + self._slip_lp)
-        return self._digitise(lay["gain"] * physical + lay["offset_v"]).reshape(-1)
+        F = self.n_fingertips
+        if len(contacts) < F:
+            raise DataError(f"soft_fingertip.read: {F} instrumented fingertips need {F} contact states, got "
+                            f"{len(contacts)}")
+        used = contacts[:F]
+        for c in used:
+            if not isinstance(c, ContactState):
+                raise DataError(f"soft_fingertip.read: expected ContactState, got {type(c).__name__}")
+        t = float(used[0].t_s)
+        prev = self._t_prev
+        if prev is not None and not t > prev:
+            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
+                            f"reset() for a new episode)")
+        dt = None if prev is None else t - prev
+        bursts = self._rng.standard_normal(F).tolist()
+        self._phase = phase = -self._phase
+        loads = []
+        for f, (c, z) in enumerate(zip(used, bursts)):  # the one or two fingertips' scalars
+            if c.in_contact:
+                if self._untouched is not None and self._untouched[f]:
+                    self._touched(f, tuple(c.contact_point_m.tolist()))
+                _, y0, z0 = self._origin_m[f]
+                _, y, zz = c.contact_point_m.tolist()
+                y, zz = y - y0, zz - z0
+                fn, ft, slip = c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s
+            else:
+                y = zz = fn = ft = slip = 0.0
+            if dt is not None:
+                self._slip_x_m[f] += slip * dt
+            burst = phase * (1.0 + 0.3 * z)
+            loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
+                          self._slip_x_m[f]))
+        return self._receptors(np.array([loads]), None, dt, t).reshape(-1)
+
+    def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
+        """Receptor voltages (V) of a recorded contact history, shape ``(T, 24 * n_fingertips)``, in one pass.
+
+        The same as :meth:`read` of each tick in turn (within float rounding; the same noise stream), from
+        the sensor's state now, which it leaves as those reads would. ``t_s`` (T,) s, increasing;
+        ``normal_n``, ``tangential_n`` (N), ``slip_m_s`` (m/s) and ``in_contact`` (bool) of shape (T, F)
+        for the ``n_fingertips`` instrumented fingertips; ``contact_point_m`` (T, F, 3) m, in the
+        fingertip frame (see the module doc).
+        """
+        F = self.n_fingertips
+        t = as_array("soft_fingertip.read_record t_s", t_s, (None,))
+        T = t.shape[0]
+        loads = [as_array(f"soft_fingertip.read_record {name}", x, (T, F))
+                 for name, x in (("normal_n", normal_n), ("tangential_n", tangential_n), ("slip_m_s", slip_m_s))]
+        on = np.asarray(in_contact)
+        if on.shape != (T, F) or on.dtype != bool:
+            raise DataError(f"soft_fingertip.read_record in_contact: expected bool of shape ({T}, {F}), got "
+                            f"{on.dtype} {on.shape}")
+        point = as_array("soft_fingertip.read_record contact_point_m", contact_point_m, (T, F, 3))
+        if T == 0:
+            return np.zeros((0, self.n_receptors))
+        return self._run(t, on, *loads, point).reshape(T, -1)
 
     def fit_nodes(self, volts: np.ndarray, baseline_ticks: int = 5) -> ReceptorNodes:
         """The node transform fitted on a record ``volts`` (T, R) that starts without contact.
@@ -237,70 +296,168 @@ class SoftFingertip:
 
     # --- model ----------------------------------------------------------------------------------
 
-    def _load(self, contacts: Sequence[ContactState]) -> dict[str, np.ndarray]:
-        if len(contacts) < self.n_fingertips:
-            raise DataError(f"soft_fingertip.read: {self.n_fingertips} instrumented fingertips need "
-                            f"{self.n_fingertips} contact states, got {len(contacts)}")
-        used = contacts[: self.n_fingertips]
-        for c in used:
-            if not isinstance(c, ContactState):
-                raise DataError(f"soft_fingertip.read: expected ContactState, got {type(c).__name__}")
-        on, fn, ft, slip = np.array([(c.in_contact, c.normal_force_n, c.tangential_force_n, c.slip_velocity_m_s)
-                                     for c in used], dtype=np.float64).T
-        point = np.array([c.contact_point_m for c in used])
-        if self._untouched is not None:  # until every fingertip has touched once
-            first = on.astype(bool) & self._untouched
-            if first.any():
-                self._origin_m[first] = point[first]
-                self._untouched = self._untouched & ~first
-                if not self._untouched.any():
-                    self._untouched = None
-        return {"fn": on * fn, "ft": on * ft, "slip": on * slip,
-                "point": np.where(on[:, None] > 0, point - self._origin_m, 0.0)}
+    def _run(self, t: np.ndarray, on: np.ndarray, fn: np.ndarray, ft: np.ndarray, slip: np.ndarray,
+             point: np.ndarray) -> np.ndarray:
+        """The receptor model over T recorded ticks: voltages (T, F, 24) V, the state moved on past the last.
 
-    def _static_strain(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
-        """Strain at every receptor, in force units (N), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24)."""
-        lay = self._layout
-        fn, ft = load["fn"][:, None], load["ft"][:, None]
-        bend = lay["1-u"] * (lay["cos_phi_cos_2theta"] * fn + lay["axial"] * ft)
-        local = lay["u"] * kernel * (lay["cos_theta"] * fn + lay["sin_theta"] * ft)
-        texture = self._texture_u2 * kernel * fn * self._roughness()
-        return (bend + local + texture) / lay["modulus"]
-
-    def _kernel(self, point_m: np.ndarray) -> np.ndarray:
-        """Local stress under the contact patch at each receptor, 1 right under it (F, 24).
-
-        Boussinesq-like decay with the distance along the skin, relative to depth plus patch radius:
-        deep receptors see a broad, smooth field; shallow ones only what is right above them.
+        ``t`` (T,) s; ``on`` (T, F) bool; ``fn``, ``ft`` (N), ``slip`` (m/s) (T, F); ``point`` (T, F, 3) m. The
+        episode's first tick (no period yet: the filters start there) is a pass of its own.
         """
-        lay = self._layout
-        dy = lay["y_m"] - point_m[:, 1:2]
-        dz = lay["z_m"] - point_m[:, 2:3]
-        h2 = lay["h2_m2"]
-        return (h2 / (h2 + dy**2 + dz**2)) ** 2.5
+        T, F = on.shape
+        prev = self._t_prev
+        times = t if prev is None else np.concatenate([[prev], t])
+        dt = np.diff(times)                           # (T - 1,) from the episode's first tick, else (T,)
+        if dt.size and not (dt > 0).all():
+            k = int(np.argmin(dt > 0))
+            raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={times[k + 1]} after "
+                            f"{times[k]} (call reset() for a new episode)")
+        if self._untouched is not None:  # the pad centre: where each fingertip first touches
+            for f in np.flatnonzero(on.any(axis=0) & np.array(self._untouched)):
+                self._touched(int(f), tuple(point[on[:, f].argmax(), f].tolist()))
+        rel = (point - np.array(self._origin_m)) * on[..., None]  # from the pad centre, 0 without contact
+        fn, ft, slip = fn * on, ft * on, slip * on
+        moved = slip * (np.r_[0.0, dt] if prev is None else dt)[:, None]   # nothing on the episode's first tick
+        slip_x = np.cumsum(np.concatenate([[self._slip_x_m], moved]), axis=0)[1:]  # tick after tick, as read() adds
+        self._slip_x_m = slip_x[-1].tolist()
+        noise = self._rng.standard_normal((T, F * (1 + RECEPTORS_PER_FINGERTIP)))
+        phase = -self._phase * np.where(np.arange(T) % 2 == 0, 1.0, -1.0)[:, None]   # alternating tick by tick
+        self._phase = float(phase[-1, 0])
+        burst = phase * (1.0 + 0.3 * noise[:, :F])
+        yz = rel[..., 1:3]
+        loads = np.concatenate([np.ones((T, F, 1)), yz, np.square(yz).sum(axis=-1, keepdims=True),
+                                np.stack([fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst, slip_x], axis=-1)],
+                               axis=-1)
+        unit_noise = noise[:, F:].reshape(T, F, -1)
+        if prev is not None:
+            return self._receptors(loads, unit_noise, dt, t[-1])
+        head = self._receptors(loads[:1], unit_noise[:1], None, t[0])
+        if T == 1:
+            return head
+        return np.concatenate([head, self._receptors(loads[1:], unit_noise[1:], dt, t[-1])])
 
-    def _roughness(self) -> np.ndarray:
-        """The object's texture under each receptor after ``slip_x_m`` of sliding, RMS 1 (F, 24)."""
-        lay = self._layout
-        x = self._slip_x_m[:, None, None] + lay["z_m"][..., None]                     # (F, 24, 1)
-        waves = np.sin(2 * np.pi * x / lay["tex_wavelength_m"] + lay["tex_phase"])
-        return waves.sum(axis=-1) * _TEXTURE_RMS
+    def _touched(self, f: int, point_m: tuple[float, float, float]) -> None:
+        """Fingertip ``f`` touches for the first time, at ``point_m`` (its pad centre from now on)."""
+        self._origin_m[f] = point_m
+        self._untouched[f] = False
+        if not any(self._untouched):
+            self._untouched = None
 
-    def _stick_slip(self, load: dict[str, np.ndarray], kernel: np.ndarray) -> np.ndarray:
-        """PVDF voltage of stick-slip micro-vibration (V), shape (F, 24); ``kernel``: :meth:`_kernel` (F, 24).
-        The strain gauges' entries are computed alike and never read (:meth:`read` takes them from the strain)."""
-        lay = self._layout
-        strength = load["ft"] * load["slip"] / (load["slip"] + self.slip_ref_m_s)      # (F,)
-        self._phase = -self._phase  # the vibration is faster than the control rate: it aliases
-        burst = self._phase * (1.0 + 0.3 * self._rng.standard_normal(strength.shape))
-        coupling = 0.3 + lay["u"] * kernel
-        return self.stick_slip_gain_v_per_n * (strength * burst)[:, None] * coupling / lay["modulus"]
+    def _receptors(self, loads: np.ndarray, unit_noise: np.ndarray, dt: np.ndarray | float | None,
+                   t_last: float) -> np.ndarray:
+        """One pass of the receptor model over T ticks: voltages (T, F, 24) V (terms: :func:`_model_factors`).
 
-    def _digitise(self, volts: np.ndarray) -> np.ndarray:
-        noisy = volts + self.noise_v * self._rng.standard_normal(volts.shape)
-        clipped = np.minimum(np.maximum(noisy, -self.rail_v), self.rail_v)  # np.clip's values, without its overhead
-        lsb = 2 * self.rail_v / (2**self.adc_bits - 1)
-        return np.rint((clipped + self.rail_v) / lsb) * lsb - self.rail_v
+        ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
+        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None
+        for the episode's first tick (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
+        (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
+        longer record run as a scan over its ticks (:func:`first_order_lag`).
+        """
+        c = self._coef
+        T = loads.shape[0]
+        b = self._buffers(T)
+        terms = b["terms"]                                         # (T, F, 12, 24): the rows of _model_factors
+        np.matmul(c["map"], loads[..., None], out=b["terms_col"])
+        kernel = b["kernel"]                                       # (T, F, 1, 24)
+        np.power(terms[:, :, _HD2:_HD2 + 1], -2.5, out=kernel)     # the contact's local stress, 1 right under it
+        waves = b["waves"]
+        np.sin(terms[:, :, _WAVES:], out=b["sines"])
+        np.add.reduce(b["sines"], axis=2, out=waves)               # the texture under each receptor (T, F, 24)
+        np.multiply(terms[:, :, _TEXTURE], waves, out=waves)
+        near = terms[:, :, _LOCAL:_LOCAL + 2]                      # the local stress and texture; the stick-slip's
+        np.add(near[:, :, 0], waves, out=near[:, :, 0])
+        np.multiply(near, kernel, out=near)
+        inputs = b["inputs"]                                       # (T, F, 2, 24): static strain (N), stick-slip (V)
+        np.add(terms[:, :, _BEND:_BEND + 2], near, out=inputs)
+        if T == 1:
+            state = self._state
+            if unit_noise is not None:  # drawn with a record's
+                state[:, :, _NOISE] = unit_noise
+            elif self._noise_row is None:  # the ADC's noise, drawn straight into its row where that is one array
+                self._rng.standard_normal(out=b["noise"])
+                state[:, :, _NOISE] = b["noise"]
+            else:
+                self._rng.standard_normal(out=self._noise_row)
+            if dt is None:  # the episode's first tick: the filters start at the strain and at no stick-slip
+                state[:, :, _LP] = inputs[:, :, 0]
+                state[:, :, _LP + 1] = 0.0
+                state[:, :, _RATE:_RATE + 2] = 0.0
+                weights = c["w_first"]
+            else:
+                a, weights = self._period(dt)
+                change = state[:, :, _RATE:_RATE + 2]
+                np.subtract(inputs, state[:, :, _LP:_LP + 2], out=change)
+                np.multiply(change, a, out=change)
+                np.add(state[:, :, _LP:_LP + 2], change, out=state[:, :, _LP:_LP + 2])
+            rows = state
+        else:  # the filters over the record's ticks as a scan, from the state before it
+            rows = np.empty((T, *self._state.shape[1:]))
+            a = 1.0 - np.exp(-dt[:, None, None, None] / c["tau_s"])
+            lp = rows[:, :, _LP:_LP + 2]
+            lp[:] = first_order_lag(inputs, a, self._state[:, :, _LP:_LP + 2])
+            rows[:, :, _RATE:_RATE + 2] = lp - np.concatenate([self._state[:, :, _LP:_LP + 2], lp[:-1]])
+            rows[:, :, _ONE] = 1.0
+            rows[:, :, _NOISE] = unit_noise
+            weights = np.broadcast_to(c["w_first"], rows.shape).copy()
+            weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt[:, None, None]
+            self._state[:, :, :_ONE] = rows[-1:, :, :_ONE]
+        self._t_prev = float(t_last)
+        # the amplifier (in ADC steps above -rail_v), its noise, the rails and the ADC's levels
+        level = b["level"]
+        np.multiply(rows, weights, out=b["products"])
+        np.add.reduce(b["products"], axis=2, out=level)
+        np.maximum(level, 0.0, out=level)
+        np.minimum(level, c["top_steps"], out=level)              # np.clip's values, without its overhead
+        np.rint(level, out=level)
+        out = level * c["lsb_v"]
+        out -= self.rail_v
+        return out
+
+    def _buffers(self, T: int) -> dict[str, np.ndarray]:
+        """The arrays a pass over T ticks writes into (those of one tick made once, a longer record's each time)."""
+        if T == 1 and self._tick_buffers is not None:
+            return self._tick_buffers
+        F, R = self.n_fingertips, RECEPTORS_PER_FINGERTIP
+        col = np.empty((T, F, _TERM_ROWS * R, 1))
+        b = {"terms_col": col, "terms": col.reshape(T, F, _TERM_ROWS, R), "kernel": np.empty((T, F, 1, R)),
+             "sines": np.empty((T, F, _N_TEXTURE_WAVES, R)), "waves": np.empty((T, F, R)),
+             "inputs": np.empty((T, F, 2, R)), "products": np.empty((T, F, _STATE_ROWS, R)),
+             "level": np.empty((T, F, R)), "noise": np.empty((T, F, R))}
+        if T == 1:
+            self._tick_buffers = b
+        return b
+
+    def _period(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24) and the output weights of the state's rows
+        (1, F, 5, 24; the PVDF's rate over ``dt``) of a tick of ``dt`` (s), computed once per period: a
+        simulation's ticks have a few periods, equal to the last bit."""
+        factors = self._by_period.get(dt)
+        if factors is None:
+            if len(self._by_period) >= _PERIODS_KEPT:
+                self._by_period.clear()
+            c = self._coef
+            weights = c["w_first"].copy()
+            weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt
+            factors = self._by_period[dt] = (1.0 - np.exp(-dt / c["tau_s"]), weights)
+        return factors
+
+
+def first_order_lag(x: np.ndarray, a: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """The first-order low-pass ``y[k] = y[k-1] + a[k] (x[k] - y[k-1])`` over the first axis (ticks), from
+    ``y[-1] = y0``, in ``ceil(log2 T)`` array passes (a parallel prefix scan of ``y[k] = b[k] y[k-1] + c[k]``).
+
+    ``x`` (T, ...); ``a`` broadcastable to it, in [0, 1]; ``y0`` broadcastable to ``x[0]``. One tick is the
+    recursion itself; longer records equal it within float rounding.
+    """
+    if x.shape[0] == 1:
+        return y0 + a * (x - y0)
+    b = np.broadcast_to(1.0 - a, x.shape).copy()
+    c = a * x
+    s = 1
+    while s < x.shape[0]:
+        c[s:] = b[s:] * c[:-s] + c[s:]   # the right sides are evaluated before the slices are written
+        b[s:] = b[s:] * b[:-s]
+        s *= 2
+    return b * y0 + c
 
 
 def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
@@ -339,3 +496,50 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
                    "sin_theta": np.sin(theta), "y_m": cfg.radius_m * phi,
                    "h2_m2": layout["h_m"] ** 2 + cfg.contact_radius_m**2})
     return layout
+
+
+def _model_factors(cfg: SoftFingertip, lay: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The receptor model's constant factors, computed once from the layout.
+
+    Per fingertip, a tick's loads ``v = [1, y, z, y^2 + z^2, fn, ft, s, x]`` (the contact point from the pad centre
+    along and across the pad, m; the normal and tangential force, N; the stick-slip strength times its burst, N;
+    the distance slid, m) map linearly (``map`` (F, 12 * 24, 8)) onto each receptor's terms, rows of 24:
+
+    - ``h2 + d^2`` (m^2): its depth plus the patch radius, squared, plus its squared distance to the contact along
+      the skin; the contact kernel is ``(h2 / (h2 + d^2))^2.5``, Boussinesq-like: deep receptors see a broad,
+      smooth field, shallow ones only what is right above them;
+    - the rod's bending (``fn``, ``ft`` by the side and orientation; deep receptors) and the stick-slip's base
+      coupling; the local stress under the contact (shallow ones) and the stick-slip's near coupling, both times
+      the kernel; the texture's depth, times the kernel and ``waves``: all over the layer's modulus, so the static
+      strain (N) = ``bend + kernel * (local + texture * waves)`` and the stick-slip (V) = ``base + kernel * near``;
+    - the phases of the object's texture under the receptor after sliding ``x`` (6 rows), whose sines summed are
+      ``waves``.
+
+    The output before the ADC (in ADC steps above ``-rail_v``) weighs the filters' state (``w_first``, per row:
+    the low-passed strain and stick-slip, their change over the tick, the offset): a strain gauge reads its
+    low-passed strain, a PVDF film its rate (``w_rate`` / dt) plus the stick-slip, through its amplifier.
+    """
+    u, mod, strain = lay["u"], lay["modulus"], lay["is_strain"]
+    pvdf = ~strain
+    F, R = u.shape
+    tex_k = 2 * np.pi / lay["tex_wavelength_m"]                  # (F, 24, 6) rad/m
+    y, z, h2 = lay["y_m"], lay["z_m"], lay["h2_m2"]
+    m = np.zeros((F, _TERM_ROWS, R, _N_LOADS))
+    m[:, _HD2, :, 0], m[:, _HD2, :, 1], m[:, _HD2, :, 2], m[:, _HD2, :, 3] = 1.0 + (y**2 + z**2) / h2, -2 * y / h2, \
+        -2 * z / h2, 1.0 / h2
+    m[:, _BEND, :, 4], m[:, _BEND, :, 5] = (1.0 - u) * lay["cos_phi_cos_2theta"] / mod, (1.0 - u) * lay["axial"] / mod
+    m[:, _LOCAL, :, 4], m[:, _LOCAL, :, 5] = u * lay["cos_theta"] / mod, u * lay["sin_theta"] / mod
+    m[:, _TEXTURE, :, 4] = cfg.texture_gain * u**2 * _TEXTURE_RMS / mod
+    m[:, _SLIP_BASE, :, 6] = cfg.stick_slip_gain_v_per_n * 0.3 / mod
+    m[:, _SLIP_NEAR, :, 6] = cfg.stick_slip_gain_v_per_n * u / mod
+    m[:, _WAVES:, :, 0] = np.moveaxis(tex_k * z[..., None] + lay["tex_phase"], -1, 1)
+    m[:, _WAVES:, :, 7] = np.moveaxis(tex_k, -1, 1)
+    lsb = 2 * cfg.rail_v / (2**cfg.adc_bits - 1)  # the ADC's step (V)
+    w = np.zeros((1, F, _STATE_ROWS, R))
+    w[0, :, _LP] = lay["gain"] * cfg.strain_gain_v_per_n * strain / lsb
+    w[0, :, _LP + 1] = lay["gain"] * pvdf / lsb
+    w[0, :, _ONE] = (lay["offset_v"] + cfg.rail_v) / lsb
+    w[0, :, _NOISE] = cfg.noise_v / lsb
+    return {"map": m.reshape(F, _TERM_ROWS * R, _N_LOADS), "tau_s": lay["tau_s"][None, :, None],
+            "w_first": w, "w_rate": (lay["gain"] * cfg.pvdf_gain_v_s_per_n * pvdf / lsb)[None, :, None],
+            "lsb_v": lsb, "top_steps": 2 * cfg.rail_v / lsb}

@@ -29,6 +29,7 @@ changes only at frame times.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections import deque
 
 import numpy as np
@@ -92,7 +93,7 @@ class SlipCamera:
         self._t_prev = t
         if self._t0 is None:
             self._t0 = t
-        frame = int(np.floor((t - self._t0) * self.frame_rate_hz + 1e-9))
+        frame = math.floor((t - self._t0) * self.frame_rate_hz + 1e-9)
         if frame > self._last_frame:
             self._last_frame = frame
             self._capture(t, observation)
