@@ -35,7 +35,11 @@ def test_pickplace_paper_changes_only_the_departures(compose):
     for key in default.experiment:
         if key not in ("tare_s", "demonstrator", "landing_m"):
             assert paper.experiment[key] == default.experiment[key], key
-    assert paper.learner == default.learner and paper.robot == default.robot and paper.sensor == default.sensor
+    assert paper.learner == default.learner and paper.robot == default.robot
+    lin = {"calib_friction": 0.0, "region_grid": 48, "sigma": "diag", "lag_compensation": False}  # nail_gls_paper
+    for key in default.sensor:
+        assert paper.sensor[key] == lin.get(key, default.sensor[key]), key
+    assert all(default.sensor[k] != v for k, v in lin.items())
 
 
 def test_learner_preset_alone_on_cup_water(compose):
