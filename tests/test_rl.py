@@ -16,8 +16,8 @@ from stable_baselines3.common.env_checker import check_env  # noqa: E402
 from forcelfd.rl import SB3VecEnv, flat_env  # noqa: E402
 
 SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s=0.1", "experiment.hold_settle_s=0.3",
-         "experiment.hold_lift_s=0.3"]
-"""Episodes of about 1.2 s (120 ticks)."""
+         "experiment.hold_lift_s=0.3", "robot.start=around"]
+"""Episodes of about 1.2 s (120 ticks), each from the fingers open around the cup (no approach)."""
 
 pytestmark = pytest.mark.xdist_group("sb3")
 

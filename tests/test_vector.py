@@ -12,8 +12,8 @@ from forcelfd.errors import DataError  # noqa: E402
 from forcelfd.vector import CupGraspVectorEnv  # noqa: E402
 
 SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s=0.1", "experiment.hold_settle_s=0.3",
-         "experiment.hold_lift_s=0.3"]
-"""Episodes of about 1.2 s (120 ticks): a few end within a test."""
+         "experiment.hold_lift_s=0.3", "robot.start=around"]
+"""Episodes of about 1.2 s (120 ticks), each from the fingers open around the cup: a few end within a test."""
 
 pytestmark = pytest.mark.xdist_group("vector_env")
 
