@@ -11,14 +11,18 @@ reach check (:class:`forcelfd.robot.TableReach`) from that geometry.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
+from typing import Literal
 
 import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.params import param
 from forcelfd.robot import ObjectLoad, RobotCommand
 from forcelfd.task import TaskConfig
+from robots.control import FirstOrderLag, GripForceLoop
 
 __all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", "FINGER_MAX_M",
            "FINGERTIP_BELOW_EE_M", "DOWN_RPY", "TABLE_HALF_M", "TABLE_CENTRE_X_M", "REACH_RADIUS_M",
@@ -84,14 +88,55 @@ def check_command(command: RobotCommand) -> None:
                         f"wrench_n={command.wrench_n.tolist()}")
 
 
+@dataclasses.dataclass
 class FrankaTable:
-    """Poses and reach of the Panda at its table, and the scene's load on its object, for a backend that sets
-    ``_task`` (the last reset's TaskConfig), ``object_pose0`` (where its object stands, (6,)),
-    ``finger_clearance_m`` and ``approach_height_m``, and applies ``_load`` each tick."""
+    """The settings both Panda backends share (the arm and hand rates, the grip loop, the reset pose, the table),
+    and the poses, reach, grip loops and object load they build from them. A backend sets ``_task`` (the last
+    reset's TaskConfig) and ``object_pose0`` (where its object stands, (6,)) at each reset, and applies ``_load``
+    each tick."""
 
-    _task: TaskConfig | None
-    finger_clearance_m: float
-    approach_height_m: float
+    arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
+    hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
+    grip_force_limit_n: float = param(20.0, gt=0.0, le=100.0, unit="N",
+                                      doc="grip force limit per finger (the URDF's effort is 20 N)")
+    actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
+    force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
+    force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
+    force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
+    grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
+                                        "a command with half a loop period's lag instead of actuator_lag_s more")
+    closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
+    finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
+                                      doc="gap fingertip-object per side at the 'around' start")
+    max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
+    arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
+                                  doc="admittance along force-controlled translations")
+    arm_torque_gain: float = param(1e-2, ge=0.0, le=0.5, unit="rad/(N*m*s)",
+                                   doc="admittance along force-controlled rotations")
+    table_friction: float = param(0.5, gt=0.0, le=2.0, doc="object-table Coulomb coefficient")
+    approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
+    start: Literal["above", "around"] = param("above", doc="reset pose: above the object or fingers around it")
+    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
+                                    "(RobotObservation.object_lifted)")
+
+    def hand_every_ticks(self) -> int:
+        """Arm ticks per grip-loop period; a ConfigError naming ``robot.hand_hz`` unless it is a whole number."""
+        ratio = self.arm_hz / self.hand_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(f"robot.hand_hz: got {self.hand_hz:g} Hz; arm_hz / hand_hz must be a whole number "
+                              f">= 1 (arm_hz = {self.arm_hz:g} Hz)")
+        return int(round(ratio))
+
+    def grip_loops(self, hand_every: int) -> tuple[GripForceLoop, FirstOrderLag]:
+        """A reset's grip-force loop (run every ``hand_every`` ticks) and finger actuator lag (every tick). With
+        ``grip_lag_compensation`` the loop inverts the actuator lag and its reference model is its own half period;
+        without, the model is the actuator lag plus that."""
+        dt = 1.0 / self.arm_hz
+        hand_dt = hand_every * dt
+        comp = self.actuator_lag_s if self.grip_lag_compensation else 0.0  # compensated: the loop's own delay
+        loop = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
+                             model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
+        return loop, FirstOrderLag(self.actuator_lag_s, dt)
 
     def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
         """Gripper pose (6,) that puts the fingertip pads around the object, ``task.object.grasp_depth_m`` below

@@ -55,8 +55,7 @@ from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObserv
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import franka
-from robots.control import (FirstOrderLag, GripForceLoop, admittance_step, hybrid_target, matrix_from_rpy,
-                            rpy_from_matrix)
+from robots.control import admittance_step, hybrid_target, matrix_from_rpy, rpy_from_matrix
 from robots.franka import FrankaTable, check_command, checked_seed
 
 try:
@@ -112,34 +111,12 @@ class MujocoPandaRobot(FrankaTable, Robot):
     """MuJoCo Franka Panda: the task's object on a table, hybrid motion/force control, fingertip force and slip."""
 
     physics_hz: float = param(500.0, ge=100.0, le=10000.0, unit="Hz", doc="physics rate (MuJoCo steps per s)")
-    arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
-    hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
-    grip_force_limit_n: float = param(20.0, gt=0.0, le=100.0, unit="N", doc="grip force limit per finger")
-    actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
-    force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
-    force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
-    force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
-    grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
-                                        "a command with half a loop period's lag instead of actuator_lag_s more")
-    closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
-    finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
-                                      doc="gap fingertip-object per side at the 'around' start")
     ik_iterations: int = param(1, ge=1, le=200, doc="damped-least-squares IK iterations per tick, warm-started at "
                                "the last targets (a target held still converges over a few ticks; 1-3 track "
                                "within 0.5 mm of each other)")
     ik_damping: float = param(0.01, gt=0.0, le=1.0, doc="damping of the damped-least-squares IK (m, rad)")
-    max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
-    arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
-                                  doc="admittance along force-controlled translations")
-    arm_torque_gain: float = param(1e-2, ge=0.0, le=0.5, unit="rad/(N*m*s)",
-                                   doc="admittance along force-controlled rotations")
-    table_friction: float = param(0.5, gt=0.0, le=2.0, doc="object-table Coulomb coefficient")
     object_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m",
                                       doc="seeded uniform jitter of the object position around task.object.xy_m")
-    approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
-    start: Literal["above", "around"] = param("above", doc="reset pose: above the object or fingers around it")
-    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
-                                    "(RobotObservation.object_lifted)")
     cone: Literal["elliptic", "pyramidal"] = param("elliptic", doc="friction cone of the contacts")
     impratio: float = param(10.0, ge=1.0, le=100.0, doc="frictional-to-normal impedance ratio (elliptic cones)")
     noslip_iterations: int = param(5, ge=0, le=100, doc="noslip solver iterations after the main solver "
@@ -148,12 +125,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
     def __post_init__(self) -> None:
         if mujoco is None:
             raise ConfigError(f"robot=mujoco_panda needs MuJoCo: pip install \".[mujoco]\" ({_IMPORT_ERROR})")
-        ratio = self.arm_hz / self.hand_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ConfigError(f"robot.hand_hz: got {self.hand_hz:g} Hz; arm_hz / hand_hz must be a whole number "
-                              f">= 1 (arm_hz = {self.arm_hz:g} Hz)")
         self.control_dt_s = 1.0 / self.arm_hz
-        self._hand_every = int(round(ratio))
+        self._hand_every = self.hand_every_ticks()
         self._scene = None
         self._task: TaskConfig | None = None
         self._renderers: dict = {}
@@ -215,11 +188,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._hybrid_ref = None
         self._hybrid_sel = None
         self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
-        hand_dt = self._hand_every * self.control_dt_s
-        comp = self.actuator_lag_s if self.grip_lag_compensation else 0.0
-        self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
-                                   model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
-        self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
+        self._grip, self._lag = self.grip_loops(self._hand_every)
         self._finger_mode: str | None = None
         self._untouched_ticks = 0  # ticks of the force drive without both fingertips touching
         self._regrip_ticks = max(1, int(round(_REGRIP_S / self.control_dt_s)))

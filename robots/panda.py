@@ -108,7 +108,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import bullet_scene as bs
 from robots.franka import REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable, check_command, checked_seed
-from robots.control import FirstOrderLag, GripForceLoop, admittance_step, hybrid_target
+from robots.control import admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
 from robots.quiet import c_output_silenced
@@ -164,24 +164,11 @@ class PandaRobot(FrankaTable, Robot):
     gui_speed: float = param(1.0, ge=0.0, le=1000.0, doc="with gui: simulated seconds per wall second "
                              "(1 = real time, 0 = as fast as it runs); headless runs are never paced")
     physics_hz: float = param(300.0, ge=240.0, le=10000.0, unit="Hz", doc="physics rate (substeps per tick)")
-    arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
-    hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
     solver_iterations: int = param(10, ge=1, le=500, doc="Bullet constraint solver iterations per physics step")
-    grip_force_limit_n: float = param(20.0, gt=0.0, le=100.0, unit="N",
-                                      doc="grip force limit per finger (URDF effort 20 N)")
-    actuator_lag_s: float = param(0.025, ge=0.0, le=0.5, unit="s", doc="finger actuator time constant")
-    force_noise_n: float = param(0.1, ge=0.0, le=5.0, unit="N", doc="fingertip force noise, std per axis")
     sensor_1khz: bool = param(False, doc="also sample fingertip forces at 1 kHz (needs physics_hz = k*1000)")
     force_reading: Literal["last_step", "tick_mean"] = param(
         "last_step", doc="fingertip forces each tick: the last physics step's contact (one engine call per "
         "tick) or the mean over the tick's steps (a sensor whose anti-aliasing filter spans the tick)")
-    force_kp: float = param(0.1, ge=0.0, le=5.0, doc="grip loop proportional gain (N/N)")
-    force_ki: float = param(2.0, ge=0.0, le=200.0, unit="1/s", doc="grip loop integral gain (N/(N*s))")
-    grip_lag_compensation: bool = param(False, doc="the grip loop inverts the actuator lag: the force follows "
-                                        "a command with half a loop period's lag instead of actuator_lag_s more")
-    closing_speed_m_s: float = param(0.05, gt=0.0, le=0.2, unit="m/s", doc="finger speed in free space")
-    finger_clearance_m: float = param(0.008, gt=0.0, le=0.03, unit="m",
-                                      doc="gap fingertip-cup per side at the 'around' start")
     arm_position_gain: float = param(0.02, gt=0.0, le=1.0, doc="Bullet position-servo gain of the arm joints")
     ik_iterations: int = param(5, ge=1, le=200, doc="inverse-kinematics iterations per tick")
     ik_damping: float | None = param(None, gt=0.0, le=1.0, doc="per-joint damping of the damped-least-squares "
@@ -191,33 +178,19 @@ class PandaRobot(FrankaTable, Robot):
                                  "again each tick until a solve moves no arm joint target by more than this and "
                                  "brings the hand no closer (1 um); the servos then hold their targets without "
                                  "IK (0: solve every tick, as before)")
-    max_joint_speed_rad_s: float = param(2.0, gt=0.0, le=2.6, unit="rad/s", doc="arm joint speed limit")
-    arm_force_gain: float = param(1e-3, ge=0.0, le=0.05, unit="m/(N*s)",
-                                  doc="admittance along force-controlled translations")
-    arm_torque_gain: float = param(1e-2, ge=0.0, le=0.5, unit="rad/(N*m*s)",
-                                   doc="admittance along force-controlled rotations")
     gravity_compensation: bool = param(True, doc="feed the arm's gravity torques forward to the joints")
-    table_friction: float = param(0.5, gt=0.0, le=2.0, doc="cup-table Coulomb coefficient")
     cup_xy_m: list[float] | None = param(None, doc="removed: the cup's position is the task's, task.object.xy_m "
                                          "(set, it stops the run naming the new key)")
     cup_xy_jitter_m: float = param(0.0, ge=0.0, le=0.05, unit="m",
                                    doc="seeded uniform jitter of the cup position around task.object.xy_m")
     grasp_depth_m: float | None = param(None, doc="removed: where the fingers close is the task's, "
                                         "task.object.grasp_depth_m (set, it stops the run naming the new key)")
-    approach_height_m: float = param(0.10, ge=0.0, le=0.4, unit="m", doc="pre-grasp height above the grasp")
-    start: Literal["above", "around"] = param("above", doc="reset pose: above the cup or fingers around it")
-    liftoff_height_m: float = param(0.002, gt=0.0, le=0.05, unit="m", doc="rise that marks the object lifted "
-                                    "(RobotObservation.object_lifted)")
     water_splash_s: float | None = param(None, doc="removed: the pour is the scene's, task.water.splash_s (set, it "
                                          "stops the run naming the new key)")
     water_jitter: float | None = param(None, doc="removed: the pour is the scene's, task.water.jitter (set, it "
                                        "stops the run naming the new key)")
 
     def __post_init__(self) -> None:
-        ratio = self.arm_hz / self.hand_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ConfigError(f"robot.hand_hz: got {self.hand_hz:g} Hz; arm_hz / hand_hz must be a whole number "
-                              f">= 1 (arm_hz = {self.arm_hz:g} Hz)")
         if self.sensor_1khz and abs(self.physics_hz / 1000.0 - round(self.physics_hz / 1000.0)) > 1e-9:
             raise ConfigError(f"robot.physics_hz: got {self.physics_hz:g} Hz; sensor_1khz needs a multiple of "
                               f"1000 Hz so that each millisecond ends on a physics step")
@@ -230,7 +203,7 @@ class PandaRobot(FrankaTable, Robot):
             raise ConfigError(f"robot.cup_xy_m: got {self.cup_xy_m!r}; the cup's position moved to the task: set "
                               f"task.object.xy_m=[x, y] (m, the robot's table coordinates) instead")
         self.control_dt_s = 1.0 / self.arm_hz
-        self._hand_every = int(round(ratio))
+        self._hand_every = self.hand_every_ticks()
         self._client = None
         self._scene: bs.Scene | None = None
         self._task: TaskConfig | None = None
@@ -306,11 +279,7 @@ class PandaRobot(FrankaTable, Robot):
         self._hybrid_sel = None
         self._last_clipped = False
         self._max_step = self.max_joint_speed_rad_s * self.control_dt_s
-        hand_dt = self._hand_every * self.control_dt_s
-        comp = self.actuator_lag_s if self.grip_lag_compensation else 0.0  # compensated: the loop's own delay
-        self._grip = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
-                                   model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
-        self._lag = FirstOrderLag(self.actuator_lag_s, self.control_dt_s)
+        self._grip, self._lag = self.grip_loops(self._hand_every)
         self._finger_mode: str | None = None  # "torque", "velocity" or "width": the same for both fingers
         self._hand_meas: list[float] = []
         self._tick = 0
