@@ -138,6 +138,19 @@ class FrankaTable:
                              model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
         return loop, FirstOrderLag(self.actuator_lag_s, dt)
 
+    def grip_loop_period(self, cmd: RobotCommand, both_touch: bool) -> None:
+        """One period of the grip-force loop (:meth:`grip_loops`'s ``_grip``): the desired force against the mean of
+        the measured normal forces since the last period (``_hand_meas``, N) → ``_grip_cmd`` (N) and ``_limited``;
+        a width command resets it. ``both_touch``: both fingertips touch the object (the integral runs only then)."""
+        if cmd.open_width_m is not None:
+            self._grip.reset()
+            self._grip_cmd, self._limited = 0.0, False
+            return
+        meas = sum(self._hand_meas) / len(self._hand_meas) if self._hand_meas else 0.0
+        self._hand_meas = []
+        self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both_touch)
+        self._limited = self._grip.limited
+
     def grasp_pose(self, task: TaskConfig | None = None) -> np.ndarray:
         """Gripper pose (6,) that puts the fingertip pads around the object, ``task.object.grasp_depth_m`` below
         its top.

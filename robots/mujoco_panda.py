@@ -223,7 +223,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
         check_command(command)
         self._arm(command)
         if self._tick % self._hand_every == 0:
-            self._hand_loop(command)
+            s = self._last_sense
+            self.grip_loop_period(command, s is not None and s["touch"][0] and s["touch"][1])
         self._hand_drive(command)
         self._apply_object_load()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
@@ -305,19 +306,6 @@ class MujocoPandaRobot(FrankaTable, Robot):
         sc = self._scene
         sc.data.act[sc.arm_act_adr] = self._q_cmd + ms.ARM_KV_OVER_KP * self._q_vel
         sc.data.ctrl[sc.arm_act] = self._q_vel
-
-    def _hand_loop(self, cmd: RobotCommand) -> None:
-        """The grip force loop: desired and measured force → commanded finger force (N)."""
-        if cmd.open_width_m is not None:
-            self._grip.reset()
-            self._grip_cmd, self._limited = 0.0, False
-            return
-        s = self._last_sense
-        both = s is not None and s["touch"][0] and s["touch"][1]
-        meas = sum(self._hand_meas) / len(self._hand_meas) if self._hand_meas else 0.0
-        self._hand_meas = []
-        self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both)
-        self._limited = self._grip.limited
 
     def _hand_drive(self, cmd: RobotCommand) -> None:
         """Finger actuators for this tick: the width servo, the velocity-limited closing, or the lagged force."""

@@ -322,7 +322,8 @@ class PandaRobot(FrankaTable, Robot):
         check_command(command)
         self._arm(command)
         if self._tick % self._hand_every == 0:
-            self._hand_loop(command)
+            s = self._last_sense
+            self.grip_loop_period(command, s is not None and s.both_touch)
         self._apply_torques(self._hand_drive(command))
         self._apply_object_load()
         n = int(round((self._tick + 1) * self.physics_hz / self.arm_hz)) - self._steps
@@ -452,19 +453,6 @@ class PandaRobot(FrankaTable, Robot):
         p.setJointMotorControlArray(rob, bs.ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q,
                                     targetVelocities=_ZERO7 if velocity is None else velocity, forces=bs.ARM_EFFORT_NM,
                                     positionGains=self._arm_kp, velocityGains=_ONES7, physicsClientId=cid)
-
-    def _hand_loop(self, cmd: RobotCommand) -> None:
-        """The 50 Hz grip force loop: desired and measured force → commanded finger force (N)."""
-        if cmd.open_width_m is not None:
-            self._grip.reset()
-            self._grip_cmd, self._limited = 0.0, False
-            return
-        s = self._last_sense
-        both = s is not None and s.both_touch
-        meas = sum(self._hand_meas) / len(self._hand_meas) if self._hand_meas else 0.0
-        self._hand_meas = []
-        self._grip_cmd = self._grip.update(cmd.grip_force_n, meas, both)
-        self._limited = self._grip.limited
 
     def _hand_drive(self, cmd: RobotCommand) -> tuple[float, float] | None:
         """Finger actuators for this tick: width servo, or the lagged force as torque / velocity-limited drive.
