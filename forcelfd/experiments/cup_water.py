@@ -97,7 +97,7 @@ from forcelfd.video import optional_recorder, require_renderable
 __all__ = ["CupWaterExperiment", "TrialController", "HoldClock", "TrialRecord", "dry", "learn_from_trial", "trial_arrays",
            "trials_of",
            "replay_learning", "check_plugins",
-           "check_robot", "hold_forces", "min_force_curve"]
+           "check_robot", "hold_forces", "min_force_curve", "missed_targets"]
 
 log = logging.getLogger("forcelfd")
 
@@ -381,14 +381,10 @@ class CupWaterExperiment:
         out["hold_force_ratio"] = _ratio(out["hold_force_n"], out["min_hold_force_n"])
         out["hold_force_after_water_ratio"] = _ratio(out["hold_force_after_water_n"],
                                                     out["min_hold_force_after_water_n"])
-        out["success"] = bool(  # the targets; the paper converged in five trials
-            out.get("trials_to_converge") is not None and out["trials_to_converge"] <= 5 and not dropped
-            and not crush["crushed"]
-            and all(r is None or 1.0 <= r <= 1.3
-                    for r in (out["hold_force_ratio"], out["hold_force_after_water_ratio"]))
-            and out["slip_mm"] < 3.0 and (react["slip_reaction_ms"] is None or react["slip_reaction_ms"] < 60.0))
-        if not out["success"] and not out.get("message"):
-            out["message"] = _missed_target(out)
+        missed = missed_targets(out)  # the targets; the paper converged in five trials
+        out["success"] = not missed
+        if missed and not out.get("message"):
+            out["message"] = missed[0]
         return out
 
     def slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
@@ -660,17 +656,25 @@ def min_force_curve(hold: TrialRecord, task: TaskConfig) -> np.ndarray:
     return mass * G_M_S2 / (2 * task.object.lateral_friction)
 
 
-def _missed_target(m: dict[str, Any]) -> str:
-    """Why a hold that was judged missed its targets: the first of them it broke (the module doc's ``success``)."""
+def missed_targets(m: dict[str, Any]) -> list[str]:
+    """The targets a judged hold missed, in the module doc's order (``success``: none), each as a sentence: the
+    weights converged within 5 trials, no drop, not crushed, the hold force 1.0-1.3x the least before and after the
+    water (where measured), slip under 3 mm, the reaction under 60 ms (where something slipped)."""
+    out = []
     if m.get("trials_to_converge") is None or m["trials_to_converge"] > 5:
-        return f"the weights did not converge within 5 learning trials ({m.get('learning_trials')} run)"
+        out.append(f"the weights did not converge within 5 learning trials ({m.get('learning_trials')} run)")
     if m.get("dropped"):
-        return f"the cup was dropped at t = {m.get('drop_t_s'):.2f} s" if m.get("drop_t_s") is not None \
-            else "the cup was dropped"
+        out.append(f"the cup was dropped at t = {m['drop_t_s']:.2f} s" if m.get("drop_t_s") is not None
+                   else "the cup was dropped")
+    if m.get("crushed"):
+        out.append(f"the cup was crushed at t = {m['crush_t_s']:.2f} s")
     for key, when in (("hold_force_ratio", "before"), ("hold_force_after_water_ratio", "after")):
         r = m.get(key)
         if r is not None and not 1.0 <= r <= 1.3:
-            return f"the hold force {when} the water was {r:.2f}x the least that holds the cup, the bounds are 1.0-1.3x"
+            out.append(f"the hold force {when} the water was {r:.2f}x the least that holds the cup, the bounds are "
+                       f"1.0-1.3x")
     if m["slip_mm"] >= 3.0:
-        return f"the cup slid {m['slip_mm']:.1f} mm in the hand, the bound is 3 mm"
-    return f"the grip reacted to the slip after {m['slip_reaction_ms']:.0f} ms, the bound is 60 ms"
+        out.append(f"the cup slid {m['slip_mm']:.1f} mm in the hand, the bound is 3 mm")
+    if m.get("slip_reaction_ms") is not None and m["slip_reaction_ms"] >= 60.0:
+        out.append(f"the grip reacted to the slip after {m['slip_reaction_ms']:.0f} ms, the bound is 60 ms")
+    return out
