@@ -30,7 +30,7 @@ from robots.quiet import c_output_silenced
 
 from forcelfd.errors import ConfigError
 from robots.franka import (ARM_EFFORT_NM, DOWN_RPY, FINGER_MAX_M, FINGER_NAMES, FINGERTIP_BELOW_EE_M,  # noqa: F401
-                           READY_Q, TABLE_CENTRE_X_M, TABLE_HALF_M, URDF_RELPATH)
+                           READY_Q, TABLE_CENTRE_X_M, TABLE_HALF_M, URDF_RELPATH, object_inertia_per_kg)
 
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)
@@ -100,20 +100,16 @@ def build_scene(client: BulletClient, *, physics_hz: float, solver_iterations: i
         box_half = [d / 2, r, h / 2]
         collision = client.createCollisionShape(p.GEOM_BOX, halfExtents=box_half)
         visual = client.createVisualShape(p.GEOM_BOX, halfExtents=box_half, rgbaColor=[0.85, 0.65, 0.3, 1])
-        w = 2 * r
-        inertia = ((w * w + h * h) / 12.0, (d * d + h * h) / 12.0, (d * d + w * w) / 12.0)
     else:
         collision = client.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=h)
         visual = client.createVisualShape(p.GEOM_CYLINDER, radius=r, length=h, rgbaColor=[0.2, 0.5, 0.9, 1])
-        ixx = (3 * r * r + h * h) / 12.0
-        inertia = (ixx, ixx, r * r / 2.0)
     cup = client.createMultiBody(
         obj.mass_kg, collision, visual,
         basePosition=[float(cup_xy_m[0]), float(cup_xy_m[1]), h / 2],
         baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, float(cup_yaw_rad)]))
     client.changeDynamics(cup, -1, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
                           restitution=0.0)
-    return Scene(client, cid, robot, table, cup, h / 2, inertia)
+    return Scene(client, cid, robot, table, cup, h / 2, object_inertia_per_kg(obj))
 
 
 def solve_ik(scene: Scene, pos: np.ndarray, quat, iterations: int = 200) -> np.ndarray:

@@ -26,7 +26,8 @@ from robots.control import FirstOrderLag, GripForceLoop
 
 __all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", "FINGER_MAX_M",
            "FINGERTIP_BELOW_EE_M", "DOWN_RPY", "TABLE_HALF_M", "TABLE_CENTRE_X_M", "REACH_RADIUS_M",
-           "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable", "checked_seed", "check_command"]
+           "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable", "checked_seed", "check_command",
+           "object_inertia_per_kg"]
 
 URDF_RELPATH = "franka_panda/panda.urdf"
 """The Panda's URDF inside ``pybullet_data``."""
@@ -64,6 +65,17 @@ def urdf_text() -> str:
     """The Panda URDF's text."""
     with open(os.path.join(urdf_dir(), os.path.basename(URDF_RELPATH)), encoding="utf-8") as f:
         return f.read()
+
+
+def object_inertia_per_kg(obj) -> tuple[float, float, float]:
+    """Principal moments of inertia per kg (m²) of ``task.object``: a solid cylinder of its radius and height, or
+    with ``shape = box`` a box of ``depth_m`` x ``2 radius_m`` x ``height_m``."""
+    r, h = obj.radius_m, obj.height_m
+    if obj.shape == "box":
+        d, w = obj.box_depth_m, 2 * r
+        return ((w * w + h * h) / 12.0, (d * d + h * h) / 12.0, (d * d + w * w) / 12.0)
+    ixx = (3 * r * r + h * h) / 12.0
+    return (ixx, ixx, r * r / 2.0)
 
 
 def checked_seed(task: TaskConfig, seed) -> int:

@@ -382,7 +382,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         sc = self._scene
         m, d = sc.model, sc.data
         width = float(d.qpos[sc.finger_qpos[0]] + d.qpos[sc.finger_qpos[1]])
-        obj, of_finger = sc.object_geom, sc.geom_finger_list
+        obj, of_finger = sc.object_geom, sc.geom_finger
         picked = []  # (contact, finger, sign of frameᵀf as the finger's force on the object)
         active = d.contact.efc_address.tolist()  # -1: found within the margin but out of reach (no force)
         for i, (g1, g2) in enumerate(d.contact.geom.tolist()):
@@ -513,14 +513,13 @@ class MujocoPandaRobot(FrankaTable, Robot):
         p_ee, R = d.site_xpos[sc.site], d.site_xmat[sc.site].reshape(3, 3)
         f_tot, t_tot = np.zeros(3), np.zeros(3)
         bodies = m.geom_bodyid[d.contact.geom[:d.ncon]]
-        for i in np.flatnonzero(np.isin(bodies, list(sc.hand_bodies)).any(axis=1)).tolist():
+        on_hand = np.isin(bodies, list(sc.hand_bodies))
+        for i in np.flatnonzero(on_hand[:, 0] != on_hand[:, 1]).tolist():  # the hand against anything else
             mujoco.mj_contactForce(m, d, i, self._force6)
             con = d.contact[i]
-            f = con.frame.reshape(3, 3).T @ self._force6[:3]  # on geom 2
-            if int(bodies[i, 1]) in sc.hand_bodies:
-                f = -f  # geom 2 is the hand: what it applies is the opposite
-            if int(bodies[i, 0]) in sc.hand_bodies and int(bodies[i, 1]) in sc.hand_bodies:
-                continue
+            f = con.frame.reshape(3, 3).T @ self._force6[:3]  # what geom 1 applies to geom 2
+            if on_hand[i, 1]:
+                f = -f  # geom 2 is the hand: it applies the opposite
             f_tot += f
             t_tot += np.cross(con.pos - p_ee, f)
         return np.concatenate([R.T @ f_tot, R.T @ t_tot])

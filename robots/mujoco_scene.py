@@ -95,24 +95,19 @@ class Scene:
     data: mujoco.MjData
     arm_joint_ids: np.ndarray
     arm_qpos: np.ndarray
-    arm_dof: np.ndarray
     arm_qpos_slice: slice
     arm_dof_slice: slice
     finger_qpos: np.ndarray
-    finger_dof: np.ndarray
     arm_act: np.ndarray
     arm_act_adr: np.ndarray
     finger_act: np.ndarray
     site: int
     object_body: int
     object_geom: int
-    finger_geoms: tuple[frozenset[int], frozenset[int]]
-    geom_finger: np.ndarray
-    """Per geom: 0 for the left fingertip's, 1 for the right's, -1 for any other."""
-    geom_finger_list: list[int]
+    geom_finger: list[int]
+    """Per geom: 0 for the left fingertip's, 1 for the right's, -1 for any other (a list: read per contact)."""
     finger_body: tuple[int, int]
     hand_bodies: frozenset[int]
-    object_qpos: int
     object_dof: int
     rest_z_m: float
     inertia_per_kg: np.ndarray
@@ -190,7 +185,7 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
     body.explicitinertial = True
     body.ipos, body.iquat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
     body.mass = obj.mass_kg
-    body.inertia = list(np.asarray(object_inertia_per_kg(obj)) * obj.mass_kg)
+    body.inertia = list(np.asarray(franka.object_inertia_per_kg(obj)) * obj.mass_kg)
     if obj.shape == "box":
         geom = dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=[obj.box_depth_m / 2, r, h / 2], rgba=[0.85, 0.65, 0.3, 1])
     else:
@@ -200,16 +195,6 @@ def build_model(task, *, object_xy_m, object_yaw_rad: float, physics_hz: float, 
                   solimp=[*contacts.solimp, 0.5, 2.0], contype=OBJECT_BIT, conaffinity=TABLE_BIT,
                   friction=[obj.lateral_friction, contacts.torsional_friction, 0.0], **geom)
     return spec
-
-
-def object_inertia_per_kg(obj) -> tuple[float, float, float]:
-    """Principal moments of inertia per kg (m²) of a solid cylinder or box as ``task.object`` describes it."""
-    r, h = obj.radius_m, obj.height_m
-    if obj.shape == "box":
-        d, w = obj.box_depth_m, 2 * r
-        return ((w * w + h * h) / 12.0, (d * d + h * h) / 12.0, (d * d + w * w) / 12.0)
-    ixx = (3 * r * r + h * h) / 12.0
-    return (ixx, ixx, r * r / 2.0)
 
 
 def compile_scene(spec: mujoco.MjSpec, task) -> Scene:
@@ -223,20 +208,19 @@ def compile_scene(spec: mujoco.MjSpec, task) -> Scene:
     hand = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "panda_link7")
     obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
     free = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "object_free")
-    geoms = tuple(frozenset(np.flatnonzero(m.geom_bodyid == b).tolist()) for b in fbody)
-    geom_finger = np.full(m.ngeom, -1, dtype=np.int64)
-    for k, ids in enumerate(geoms):
-        geom_finger[list(ids)] = k
-    return Scene(model=m, data=d, arm_joint_ids=np.array(jid[:7]), arm_qpos=m.jnt_qposadr[jid[:7]], arm_dof=m.jnt_dofadr[jid[:7]],
-                 finger_qpos=m.jnt_qposadr[jid[7:]], finger_dof=m.jnt_dofadr[jid[7:]], arm_act=np.array(aid),
+    geom_finger = [-1] * m.ngeom
+    for k, b in enumerate(fbody):
+        for g in np.flatnonzero(m.geom_bodyid == b).tolist():
+            geom_finger[g] = k
+    return Scene(model=m, data=d, arm_joint_ids=np.array(jid[:7]), arm_qpos=m.jnt_qposadr[jid[:7]],
+                 finger_qpos=m.jnt_qposadr[jid[7:]], arm_act=np.array(aid),
                  arm_act_adr=m.actuator_actadr[aid], arm_qpos_slice=_contiguous(m.jnt_qposadr[jid[:7]]),
                  arm_dof_slice=_contiguous(m.jnt_dofadr[jid[:7]]),
                  finger_act=np.array(fid), site=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp"),
                  object_body=obj, object_geom=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object"),
-                 finger_geoms=geoms, geom_finger=geom_finger,
-                 geom_finger_list=geom_finger.tolist(), finger_body=fbody, hand_bodies=frozenset((hand, *fbody)),
-                 object_qpos=int(m.jnt_qposadr[free]), object_dof=int(m.jnt_dofadr[free]),
-                 rest_z_m=task.object.height_m / 2, inertia_per_kg=np.asarray(object_inertia_per_kg(task.object)))
+                 geom_finger=geom_finger, finger_body=fbody, hand_bodies=frozenset((hand, *fbody)),
+                 object_dof=int(m.jnt_dofadr[free]),
+                 rest_z_m=task.object.height_m / 2, inertia_per_kg=np.asarray(franka.object_inertia_per_kg(task.object)))
 
 
 def _contiguous(ids: np.ndarray) -> slice:
