@@ -40,7 +40,7 @@ from forcelfd.judge import Execution
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.scene import Scene
 from forcelfd.task import TaskConfig
-from forcelfd.types import ContactState
+from forcelfd.types import ContactState, unchecked
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
            "read_vision", "tick_row", "columns", "record", "execution_of", "execution_from"]
@@ -258,10 +258,10 @@ class Engine:
                 volts = scene.receptors(t, self.tactile.read(felt))
             if self.camera is not None:
                 vision = scene.vision(t, read_vision(self.camera, obs))
-        percept = _new(Percept, t_s=t, contacts=scene.contacts(t, obs.contacts), ee_pose=obs.ee_pose,
+        percept = unchecked(Percept, t_s=t, contacts=scene.contacts(t, obs.contacts), ee_pose=obs.ee_pose,
                        finger_width_m=obs.finger_width_m, grip_force_cmd_n=obs.grip_force_cmd_n,
                        force_limited=obs.force_limited, receptors_v=volts, vision=vision)
-        return _new(Tick, percept=percept, obs=obs, felt=felt, liftoff_t_s=scene.liftoff_t_s, command=command,
+        return unchecked(Tick, percept=percept, obs=obs, felt=felt, liftoff_t_s=scene.liftoff_t_s, command=command,
                     phase=phase, extras={})
 
     # --- the record ------------------------------------------------------------------------------
@@ -273,14 +273,6 @@ class Engine:
         if not ticks:
             raise RuntimeError("Engine.execution: no ticks recorded since the reset")
         return execution_of(ticks, self.task, rest_z_m=self.rest_z_m, **meta)
-
-
-def _new(cls, **fields: Any):
-    """An instance of the frozen dataclass ``cls`` with every field given, built without its per-field
-    ``__setattr__`` (a tick's own values, made every tick; the same object the constructor gives)."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(fields)
-    return obj
 
 
 def tick_row(tick: Tick) -> dict[str, Any]:

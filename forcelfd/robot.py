@@ -19,7 +19,7 @@ import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.task import TaskConfig
-from forcelfd.types import ContactState, as_array
+from forcelfd.types import ContactState, as_array, unchecked
 
 __all__ = ["ObjectLoad", "NO_LOAD", "RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
 
@@ -85,10 +85,8 @@ class RobotCommand:
         if not (0.0 <= g < math.inf) or not (isinstance(pose, np.ndarray) and pose.dtype == np.float64
                                               and pose.shape == (6,)):
             return cls(pose=pose, grip_force_n=grip_force_n)
-        cmd = object.__new__(cls)
-        cmd.__dict__.update(pose=pose, grip_force_n=g, open_width_m=None, force_selection=_NO_FORCE_AXES,
-                            wrench_n=_NO_FORCE_AXES)
-        return cmd
+        return unchecked(cls, pose=pose, grip_force_n=g, open_width_m=None, force_selection=_NO_FORCE_AXES,
+                         wrench_n=_NO_FORCE_AXES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,14 +166,11 @@ class RobotObservation:
         For a backend's own per-tick values: about half the cost of ``RobotObservation(...)``, which sets
         one frozen field at a time; the result equals the constructor's.
         """
-        obs = object.__new__(cls)
-        obs.__dict__.update(t_s=t_s, contacts=contacts, ee_pose=ee_pose, object_pose=object_pose,
-                            object_velocity_m_s=object_velocity_m_s, grip_force_cmd_n=grip_force_cmd_n,
-                            force_limited=force_limited, finger_width_m=finger_width_m,
-                            object_mass_kg=object_mass_kg, object_lifted=object_lifted,
-                            force_limit_hits=force_limit_hits, force_samples_t_s=force_samples_t_s,
-                            force_samples_n=force_samples_n)
-        return obs
+        return unchecked(cls, t_s=t_s, contacts=contacts, ee_pose=ee_pose, object_pose=object_pose,
+                         object_velocity_m_s=object_velocity_m_s, grip_force_cmd_n=grip_force_cmd_n,
+                         force_limited=force_limited, finger_width_m=finger_width_m, object_mass_kg=object_mass_kg,
+                         object_lifted=object_lifted, force_limit_hits=force_limit_hits,
+                         force_samples_t_s=force_samples_t_s, force_samples_n=force_samples_n)
 
     @property
     def grip_force_n(self) -> float:

@@ -27,7 +27,7 @@ import numpy as np
 from forcelfd.errors import ConfigError
 from forcelfd.robot import NO_LOAD, ObjectLoad, RobotObservation
 from forcelfd.task import TaskConfig
-from forcelfd.types import ContactState
+from forcelfd.types import ContactState, unchecked
 
 __all__ = ["ObjectLoad", "NO_LOAD", "WorldState", "Disturbance", "Scene", "build_disturbances"]
 
@@ -122,10 +122,8 @@ class Scene:
         if self.liftoff_t_s is None and obs.object_lifted and held:
             self.liftoff_t_s = t
         hold_t = None if self.liftoff_t_s is None else t - self.liftoff_t_s
-        world = object.__new__(WorldState)  # the frozen dataclass without its per-field __setattr__ (every tick)
-        world.__dict__.update(t_s=t, hold_t_s=hold_t, object_pose=obs.object_pose,
-                              object_velocity_m_s=obs.object_velocity_m_s, ee_pose=obs.ee_pose, held=held)
-        self._world = world
+        self._world = unchecked(WorldState, t_s=t, hold_t_s=hold_t, object_pose=obs.object_pose,  # every tick
+                                object_velocity_m_s=obs.object_velocity_m_s, ee_pose=obs.ee_pose, held=held)
 
     def load(self) -> ObjectLoad:
         """The disturbances' load on the object over the next tick."""

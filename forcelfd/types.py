@@ -18,9 +18,19 @@ import numpy as np
 
 from forcelfd.errors import DataError
 
-__all__ = ["Demonstration", "DemonstrationSet", "ContactState", "Trajectory", "as_array"]
+__all__ = ["Demonstration", "DemonstrationSet", "ContactState", "Trajectory", "as_array", "unchecked"]
 
 POSE_DIM = 6
+
+
+def unchecked(cls, **fields):
+    """An instance of the frozen dataclass ``cls`` with every field given, built without ``__post_init__``'s checks
+    or the per-field ``__setattr__``: for values their producer has already checked, made every tick (the same
+    object the constructor gives for them)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
 FORCE_DIM = 3
 
 
@@ -210,11 +220,9 @@ class ContactState:
         >= 0 (N, m/s), ``in_contact`` a bool, ``contact_point_m`` a float64 array of shape (3,) (m).
         Users build the checked way, ``ContactState(...)``.
         """
-        cs = object.__new__(cls)
-        cs.__dict__.update(t_s=t_s, normal_force_n=normal_force_n, tangential_force_n=tangential_force_n,
-                           slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
-                           contact_point_m=contact_point_m)
-        return cs
+        return unchecked(cls, t_s=t_s, normal_force_n=normal_force_n, tangential_force_n=tangential_force_n,
+                         slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
+                         contact_point_m=contact_point_m)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
