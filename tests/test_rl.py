@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from gymnasium.spaces.utils import flatten  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.env_checker import check_env  # noqa: E402
-
-from forcelfd.rl import SB3VecEnv, flat_env  # noqa: E402
+if importlib.util.find_spec("stable_baselines3") is None:  # found, not imported: torch loads only where these run
+    pytest.skip("stable_baselines3 is not installed (pip install '.[rl]')", allow_module_level=True)
 
 SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s=0.1", "experiment.hold_settle_s=0.3",
          "experiment.hold_lift_s=0.3", "robot.start=around"]
@@ -24,12 +20,18 @@ pytestmark = pytest.mark.xdist_group("sb3")
 
 @pytest.fixture(scope="module")
 def venv():
+    from forcelfd.rl import SB3VecEnv
+
     env = SB3VecEnv(2, overrides=SHORT)
     yield env
     env.close()
 
 
 def test_sb3_check_env_passes_on_the_flattened_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    from forcelfd.rl import flat_env
+
     env = flat_env(overrides=SHORT)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -70,6 +72,8 @@ def test_episodes_end_the_sb3_way(venv):
 
 
 def test_ppo_learns_on_the_vector_env(venv):
+    from stable_baselines3 import PPO
+
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=128, n_epochs=2, seed=0, device="cpu")
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(2048)
