@@ -347,8 +347,9 @@ class SoftFingertip:
         """One pass of the receptor model over T ticks: voltages (T, F, 24) V (terms: :func:`_model_factors`).
 
         ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
-        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None
-        for the episode's first tick (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
+        24): the ADC's noise, standard normal (None for a tick of :meth:`read`: drawn here, after the tick's stick-slip
+        bursts); ``dt``: each tick's period (s), (T,) or a float for one tick, None for the episode's first tick
+        (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
         (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
         longer record run as a scan over its ticks (:func:`first_order_lag`).
         """
