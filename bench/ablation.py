@@ -95,6 +95,22 @@ def sensitivity_rows() -> tuple[list[tuple[str, str, list[str]]], list[tuple[str
            [f"sensor.demo_offset_dn={o}", *([] if tare else ["experiment.tare_s=0.0"])])
           for o in OFFSETS_DN for tare in (True, False)]
     return cw, pp
+READINGS = {  # name: the alternative's overrides (the project's reading is the default's)
+    "saturated gauges kept": ["experiment.exclude_saturated=false"],
+    "node scale each lift": ["experiment.node_scale=each"],
+    "pour on the trial clock": ["task.water.clock=trial"],
+}
+"""Three readings of Tada et al. the project had to choose, switched to their alternative from the default: the
+designer's selection without the gauges that hit the rails in the first lift (or with them), the nodes' scale from
+the first learning lift (or each lift's own maximum), the pour 12 s after lift-off (or 12 s into the hold trial,
+fig. 9's axis)."""
+
+
+def reading_rows() -> list[tuple[str, str, list[str]]]:
+    """The cup_water rows of :data:`READINGS`: the default with one reading switched to its alternative."""
+    return [(f"default, {name}", CUP_WATER_DEFAULT, list(overrides)) for name, overrides in READINGS.items()]
+
+
 QUICK_POINTS = [(0.1, 1.0, 0.05), (0.2, 0.7, 0.1), (0.3, 0.4, 0.2)]  # light/grippy, default, heavy/slippery
 
 
@@ -272,9 +288,10 @@ def print_summary(kind: str, summary: list[dict]) -> None:
     """The ``kind`` (cup_water or pickplace) table of :func:`summarise`'s rows, one line per row."""
     columns = TABLE_COLUMNS[kind]
     width = [int(spec.split(".")[0].rstrip("d%f")) for _, _, spec in columns]
-    print(f"{kind:<22} {'runs':>4} | " + " ".join(f"{head:>{w}}" for (head, _, _), w in zip(columns, width)))
+    name_w = max([22, *(len(s["row"]) for s in summary)])
+    print(f"{kind:<{name_w}} {'runs':>4} | " + " ".join(f"{head:>{w}}" for (head, _, _), w in zip(columns, width)))
     for s in summary:
-        print(f"{s['row']:<22} {s['runs']:4d} | " + " ".join(_f(s[key], spec) for _, key, spec in columns))
+        print(f"{s['row']:<{name_w}} {s['runs']:4d} | " + " ".join(_f(s[key], spec) for _, key, spec in columns))
     if kind in TABLE_NOTES:
         print(TABLE_NOTES[kind])
 
@@ -293,9 +310,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2: both cores)")
     parser.add_argument("--out", type=Path, default=None, help="write every run's metrics and the summaries (JSON)")
     parser.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
-    parser.add_argument("--rows", choices=("departures", "sensitivity", "all"), default="all",
-                        help="the departures' rows, the sensitivity sweeps (the sign rule's step, the light offset "
-                        "under the tare), or both")
+    parser.add_argument("--rows", choices=("departures", "sensitivity", "readings", "all"), nargs="+",
+                        default=["all"], help="the departures' rows, the sensitivity sweeps (the sign rule's step, "
+                        "two thresholds, the light offset under the tare), the readings' alternatives (cup_water), "
+                        "or all; several may be named")
     parser.add_argument("--corners", action="store_true", help="cup_water on the grid's 8 corners and its centre "
                         "instead of all 27 points")
     args = parser.parse_args(argv)
@@ -303,13 +321,18 @@ def main(argv: list[str] | None = None) -> dict:
     pp_seeds = range(args.pickplace_seeds if args.pickplace_seeds is not None else (2 if args.quick else 10))
     points = QUICK_POINTS if args.quick else (corner_points() if args.corners else cup_water_grid.grid(corners=False))
     cw_rows, pp_rows = [], []
-    if args.rows in ("departures", "all"):
+    wanted = set(args.rows) if "all" not in args.rows else {"departures", "sensitivity", "readings"}
+    if "departures" in wanted:
         cw_rows += variants(CUP_WATER_PAPER, CUP_WATER_DEFAULT, CUP_WATER_DEPARTURES)
         pp_rows += variants(PICKPLACE_PAPER, PICKPLACE_DEFAULT, PICKPLACE_DEPARTURES)
-    if args.rows in ("sensitivity", "all"):
+    if "sensitivity" in wanted:
         cw_sens, pp_sens = sensitivity_rows()
         cw_rows += cw_sens
         pp_rows += pp_sens
+    if "readings" in wanted:
+        cw_rows += [r for r in reading_rows() if r not in cw_rows]
+    if "departures" not in wanted and not any(r[0] == "default" for r in cw_rows):
+        cw_rows.insert(0, ("default", CUP_WATER_DEFAULT, []))  # what the swept rows are read against
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         folder = str(args.keep or tmp)

@@ -366,7 +366,7 @@ class CupGraspEnv(gymnasium.Env):
         if self._t_liftoff is None:
             return out
         before_n, after_n = hold_forces(np.asarray(self._hist["t_s"]) - self._t_liftoff,
-                                        np.asarray(self._hist["grip_n"]), task, window)
+                                        np.asarray(self._hist["grip_n"]), task, window, self._t_liftoff)
         if before_n is not None:
             out["hold_force_n"] = before_n
             out["hold_force_ratio"] = before_n / out["min_hold_force_n"]

@@ -117,12 +117,20 @@ class WaterConfig:
     """Water poured into the held object: a mass increase over a window, plus the pour's impact."""
 
     mass_kg: float = param(0.0, ge=0.0, le=5.0, unit="kg", doc="water mass; 0 means no water")
-    start_s: float = param(12.0, ge=0.0, unit="s", doc="pour start, from the start of the hold")
+    start_s: float = param(12.0, ge=0.0, unit="s", doc="pour start on ``clock``")
     duration_s: float = param(2.0, gt=0.0, unit="s", doc="pour duration")
+    clock: Literal["liftoff", "trial"] = param("liftoff", doc="the pour's clock: time since lift-off (the "
+                                               "project's reading) or since the hold trial's start (the time axis "
+                                               "of Tada et al.'s fig. 9, which pours at 12-14 s)")
     impact_n: float = param(0.3, ge=0.0, le=20.0, unit="N", doc="peak downward force of the falling water")
     splash_s: float = param(0.2, gt=0.0, le=5.0, unit="s", doc="decay of the first impact to the steady stream's "
                             "force (half the peak)")
     jitter: float = param(0.3, ge=0.0, le=1.0, doc="relative fluctuation of the impact force (seeded, per tick)")
+
+    def start_after_liftoff_s(self, liftoff_t_s: float) -> float:
+        """The pour's start on the hold clock (s after lift-off) for a lift-off at ``liftoff_t_s`` (s since the
+        trial's start)."""
+        return self.start_s if self.clock == "liftoff" else self.start_s - liftoff_t_s
 
 
 @dataclasses.dataclass(frozen=True)

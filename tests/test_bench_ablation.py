@@ -107,3 +107,15 @@ def test_the_paper_preset_uses_lins_nail_imaging(compose):
         0.0, 48, "diag", False)
     default = compose(["+experiment=pickplace"])
     assert (default.sensor.calib_friction, default.sensor.region_grid, default.sensor.sigma) == (0.4, 12, "full")
+
+
+def test_the_reading_rows_switch_one_reading_each_from_the_default(bench, compose):
+    """Each of the three readings of Tada et al. the project chose is one override from the default, to a value
+    the default does not have."""
+    rows = bench.reading_rows()
+    assert len(rows) == len(bench.READINGS) == 3
+    for name, overlay, overrides in rows:
+        assert overlay == bench.CUP_WATER_DEFAULT and len(overrides) == 1, name
+        key, value = overrides[0].split("=")
+        switched, default = (str(_get(compose([f"+experiment={overlay}", *o]), key)).lower() for o in (overrides, []))
+        assert switched == value and default != value, name

@@ -41,6 +41,20 @@ def test_water_mass_ramps_over_the_window_and_impact_peaks_at_the_start():
     assert at.fill_kg == pytest.approx(0.075) and force[2] < 0 and point[2] == pytest.approx(0.05 + 0.05)
 
 
+def test_a_pour_on_the_trial_clock_starts_at_the_trials_time_and_still_needs_a_lift():
+    """clock=trial (Tada et al.'s fig. 9 axis): the water comes at start_s since the trial's start, whatever
+    the lift-off's time; an object never lifted still gets none."""
+    pour = _build({"name": "water_pour", "mass_kg": 0.2, "start_s": 12.0, "duration_s": 2.0, "clock": "trial",
+                   "impact_n": 0.0})
+    assert pour.load(_world(hold_t_s=8.0, t_s=13.0)).fill_kg == pytest.approx(0.1)
+    assert pour.load(_world(hold_t_s=None, t_s=13.0)) == NO_LOAD
+    on_liftoff = _build({"name": "water_pour", "mass_kg": 0.2, "start_s": 12.0, "impact_n": 0.0})
+    assert on_liftoff.load(_world(hold_t_s=8.0, t_s=13.0)).fill_kg == 0.0
+    assert on_liftoff.load(_world(hold_t_s=13.0, t_s=17.0)).fill_kg == pytest.approx(0.1)
+    with pytest.raises(ConfigError, match="clock"):
+        registry.build("disturbance", {"name": "water_pour", "clock": "hold"})
+
+
 def test_the_task_water_is_the_scenes_pour_with_the_tasks_keys():
     task = task_from_config({"water": {"mass_kg": 0.1, "start_s": 1.0, "duration_s": 1.0, "splash_s": 0.3}})
     (pour,) = Scene(task).disturbances

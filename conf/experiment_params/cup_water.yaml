@@ -21,6 +21,8 @@ slip_onset_m_s: 0.002   # m/s, slip speed that marks a slip onset
 slip_min_s: 0.02        # s, ... for at least this long (a one-tick contact jitter is no slip)
 reaction_band_s: 0.2    # s, window before a slip onset the force rise is measured against
 reaction_rise_frac: 0.02  # a rise of the true grip force by this fraction of its onset value is the reaction
+exclude_saturated: true  # receptors that hit the rails in the first learning lift are never selected
+node_scale: first       # the receptor nodes' baseline and maximum from the first learning lift, or each (refitted)
 drop_m: 0.02            # m, a slide this large relative to the hand counts as a drop
 cache_dir: null         # a folder a sweep's jobs share the learning in (e.g. ${hydra:sweep.dir}/.products for a
                         #   water sweep: the jobs that learn the same replay the first one's trials); null: each learns

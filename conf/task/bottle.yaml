@@ -20,8 +20,9 @@ place:                    # where the bottle must be set down
   yaw_rad: null           # rad; null = the bottle's yaw
 water:
   mass_kg: 0.0            # kg, 0 = no water
-  start_s: 12.0           # s after the hold starts
+  start_s: 12.0           # s on the clock below
   duration_s: 2.0         # s
+  clock: liftoff          # liftoff (s after lift-off) or trial (s since the hold trial's start)
   impact_n: 0.3           # N, peak force of the falling water
   splash_s: 0.2           # s, decay of the first impact to the steady stream (half the peak)
   jitter: 0.3             # relative fluctuation of the impact force (seeded, per tick)

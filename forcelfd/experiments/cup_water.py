@@ -74,7 +74,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -161,6 +161,12 @@ class CupWaterExperiment:
                                    "rise is measured against")
     reaction_rise_frac: float = param(0.02, gt=0.0, le=0.5, doc="a rise of the true grip force by this "
                                       "fraction of its value at the slip onset is the reaction")
+    exclude_saturated: bool = param(True, doc="receptors that hit the amplifier's rails in the first learning "
+                                    "lift are never selected (the project's reading; the paper says nothing)")
+    node_scale: Literal["first", "each"] = param("first", doc="the receptor nodes' baseline and maximum from the "
+                                                 "first learning lift (the project's reading) or refitted on each "
+                                                 "lift (the hold uses the last); the paper: 'normalized by the "
+                                                 "maximum value over time'")
     drop_m: float = param(0.02, gt=0.0, le=1.0, unit="m", doc="a slide this large relative to the hand, in the "
                           "air, is a drop (forcelfd.judge.DropRule)")
     figures: bool = param(True, doc="draw the figures (Tada et al. figs. 7, 8, 9)")
@@ -172,6 +178,11 @@ class CupWaterExperiment:
                         "end of the hold; not the learning lifts): figures/cup_water.mp4 (a fixed camera, the water "
                         "level, the grip forces on each frame) and figures/cup_water_keyframes.png; needs a robot "
                         "that renders (robot=panda: about 2 s of wall time per simulated second)")
+
+    @property
+    def reading(self) -> dict[str, Any]:
+        """The two readings of the learning the paper leaves open, as :func:`learn_from_trial`'s keywords."""
+        return {"exclude_saturated": self.exclude_saturated, "node_scale": self.node_scale}
 
     def run(self, ctx: RunContext) -> dict[str, Any]:
         task = ctx.task()
@@ -216,7 +227,7 @@ class CupWaterExperiment:
         ks = range(self.max_trials)
         for k in (progress(ks, desc="learning trials", total=self.max_trials) if progress else ks):
             rec = self.trial(engine, task, seed + k, learner=None)
-            nodes = learn_from_trial(engine.tactile, learner, rec, nodes)
+            nodes = learn_from_trial(engine.tactile, learner, rec, nodes, **self.reading)
             trials.append(rec)
             log.info("learning trial %d: pick-up at %.3f N, weight change %.3g", k + 1,
                      _pickup_force(rec), learner.weight_change_[-1])
@@ -240,7 +251,7 @@ class CupWaterExperiment:
         def load(path):
             arrays, meta = load_arrays(path, "cup_water_learning_trials")
             trials = trials_of(arrays, int(meta["n_trials"]))
-            return trials, replay_learning(engine.tactile, learner, trials)
+            return trials, replay_learning(engine.tactile, learner, trials, **self.reading)
 
         depends_on = {"seed": seed, "task": dataclasses.asdict(task), "robot": to_plain(ctx.cfg.robot),
                       "sensor": to_plain(ctx.cfg.sensor), "learner": to_plain(ctx.cfg.learner),
@@ -361,12 +372,12 @@ class CupWaterExperiment:
             out.setdefault("message", "the cup was not lifted")
             return out
         t_hold = t - t[i_lift]
-        hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s)
+        hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s, float(t[i_lift]))
         slide = slide_m(hold["ee_z_m"], hold["cup_z_m"], i_lift)
         verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], float(t[i_lift]),
                                float(hold["cup_z_m"][0]), task, DropRule(drop_m=self.drop_m))
         dropped = bool(verdict["dropped"])
-        react = self.slip_reactions(hold, t_hold, task)
+        react = self.slip_reactions(hold, t_hold, task, float(t[i_lift]))
         out.update(
             lifted=True,
             hold_force_n=hold_n,
@@ -387,16 +398,19 @@ class CupWaterExperiment:
             out["message"] = missed[0]
         return out
 
-    def slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig) -> dict[str, float | None]:
-        """The slip-reaction metrics (ms) of a hold's record (``t_hold``: its ticks' times since lift-off, s),
-        as in the module doc; None where nothing slips or reacts."""
+    def slip_reactions(self, hold: TrialRecord, t_hold: np.ndarray, task: TaskConfig, liftoff_t_s: float = 0.0
+                       ) -> dict[str, float | None]:
+        """The slip-reaction metrics (ms) of a hold's record (``t_hold``: its ticks' times since lift-off, s;
+        ``liftoff_t_s``: the lift-off's time since the trial's start, s), as in the module doc; None where nothing
+        slips or reacts."""
         t, slip = hold["t_s"], hold["slip_m_s"]
         out = dict.fromkeys(("slip_reaction_ms", "slip_command_ms", "slip_force_rise_ms", "slip_reaction_max_ms"))
         fast = _sustained(slip > self.slip_onset_m_s, max(1, int(round(self.slip_min_s / np.median(np.diff(t))))))
         onsets = _onsets(t, fast & (t_hold >= 0), self.reaction_band_s)
         latencies = [r for r in (self._force_reaction_ms(hold, i) for i in onsets) if r is not None]
         out["slip_reaction_max_ms"] = max(latencies) if latencies else None
-        first = np.flatnonzero(fast & (t_hold >= task.water.start_s)) if task.water.mass_kg > 0 else []
+        pour_s = task.water.start_after_liftoff_s(liftoff_t_s)
+        first = np.flatnonzero(fast & (t_hold >= pour_s)) if task.water.mass_kg > 0 else []
         if len(first) == 0:
             return out
         i0 = int(first[0])
@@ -446,8 +460,8 @@ class CupWaterExperiment:
             *([h[key] for h in learner.history_] for key in ("w_s", "w_p", "S_m", "w_v"))), "fig8_learning")
         i_lift = hold.liftoff_index
         t0 = hold["t_s"][i_lift] if i_lift is not None else 0.0
-        pour = (t0 + task.water.start_s, t0 + task.water.start_s + task.water.duration_s) \
-            if task.water.mass_kg > 0 and i_lift is not None else None
+        start = t0 + task.water.start_after_liftoff_s(t0)
+        pour = (start, start + task.water.duration_s) if task.water.mass_kg > 0 and i_lift is not None else None
         volts = hold["volts"]
         ctx.save_figure(plots.after_learning_figure(
             hold["t_s"], hold["grip_n"], hold["grip_cmd_n"], min_force_curve(hold, task),
@@ -560,28 +574,37 @@ def dry(task: TaskConfig) -> TaskConfig:
     return dataclasses.replace(task, water=dataclasses.replace(task.water, mass_kg=0.0), disturbances=[])
 
 
-def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None):
+def learn_from_trial(tactile, learner, rec: TrialRecord, nodes=None, *, exclude_saturated: bool = True,
+                     node_scale: str = "first"):
     """Learn from one recorded learning lift (section IV-B); returns the receptor nodes.
 
     On the first trial (``nodes`` None) the node transform is fitted on it and the receptors are
-    selected (saturated ones excluded); then the trial is replayed through the networks. Replaying
-    the recorded trials of a run in order gives the same learner as the run.
+    selected (those that hit the rails excluded unless ``exclude_saturated`` is False); with ``node_scale``
+    ``"each"`` the node transform is fitted again on every later trial (its own baseline and maximum), with
+    ``"first"`` the first trial's is kept. Then the trial is replayed through the networks. Replaying the
+    recorded trials of a run in order, with the same two settings, gives the same learner as the run.
     """
+    if node_scale not in ("first", "each"):
+        raise ConfigError(f"cup_water: node_scale={node_scale!r}, expected 'first' or 'each'")
     if nodes is None:
         nodes = call(tactile, "fit_nodes", rec["volts"], key="sensor")
+        exclude = call(tactile, "saturated", rec["volts"], key="sensor") if exclude_saturated else None
         call(learner, "select_receptors", rec["volts"] - nodes.baseline_v, tactile.is_strain, rec["vision"],
-             exclude=call(tactile, "saturated", rec["volts"], key="sensor"), key="learner")
+             exclude=exclude, key="learner")
+    elif node_scale == "each":
+        nodes = call(tactile, "fit_nodes", rec["volts"], key="sensor")
     call(learner, "partial_fit", nodes.strain(rec["volts"]), nodes.pvdf(rec["volts"]), rec["vision"], rec["motor"],
          key="learner")
     return nodes
 
 
-def replay_learning(tactile, learner, trials: list[TrialRecord]) -> ReceptorNodes:
+def replay_learning(tactile, learner, trials: list[TrialRecord], **reading) -> ReceptorNodes:
     """The receptor nodes of recorded learning ``trials``, ``tactile`` and ``learner`` trained on them one by one
-    (:func:`learn_from_trial`): the same state as the run that recorded them."""
+    (:func:`learn_from_trial`, ``reading``: its ``exclude_saturated`` and ``node_scale``): the same state as the
+    run that recorded them."""
     nodes = None
     for rec in trials:
-        nodes = learn_from_trial(tactile, learner, rec, nodes)
+        nodes = learn_from_trial(tactile, learner, rec, nodes, **reading)
     return nodes
 
 
@@ -636,11 +659,12 @@ def _onsets(t_s: np.ndarray, fast: np.ndarray, quiet_s: float) -> np.ndarray:
     return idx[gap > quiet_s]
 
 
-def hold_forces(t_hold_s: np.ndarray, grip_n: np.ndarray, task: TaskConfig, window_s: float
-                ) -> tuple[float | None, float]:
+def hold_forces(t_hold_s: np.ndarray, grip_n: np.ndarray, task: TaskConfig, window_s: float,
+                liftoff_t_s: float = 0.0) -> tuple[float | None, float]:
     """Mean grip force (N) over ``window_s`` before the pour (None if the hold ends first) and over the last
-    ``window_s`` of the hold; ``t_hold_s``: time since lift-off (s), ``grip_n``: the grip force then (N)."""
-    pour = task.water.start_s if task.water.mass_kg > 0 else t_hold_s[-1]
+    ``window_s`` of the hold; ``t_hold_s``: time since lift-off (s), ``grip_n``: the grip force then (N),
+    ``liftoff_t_s``: the lift-off's time since the trial's start (s; for a pour on the trial's clock)."""
+    pour = task.water.start_after_liftoff_s(liftoff_t_s) if task.water.mass_kg > 0 else t_hold_s[-1]
     before = (t_hold_s >= pour - window_s) & (t_hold_s < pour)
     after = t_hold_s >= t_hold_s[-1] - window_s
     return (float(grip_n[before].mean()) if before.any() else None), float(grip_n[after].mean())

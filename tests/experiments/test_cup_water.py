@@ -1,5 +1,6 @@
 """The cup_water experiment (Tada et al. end to end) on the PyBullet Panda."""
 
+import dataclasses
 import itertools
 import json
 
@@ -8,10 +9,13 @@ import pytest
 
 from forcelfd import registry
 from forcelfd.engine import Engine
-from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, dry
+from forcelfd.errors import ConfigError
+from forcelfd.experiments.cup_water import CupWaterExperiment, TrialRecord, dry, hold_forces, learn_from_trial
 from forcelfd.io import load_arrays
 from forcelfd.runner import RunContext, RunFailed, run_experiment
 from forcelfd.task import ObjectConfig, TaskConfig, WaterConfig
+from learners.hebbian import HebbianGraspLearner
+from sensors.soft_fingertip import SoftFingertip
 
 TARGETS = "trials <= 5, hold force 1.0-1.3x m g / (2 mu) before and after the water, no drop, slip < 3 mm"
 # the grid of the targets: the default 0.2 kg cup 50 % lighter and heavier, friction 0.4-1.0, water 0.05-0.2 kg
@@ -241,3 +245,55 @@ def test_a_hold_that_misses_its_targets_says_which(compose, tmp_path):
             "task.water.duration_s=1", "experiment.max_trials=3")
     assert m["success"] is False and m["message"]
     assert any(word in m["message"] for word in ("dropped", "slid", "hold force")), m["message"]
+
+
+def _learning_lift(tactile, peak_v: float, rail_gauge: int | None = None) -> TrialRecord:
+    """A synthetic learning lift: every receptor ramps to ``peak_v`` times its rank (V), the camera sees the
+    pick-up halfway and a failure before it; ``rail_gauge`` (a strain gauge) is driven into the rails."""
+    T, R = 100, tactile.n_receptors
+    ramp = np.r_[np.zeros(10), np.linspace(0.0, 1.0, T - 10)]
+    volts = ramp[:, None] * peak_v * np.linspace(0.2, 1.0, R)[None, :]
+    if rail_gauge is not None:
+        volts[:, rail_gauge] = np.minimum(ramp * 3 * tactile.rail_v, tactile.rail_v)
+    vision = np.where(np.arange(T) < 50, -1, 1)
+    vision[:10] = 0
+    return TrialRecord({"volts": volts, "vision": vision, "motor": np.ones(T)})
+
+
+def test_learning_readings_switch_the_saturated_exclusion_and_the_node_scale():
+    """The two readings of the learning the paper leaves open (experiment.exclude_saturated, node_scale)."""
+    tactile = SoftFingertip()
+    gauge = int(np.flatnonzero(tactile.is_strain)[0])
+    first, second = _learning_lift(tactile, 4.0, rail_gauge=gauge), _learning_lift(tactile, 2.0)
+    learner = HebbianGraspLearner()
+    nodes = learn_from_trial(tactile, learner, first)
+    assert gauge not in learner.strain_idx_  # it hit the rails: left out
+    kept = HebbianGraspLearner()
+    learn_from_trial(tactile, kept, first, exclude_saturated=False)
+    assert gauge in kept.strain_idx_ and set(learner.strain_idx_) < set(kept.strain_idx_)
+    # the first lift's scale is kept, or each lift's own maximum is taken
+    assert learn_from_trial(tactile, learner, second, nodes) is nodes
+    other = HebbianGraspLearner()
+    each = learn_from_trial(tactile, other, first, node_scale="each")
+    refit = learn_from_trial(tactile, other, second, each, node_scale="each")
+    np.testing.assert_allclose(refit.scale_v, np.abs(second["volts"]).max(axis=0))
+    assert refit.strain(second["volts"]).max() == pytest.approx(1.0)
+    assert nodes.strain(second["volts"]).max() < 0.6
+    with pytest.raises(ConfigError, match="node_scale='last'"):
+        learn_from_trial(tactile, HebbianGraspLearner(), first, node_scale="last")
+
+
+def test_a_pour_on_the_trial_clock_is_measured_where_it_poured():
+    """task.water.clock=trial pours at start_s since the hold trial's start: the force before the water is
+    measured in the window before that instant on the hold clock."""
+    water = WaterConfig(mass_kg=0.1, start_s=6.0, duration_s=1.0, clock="trial")
+    assert water.start_after_liftoff_s(2.5) == pytest.approx(3.5)
+    assert WaterConfig(start_s=6.0).start_after_liftoff_s(2.5) == 6.0
+    task = TaskConfig(duration_s=8.0, water=water)
+    t_hold = np.arange(0.0, 8.0, 0.01)
+    grip = np.where(t_hold < 1.5, 1.0, 2.0)  # the window before the pour (1.5-3.5 s) holds 2 N
+    before, after = hold_forces(t_hold, grip, task, 2.0, liftoff_t_s=2.5)
+    assert before == pytest.approx(2.0) and after == pytest.approx(2.0)
+    before_liftoff_clock, _ = hold_forces(t_hold, grip, dataclasses.replace(
+        task, water=WaterConfig(mass_kg=0.1, start_s=3.5, duration_s=1.0)), 2.0)
+    assert before_liftoff_clock == pytest.approx(before)
