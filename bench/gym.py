@@ -21,7 +21,8 @@ the same state each time, and runs ``--ticks`` control ticks (10 ms each); no ep
 - ``bare``: the backend's physics stepping alone on the same scene from the same reset, one call per control
   tick with the robot's substeps (PyBullet: ``stepSimulation``, the fingers holding the cup with their joint
   motors, the arm on its last motor commands: the ``bare`` peer of ``bench/sim.py``, shared through
-  ``bench/bullet_floor.py``; another backend gives its own with a method ``bare_ticks(n_ticks)`` returning a
+  ``bench/bullet_floor.py``; MuJoCo: ``mj_step`` with the backend's substeps, the actuators as the last tick left
+  them, ``bench/mujoco_floor.py``; another backend gives its own with a method ``bare_ticks(n_ticks)`` returning a
   function that steps ``n_ticks``, else the backend has no ``bare`` row and no ``vs bare`` ratios).
 
 Each runs in one process (``processes`` 1) and in ``--workers`` processes at once (default: one per core):
@@ -176,6 +177,10 @@ def bare_stepper(robot, n_ticks: int):
     scene = getattr(robot, "scene", None)
     if getattr(scene, "cid", None) is not None and hasattr(robot, "physics_hz"):  # a PyBullet backend
         return bare_ticks(scene.cid, scene.robot, robot.physics_hz, robot.arm_hz, n_ticks)
+    if hasattr(scene, "model") and hasattr(scene, "data"):  # the MuJoCo backend: bench/mujoco_floor.py's floor
+        import mujoco_floor
+
+        return mujoco_floor.bare_ticks(robot, n_ticks)
     own = getattr(robot, "bare_ticks", None)
     return own(n_ticks) if callable(own) else None
 

@@ -30,6 +30,23 @@ from forcelfd.types import ContactState
 NAME = "mujoco_panda"
 
 
+def bare_ticks(robot, n_ticks: int):
+    """A function that advances ``robot``'s MuJoCo scene by ``n_ticks`` control ticks with ``mj_step`` alone (the
+    backend's substeps per tick, the actuators as the last tick left them) and returns ``(wall s, cpu s)`` of the
+    stepping: the ``bare`` peer of ``bench/gym.py`` and of this module's rows."""
+    sc = robot.scene
+    per_tick = int(round(robot.physics_hz / robot.arm_hz))
+
+    def run() -> tuple[float, float]:
+        m, d, step = sc.model, sc.data, mujoco.mj_step
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(n_ticks):
+            step(m, d, nstep=per_tick)
+        return time.perf_counter() - t0, time.process_time() - c0
+
+    return run
+
+
 def held_robot():
     """The MuJoCo Panda holding the cup 5 cm above the table, and its snapshot there."""
     robot = registry.build("robot", {"name": NAME, "start": "around"})
@@ -97,8 +114,13 @@ def measure(seconds: float, repeats: int) -> list[tuple]:
             run.elapsed = (time.perf_counter() - t0, time.process_time() - c0)
         return run
 
+    bare_run = bare_ticks(robot, n_ticks)
+
+    def bare():
+        bare.elapsed = bare_run()
+
     peers = {"mujoco: control, hold": control(hold_cmds), "mujoco: control, move": control(move_cmds),
-             "mujoco: bare": floor(False, False), "mujoco: floor: engine reads": floor(True, False),
+             "mujoco: bare": bare, "mujoco: floor: engine reads": floor(True, False),
              "mujoco: floor: + core types": floor(True, True)}
     best = {name: np.array([np.inf, np.inf]) for name in peers}
     for _ in range(repeats):

@@ -43,3 +43,12 @@ def test_the_robots_measured_default_to_every_registered_backend(bench, monkeypa
     monkeypatch.setattr("sys.argv", ["gym.py", "--robots", "no_such_robot"])
     with pytest.raises(SystemExit):
         bench.main()
+
+
+def test_the_mujoco_backend_has_its_bare_row(bench):
+    """bench/mujoco_floor.py's mj_step floor is the MuJoCo rows' bare peer, so they get their vs-bare ratios."""
+    pytest.importorskip("mujoco")
+    rows, _ = bench.measure(ticks=5, repeats=1, workers=0, robot="mujoco_panda")
+    by_peer = {r["peer"]: r for r in rows}
+    assert by_peer["bare"]["vs_bare"] == 1.0 and {r["robot"] for r in rows} == {"mujoco_panda"}
+    assert all(math.isfinite(r["vs_bare"]) and r["vs_bare"] > 0 for r in rows)
