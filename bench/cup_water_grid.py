@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from forcelfd.experiments.cup_water import missed_targets
+
 MASSES_KG = (0.1, 0.2, 0.3)
 FRICTIONS = (0.4, 0.7, 1.0)
 WATERS_KG = (0.05, 0.1, 0.2)
@@ -42,22 +44,12 @@ def grid(corners: bool) -> list[tuple[float, float, float]]:
 
 
 def misses(m: dict) -> list[str]:
-    """The cup_water targets a run misses (empty when it meets all): trials <= 5, hold force 1.0-1.3x the
-    minimum before and after the water, no drop, slip < 3 mm, slip reaction < 60 ms."""
-    out = []
-    if m.get("trials_to_converge") is None or m["trials_to_converge"] > 5:
-        out.append(f"trials {m.get('trials_to_converge')}")
-    for key in ("hold_force_ratio", "hold_force_after_water_ratio"):
-        r = m.get(key)
-        if r is None or not 1.0 <= r <= 1.3:
-            out.append(f"{key} {r if r is None else round(r, 3)}")
-    if m.get("dropped") or not m.get("lifted", False):
-        out.append("dropped" if m.get("dropped") else "not lifted")
-    if m.get("slip_mm") is None or m["slip_mm"] >= 3.0:
-        out.append(f"slip {m.get('slip_mm') if m.get('slip_mm') is None else round(m['slip_mm'], 2)} mm")
-    if m.get("slip_reaction_ms") is not None and m["slip_reaction_ms"] >= 60.0:
-        out.append(f"reaction {m['slip_reaction_ms']:.0f} ms")
-    return out
+    """The cup_water targets a run misses (empty when it meets all): the experiment's own list
+    (:func:`forcelfd.experiments.cup_water.missed_targets`: trials <= 5, no drop, not crushed, hold force 1.0-1.3x
+    the least before and after the water, slip < 3 mm, slip reaction < 60 ms), or that the cup was never lifted."""
+    if not m.get("lifted", False):
+        return [m.get("message") or "the cup was not lifted"]
+    return missed_targets(m)
 
 
 def run_point(args: tuple) -> dict:

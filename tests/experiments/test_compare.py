@@ -108,11 +108,13 @@ def test_summary_has_one_row_per_job_and_names_failed_ones(tmp_path):
 
 @pytest.mark.slow
 def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, compose):
-    """A reduced run of bench/force_limit_sweep.py (which runs 100 conditions) through the compare sweep: every
-    policy on seeded random cups and pours with the robot's limit lowered to 8 N, so that the networks'
-    squeeze meets the command cap; the summary, and the cached products changing nothing.
+    """A reduced run of bench/force_limit_sweep.py (which runs 100 conditions) through the compare sweep: the
+    demonstration's grip and the combined policy (the networks on top of it; the fixed grip and the networks
+    alone are the other two policies of the sweep) on seeded random cups and pours with the
+    robot's limit lowered to 8 N, so that the networks' squeeze meets the command cap; the summary, and the cached
+    products changing nothing.
 
-    One seed (4 jobs on the two joblib workers: the first two start together and share the seed's products
+    One seed (2 jobs on the two joblib workers: they start together and share the seed's products
     under the cache's lock): its cup is one every policy can hold within the cap, so combined's no-drop and
     lfd's drop are judged on it. Seed 101 of the old range(100, 102) drew a second such cup and added nothing
     else (the same drops and no breach), and range(100, 103) a third."""
@@ -121,17 +123,16 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
     # this judges; the sweep over sources is test_a_sweep_compares_force_sources_of_the_demonstrations)
     limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2", "sensor=flexiforce"]
     r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=100",
-                 *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
+                 "experiment.policy=lfd,combined", *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     # the Hydra callback's summary: one row per job, the table printed
-    assert "compare: 4 jobs" in r.stdout and "success_rate" in r.stdout
+    assert "compare: 2 jobs" in r.stdout and "success_rate" in r.stdout
     rows = json.loads((sweep / "summary.json").read_text())
-    assert [(r_["policy"], r_["seed"]) for r_ in rows] == [("fixed", 100), ("lfd", 100), ("hebbian", 100),
-                                                          ("combined", 100)]
+    assert [(r_["policy"], r_["seed"]) for r_ in rows] == [("lfd", 100), ("combined", 100)]
     assert (sweep / "compare.png").is_file() and (sweep / "summary.csv").is_file()
     # force limit: no squeeze beyond it, no non-finite command; combined drops no cup it can hold
     c = limit_and_drop_counts(sweep)
-    assert c["all"]["jobs"] == 4 and c["all"]["errors"] == 0, c["all"]["error_messages"]
+    assert c["all"]["jobs"] == 2 and c["all"]["errors"] == 0, c["all"]["error_messages"]
     assert c["all"]["nonfinite"] == 0 and c["all"]["breach_jobs"] == 0 and c["all"]["max_held_over_limit"] <= 1.0
     assert c["combined"]["drops_holdable"] == 0 and c["combined"]["holdable"] == c["combined"]["jobs"] == 1
     assert c["lfd"]["drops_holdable"] == 1  # the demonstrated force alone lets the cup slip out

@@ -232,7 +232,7 @@ def test_overlay_lists_every_parameter_with_its_default(compose):
 def test_on_mujoco_the_default_cup_meets_the_targets(compose, tmp_path):
     """The same experiment on the MuJoCo backend (robot=mujoco_panda): the networks learn from its sensors alone."""
     pytest.importorskip("mujoco")
-    m = run(compose, tmp_path, "robot=mujoco_panda", *SHORT_HOLD)
+    m = run(compose, tmp_path, "robot=mujoco_panda", "experiment.figures=false", *SHORT_HOLD)
     assert_targets(m)
     assert m["hold_force_after_water_n"] > m["hold_force_n"] * 1.2
 
@@ -242,7 +242,7 @@ def test_a_hold_that_misses_its_targets_says_which(compose, tmp_path):
     """A hand too weak for the cup once it is full (2 N per finger against the 2.1 N the filled cup needs): the run
     completes, fails, and its message names the first target it missed."""
     m = run(compose, tmp_path, "robot.grip_force_limit_n=2.0", "task.duration_s=4", "task.water.start_s=1",
-            "task.water.duration_s=1", "experiment.max_trials=3")
+            "task.water.duration_s=1", "experiment.max_trials=3", "experiment.figures=false")
     assert m["success"] is False and m["message"]
     assert any(word in m["message"] for word in ("dropped", "slid", "hold force")), m["message"]
 
