@@ -99,11 +99,12 @@ READINGS = {  # name: the alternative's overrides (the project's reading is the 
     "saturated gauges kept": ["experiment.exclude_saturated=false"],
     "node scale each lift": ["experiment.node_scale=each"],
     "pour on the trial clock": ["task.water.clock=trial"],
+    "linear ramp": ["experiment.ramp_shape=linear"],
 }
-"""Three readings of Tada et al. the project had to choose, switched to their alternative from the default: the
+"""Four readings of Tada et al. the project had to choose, switched to their alternative from the default: the
 designer's selection without the gauges that hit the rails in the first lift (or with them), the nodes' scale from
 the first learning lift (or each lift's own maximum), the pour 12 s after lift-off (or 12 s into the hold trial,
-fig. 9's axis)."""
+fig. 9's axis), the learning ramp's exponential rise (or a linear one, 1.5 N/s)."""
 
 
 def reading_rows() -> list[tuple[str, str, list[str]]]:
@@ -314,6 +315,8 @@ def main(argv: list[str] | None = None) -> dict:
                         default=["all"], help="the departures' rows, the sensitivity sweeps (the sign rule's step, "
                         "two thresholds, the light offset under the tare), the readings' alternatives (cup_water), "
                         "or all; several may be named")
+    parser.add_argument("--match", nargs="+", default=None, metavar="TEXT", help="only the rows whose name contains "
+                        "one of these (and the default rows, to read them against), e.g. --match 'linear ramp'")
     parser.add_argument("--corners", action="store_true", help="cup_water on the grid's 8 corners and its centre "
                         "instead of all 27 points")
     args = parser.parse_args(argv)
@@ -333,6 +336,9 @@ def main(argv: list[str] | None = None) -> dict:
         cw_rows += [r for r in reading_rows() if r not in cw_rows]
     if "departures" not in wanted and not any(r[0] == "default" for r in cw_rows):
         cw_rows.insert(0, ("default", CUP_WATER_DEFAULT, []))  # what the swept rows are read against
+    if args.match:
+        cw_rows, pp_rows = ([r for r in rows if r[0] == "default" or any(m in r[0] for m in args.match)]
+                            for rows in (cw_rows, pp_rows))
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         folder = str(args.keep or tmp)

@@ -110,10 +110,10 @@ def test_the_paper_preset_uses_lins_nail_imaging(compose):
 
 
 def test_the_reading_rows_switch_one_reading_each_from_the_default(bench, compose):
-    """Each of the three readings of Tada et al. the project chose is one override from the default, to a value
+    """Each of the readings of Tada et al. the project chose is one override from the default, to a value
     the default does not have."""
     rows = bench.reading_rows()
-    assert len(rows) == len(bench.READINGS) == 3
+    assert len(rows) == len(bench.READINGS) == 4
     for name, overlay, overrides in rows:
         assert overlay == bench.CUP_WATER_DEFAULT and len(overrides) == 1, name
         key, value = overrides[0].split("=")

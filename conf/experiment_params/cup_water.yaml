@@ -5,6 +5,8 @@ vision:                 # the camera, a second sensor plugin (conf/sensor/vision
 max_trials: 8           # learning trials at most; stops once the strain-vision weights converge
 start_force_n: 0.3      # N, light grip the fingers close with
 ramp_tau_s: 1.0         # s, learning: grip force = start_force_n * exp(t / ramp_tau_s)
+ramp_shape: exponential  # learning: the grip's rise before the pick-up, exponential or linear
+ramp_rate_n_s: 1.5      # N/s, ramp_shape linear: grip force = start_force_n + ramp_rate_n_s * t
 force_cap_n: 10.0       # N, learning: the ramp never exceeds this
 lift_speed_m_s: 0.01    # m/s, learning: arm speed while lifting
 ramp_after_pickup_per_s: 0.1  # 1/s, learning: after the pick-up the force rises by this fraction per second

@@ -137,6 +137,13 @@ class CupWaterExperiment:
     start_force_n: float = param(0.3, gt=0.0, le=10.0, unit="N", doc="light grip the fingers close with")
     ramp_tau_s: float = param(1.0, gt=0.05, le=20.0, unit="s", doc="learning: the grip force grows as "
                               "start_force_n * exp(t / ramp_tau_s)")
+    ramp_shape: Literal["exponential", "linear"] = param("exponential", doc="learning: the grip's rise before the "
+                                                         "pick-up, exponential (ramp_tau_s) or linear (ramp_rate_n_s; "
+                                                         "the paper raises it 'regardless of the motor output' and "
+                                                         "gives no profile)")
+    ramp_rate_n_s: float = param(1.5, gt=0.0, le=50.0, unit="N/s", doc="learning, ramp_shape linear: start_force_n "
+                                 "+ ramp_rate_n_s * t (1.5 N/s: 0.3 N to the heaviest empty cup's 3.68 N in 2.3 s, "
+                                 "the exponential's 2.5 s)")
     force_cap_n: float = param(10.0, gt=0.0, le=100.0, unit="N", doc="learning: the ramp never exceeds this")
     lift_speed_m_s: float = param(0.01, gt=0.0, le=0.2, unit="m/s", doc="learning: arm speed while lifting")
     ramp_after_pickup_per_s: float = param(0.1, ge=0.0, le=10.0, unit="1/s", doc="learning: after the camera "
@@ -297,6 +304,12 @@ class CupWaterExperiment:
         """The hold's end on the task's clock (:class:`HoldClock`): ``task.duration_s`` after lift-off."""
         return HoldClock(ctrl, task.duration_s)
 
+    def ramp_force_n(self, elapsed_s: float) -> float:
+        """The learning ramp's grip (N) ``elapsed_s`` after the lift began, before the pick-up (uncapped)."""
+        if self.ramp_shape == "linear":
+            return self.start_force_n + self.ramp_rate_n_s * elapsed_s
+        return self.start_force_n * math.exp(elapsed_s / self.ramp_tau_s)
+
     def plan_tick(self, state: dict, grasp: np.ndarray, top: np.ndarray, percept: Percept, hold: bool,
                   dt: float) -> tuple[np.ndarray | None, float]:
         """Pose (6,) and motor command (+1 while learning raises the grip, else 0) of the next tick, None as
@@ -319,7 +332,7 @@ class CupWaterExperiment:
             pose = grasp.copy()
             pose[2] += self.lift_speed_m_s * elapsed
             if picked is None:
-                state["grip"] = min(self.force_cap_n, self.start_force_n * math.exp(elapsed / self.ramp_tau_s))
+                state["grip"] = min(self.force_cap_n, self.ramp_force_n(elapsed))
                 state["grip_pick"] = state["grip"]
             else:
                 slow = state["grip_pick"] * (1.0 + self.ramp_after_pickup_per_s * (t_s - picked))

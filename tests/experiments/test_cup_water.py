@@ -297,3 +297,13 @@ def test_a_pour_on_the_trial_clock_is_measured_where_it_poured():
     before_liftoff_clock, _ = hold_forces(t_hold, grip, dataclasses.replace(
         task, water=WaterConfig(mass_kg=0.1, start_s=3.5, duration_s=1.0)), 2.0)
     assert before_liftoff_clock == pytest.approx(before)
+
+
+def test_the_learning_ramp_rises_exponentially_or_linearly():
+    """experiment.ramp_shape: the paper raises the grip 'regardless of the motor output' without a profile."""
+    exp = CupWaterExperiment()
+    assert exp.ramp_force_n(0.0) == exp.start_force_n
+    assert exp.ramp_force_n(2.0) == pytest.approx(exp.start_force_n * np.exp(2.0 / exp.ramp_tau_s))
+    linear = CupWaterExperiment(ramp_shape="linear", ramp_rate_n_s=1.5)
+    assert linear.ramp_force_n(2.0) == pytest.approx(exp.start_force_n + 3.0)
+    assert np.diff([linear.ramp_force_n(t) for t in (0.0, 1.0, 2.0, 3.0)]) == pytest.approx([1.5] * 3)
