@@ -22,10 +22,10 @@ class WaterPour(Disturbance):
     """Water poured into the held object: its mass and the falling stream's downward push.
 
     On ``clock`` (time since lift-off, or since the trial's start; an object never lifted gets no water either
-    way) the mass rises linearly from 0 to ``mass_kg`` over ``[start_s, start_s + duration_s]``. The stream pushes down on the object's
-    top: ``impact_n`` when it first hits, decaying to half of that (the steady momentum flux) with time
-    constant ``splash_s``, fluctuating by ``jitter`` (relative, seeded white noise per tick), until the pour
-    ends. The scene adds it for ``task.water`` (its keys are this plugin's parameters).
+    way) the mass rises linearly from 0 to ``mass_kg`` over ``[start_s, start_s + duration_s]``. The stream
+    pushes down on the object's top: ``impact_n`` when it first hits, decaying to half of that (the steady
+    momentum flux) with time constant ``splash_s``, fluctuating by ``jitter`` (relative, seeded white noise per
+    tick), until the pour ends. The scene adds it for ``task.water`` (its keys are this plugin's parameters).
     """
 
     mass_kg: float = param(0.0, ge=0.0, le=5.0, unit="kg", doc="water mass; 0 means no water")
