@@ -74,7 +74,10 @@ class CupGraspVectorEnv(VectorEnv):
         The ``multiprocessing`` start method of the workers (default: the platform's).
     spin_s : float
         How long (s) each side of a step waits awake for the other's message before it sleeps on the pipe
-        (a wake-up costs tens of microseconds); 0 when there are more envs than cores.
+        (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
+        ticks differ by more than 0.2 ms now and then (an IK solve, a camera frame); two processes' steps per
+        second over one's, three interleaved pairs of best-of-9 runs: 1.72-1.76x with 1 ms, 1.69-1.73x with
+        0.2 ms (``bench/gym.py``'s best-of-5 row varies more than that between runs, 1.53-1.68x either way).
     **env_kwargs
         :class:`forcelfd.gym.CupGraspEnv`'s keyword arguments (``overrides``, ``mass_kg``, ...).
     """
@@ -83,7 +86,7 @@ class CupGraspVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, *, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
                  env_fn: Callable[[], gymnasium.Env] | None = None, context: str | None = None,
-                 spin_s: float = 2e-4, **env_kwargs: Any) -> None:
+                 spin_s: float = 1e-3, **env_kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"CupGraspVectorEnv: num_envs must be an int >= 1, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode)
