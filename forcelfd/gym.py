@@ -86,7 +86,7 @@ from gymnasium.envs.registration import register, registry
 
 from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
-from forcelfd.judge import CrushMonitor, DropMonitor, DropRule
+from forcelfd.judge import CrushMonitor, DropMonitor
 from forcelfd.contracts import require
 from forcelfd.engine import Engine, Tick
 from forcelfd.experiments.cup_water import (HoldClock, TrialRecord, check_plugins, check_robot, hold_forces,
@@ -234,7 +234,7 @@ class CupGraspEnv(gymnasium.Env):
         self._ctrl, self._st, self._last, self._task_now, self._mode = ctrl, ctrl.state, self.engine.last, task, mode
         self._t_liftoff = None
         self._clock = HoldClock(ctrl, task.duration_s)  # the task's clock of the hold, as cup_water's
-        self._drops = DropMonitor(task, self.engine.rest_z_m, DropRule(drop_m=exp.drop_m))
+        self._drops = DropMonitor(task, self.engine.rest_z_m, exp.drop_rule)
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
         self._crush = CrushMonitor(task, self.engine.robot.control_dt_s)  # the judge's crush rule, tick by tick
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
@@ -312,8 +312,8 @@ class CupGraspEnv(gymnasium.Env):
         if self._t_liftoff is not None:
             if drops.dropped:
                 return reward - self.params.drop_penalty, "dropped"
-            if hold_over:
-                return reward, "held"
+            if hold_over:  # the judge's end-of-hold rule: a cup that came down onto the table was dropped
+                return (reward, "held") if not drops.finish() else (reward - self.params.drop_penalty, "dropped")
         elif st["t_lift"] is not None and row["t_s"] - st["t_lift"] > exp.hold_lift_s + _NOT_LIFTED_S:
             return reward - self.params.drop_penalty, "not lifted"
         return reward, None

@@ -14,7 +14,10 @@ Rules (:class:`DropRule`), over the ticks after lift-off (the object risen with 
   ``lost_s``), or slid more than ``drop_m`` relative to the fingers (the change of the hand-object height
   gap since lift-off: the direction gravity pulls it out of the hand) while off the table or at the tick
   it lands (within ``table_contact_m``: an object that slides out and falls the last centimetres lands
-  far below where the hand holds it).
+  far below where the hand holds it). For a task that holds the object to its end, with no set-down
+  (``hold_to_end``: cup_water's hold, the Gymnasium environment's), also when the object is not in the air
+  between both fingertips at the end: it came down out of the hand too slowly, or from too low, for the rules
+  above (a cup lifted 17 mm that slides 17 mm onto the table when the water comes).
 - **placed** (:func:`judge_place`): lifted, not dropped, and at the end within the place tolerance of the
   target, upright, on the table and released.
 - **crushed**: :meth:`forcelfd.task.TaskConfig.crush_metrics` of the true grip force.
@@ -36,7 +39,8 @@ from forcelfd.io import load_arrays, save_arrays
 from forcelfd.params import param
 from forcelfd.task import TaskConfig, task_from_config
 
-__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "slide_m", "object_bottom_m", "judge_drop", "drop_verdict",
+__all__ = ["DropRule", "Execution", "EXECUTION_KIND", "NOT_HELD_AT_END", "slide_m", "object_bottom_m", "judge_drop",
+           "drop_verdict",
            "DropMonitor", "CrushMonitor", "judge_place",
            "judge_file"]
 
@@ -56,6 +60,8 @@ class DropRule:
                                    "the table top stands on it (its touchdown ends a carry)")
     lost_s: float = param(0.05, gt=0.0, le=5.0, unit="s", doc="both fingertips off the object this long, in the "
                           "air, is a drop (a one-tick contact flicker is not)")
+    hold_to_end: bool = param(False, doc="the task holds the object in the air to its end (no set-down): an object "
+                              "not in the air between both fingertips at the end was dropped")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -144,7 +150,7 @@ def object_bottom_m(object_pose: np.ndarray, task: TaskConfig) -> np.ndarray:
 def judge_drop(run: Execution, task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None
                ) -> dict[str, Any]:
     """``dropped`` (bool), ``drop_t_s`` (s, None), ``drop_reason`` ("left the fingers in the air", "slid out of
-    the hand", None) and ``carry_slip_mm`` (the largest slide relative to the fingers while carried, mm; None if
+    the hand", :data:`NOT_HELD_AT_END`, None) and ``carry_slip_mm`` (the largest slide relative to the fingers while carried, mm; None if
     never lifted) over the ticks from lift-off to ``end`` (exclusive; all by default): :func:`drop_verdict` of
     the execution."""
     return drop_verdict(run.t_s, run.ee_pose, run.object_pose, run.in_contact, run.meta.get("liftoff_t_s"),
@@ -155,7 +161,8 @@ def drop_verdict(t_s, ee_pose, object_pose, in_contact, liftoff_t_s: float | Non
                  task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None) -> dict[str, Any]:
     """The drop rule of the module doc on arrays: tick times ``t_s`` (T,) s, hand and object poses (T, 6) m and
     rad, ``in_contact`` (T, F) or (T,) the true contact of the fingertips (all of them), the lift-off time (s,
-    None if never) and ``rest_z_m``, the object's centre standing on the table (m)."""
+    None if never) and ``rest_z_m``, the object's centre standing on the table (m). ``hold_to_end`` judges the last
+    tick considered (``end`` - 1) as the task's end."""
     t_all = np.asarray(t_s, dtype=np.float64)
     out: dict[str, Any] = {"dropped": False, "drop_t_s": None, "drop_reason": None, "carry_slip_mm": None}
     stop = len(t_all) if end is None else min(int(end), len(t_all))
@@ -184,13 +191,22 @@ def drop_verdict(t_s, ee_pose, object_pose, in_contact, liftoff_t_s: float | Non
         k = int(hit[0])
         reason = "slid out of the hand" if slid[k] else "left the fingers in the air"
         out.update(dropped=True, drop_t_s=float(t[k]), drop_reason=reason)
+    elif rule.hold_to_end and not (air[-1] and held[-1]):
+        ok = np.flatnonzero(air & held)  # the end of the last stretch the object was held in the air
+        k = int(ok[-1]) + 1 if ok.size else 0
+        out.update(dropped=True, drop_t_s=float(t[k]), drop_reason=NOT_HELD_AT_END)
     return out
+
+
+NOT_HELD_AT_END = "was not held in the air at the end"
+"""The drop reason of :attr:`DropRule.hold_to_end`."""
 
 
 class DropMonitor:
     """:func:`drop_verdict`'s rule tick by tick, for a judge that must decide as the run goes (the Gymnasium
     environment's termination): after each :meth:`update`, ``dropped``, ``drop_t_s``, ``drop_reason`` and
-    ``carry_slip_mm`` equal :func:`judge_drop` of the ticks so far."""
+    ``carry_slip_mm`` equal :func:`judge_drop` of the ticks so far (:meth:`finish` at the task's end, for the
+    rule's ``hold_to_end``)."""
 
     def __init__(self, task: TaskConfig, rest_z_m: float, rule: DropRule = DropRule()) -> None:
         self.task, self.rule = task, rule
@@ -200,6 +216,7 @@ class DropMonitor:
         self._gap0: float | None = None
         self._off = False
         self._since: float | None = None
+        self._unheld_since: float | None = None  # the first tick of the current stretch not held in the air
 
     def update(self, t_s: float, ee_pose, object_pose, in_contact, liftoff_t_s: float | None) -> bool:
         """One tick (s; poses (6,) m, rad; ``in_contact`` per fingertip, true contact); returns ``dropped``."""
@@ -219,6 +236,10 @@ class DropMonitor:
         held = all(in_contact)
         if held or self._since is None:
             self._since = t_s
+        if air and held:
+            self._unheld_since = None
+        elif self._unheld_since is None:
+            self._unheld_since = t_s
         if self.dropped:
             return True
         lost = air and not held and t_s - self._since >= self.rule.lost_s - 1e-9
@@ -226,6 +247,14 @@ class DropMonitor:
         if lost or slid:
             self.dropped, self.drop_t_s = True, float(t_s)
             self.drop_reason = "slid out of the hand" if slid else "left the fingers in the air"
+        return self.dropped
+
+    def finish(self) -> bool:
+        """The task's end (after its last :meth:`update`): with the rule's ``hold_to_end``, an object lifted and
+        not held in the air now was dropped, at the first tick of its last stretch not held; returns ``dropped``
+        (then equal to :func:`judge_drop` of the whole run)."""
+        if self.rule.hold_to_end and not self.dropped and self._gap0 is not None and self._unheld_since is not None:
+            self.dropped, self.drop_t_s, self.drop_reason = True, float(self._unheld_since), NOT_HELD_AT_END
         return self.dropped
 
 
@@ -283,11 +312,14 @@ def judge_place(run: Execution, task: TaskConfig, target_xy: np.ndarray, *, lift
 
 def judge_file(path, rule: DropRule = DropRule()) -> dict[str, Any]:
     """Judge a saved execution again (its task from the file's meta): drop, carry slip, crush, and the place
-    when the file names its target (``place_target_xy_m``, ``lift_m``, ``place_tolerance_m``)."""
+    when the file names its target (``place_target_xy_m``, ``lift_m``, ``place_tolerance_m``); a file whose meta
+    says ``hold_to_end`` (a hold with no set-down, cup_water's) is judged with that rule."""
     run = Execution.load(path)
     if "task" not in run.meta:
         raise DataError(f"{path}: the execution names no task (meta['task']); it cannot be judged")
     task = task_from_config(run.meta["task"])
+    if run.meta.get("hold_to_end"):
+        rule = dataclasses.replace(rule, hold_to_end=True)
     out = judge_drop(run, task, rule)
     if run.meta.get("place_target_xy_m") is not None:
         out.update(judge_place(run, task, run.meta["place_target_xy_m"], lift_m=float(run.meta["lift_m"]),
@@ -302,8 +334,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("execution", help="path of a data/execution.npz")
     parser.add_argument("--drop-m", type=float, default=DropRule.drop_m, help="slide that is a drop (m)")
     parser.add_argument("--lost-s", type=float, default=DropRule.lost_s, help="both fingertips off this long (s)")
+    parser.add_argument("--hold-to-end", action="store_true", help="the task holds the object to its end (no "
+                        "set-down): not held in the air at the end is a drop (a file's meta may say so itself)")
     args = parser.parse_args(argv)
-    rule = DropRule(drop_m=args.drop_m, lost_s=args.lost_s)
+    rule = DropRule(drop_m=args.drop_m, lost_s=args.lost_s, hold_to_end=args.hold_to_end)
     try:
         verdict = judge_file(args.execution, rule)
     except Exception as exc:  # noqa: BLE001  one line for the user, not a traceback

@@ -152,14 +152,65 @@ def test_the_online_monitor_decides_as_the_judge_of_the_whole_record():
         contact[start:start + rng.integers(1, 15)] = 0
         run = _execution(ee_z, obj_z, contact, liftoff_t_s=[0.1, 0.3, None][rng.integers(3)])
         end = int(rng.integers(1, 200))
-        monitor = DropMonitor(TASK, REST_Z)
+        monitor, to_end = DropMonitor(TASK, REST_Z), DropMonitor(TASK, REST_Z, DropRule(hold_to_end=True))
         for i in range(end):
-            monitor.update(run.t_s[i], run.ee_pose[i], run.object_pose[i], run.in_contact[i], run.meta["liftoff_t_s"])
+            for m in (monitor, to_end):
+                m.update(run.t_s[i], run.ee_pose[i], run.object_pose[i], run.in_contact[i], run.meta["liftoff_t_s"])
         want = judge_drop(run, TASK, end=end)
         assert (monitor.dropped, monitor.drop_t_s, monitor.drop_reason) == \
             (want["dropped"], want["drop_t_s"], want["drop_reason"])
+        to_end.finish()  # the hold ends at ``end``: the same verdict as the judge of the whole record
+        want = judge_drop(run, TASK, DropRule(hold_to_end=True), end=end)
+        assert (to_end.dropped, to_end.drop_t_s, to_end.drop_reason) == \
+            (want["dropped"], want["drop_t_s"], want["drop_reason"])
         assert monitor.carry_slip_mm == pytest.approx(want["carry_slip_mm"], abs=1e-9) or \
             monitor.carry_slip_mm is want["carry_slip_mm"] is None
+
+
+def _slides_onto_the_table(rise_m=0.017):
+    """Lifted ``rise_m`` (below drop_m), then the object slides down in the hand onto the table and the fingers,
+    still closed above it, lose it there: the cup_water paper preset's failure at 0.3 kg, friction 0.7."""
+    n = 200  # the fingers slide 33 mm up the cup before it lifts off, then carry it up rise_m
+    lift = np.concatenate([np.zeros(40), np.linspace(0, rise_m, 20), np.full(n - 60, rise_m)])
+    ee_z = 0.08 + np.concatenate([np.zeros(10), np.linspace(0, 0.05 - rise_m, 30), 0.05 - rise_m + lift[40:]])
+    obj_z = REST_Z + lift
+    obj_z[140:160] = REST_Z + np.linspace(rise_m, 0.0, 20)
+    obj_z[160:] = REST_Z
+    contact = np.ones(n)
+    contact[165:] = 0
+    return _execution(ee_z, obj_z, contact, liftoff_t_s=0.42)
+
+
+def test_a_hold_that_ends_with_the_object_on_the_table_is_a_drop_of_a_hold_to_its_end():
+    """hold_to_end (cup_water, the env's hold): a cup that slid out onto the table from below drop_m is dropped
+    where its last stretch out of the hand began; a task with a set-down (the default rule) does not say so."""
+    from forcelfd.judge import NOT_HELD_AT_END, DropMonitor
+
+    run = _slides_onto_the_table()
+    assert judge_drop(run, TASK)["dropped"] is False  # 17 mm: below drop_m, and never lost in the air
+    held = judge_drop(run, TASK, DropRule(hold_to_end=True))
+    assert held["dropped"] is True and held["drop_reason"] == NOT_HELD_AT_END
+    # the last tick held in the air: the object's base still above_table_m over the table, both fingertips on it
+    assert held["drop_t_s"] == pytest.approx(run.t_s[np.flatnonzero(run.object_pose[:, 2] > REST_Z + 0.01)[-1] + 1])
+    ee_z, obj_z = _lift_then(0.1, 0.007)
+    assert judge_drop(_execution(ee_z, obj_z, np.ones(200)), TASK, DropRule(hold_to_end=True))["dropped"] is False
+    monitor = DropMonitor(TASK, REST_Z, DropRule(hold_to_end=True))
+    for i in range(len(run.t_s)):
+        monitor.update(run.t_s[i], run.ee_pose[i], run.object_pose[i], run.in_contact[i], run.meta["liftoff_t_s"])
+    assert monitor.dropped is False and monitor.finish() is True
+    assert (monitor.drop_t_s, monitor.drop_reason) == (held["drop_t_s"], held["drop_reason"])
+
+
+def test_a_saved_hold_is_judged_again_with_its_rule(tmp_path, capsys):
+    """An execution whose meta says hold_to_end (cup_water saves so) is judged again with it; --hold-to-end asks
+    for it on a file that does not say so."""
+    run = _slides_onto_the_table()
+    Execution(**{**run.__dict__, "meta": {**run.meta, "task": {}, "hold_to_end": True}}).save(tmp_path / "hold.npz")
+    assert judge_file(tmp_path / "hold.npz")["dropped"] is True
+    Execution(**{**run.__dict__, "meta": {**run.meta, "task": {}}}).save(tmp_path / "plain.npz")
+    assert judge_file(tmp_path / "plain.npz")["dropped"] is False
+    assert main([str(tmp_path / "plain.npz"), "--hold-to-end"]) == 0
+    assert "was not held in the air at the end" in capsys.readouterr().out
 
 
 def test_the_online_crush_rule_is_the_tasks():

@@ -187,6 +187,12 @@ class CupWaterExperiment:
                         "that renders (robot=panda: about 2 s of wall time per simulated second)")
 
     @property
+    def drop_rule(self) -> DropRule:
+        """The judge's drop rule of a hold: ``drop_m``, and the cup held in the air to the hold's end (there is no
+        set-down: a cup that came down out of the hand onto the table was dropped)."""
+        return DropRule(drop_m=self.drop_m, hold_to_end=True)
+
+    @property
     def reading(self) -> dict[str, Any]:
         """The two readings of the learning the paper leaves open, as :func:`learn_from_trial`'s keywords."""
         return {"exclude_saturated": self.exclude_saturated, "node_scale": self.node_scale}
@@ -211,7 +217,7 @@ class CupWaterExperiment:
                     engine.hooks.append(film_hook(film, task, skip=("approach",)))
                 hold = self.hold(engine, learner, nodes, task, ctx.stream_seed("hold"))
             # the hold from the grasp on (the hold record's span, every tick with the fingertip and the camera read)
-            execution = engine.execution([t for t in engine.ticks if t.phase != "approach"])
+            execution = engine.execution([t for t in engine.ticks if t.phase != "approach"], hold_to_end=True)
         metrics = self.hold_metrics(task, learner, trials, hold)
         execution.save(ctx.path("data", "execution.npz"))
         if film is not None:
@@ -388,7 +394,7 @@ class CupWaterExperiment:
         hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s, float(t[i_lift]))
         slide = slide_m(hold["ee_z_m"], hold["cup_z_m"], i_lift)
         verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], float(t[i_lift]),
-                               float(hold["cup_z_m"][0]), task, DropRule(drop_m=self.drop_m))
+                               float(hold["cup_z_m"][0]), task, self.drop_rule)
         dropped = bool(verdict["dropped"])
         react = self.slip_reactions(hold, t_hold, task, float(t[i_lift]))
         out.update(

@@ -659,7 +659,8 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
                     grip_force_limit_n: float) -> dict[str, Any]:
     """Metrics of one episode: ``placing`` (:func:`judge_execution` of ``rec.execution_log()``), ``held``
     (``CupWaterExperiment.hold_metrics`` of ``rec.carry()``: its ``success`` and ``lifted`` are dropped,
-    pickplace's ``lifted`` counts) and the episode's own, below.
+    pickplace's ``lifted`` counts, and the drop is pickplace's judge's, of the whole execution, set-down
+    included) and the episode's own, below.
 
     ``tracking_force_rms_n`` is the true grip force against the demonstrated (GMR) force over the
     force-controlled contact of the whole episode (pickplace's definition);
@@ -677,7 +678,7 @@ def episode_metrics(rec: EpisodeRecord, task: TaskConfig, *, placing: dict[str, 
     """
     m = dict(placing)
     m.update({k: v for k, v in held.items()
-              if k not in ("success", "lifted", "crushed", "crush_t_s", "message", "dropped")})
+              if k not in ("success", "lifted", "crushed", "crush_t_s", "message", "dropped", "drop_t_s")})
     m["dropped"] = bool(placing.get("dropped") or held.get("dropped"))  # out of the hand in the carry, or after
     m.update(lift_gate_metrics(rec))
     a = rec.arrays
