@@ -40,9 +40,7 @@ from forcelfd.params import param
 from forcelfd.task import TaskConfig, task_from_config
 
 __all__ = ["DropRule", "Execution", "EXECUTION_KIND", "NOT_HELD_AT_END", "slide_m", "object_bottom_m", "judge_drop",
-           "drop_verdict",
-           "DropMonitor", "CrushMonitor", "judge_place",
-           "judge_file"]
+           "drop_verdict", "DropMonitor", "CrushMonitor", "judge_place", "judge_file"]
 
 EXECUTION_KIND = "execution"
 """The file kind of a saved execution (``data/execution.npz``)."""
@@ -150,9 +148,9 @@ def object_bottom_m(object_pose: np.ndarray, task: TaskConfig) -> np.ndarray:
 def judge_drop(run: Execution, task: TaskConfig, rule: DropRule = DropRule(), *, end: int | None = None
                ) -> dict[str, Any]:
     """``dropped`` (bool), ``drop_t_s`` (s, None), ``drop_reason`` ("left the fingers in the air", "slid out of
-    the hand", :data:`NOT_HELD_AT_END`, None) and ``carry_slip_mm`` (the largest slide relative to the fingers while carried, mm; None if
-    never lifted) over the ticks from lift-off to ``end`` (exclusive; all by default): :func:`drop_verdict` of
-    the execution."""
+    the hand", :data:`NOT_HELD_AT_END`, None) and ``carry_slip_mm`` (the largest slide relative to the fingers
+    while carried, mm; None if never lifted) over the ticks from lift-off to ``end`` (exclusive; all by default):
+    :func:`drop_verdict` of the execution."""
     return drop_verdict(run.t_s, run.ee_pose, run.object_pose, run.in_contact, run.meta.get("liftoff_t_s"),
                         float(run.meta.get("rest_z_m", run.object_pose[0, 2])), task, rule, end=end)
 
@@ -256,7 +254,6 @@ class DropMonitor:
         if self.rule.hold_to_end and not self.dropped and self._gap0 is not None and self._unheld_since is not None:
             self.dropped, self.drop_t_s, self.drop_reason = True, float(self._unheld_since), NOT_HELD_AT_END
         return self.dropped
-
 
     def _bottom_m(self, pose) -> float:
         """:func:`object_bottom_m` of one pose (6,), the same floats: numpy's cosines, the rest on floats."""
