@@ -328,6 +328,8 @@ class SoftFingertip:
                                 np.stack([fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst, slip_x], axis=-1)],
                                axis=-1)
         unit_noise = noise[:, F:].reshape(T, F, -1)
+        if dt.size == 1:  # a pass of one tick takes its period as a float (the one-tick branch of _receptors)
+            dt = float(dt[0])
         if prev is not None:
             return self._receptors(loads, unit_noise, dt, t[-1])
         head = self._receptors(loads[:1], unit_noise[:1], None, t[0])

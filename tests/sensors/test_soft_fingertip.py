@@ -308,6 +308,21 @@ def test_a_recorded_history_in_one_call_equals_reading_it_tick_by_tick(n_fingert
         s.read_record(t[:3], fn_on[:2], ft[:3], slip[:3], on[:3], point[:3])
 
 
+def test_a_record_of_one_tick_after_the_first_reads_as_read_does():
+    """read_record of 2 ticks from a reset (the first tick's pass, then one of one tick) and of 1 tick after them
+    (a one-tick pass with a period)."""
+    s = SoftFingertip(placement_seed=2)
+    t, fn, ft, slip, on, point = grasp_history(1, T=40, seed=3)
+    s.reset(11)
+    ticks = np.array([s.read(contacts_at(k, t, fn, ft, slip, on, point)) for k in range(3)])
+    fn_on = np.where(on, fn, 0.0)
+    s.reset(11)
+    got = np.vstack([s.read_record(t[k:j], fn_on[k:j], ft[k:j], slip[k:j], on[k:j], point[k:j])
+                     for k, j in ((0, 2), (2, 3))])
+    lsb = 2 * s.rail_v / (2**s.adc_bits - 1)
+    assert got.shape == ticks.shape and np.abs(got - ticks).max() <= lsb * 1.000001
+
+
 def test_the_scan_low_pass_equals_its_recursion():
     from sensors.soft_fingertip import first_order_lag
 
