@@ -100,30 +100,16 @@ class BenchEnv(gymnasium.Wrapper):
         the tactile sensor read, for their peers."""
         self._acts = [a for a in np.asarray(actions, dtype=np.float32)]
         base = self.unwrapped
-        robot, tactile = base.robot, base.tactile
-        cmds, felt = [], []
-        real_step, real_read = robot.step, tactile.read
-
-        def step(cmd):
-            cmds.append(cmd)
-            return real_step(cmd)
-
-        def read(contacts):
-            felt.append(contacts)
-            return real_read(contacts)
-
-        robot.step, tactile.read = step, read
-        try:
-            for k, a in enumerate(self._acts):
-                _, _, terminated, truncated, info = self.env.step(a)
-                if terminated or truncated:
-                    raise RuntimeError(f"bench/gym.py: the episode ended at tick {k + 1} ({info['outcome']!r}) "
-                                       f"before the {len(self._acts)} ticks to measure; ask for fewer --ticks")
-        finally:
-            del robot.step, tactile.read
-        self._cmds = cmds
-        self._felt = felt[-len(self._acts):]  # the sensor's reads of the measured ticks
+        for k, a in enumerate(self._acts):
+            _, _, terminated, truncated, info = self.env.step(a)
+            if terminated or truncated:
+                raise RuntimeError(f"bench/gym.py: the episode ended at tick {k + 1} ({info['outcome']!r}) "
+                                   f"before the {len(self._acts)} ticks to measure; ask for fewer --ticks")
+        ticks = base.engine.ticks[-len(self._acts):]  # the engine's record: each tick's command and what was felt
+        self._cmds = [t.command for t in ticks]
+        self._felt = [t.felt for t in ticks]
         self._sensing_seed = base.engine.seed
+        tactile = base.tactile
         F = getattr(tactile, "n_fingertips", 1)
         used = [c[:F] for c in self._felt]
         self._record = {"t_s": np.array([c[0].t_s for c in used]),
@@ -132,7 +118,6 @@ class BenchEnv(gymnasium.Wrapper):
                         "slip_m_s": np.array([[x.slip_velocity_m_s for x in c] for c in used]),
                         "in_contact": np.array([[x.in_contact for x in c] for c in used], dtype=bool),
                         "contact_point_m": np.array([[x.contact_point_m for x in c] for c in used])}
-        self._record["normal_n"] = np.where(self._record["in_contact"], self._record["normal_n"], 0.0)
         return {"phase": info["phase"], "held": info["held"], "grip_n": info["grip_n"],
                 "min_grip_n": info["min_grip_n"], "t_s": info["t_s"],
                 "receptors": getattr(tactile, "read_record", None) is not None}
@@ -221,7 +206,7 @@ class _Vector:
 
     def __init__(self, vec, name: str) -> None:
         self.vec, self.name, self.processes = vec, name, vec.num_envs
-        self.label = f"{vec.num_envs}"
+        self.label = f"{vec.num_envs}" if vec.num_envs > 1 else f"1 ({name})"  # apart from the in-process side
 
     def reset(self) -> None:
         self.vec.reset(seed=SEED)
@@ -290,18 +275,19 @@ def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str]
             v.vec.close()
     backend = robot or env.unwrapped.cfg.robot.name
     rows = []
-    bare = {s.processes: best[("bare", s)] for s in sides if ("bare", s) in best}
+    bare = {s: best[("bare", s)] for s in sides if ("bare", s) in best}
+    vec_bare = next((bare[s] for s in vecs if s in bare), None)  # make_vec's: AsyncVectorEnv runs no bare peer
     one = {peer: ticks / wall for (peer, s), wall in best.items() if s is sides[0]}
     for (peer, side), wall in best.items():
         rate = side.processes * ticks / wall
         name = peer if peer != "env.step" or not isinstance(side, _Vector) else f"env.step ({side.name})"
         if peer == "robot.step":
             name = f"robot.step ({backend})"
-        base_bare = bare.get(side.processes)
+        base_bare = bare.get(side, vec_bare if isinstance(side, _Vector) else None)
         rows.append({"robot": backend, "peer": name, "processes": side.label, "steps_per_s": rate,
                      "us_per_step": 1e6 / rate, "vs_bare": None if base_bare is None else base_bare / wall,
                      "scaling": rate / one[peer]})
-    return rows, {"reset_s": {s.label if not isinstance(s, _Vector) else f"{s.label} ({s.name})": v
+    return rows, {"reset_s": {s.label if not isinstance(s, _Vector) else f"{s.processes} ({s.name})": v
                               for s, v in reset_s.items()}, "last_tick": last[sides[0]]}
 
 
@@ -365,11 +351,12 @@ def main() -> None:
         print(f"# {name}: last tick (t = {last['t_s']:.2f} s): phase {last['phase']} (2 = holding), cup "
               f"{'held' if last['held'] else 'NOT held'}, true grip {last['grip_n']:.2f} N "
               f"(least {last['min_grip_n']:.2f} N)" + (f"; overrides {' '.join(args.overrides)}" if args.overrides else ""))
-    print(f"{'robot':<13} {'peer':<28} {'processes':>9} {'steps/s':>9} {'us/step':>9} {'vs bare':>8} {'scaling':>8}")
+    w = max([9, *(len(r["processes"]) for _, rows, _ in results for r in rows)])  # "1 (make_vec)" with one worker
+    print(f"{'robot':<13} {'peer':<28} {'processes':>{w}} {'steps/s':>9} {'us/step':>9} {'vs bare':>8} {'scaling':>8}")
     for name, rows, _ in results:
         for r in rows:
             vs = "-" if r["vs_bare"] is None else f"{r['vs_bare']:.2f}"
-            print(f"{r['robot']:<13} {r['peer']:<28} {r['processes']:>9} {r['steps_per_s']:>9.1f} "
+            print(f"{r['robot']:<13} {r['peer']:<28} {r['processes']:>{w}} {r['steps_per_s']:>9.1f} "
                   f"{r['us_per_step']:>9.1f} {vs:>8} {r['scaling']:>8.2f}")
     print()
     for name, _, extra in results:

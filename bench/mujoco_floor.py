@@ -26,6 +26,7 @@ from forcelfd.engine import Engine, HoldPose, MoveTo
 from forcelfd.robot import RobotCommand, RobotObservation
 from forcelfd.task import ObjectConfig, TaskConfig
 from forcelfd.types import ContactState
+from robots.control import substep_schedule
 
 NAME = "mujoco_panda"
 
@@ -33,15 +34,16 @@ NAME = "mujoco_panda"
 def bare_ticks(robot, n_ticks: int):
     """A function that advances ``robot``'s MuJoCo scene by ``n_ticks`` control ticks with ``mj_step`` alone (the
     backend's substeps per tick, the actuators as the last tick left them) and returns ``(wall s, cpu s)`` of the
-    stepping: the ``bare`` peer of ``bench/gym.py`` and of this module's rows."""
+    stepping: the ``bare`` peer of ``bench/gym.py`` and of this module's rows. The ticks' substeps follow the
+    robot's control clock (:func:`robots.control.substep_schedule`), as ``bench/bullet_floor.py``'s do."""
     sc = robot.scene
-    per_tick = int(round(robot.physics_hz / robot.arm_hz))
+    steps = substep_schedule(robot.physics_hz, robot.arm_hz, n_ticks).tolist()
 
     def run() -> tuple[float, float]:
         m, d, step = sc.model, sc.data, mujoco.mj_step
         t0, c0 = time.perf_counter(), time.process_time()
-        for _ in range(n_ticks):
-            step(m, d, nstep=per_tick)
+        for n in steps:
+            step(m, d, nstep=n)
         return time.perf_counter() - t0, time.process_time() - c0
 
     return run

@@ -125,7 +125,8 @@ def main() -> None:
           f"evaluation on reset seeds {seeds[0]}-{seeds[-1]}")
     for name, b in baselines.items():
         print(f"# {name}: median return {b['median_return']:.1f} (mean {b['mean_return']:.1f}), held "
-              f"{b['held']}/{b['episodes']}, median hold force ratio {b['median_hold_force_ratio']:.2f}")
+              f"{b['held']}/{b['episodes']}, median hold force ratio "
+              f"{'-' if b['median_hold_force_ratio'] is None else format(b['median_hold_force_ratio'], '.2f')}")
     print(f"{'timesteps':>10} {'median':>10} {'mean':>10} {'held':>7} {'ratio':>7} {'wall s':>8}")
     evaluate(0)
     t0 = time.perf_counter()
