@@ -333,8 +333,8 @@ def main(argv: list[str] | None = None) -> dict:
         cw_rows += cw_sens
         pp_rows += pp_sens
     if "readings" in wanted:
-        cw_rows += [r for r in reading_rows() if r not in cw_rows]
-    if "departures" not in wanted and not any(r[0] == "default" for r in cw_rows):
+        cw_rows += reading_rows()
+    if not any(r[0] == "default" for r in cw_rows):
         cw_rows.insert(0, ("default", CUP_WATER_DEFAULT, []))  # what the swept rows are read against
     if args.match:
         cw_rows, pp_rows = ([r for r in rows if r[0] == "default" or any(m in r[0] for m in args.match)]

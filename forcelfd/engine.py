@@ -43,7 +43,7 @@ from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState, unchecked
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
-           "read_vision", "tick_row", "columns", "record", "execution_of", "execution_from"]
+           "read_vision", "tick_row", "tick_scalars", "columns", "record", "execution_of", "execution_from"]
 
 
 def minimum_jerk(s: float) -> float:
@@ -289,20 +289,31 @@ def tick_row(tick: Tick) -> dict[str, Any]:
     return {**_base_row(tick), **tick.extras}
 
 
+def tick_scalars(tick: Tick) -> dict[str, Any]:
+    """The scalar columns of :func:`tick_row` (the same values), without building the whole row: ``t_s``,
+    ``grip_cmd_n``, ``grip_n``, ``slip_m_s``, ``lifted``, ``both_contact``, ``mass_kg``, ``vision``; for a consumer
+    that reads them every tick (the Gymnasium environment)."""
+    obs, felt, cmd, vision = tick.obs, tick.felt, tick.command, tick.percept.vision
+    true_n = [c.normal_force_n for c in felt]
+    return {"t_s": obs.t_s, "grip_cmd_n": cmd.grip_force_n if cmd is not None and cmd.open_width_m is None else 0.0,
+            "grip_n": sum(true_n) / len(true_n) if true_n else 0.0,
+            "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0), "lifted": bool(obs.object_lifted),
+            "both_contact": tick.held, "mass_kg": float(obs.object_mass_kg),
+            "vision": float(vision) if vision is not None else 0.0}
+
+
 def _base_row(tick: Tick) -> dict[str, Any]:
     obs, felt, percept, cmd = tick.obs, tick.felt, tick.percept, tick.command
-    force_mode = cmd is not None and cmd.open_width_m is None
-    true_n = [c.normal_force_n for c in felt]
+    v = tick_scalars(tick)
     row = {
-        "t_s": obs.t_s, "desired_pose": cmd.pose if cmd is not None else obs.ee_pose, "ee_pose": obs.ee_pose,
+        "t_s": v["t_s"], "desired_pose": cmd.pose if cmd is not None else obs.ee_pose, "ee_pose": obs.ee_pose,
         "cup_pose": obs.object_pose, "ee_z_m": float(obs.ee_pose[2]), "cup_z_m": float(obs.object_pose[2]),
-        "grip_cmd_n": cmd.grip_force_n if force_mode else 0.0, "force_mode": force_mode,
+        "grip_cmd_n": v["grip_cmd_n"], "force_mode": cmd is not None and cmd.open_width_m is None,
         "force_limited": bool(obs.force_limited), "measured_grip_n": obs.grip_force_n,
         "measured_fingers_n": [c.normal_force_n for c in obs.contacts],
-        "grip_n": sum(true_n) / len(true_n) if true_n else 0.0, "true_fingers_n": true_n,
-        "in_contact_fingers": [bool(c.in_contact) for c in felt], "both_contact": tick.held,
-        "lifted": bool(obs.object_lifted), "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0),
-        "mass_kg": float(obs.object_mass_kg), "vision": float(percept.vision) if percept.vision is not None else 0.0,
+        "grip_n": v["grip_n"], "true_fingers_n": [c.normal_force_n for c in felt],
+        "in_contact_fingers": [bool(c.in_contact) for c in felt], "both_contact": v["both_contact"],
+        "lifted": v["lifted"], "slip_m_s": v["slip_m_s"], "mass_kg": v["mass_kg"], "vision": v["vision"],
     }
     if percept.receptors_v is not None:
         row["volts"] = percept.receptors_v

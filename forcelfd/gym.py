@@ -88,7 +88,7 @@ from forcelfd import registry as plugins
 from forcelfd.errors import ConfigError, DataError
 from forcelfd.judge import CrushMonitor, DropMonitor
 from forcelfd.contracts import require
-from forcelfd.engine import Engine, Tick
+from forcelfd.engine import Engine, Tick, tick_scalars
 from forcelfd.experiments.cup_water import (HoldClock, TrialRecord, check_plugins, check_robot, hold_forces,
                                             learn_from_trial)
 from forcelfd.params import param, to_plain, validate
@@ -310,10 +310,10 @@ class CupGraspEnv(gymnasium.Env):
         if self._crush.update(row["t_s"], row["grip_n"]):  # a fragile object: task.object.crush_force_n
             return reward - self.params.drop_penalty, "crushed"
         if self._t_liftoff is not None:
-            if drops.dropped:
+            if drops.dropped or (hold_over and drops.finish()):  # finish: the judge's end-of-hold rule
                 return reward - self.params.drop_penalty, "dropped"
-            if hold_over:  # the judge's end-of-hold rule: a cup that came down onto the table was dropped
-                return (reward, "held") if not drops.finish() else (reward - self.params.drop_penalty, "dropped")
+            if hold_over:
+                return reward, "held"
         elif st["t_lift"] is not None and row["t_s"] - st["t_lift"] > exp.hold_lift_s + _NOT_LIFTED_S:
             return reward - self.params.drop_penalty, "not lifted"
         return reward, None
@@ -457,18 +457,10 @@ def _learning_lift(env, seed: int | None, task: Mapping[str, float] | None):
 
 def tick_values(tick: Tick) -> dict[str, Any]:
     """The columns of :func:`forcelfd.engine.tick_row` that the environment's reward, termination and info read
-    (the same values; ``tests/test_gym.py`` checks them against it), without building the whole row each tick:
-    ``t_s``, ``phase``, ``motor``, ``grip_cmd_n``, ``grip_n``, ``slip_m_s``, ``lifted``, ``both_contact``,
-    ``mass_kg``, ``vision``."""
-    obs, felt, cmd, extras = tick.obs, tick.felt, tick.command, tick.extras
-    true_n = [c.normal_force_n for c in felt]
-    vision = tick.percept.vision
-    return {"t_s": obs.t_s, "phase": extras["phase"], "motor": extras["motor"],
-            "grip_cmd_n": cmd.grip_force_n if cmd is not None and cmd.open_width_m is None else 0.0,
-            "grip_n": sum(true_n) / len(true_n) if true_n else 0.0,
-            "slip_m_s": max((c.slip_velocity_m_s for c in felt), default=0.0), "lifted": bool(obs.object_lifted),
-            "both_contact": tick.held, "mass_kg": float(obs.object_mass_kg),
-            "vision": float(vision) if vision is not None else 0.0}
+    (:func:`forcelfd.engine.tick_scalars` and the trial controller's ``phase`` and ``motor``; ``tests/test_gym.py``
+    checks them against the row), without building the whole row each tick."""
+    extras = tick.extras
+    return {**tick_scalars(tick), "phase": extras["phase"], "motor": extras["motor"]}
 
 
 def _parse_options(options: Mapping[str, Any] | None) -> tuple[str, dict[str, float]]:

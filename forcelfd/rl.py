@@ -56,8 +56,18 @@ class SB3VecEnv(VecEnv):
         self._t0 = time.perf_counter()
 
     def _flat(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        space = self.dict_space
-        return np.stack([flatten(space, {k: v[i] for k, v in obs.items()}) for i in range(self.num_envs)])
+        """The batched observation flattened as Gymnasium's ``flatten`` flattens each env's (keys in order, a Box
+        as its values, a Discrete one-hot), for all envs at once."""
+        n, parts = self.num_envs, []
+        for key, space in self.dict_space.spaces.items():
+            x = obs[key]
+            if isinstance(space, gymnasium.spaces.Discrete):
+                one_hot = np.zeros((n, space.n), dtype=space.dtype)
+                one_hot[np.arange(n), np.asarray(x).reshape(n) - space.start] = 1
+                parts.append(one_hot)
+            else:
+                parts.append(np.asarray(x, dtype=space.dtype).reshape(n, -1))
+        return np.concatenate(parts, axis=1)
 
     def reset(self) -> np.ndarray:
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
@@ -76,11 +86,11 @@ class SB3VecEnv(VecEnv):
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
-            final = info["final_info"]
-            summary = {k: v[i] for k, v in final["episode"].items() if not k.startswith("_")}
+            final = self._env_info(info["final_info"], i)
+            summary = final["episode"]
             infos[i] = {"episode": {"r": float(summary["return"]), "l": int(summary["length"]),
                                     "t": round(time.perf_counter() - self._t0, 6)},
-                        "cup_episode": summary, "outcome": final["outcome"][i],
+                        "cup_episode": summary, "outcome": final["outcome"],
                         "terminal_observation": flatten(self.dict_space, info["final_obs"][i]),
                         "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
         return self._flat(obs), reward.astype(np.float32), dones, infos

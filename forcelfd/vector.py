@@ -143,11 +143,7 @@ class CupGraspVectorEnv(VectorEnv):
         mem.action[...] = actions
         for w in self._workers:
             w.send(_STEP)
-        extras = self._answers(self._local.step)
-        info = mem.step_info(self.num_envs)
-        for i, extra in enumerate(extras):
-            if extra:
-                self._add_info(info, extra, i)
+        info = self._merge(self._answers(self._local.step), mem.step_info(self.num_envs))
         return (mem.observations(), mem.reward.copy(), mem.terminated.copy(), mem.truncated.copy(), info)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
@@ -201,10 +197,13 @@ class CupGraspVectorEnv(VectorEnv):
             except Exception:  # the interpreter is shutting down
                 pass
 
-    def _merge(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
-        out: dict[str, Any] = {}
+    def _merge(self, infos: list[dict[str, Any]], out: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Every env's ``infos`` (empty ones skipped) added to ``out`` (a new dict by default) as Gymnasium's
+        vector info."""
+        out = {} if out is None else out
         for i, info in enumerate(infos):
-            self._add_info(out, info, i)
+            if info:
+                self._add_info(out, info, i)
         return out
 
 
@@ -361,8 +360,7 @@ class _Worker:
     def result(self) -> Any:
         """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
         raised here)."""
-        if self.mem.answered[self.i] == self.answered:  # not yet: watch for it a while, then sleep on the pipe
-            _wait(self.mem.answered, self.i, self.answered, self.spin_s)
+        _wait(self.mem.answered, self.i, self.answered, self.spin_s)  # not yet: watch a while, then sleep on the pipe
         kind, payload = _read(self.res_r)
         self.answered += 1
         if kind == _ERROR:

@@ -145,6 +145,7 @@ class SoftFingertip:
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
         self._tick_buffers: dict[str, np.ndarray] | None = None
+        self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -198,7 +199,8 @@ class SoftFingertip:
         self._rng = np.random.default_rng([int(seed), self.placement_seed, 0x50F7])
         self._t_prev: float | None = None
         # the filters' state per fingertip and receptor: the low-passed strain (N) and stick-slip (V), this tick's
-        # change of each, and a row of ones (the amplifier's offset); rows of one buffer, (1, F, 5, 24)
+        # change of each, a row of ones (the amplifier's offset) and the tick's ADC noise; rows of one buffer,
+        # (1, F, 6, 24)
         self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
         self._state[:, :, _ONE] = 1.0
         row = self._state[0, 0, _NOISE] if F == 1 else None
@@ -206,7 +208,6 @@ class SoftFingertip:
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
         self._origin_m = [(0.0, 0.0, 0.0)] * F  # first contact point per fingertip (m), 0 before
         self._untouched: list[bool] | None = [True] * F  # None once every one has touched
-        self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
         self._phase = 1.0
 
     def read(self, contacts: Sequence[ContactState]) -> np.ndarray:
@@ -431,7 +432,7 @@ class SoftFingertip:
 
     def _period(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24) and the output weights of the state's rows
-        (1, F, 5, 24; the PVDF's rate over ``dt``) of a tick of ``dt`` (s), computed once per period: a
+        (1, F, 6, 24; the PVDF's rate over ``dt``) of a tick of ``dt`` (s), computed once per period: a
         simulation's ticks have a few periods, equal to the last bit."""
         factors = self._by_period.get(dt)
         if factors is None:

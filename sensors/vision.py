@@ -79,7 +79,7 @@ class SlipCamera:
         """Start an episode: new noise stream, frames forgotten."""
         self._rng = np.random.default_rng([int(seed), 0x7151])
         self._frames: deque[tuple[float, np.ndarray, np.ndarray, int]] = deque()  # (t, hand, cup, state reported)
-        self._raw: deque[int] = deque(maxlen=self.failure_frames)  # the newest frames' own states
+        self._failing = 0  # consecutive frames, up to the newest, whose own state is a failure (-1)
         self._t0: float | None = None
         self._last_frame = -1
         self._t_prev: float | None = None
@@ -103,10 +103,11 @@ class SlipCamera:
         noise = self.position_noise_m * self._rng.standard_normal((2, 3))
         hand = np.asarray(obs.ee_pose, dtype=np.float64)[:3] + noise[0]
         cup = np.asarray(obs.object_pose, dtype=np.float64)[:3] + noise[1]
-        self._raw.append(self._frame_state(t, hand, cup))
+        raw = self._frame_state(t, hand, cup)
+        self._failing = self._failing + 1 if raw == -1 else 0
         reported = self._frames[-1][3] if self._frames else 0
-        if self._raw[-1] != -1 or (len(self._raw) == self.failure_frames and set(self._raw) == {-1}):
-            reported = self._raw[-1]
+        if raw != -1 or self._failing >= self.failure_frames:
+            reported = raw
         self._frames.append((t, hand, cup, reported))
         keep = self.window_s + self.delay_s + 2.0 / self.frame_rate_hz
         while self._frames and self._frames[0][0] < t - keep:
