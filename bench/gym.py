@@ -15,9 +15,11 @@ the same state each time, and runs ``--ticks`` control ticks (10 ms each); no ep
 - ``robot.step``: the backend's ``step`` alone, replaying the commands ``env.step`` sent it (recorded on an
   untimed run from the same reset): arm control, the grip loop, the physics and the robot's observation,
   without the env's planning, sensing and reward;
-- ``receptors``: the tactile sensor's ``read`` alone (the soft fingertip's receptor model, one vectorised pass
-  over its 24 receptors a tick) on the contact states the env's ticks gave it; ``receptors, recorded``: the
-  same ticks in one ``read_record`` call (one pass over receptors and ticks), per tick;
+- ``receptors``: the tactile sensor's ``read`` alone (the soft fingertip's receptor model over its 24 receptors a
+  tick: the compiled loop of ``sensors/receptor_kernel.py`` where numba is installed, else one vectorised numpy
+  pass) on the contact states the env's ticks gave it; ``receptors, numpy``: the same with the numpy pass
+  (``sensor.kernel=numpy``; a row only where the compiled loop runs); ``receptors, recorded``: the same ticks in
+  one ``read_record`` call (one numpy pass over receptors and ticks), per tick;
 - ``bare``: the backend's physics stepping alone on the same scene from the same reset, one call per control
   tick with the robot's substeps (PyBullet: ``stepSimulation``, the fingers holding the cup with their joint
   motors, the arm on its last motor commands: the ``bare`` peer of ``bench/sim.py``, shared through
@@ -58,6 +60,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import functools  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
@@ -77,7 +80,7 @@ ENV = "forcelfd.gym:forcelfd/CupGrasp-v0"
 CUP = {"mass_kg": 0.3, "lateral_friction": 0.7, "water_kg": 0.0}
 GRIP_N = 4.0   # N, the grip command the policy raises to (bench/sim.py's grip)
 SEED = 0
-PEERS = ("env.step", "robot.step", "receptors", "receptors, recorded", "bare")
+PEERS = ("env.step", "robot.step", "receptors", "receptors, numpy", "receptors, recorded", "bare")
 """The peers in one process."""
 VECTOR_PEERS = ("env.step", "robot.step", "bare")
 """The peers in the processes of the make_vec env (the AsyncVectorEnv side runs env.step only)."""
@@ -110,6 +113,8 @@ class BenchEnv(gymnasium.Wrapper):
         self._felt = [t.felt for t in ticks]
         self._sensing_seed = base.engine.seed
         tactile = base.tactile
+        compiled = getattr(tactile, "compiled", False)  # the soft fingertip's read through its compiled loop
+        self._numpy_tactile = dataclasses.replace(tactile, kernel="numpy") if compiled else None
         F = getattr(tactile, "n_fingertips", 1)
         used = [c[:F] for c in self._felt]
         self._record = {"t_s": np.array([c[0].t_s for c in used]),
@@ -120,7 +125,7 @@ class BenchEnv(gymnasium.Wrapper):
                         "contact_point_m": np.array([[x.contact_point_m for x in c] for c in used])}
         return {"phase": info["phase"], "held": info["held"], "grip_n": info["grip_n"],
                 "min_grip_n": info["min_grip_n"], "t_s": info["t_s"],
-                "receptors": getattr(tactile, "read_record", None) is not None}
+                "receptors": getattr(tactile, "read_record", None) is not None, "compiled": compiled}
 
     def bench_run(self, peer: str) -> int:
         """Run ``peer`` for the recorded ticks; returns the number of episodes that ended (0 expected)."""
@@ -141,6 +146,13 @@ class BenchEnv(gymnasium.Wrapper):
             tactile = base.tactile
             tactile.reset(self._sensing_seed)
             read = tactile.read
+            for c in self._felt:
+                read(c)
+            return 0
+        if peer == "receptors, numpy":  # the same sensor with the numpy pass (sensor.kernel=numpy)
+            numpy_pass = self._numpy_tactile
+            numpy_pass.reset(self._sensing_seed)
+            read = numpy_pass.read
             for c in self._felt:
                 read(c)
             return 0
@@ -250,7 +262,8 @@ def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str]
             last[side] = side.record(actions)
         has_bare = env.bench_has_bare()
         peers = {sides[0]: [pr for pr in PEERS if (pr != "bare" or has_bare)
-                            and (not pr.startswith("receptors") or last[sides[0]]["receptors"])]}
+                            and (not pr.startswith("receptors") or last[sides[0]]["receptors"])
+                            and (pr != "receptors, numpy" or last[sides[0]]["compiled"])]}
         for side in vecs:
             peers[side] = ["env.step"] if side.name == "AsyncVectorEnv" else \
                 [pr for pr in VECTOR_PEERS if pr != "bare" or has_bare]

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -57,6 +58,7 @@ from forcelfd.errors import ConfigError, DataError
 from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.types import ContactState, as_array
+from sensors import receptor_kernel
 
 __all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP", "first_order_lag"]
 
@@ -134,6 +136,8 @@ class SoftFingertip:
     adc_bits: int = param(12, ge=4, le=24, doc="ADC resolution over +/- rail_v")
     noise_v: float = param(0.005, ge=0.0, unit="V", doc="white noise standard deviation at the ADC")
     pvdf_threshold: float = param(0.4, gt=0.0, lt=1.0, doc="PVDF node threshold on the normalised magnitude")
+    kernel: Literal["auto", "numba", "numpy"] = param("auto", doc="a read tick's model: compiled (numba, "
+                                                      "pip install '.[fast]'), numpy, or numba where installed")
 
     def __post_init__(self) -> None:
         if not self.rod_radius_m < self.layer_boundary_m < self.radius_m:
@@ -142,6 +146,13 @@ class SoftFingertip:
         if self.tau_deep_s < self.tau_surface_s:
             raise ConfigError(f"sensor.tau_deep_s: got {self.tau_deep_s} s, expected >= tau_surface_s "
                               f"= {self.tau_surface_s} s (deeper receptors are low-passed more)")
+        if self.kernel not in ("auto", "numba", "numpy"):
+            raise ConfigError(f"sensor.kernel: got {self.kernel!r}, expected auto, numba or numpy")
+        if self.kernel == "numba" and not receptor_kernel.available():
+            raise ConfigError("sensor.kernel=numba: numba is not installed (pip install '.[fast]'); use kernel=auto "
+                              "or numpy")
+        # compiled on the first read tick of a period (tick_kernel caches it for the process)
+        self._compiled = self.kernel == "numba" or (self.kernel == "auto" and receptor_kernel.available())
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
         self._tick_buffers: dict[str, np.ndarray] | None = None
@@ -149,6 +160,11 @@ class SoftFingertip:
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
+
+    @property
+    def compiled(self) -> bool:
+        """Whether a read tick of a period runs the compiled loop (``kernel``: numba, or auto with numba installed)."""
+        return self._compiled
 
     @property
     def n_receptors(self) -> int:
@@ -359,6 +375,8 @@ class SoftFingertip:
         c = self._coef
         T = loads.shape[0]
         b = self._buffers(T)
+        if T == 1 and dt is not None and unit_noise is None and self._compiled:
+            return self._compiled_tick(loads, dt, t_last, b)
         terms = b["terms"]                                         # (T, F, 12, 24): the rows of _model_factors
         np.matmul(c["map"], loads[..., None], out=b["terms_col"])
         kernel = b["kernel"]                                       # (T, F, 1, 24)
@@ -414,6 +432,22 @@ class SoftFingertip:
         np.rint(level, out=level)
         out = level * c["lsb_v"]
         out -= self.rail_v
+        return out
+
+    def _compiled_tick(self, loads: np.ndarray, dt: float, t_last: float, b: dict[str, np.ndarray]) -> np.ndarray:
+        """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same noise
+        draw, state and voltages (1, F, 24) V as the numpy pass of :meth:`_receptors`."""
+        state, c = self._state, self._coef
+        if self._noise_row is None:
+            self._rng.standard_normal(out=b["noise"])
+            state[:, :, _NOISE] = b["noise"]
+        else:
+            self._rng.standard_normal(out=self._noise_row)
+        a, weights = self._period(dt)
+        out = np.empty((1, self.n_fingertips, RECEPTORS_PER_FINGERTIP))
+        receptor_kernel.tick_kernel()(c["map"], loads[0], state[0], a[0], weights[0], c["top_steps"], c["lsb_v"], self.rail_v,
+                          out.reshape(-1))
+        self._t_prev = float(t_last)
         return out
 
     def _buffers(self, T: int) -> dict[str, np.ndarray]:

@@ -19,8 +19,12 @@ def bench(monkeypatch):
 
 def test_measure_in_one_process_gives_positive_finite_rates(bench):
     rows, extra = bench.measure(ticks=5, repeats=1, workers=0)
+    from sensors import receptor_kernel
+
+    numpy_row = [("receptors, numpy", "1")] if receptor_kernel.available() else []  # where the compiled loop runs
     assert [(r["peer"], r["processes"]) for r in rows] == [
-        ("env.step", "1"), ("robot.step (panda)", "1"), ("receptors", "1"), ("receptors, recorded", "1"), ("bare", "1")]
+        ("env.step", "1"), ("robot.step (panda)", "1"), ("receptors", "1"), *numpy_row, ("receptors, recorded", "1"),
+        ("bare", "1")]
     assert {r["robot"] for r in rows} == {"panda"}
     for r in rows:
         for key in ("steps_per_s", "us_per_step", "vs_bare", "scaling"):

@@ -261,9 +261,9 @@ def contacts_at(k, t, fn, ft, slip, on, point):
                          point[k, f]) for f in range(fn.shape[1])]
 
 
-@pytest.mark.parametrize("n_fingertips", [1, 2])
-def test_one_pass_model_equals_the_pass_by_pass_model(n_fingertips):
-    s = SoftFingertip(placement_seed=4, n_fingertips=n_fingertips)
+@pytest.mark.parametrize("n_fingertips, kernel", [(1, "numpy"), (2, "numpy"), (1, "auto"), (2, "auto")])
+def test_one_pass_model_equals_the_pass_by_pass_model(n_fingertips, kernel):
+    s = SoftFingertip(placement_seed=4, n_fingertips=n_fingertips, kernel=kernel)
     hist = grasp_history(n_fingertips)
     s.reset(7)
     ref = PassReference(s, 7)
@@ -336,3 +336,33 @@ def test_the_scan_low_pass_equals_its_recursion():
         want.append(y)
     np.testing.assert_allclose(first_order_lag(x, a, y0), np.array(want), rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(first_order_lag(x[:1], a[:1], y0), y0 + a[:1] * (x[:1] - y0))
+
+
+@pytest.mark.parametrize("n_fingertips", [1, 2])
+def test_the_compiled_tick_reads_as_the_numpy_pass(n_fingertips):
+    """sensor.kernel=numba (sensors/receptor_kernel.py) against kernel=numpy on one grasp: the same voltages, the
+    same state after it (a record read next continues alike)."""
+    pytest.importorskip("numba")
+    hist = grasp_history(n_fingertips, T=300, seed=5)
+    sensors = [SoftFingertip(placement_seed=4, n_fingertips=n_fingertips, kernel=k) for k in ("numba", "numpy")]
+    out = []
+    for s in sensors:
+        s.reset(9)
+        ticks = np.array([s.read(contacts_at(k, *hist)) for k in range(200)])
+        t, fn, ft, slip, on, point = (x[200:] for x in hist)
+        out.append(np.vstack([ticks, s.read_record(t, np.where(on, fn, 0.0), ft, slip, on, point)]))
+    fast, ref = out
+    lsb = 2 * sensors[0].rail_v / (2**sensors[0].adc_bits - 1)
+    assert np.ptp(ref[:, ~sensors[1].is_strain]) > 1.0  # the grasp moves the PVDF films
+    assert np.abs(fast - ref).max() <= lsb * 1.000001 and (fast != ref).mean() < 1e-3
+
+
+def test_the_kernel_option_is_checked(monkeypatch):
+    with pytest.raises(ConfigError, match="sensor.kernel"):
+        SoftFingertip(kernel="cuda")
+    from sensors import receptor_kernel
+
+    monkeypatch.setattr(receptor_kernel, "available", lambda: False)  # an install without numba
+    with pytest.raises(ConfigError, match="numba is not installed"):
+        SoftFingertip(kernel="numba")
+    assert not SoftFingertip(kernel="auto").compiled  # auto falls back to the numpy pass
