@@ -236,6 +236,7 @@ class CupGraspEnv(gymnasium.Env):
         self._clock = HoldClock(ctrl, task.duration_s)  # the task's clock of the hold, as cup_water's
         self._drops = DropMonitor(task, self.engine.rest_z_m, exp.drop_rule)
         self._slide_max, self._return, self._length = 0.0, 0.0, 0
+        self._f_min = (None, 0.0)  # (mass kg, least grip N) of _min_grip_n
         self._crush = CrushMonitor(task, self.engine.robot.control_dt_s)  # the judge's crush rule, tick by tick
         self._hist: dict[str, list] = {"t_s": [], "grip_n": []}
         closing: dict[str, list] = {"t_s": [], "receptors_v": [], "vision": []}
@@ -258,7 +259,10 @@ class CupGraspEnv(gymnasium.Env):
         st = self._st
         if st is None:
             raise gymnasium.error.ResetNeeded(f"{ENV_ID}: call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+        if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":  # a policy's action
+            a = [float(action[0])]
+        else:
+            a = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
         if len(a) != 1 or not math.isfinite(a[0]):
             raise DataError(f"{ENV_ID}: expected an action of shape (1,) with a finite grip increment in [-1, 1], "
                             f"got {np.asarray(action).tolist()!r}")
@@ -323,9 +327,12 @@ class CupGraspEnv(gymnasium.Env):
         return bool(self._t_liftoff is not None and self._row["lifted"] and self._row["both_contact"])
 
     def _min_grip_n(self) -> float:
+        """The least grip that holds the cup with its water now (N per finger), computed again when the mass changes."""
         task = self._task_now
         mass = self._row["mass_kg"] if self._row["mass_kg"] > 0 else task.object.mass_kg
-        return min_grip_force_n(mass, task.object.lateral_friction, 2)
+        if mass != self._f_min[0]:
+            self._f_min = (mass, min_grip_force_n(mass, task.object.lateral_friction, 2))
+        return self._f_min[1]
 
     def _end(self, reward: float, terminated: bool, truncated: bool, outcome: str):
         self._return += reward

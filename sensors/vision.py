@@ -41,6 +41,8 @@ from forcelfd.robot import RobotObservation
 
 __all__ = ["SlipCamera", "slip_state"]
 
+_NOISE_BLOCK = 256  # frames of tracking noise drawn at once (the stream's values in its order)
+
 
 def slip_state(hand_velocity_m_s: np.ndarray, object_velocity_m_s: np.ndarray, hand_moving_m_s: float,
                follow_ratio: float) -> int:
@@ -48,10 +50,18 @@ def slip_state(hand_velocity_m_s: np.ndarray, object_velocity_m_s: np.ndarray, h
 
     Returns +1 (object follows the hand), 0 (hand stopped) or -1 (hand moves, object stays behind).
     """
-    speed = float(np.linalg.norm(hand_velocity_m_s))
+    hx, hy, hz = (float(v) for v in hand_velocity_m_s)
+    ox, oy, oz = (float(v) for v in object_velocity_m_s)
+    return _slip_state(hx, hy, hz, ox, oy, oz, hand_moving_m_s, follow_ratio)
+
+
+def _slip_state(hx: float, hy: float, hz: float, ox: float, oy: float, oz: float, hand_moving_m_s: float,
+                follow_ratio: float) -> int:
+    """:func:`slip_state` on floats (m/s; numpy's norm and dot of 3-vectors, the same sums in the same order)."""
+    speed = math.sqrt(hx * hx + hy * hy + hz * hz)
     if speed < hand_moving_m_s:
         return 0
-    along = float(np.dot(object_velocity_m_s, hand_velocity_m_s)) / speed
+    along = (ox * hx + oy * hy + oz * hz) / speed
     return 1 if along >= follow_ratio * speed else -1
 
 
@@ -78,7 +88,8 @@ class SlipCamera:
     def reset(self, seed: int) -> None:
         """Start an episode: new noise stream, frames forgotten."""
         self._rng = np.random.default_rng([int(seed), 0x7151])
-        self._frames: deque[tuple[float, np.ndarray, np.ndarray, int]] = deque()  # (t, hand, cup, state reported)
+        self._noise: list = []  # the next frames' tracking noise (m), drawn in blocks from the stream in order
+        self._frames: deque[tuple[float, tuple, tuple, int]] = deque()  # (t, hand xyz, cup xyz, state reported)
         self._failing = 0  # consecutive frames, up to the newest, whose own state is a failure (-1)
         self._t0: float | None = None
         self._last_frame = -1
@@ -100,9 +111,14 @@ class SlipCamera:
         return self._state_at(t - self.delay_s)
 
     def _capture(self, t: float, obs: RobotObservation) -> None:
-        noise = self.position_noise_m * self._rng.standard_normal((2, 3))
-        hand = np.asarray(obs.ee_pose, dtype=np.float64)[:3] + noise[0]
-        cup = np.asarray(obs.object_pose, dtype=np.float64)[:3] + noise[1]
+        """A frame at ``t``: the hand's and cup's tracked positions (m, with noise) and its state. On floats: a few
+        3-vectors a frame, where numpy's per-call cost would dominate (the same sums as numpy's)."""
+        if not self._noise:
+            self._noise = (self.position_noise_m * self._rng.standard_normal((_NOISE_BLOCK, 2, 3))).tolist()[::-1]
+        (n0, n1, n2), (m0, m1, m2) = self._noise.pop()
+        e0, e1, e2 = np.asarray(obs.ee_pose, dtype=np.float64)[:3].tolist()
+        c0, c1, c2 = np.asarray(obs.object_pose, dtype=np.float64)[:3].tolist()
+        hand, cup = (e0 + n0, e1 + n1, e2 + n2), (c0 + m0, c1 + m1, c2 + m2)
         raw = self._frame_state(t, hand, cup)
         self._failing = self._failing + 1 if raw == -1 else 0
         reported = self._frames[-1][3] if self._frames else 0
@@ -113,13 +129,15 @@ class SlipCamera:
         while self._frames and self._frames[0][0] < t - keep:
             self._frames.popleft()
 
-    def _frame_state(self, t1: float, hand1: np.ndarray, cup1: np.ndarray) -> int:
+    def _frame_state(self, t1: float, hand1: tuple, cup1: tuple) -> int:
         """One frame's own state: from it and the earlier frame about ``window_s`` before it (0 for the first)."""
         if not self._frames:
             return 0
         t0, hand0, cup0, _ = min(self._frames, key=lambda f: abs((t1 - f[0]) - self.window_s))
         span = t1 - t0
-        return slip_state((hand1 - hand0) / span, (cup1 - cup0) / span, self.hand_moving_m_s, self.follow_ratio)
+        return _slip_state((hand1[0] - hand0[0]) / span, (hand1[1] - hand0[1]) / span, (hand1[2] - hand0[2]) / span,
+                           (cup1[0] - cup0[0]) / span, (cup1[1] - cup0[1]) / span, (cup1[2] - cup0[2]) / span,
+                           self.hand_moving_m_s, self.follow_ratio)
 
     def _state_at(self, t: float) -> int:
         """The state reported with the newest frame at or before ``t`` (0 before the first)."""
