@@ -620,9 +620,9 @@ class PandaRobot(FrankaTable, Robot):
             self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
-        self._true = (t, sense)
+        contacts, self._true = self._contacts(t, sense, measured)
         return RobotObservation.trusted(
-            t_s=t, contacts=self._contacts(t, sense, measured),
+            t_s=t, contacts=contacts,
             ee_pose=np.array([*ls[4], *p.getEulerFromQuaternion(ls[5])]),
             object_pose=np.array([*cup_pos, *p.getEulerFromQuaternion(cup_orn)]),
             object_velocity_m_s=np.array(cup_v), grip_force_cmd_n=self._grip_cmd, force_limited=self._limited,
@@ -630,18 +630,25 @@ class PandaRobot(FrankaTable, Robot):
             force_limit_hits=self._force_limit_hits, force_samples_t_s=t_samples, force_samples_n=s_meas)
 
     @staticmethod
-    def _contacts(t: float, sense: bs.FingerSense, force: list[list[float]]) -> tuple[ContactState, ...]:
-        """Both fingertips' contact states at ``t`` (s) from ``force`` (2 × [normal, shear x, shear y], N) and
-        ``sense``'s slip and contact points; checked finite here, so built unchecked."""
-        (l0, l1, l2), (r0, r1, r2) = force
+    def _contacts(t: float, sense: bs.FingerSense, measured: list[list[float]]
+                  ) -> tuple[tuple[ContactState, ...], tuple[ContactState, ...]]:
+        """Both fingertips' contact states at ``t`` (s) as their sensors measure them (``measured``: 2 × [normal,
+        shear x, shear y], N, with noise) and as they are (``sense``'s forces, without), with ``sense``'s slip and
+        contact points; checked finite here (the measured forces are the true ones plus finite noise), so built
+        unchecked."""
         slip, points, n = sense.slip_m_s, sense.point_m, sense.n_points
+        (l0, l1, l2), (r0, r1, r2) = measured
         check = l0 + l1 + l2 + r0 + r1 + r2 + slip[0] + slip[1]
         if not math.isfinite(check + sum(points.ravel().tolist())):
-            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {force}, slip "
+            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {measured}, slip "
                             f"{slip}); the physics diverged")
         left, right = bs.FINGER_NAMES
-        return (ContactState.trusted(t, max(l0, 0.0), math.hypot(l1, l2), slip[0], n[0] > 0, left, points[0]),
-                ContactState.trusted(t, max(r0, 0.0), math.hypot(r1, r2), slip[1], n[1] > 0, right, points[1]))
+        trusted = ContactState.trusted
+        (tl0, tl1, tl2), (tr0, tr1, tr2) = sense.force_n
+        return ((trusted(t, max(l0, 0.0), math.hypot(l1, l2), slip[0], n[0] > 0, left, points[0]),
+                 trusted(t, max(r0, 0.0), math.hypot(r1, r2), slip[1], n[1] > 0, right, points[1])),
+                (trusted(t, max(tl0, 0.0), math.hypot(tl1, tl2), slip[0], n[0] > 0, left, points[0]),
+                 trusted(t, max(tr0, 0.0), math.hypot(tr1, tr2), slip[1], n[1] > 0, right, points[1])))
 
     @property
     def scene(self) -> bs.Scene | None:
@@ -719,10 +726,7 @@ class PandaRobot(FrankaTable, Robot):
     @property
     def true_contacts(self) -> tuple[ContactState, ...]:
         """The last tick's contact states without sensor noise (simulation ground truth, for tests and plots)."""
-        if self._true is None:
-            return ()
-        t, sense = self._true
-        return self._contacts(t, sense, sense.force_n)
+        return () if self._true is None else self._true
 
     @property
     def water_mass_kg(self) -> float:

@@ -72,6 +72,7 @@ _TERM_ROWS = _WAVES + _N_TEXTURE_WAVES
 _LP, _RATE, _ONE, _NOISE, _STATE_ROWS = 0, 2, 4, 5, 6
 _PERIODS_KEPT = 64      # tick periods whose low-pass factors a sensor keeps (a simulation has a few)
 _N_LOADS = 8            # a tick's loads per fingertip, as the receptor model maps them (_model_factors)
+_DRAW_BLOCK = 64        # ticks of noise a sensor draws ahead (SoftFingertip._next_draws)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -155,6 +156,7 @@ class SoftFingertip:
         self._compiled = self.kernel == "numba" or (self.kernel == "auto" and receptor_kernel.available())
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
+        self._map_cols = receptor_kernel.map_columns(self._coef["map"])  # the loads each term reads (compiled loop)
         self._tick_buffers: dict[str, np.ndarray] | None = None
         self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
         self.reset(0)
@@ -219,8 +221,8 @@ class SoftFingertip:
         # (1, F, 6, 24)
         self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
         self._state[:, :, _ONE] = 1.0
-        row = self._state[0, 0, _NOISE] if F == 1 else None
-        self._noise_row = row  # the ADC noise's row, where one array (one fingertip); else drawn, then copied
+        self._draws = np.empty((0, F * (1 + RECEPTORS_PER_FINGERTIP)))  # a block of the next ticks' draws (_next_draws)
+        self._draw_i = 0
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
         self._origin_m = [(0.0, 0.0, 0.0)] * F  # first contact point per fingertip (m), 0 before
         self._untouched: list[bool] | None = [True] * F  # None once every one has touched
@@ -246,7 +248,8 @@ class SoftFingertip:
             raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
                             f"reset() for a new episode)")
         dt = None if prev is None else t - prev
-        bursts = self._rng.standard_normal(F).tolist()
+        draws = self._next_draws(1)[0]
+        bursts = draws[:F].tolist()
         self._phase = phase = -self._phase
         loads = []
         for f, (c, z) in enumerate(zip(used, bursts)):  # the one or two fingertips' scalars
@@ -264,7 +267,10 @@ class SoftFingertip:
             burst = phase * (1.0 + 0.3 * z)
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
-        return self._receptors(np.array([loads]), None, dt, t).reshape(-1)
+        noise = draws[F:].reshape(1, F, -1)
+        if dt is not None and self._compiled:
+            return self._compiled_tick(np.array(loads), noise, dt, t)
+        return self._receptors(np.array([loads]), noise, dt, t).reshape(-1)
 
     def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
         """Receptor voltages (V) of a recorded contact history, shape ``(T, 24 * n_fingertips)``, in one pass.
@@ -336,7 +342,7 @@ class SoftFingertip:
         moved = slip * (np.r_[0.0, dt] if prev is None else dt)[:, None]   # nothing on the episode's first tick
         slip_x = np.cumsum(np.concatenate([[self._slip_x_m], moved]), axis=0)[1:]  # tick after tick, as read() adds
         self._slip_x_m = slip_x[-1].tolist()
-        noise = self._rng.standard_normal((T, F * (1 + RECEPTORS_PER_FINGERTIP)))
+        noise = self._next_draws(T)
         phase = -self._phase * np.where(np.arange(T) % 2 == 0, 1.0, -1.0)[:, None]   # alternating tick by tick
         self._phase = float(phase[-1, 0])
         burst = phase * (1.0 + 0.3 * noise[:, :F])
@@ -354,6 +360,22 @@ class SoftFingertip:
             return head
         return np.concatenate([head, self._receptors(loads[1:], unit_noise[1:], dt, t[-1])])
 
+    def _next_draws(self, n_ticks: int) -> np.ndarray:
+        """The next ``n_ticks`` ticks' standard-normal draws (n_ticks, F * 25): each tick's stick-slip bursts (F), then
+        its ADC noise (F * 24). Served from a block drawn ahead, so a tick of :meth:`read` costs no draw of its own; the
+        values are the noise stream's in its order, however the ticks are read."""
+        i, block = self._draw_i, self._draws
+        if i + n_ticks <= block.shape[0]:
+            self._draw_i = i + n_ticks
+            return block[i:i + n_ticks]
+        rest = block[i:]
+        if n_ticks == 1:  # a new block for the next reads
+            self._draws = self._rng.standard_normal((_DRAW_BLOCK, block.shape[1]))
+            self._draw_i = 1
+            return self._draws[:1]
+        self._draws, self._draw_i = block[:0], 0  # a record: the rest of the block, then its own draws
+        return np.concatenate([rest, self._rng.standard_normal((n_ticks - rest.shape[0], block.shape[1]))])
+
     def _touched(self, f: int, point_m: tuple[float, float, float]) -> None:
         """Fingertip ``f`` touches for the first time, at ``point_m`` (its pad centre from now on)."""
         self._origin_m[f] = point_m
@@ -366,8 +388,7 @@ class SoftFingertip:
         """One pass of the receptor model over T ticks: voltages (T, F, 24) V (terms: :func:`_model_factors`).
 
         ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
-        24): the ADC's noise, standard normal (None for a tick of :meth:`read`: drawn here, after the tick's stick-slip
-        bursts); ``dt``: each tick's period (s), (T,) or a float for one tick, None for the episode's first tick
+        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None for the episode's first tick
         (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
         (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
         longer record run as a scan over its ticks (:func:`first_order_lag`).
@@ -375,8 +396,6 @@ class SoftFingertip:
         c = self._coef
         T = loads.shape[0]
         b = self._buffers(T)
-        if T == 1 and dt is not None and unit_noise is None and self._compiled:
-            return self._compiled_tick(loads, dt, t_last, b)
         terms = b["terms"]                                         # (T, F, 12, 24): the rows of _model_factors
         np.matmul(c["map"], loads[..., None], out=b["terms_col"])
         kernel = b["kernel"]                                       # (T, F, 1, 24)
@@ -392,13 +411,7 @@ class SoftFingertip:
         np.add(terms[:, :, _BEND:_BEND + 2], near, out=inputs)
         if T == 1:
             state = self._state
-            if unit_noise is not None:  # drawn with a record's
-                state[:, :, _NOISE] = unit_noise
-            elif self._noise_row is None:  # the ADC's noise, drawn straight into its row where that is one array
-                self._rng.standard_normal(out=b["noise"])
-                state[:, :, _NOISE] = b["noise"]
-            else:
-                self._rng.standard_normal(out=self._noise_row)
+            state[:, :, _NOISE] = unit_noise
             if dt is None:  # the episode's first tick: the filters start at the strain and at no stick-slip
                 state[:, :, _LP] = inputs[:, :, 0]
                 state[:, :, _LP + 1] = 0.0
@@ -434,19 +447,15 @@ class SoftFingertip:
         out -= self.rail_v
         return out
 
-    def _compiled_tick(self, loads: np.ndarray, dt: float, t_last: float, b: dict[str, np.ndarray]) -> np.ndarray:
-        """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same noise
-        draw, state and voltages (1, F, 24) V as the numpy pass of :meth:`_receptors`."""
+    def _compiled_tick(self, loads: np.ndarray, unit_noise: np.ndarray, dt: float, t_last: float) -> np.ndarray:
+        """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same state and
+        voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads`` (F, 8); ``unit_noise`` (1, F, 24)."""
         state, c = self._state, self._coef
-        if self._noise_row is None:
-            self._rng.standard_normal(out=b["noise"])
-            state[:, :, _NOISE] = b["noise"]
-        else:
-            self._rng.standard_normal(out=self._noise_row)
+        state[:, :, _NOISE] = unit_noise
         a, weights = self._period(dt)
-        out = np.empty((1, self.n_fingertips, RECEPTORS_PER_FINGERTIP))
-        receptor_kernel.tick_kernel()(c["map"], loads[0], state[0], a[0], weights[0], c["top_steps"], c["lsb_v"], self.rail_v,
-                          out.reshape(-1))
+        out = np.empty(self.n_fingertips * RECEPTORS_PER_FINGERTIP)
+        receptor_kernel.tick_kernel()(c["map"], *self._map_cols, loads, state[0], a[0], weights[0], c["top_steps"],
+                                      c["lsb_v"], self.rail_v, out)
         self._t_prev = float(t_last)
         return out
 
@@ -459,7 +468,7 @@ class SoftFingertip:
         b = {"terms_col": col, "terms": col.reshape(T, F, _TERM_ROWS, R), "kernel": np.empty((T, F, 1, R)),
              "sines": np.empty((T, F, _N_TEXTURE_WAVES, R)), "waves": np.empty((T, F, R)),
              "inputs": np.empty((T, F, 2, R)), "products": np.empty((T, F, _STATE_ROWS, R)),
-             "level": np.empty((T, F, R)), "noise": np.empty((T, F, R))}
+             "level": np.empty((T, F, R))}
         if T == 1:
             self._tick_buffers = b
         return b
