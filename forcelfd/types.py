@@ -23,11 +23,14 @@ __all__ = ["Demonstration", "DemonstrationSet", "ContactState", "Trajectory", "a
 POSE_DIM = 6
 
 
+_new = object.__new__
+
+
 def unchecked(cls, **fields):
     """An instance of the frozen dataclass ``cls`` with every field given, built without ``__post_init__``'s checks
     or the per-field ``__setattr__``: for values their producer has already checked, made every tick (the same
     object the constructor gives for them)."""
-    obj = object.__new__(cls)
+    obj = _new(cls)
     obj.__dict__.update(fields)
     return obj
 
@@ -220,9 +223,11 @@ class ContactState:
         >= 0 (N, m/s), ``in_contact`` a bool, ``contact_point_m`` a float64 array of shape (3,) (m).
         Users build the checked way, ``ContactState(...)``.
         """
-        return unchecked(cls, t_s=t_s, normal_force_n=normal_force_n, tangential_force_n=tangential_force_n,
-                         slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
-                         contact_point_m=contact_point_m)
+        obj = _new(cls)  # unchecked's object, without its keyword round trip: four of these a tick
+        obj.__dict__.update(t_s=t_s, normal_force_n=normal_force_n, tangential_force_n=tangential_force_n,
+                            slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
+                            contact_point_m=contact_point_m)
+        return obj
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

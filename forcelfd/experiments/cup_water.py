@@ -351,7 +351,13 @@ class CupWaterExperiment:
             state["t_lift"] = t_s
         s = min((t_s - state["t_lift"]) / self.hold_lift_s, 1.0)
         state["phase"] = 1 if s < 1.0 else 2
-        return grasp + minimum_jerk(s) * (top - grasp), 0.0
+        if s < 1.0:
+            return grasp + minimum_jerk(s) * (top - grasp), 0.0
+        pose = state.get("top_pose")  # the lift's end, held from then on: computed once, read-only
+        if pose is None:
+            pose = state["top_pose"] = grasp + minimum_jerk(1.0) * (top - grasp)
+            pose.flags.writeable = False
+        return pose, 0.0
 
     # --- hold after learning --------------------------------------------------------------------
 
