@@ -20,11 +20,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ["tick_kernel", "available", "map_columns"]
+__all__ = ["tick_kernel", "available", "pack"]
 
 # the rows of a receptor's terms (soft_fingertip._model_factors) and of the filters' state, in that module's order
 HD2, BEND, SLIP_BASE, LOCAL, SLIP_NEAR, TEXTURE, WAVES, N_WAVES = 0, 1, 2, 3, 4, 5, 6, 6
-LP, RATE, N_STATE = 0, 2, 6
+LP, RATE, NOISE, N_STATE = 0, 2, 5, 6
 
 _compiled: Callable | None = None
 
@@ -39,8 +39,8 @@ def available() -> bool:
 
 
 def tick_kernel() -> Callable:
-    """The compiled one-tick receptor loop ``kernel(map, cols, n_cols, loads, state, a, weights, top_steps, lsb_v,
-    rail_v, out)`` (see :func:`receptor_tick`); raises ImportError without numba."""
+    """The compiled one-tick receptor loop ``kernel(coef, cols, starts, loads, draws, state, top_steps, lsb_v, rail_v,
+    out)`` (see :func:`receptor_tick`); raises ImportError without numba."""
     global _compiled
     if _compiled is None:
         import numba
@@ -49,40 +49,47 @@ def tick_kernel() -> Callable:
     return _compiled
 
 
-def map_columns(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The loads each row of terms reads in the map ``m`` (F, 12 * 24, 8): ``cols`` (12, 8), the indices of the
-    columns not zero for every receptor, in order (padded with -1), and ``n_cols`` (12,), how many. A term is then
-    the sum of those columns' products alone: the same float as the whole row's, whose other products are 0."""
-    rows = WAVES + N_WAVES
-    used = (m.reshape(m.shape[0], rows, -1, m.shape[2]) != 0).any(axis=(0, 2))  # (12, 8)
-    cols = np.full(used.shape, -1, dtype=np.int64)
-    n_cols = used.sum(axis=1).astype(np.int64)
-    for row in range(rows):
-        cols[row, :n_cols[row]] = np.flatnonzero(used[row])
-    return cols, n_cols
+def pack(m: np.ndarray, a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The receptor model of one period as the compiled loop reads it, each receptor's numbers side by side.
+
+    ``m`` (F, 12 * 24, 8): the map of a tick's loads onto the receptors' terms (rows of 24); ``a`` (F, 24): the
+    low-pass factors of the period; ``w`` (F, 6, 24): the output weights of the filters' state rows. Returns ``coef``
+    (F, 24, K + 7): per receptor the map's entries that are not zero for every receptor, row after row, then ``a``,
+    then the six weights; ``cols`` (K,): the load each of those entries multiplies; ``starts`` (13,): where each
+    row's entries begin (and the end). A term is the sum of its row's products alone: the same float as the whole
+    row's, whose other products are 0.
+    """
+    F, rows = m.shape[0], WAVES + N_WAVES
+    m4 = m.reshape(F, rows, -1, m.shape[2])                       # (F, 12, 24, 8)
+    used = (m4 != 0).any(axis=(0, 2))                             # (12, 8): the loads each row reads
+    pairs = np.argwhere(used)                                     # (K, 2) in row order, then column order
+    starts = np.searchsorted(pairs[:, 0], np.arange(rows + 1)).astype(np.int64)
+    coef = np.concatenate([np.moveaxis(m4[:, pairs[:, 0], :, pairs[:, 1]], 0, -1), a[..., None],
+                           np.moveaxis(w, 1, -1)], axis=-1)
+    return np.ascontiguousarray(coef), pairs[:, 1].astype(np.int64), starts
 
 
-def receptor_tick(m: np.ndarray, cols: np.ndarray, n_cols: np.ndarray, loads: np.ndarray, state: np.ndarray,
-                  a: np.ndarray, w: np.ndarray, top_steps: float, lsb_v: float, rail_v: float, out: np.ndarray) -> None:
+def receptor_tick(coef: np.ndarray, cols: np.ndarray, starts: np.ndarray, loads: np.ndarray, draws: np.ndarray,
+                  state: np.ndarray, top_steps: float, lsb_v: float, rail_v: float, out: np.ndarray) -> None:
     """One tick of a period for every receptor, in place (plain Python here; numba compiles it).
 
-    ``m`` (F, 12 * 24, 8): the map of a tick's loads onto the receptors' terms, ``cols`` and ``n_cols`` the columns
-    each row of terms reads (:func:`map_columns`); ``loads`` (F, 8): the tick's loads;
-    ``state`` (F, 6, 24): the filters' state (low-passed strain N and stick-slip V, their change, ones, this tick's
-    ADC noise), moved on here; ``a`` (F, 1, 24): the low-pass factors of the tick's period; ``w`` (F, 6, 24): the
-    output weights of the state's rows for that period; ``top_steps``: the ADC's top level; ``lsb_v``, ``rail_v``:
-    its step and rail (V). Writes the voltages (V) into ``out`` (F * 24,).
+    ``coef``, ``cols``, ``starts``: the period's model (:func:`pack`); ``loads`` (F, 8): the tick's loads; ``draws``
+    (F * 25,): the tick's noise draws, the stick-slip bursts (F, read already) then the ADC noise (F * 24);
+    ``state`` (F, 6, 24): the filters' state (low-passed strain N and stick-slip V, their change, ones, the ADC
+    noise), moved on here; ``top_steps``: the ADC's top level; ``lsb_v``, ``rail_v``: its step and rail (V). Writes
+    the voltages (V) into ``out`` (F * 24,).
     """
     F, R = state.shape[0], state.shape[2]
-    terms = np.empty(WAVES + N_WAVES)
+    n_terms = starts.shape[0] - 1
+    k_a = starts[n_terms]  # the low-pass factor's column; the weights follow it
+    terms = np.empty(n_terms)
     for f in range(F):
         for r in range(R):
-            for row in range(WAVES + N_WAVES):
+            c = coef[f, r]
+            for row in range(n_terms):
                 s = 0.0
-                k = row * R + r
-                for q in range(n_cols[row]):
-                    j = cols[row, q]
-                    s += m[f, k, j] * loads[f, j]
+                for q in range(starts[row], starts[row + 1]):
+                    s += c[q] * loads[f, cols[q]]
                 terms[row] = s
             kernel = terms[HD2] ** -2.5
             waves = 0.0
@@ -90,14 +97,16 @@ def receptor_tick(m: np.ndarray, cols: np.ndarray, n_cols: np.ndarray, loads: np
                 waves += math.sin(terms[WAVES + q])
             strain = terms[BEND] + (terms[LOCAL] + terms[TEXTURE] * waves) * kernel
             slip = terms[SLIP_BASE] + terms[SLIP_NEAR] * kernel
-            change_strain = (strain - state[f, LP, r]) * a[f, 0, r]
-            change_slip = (slip - state[f, LP + 1, r]) * a[f, 0, r]
+            a = c[k_a]
+            change_strain = (strain - state[f, LP, r]) * a
+            change_slip = (slip - state[f, LP + 1, r]) * a
             state[f, RATE, r] = change_strain
             state[f, RATE + 1, r] = change_slip
             state[f, LP, r] += change_strain
             state[f, LP + 1, r] += change_slip
+            state[f, NOISE, r] = draws[F + f * R + r]
             level = 0.0
             for q in range(N_STATE):
-                level += state[f, q, r] * w[f, q, r]
+                level += state[f, q, r] * c[k_a + 1 + q]
             level = min(max(level, 0.0), top_steps)
             out[f * R + r] = np.rint(level) * lsb_v - rail_v

@@ -156,9 +156,9 @@ class SoftFingertip:
         self._compiled = self.kernel == "numba" or (self.kernel == "auto" and receptor_kernel.available())
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
-        self._map_cols = receptor_kernel.map_columns(self._coef["map"])  # the loads each term reads (compiled loop)
         self._tick_buffers: dict[str, np.ndarray] | None = None
         self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
+        self._packed: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # period (s) -> compiled loop's
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -221,6 +221,7 @@ class SoftFingertip:
         # (1, F, 6, 24)
         self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
         self._state[:, :, _ONE] = 1.0
+        self._state_tick = self._state[0]  # (F, 6, 24): the compiled loop's view
         self._draws = np.empty((0, F * (1 + RECEPTORS_PER_FINGERTIP)))  # a block of the next ticks' draws (_next_draws)
         self._draw_i = 0
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
@@ -267,10 +268,9 @@ class SoftFingertip:
             burst = phase * (1.0 + 0.3 * z)
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
-        noise = draws[F:].reshape(1, F, -1)
         if dt is not None and self._compiled:
-            return self._compiled_tick(np.array(loads), noise, dt, t)
-        return self._receptors(np.array([loads]), noise, dt, t).reshape(-1)
+            return self._compiled_tick(np.array(loads), draws, dt, t)
+        return self._receptors(np.array([loads]), draws[F:].reshape(1, F, -1), dt, t).reshape(-1)
 
     def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
         """Receptor voltages (V) of a recorded contact history, shape ``(T, 24 * n_fingertips)``, in one pass.
@@ -447,15 +447,20 @@ class SoftFingertip:
         out -= self.rail_v
         return out
 
-    def _compiled_tick(self, loads: np.ndarray, unit_noise: np.ndarray, dt: float, t_last: float) -> np.ndarray:
+    def _compiled_tick(self, loads: np.ndarray, draws: np.ndarray, dt: float, t_last: float) -> np.ndarray:
         """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same state and
-        voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads`` (F, 8); ``unit_noise`` (1, F, 24)."""
-        state, c = self._state, self._coef
-        state[:, :, _NOISE] = unit_noise
-        a, weights = self._period(dt)
+        voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads`` (F, 8); ``draws`` (F * 25,): the
+        tick's bursts, then its ADC noise."""
+        packed = self._packed.get(dt)
+        if packed is None:  # the period's model as the loop reads it, once per period (as _period's factors)
+            a, weights = self._period(dt)
+            if len(self._packed) >= _PERIODS_KEPT:
+                self._packed.clear()
+            packed = self._packed[dt] = receptor_kernel.pack(self._coef["map"], a[0, :, 0], weights[0])
+        c = self._coef
         out = np.empty(self.n_fingertips * RECEPTORS_PER_FINGERTIP)
-        receptor_kernel.tick_kernel()(c["map"], *self._map_cols, loads, state[0], a[0], weights[0], c["top_steps"],
-                                      c["lsb_v"], self.rail_v, out)
+        receptor_kernel.tick_kernel()(*packed, loads, draws, self._state_tick, c["top_steps"], c["lsb_v"], self.rail_v,
+                                      out)
         self._t_prev = float(t_last)
         return out
 
