@@ -40,6 +40,7 @@ from forcelfd.judge import Execution
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.scene import Scene
 from forcelfd.task import TaskConfig
+from forcelfd.types import all_in_contact
 from forcelfd.types import ContactState, unchecked
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
@@ -85,7 +86,7 @@ class Percept:
     @property
     def touching(self) -> bool:
         """Every fingertip sensor reports contact."""
-        return bool(self.contacts) and all(c.in_contact for c in self.contacts)
+        return all_in_contact(self.contacts)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -113,7 +114,7 @@ class Tick:
     @property
     def held(self) -> bool:
         """Both fingertips truly touch the object (truth)."""
-        return bool(self.felt) and all(c.in_contact for c in self.felt)
+        return all_in_contact(self.felt)
 
 
 @runtime_checkable

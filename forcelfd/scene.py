@@ -27,7 +27,7 @@ import numpy as np
 from forcelfd.errors import ConfigError
 from forcelfd.robot import NO_LOAD, ObjectLoad, RobotObservation
 from forcelfd.task import TaskConfig
-from forcelfd.types import ContactState, unchecked
+from forcelfd.types import ContactState, all_in_contact, unchecked
 
 __all__ = ["ObjectLoad", "NO_LOAD", "WorldState", "Disturbance", "Scene", "build_disturbances"]
 
@@ -117,7 +117,7 @@ class Scene:
 
     def observe(self, obs: RobotObservation, felt: Sequence[ContactState]) -> None:
         """What happened in the last tick: starts the lift-off clock, and the world the next load sees."""
-        held = bool(felt) and all(c.in_contact for c in felt)
+        held = all_in_contact(felt)
         t = float(obs.t_s)
         if self.liftoff_t_s is None and obs.object_lifted and held:
             self.liftoff_t_s = t

@@ -18,7 +18,7 @@ import numpy as np
 
 from forcelfd.errors import DataError
 
-__all__ = ["Demonstration", "DemonstrationSet", "ContactState", "Trajectory", "as_array", "unchecked"]
+__all__ = ["Demonstration", "DemonstrationSet", "ContactState", "Trajectory", "all_in_contact", "as_array", "unchecked"]
 
 POSE_DIM = 6
 
@@ -228,6 +228,14 @@ class ContactState:
                             slip_velocity_m_s=slip_velocity_m_s, in_contact=in_contact, finger=finger,
                             contact_point_m=contact_point_m)
         return obj
+
+
+def all_in_contact(contacts: Sequence[ContactState]) -> bool:
+    """Whether there are contact states and every one is in contact (a loop: read several times a tick)."""
+    for c in contacts:
+        if not c.in_contact:
+            return False
+    return bool(contacts)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -15,6 +15,7 @@ within float rounding of a level's edge). Without numba, or with ``sensor.kernel
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Callable
 
@@ -31,11 +32,7 @@ _compiled: Callable | None = None
 
 def available() -> bool:
     """Whether numba is installed (the compiled kernel can run)."""
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return importlib.util.find_spec("numba") is not None
 
 
 def tick_kernel() -> Callable:

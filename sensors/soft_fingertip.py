@@ -249,7 +249,11 @@ class SoftFingertip:
             raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
                             f"reset() for a new episode)")
         dt = None if prev is None else t - prev
-        draws = self._next_draws(1)[0]
+        i = self._draw_i
+        if i < self._draws.shape[0]:  # _next_draws(1)'s common case, inline: a tick's draws from the block
+            self._draw_i, draws = i + 1, self._draws[i]
+        else:
+            draws = self._next_draws(1)[0]
         bursts = draws[:F].tolist()
         self._phase = phase = -self._phase
         loads = []
