@@ -324,12 +324,12 @@ class _MachineLoad:
         own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
         return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
-    def others(self, workers_cpu_s: float = 0.0) -> float | None:
+    def others(self) -> float | None:
         busy0, t0, ours0 = self.start
         busy1 = self._busy()
         if busy0 is None or busy1 is None:
             return None
-        ours = self._ours() - ours0 + workers_cpu_s
+        ours = self._ours() - ours0
         return max(busy1 - busy0 - ours, 0.0) / (time.perf_counter() - t0)
 
 

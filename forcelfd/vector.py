@@ -143,7 +143,7 @@ class CupGraspVectorEnv(VectorEnv):
         mem.action[...] = actions
         for w in self._workers:
             w.send(_STEP)
-        info = self._merge(self._answers(self._local.step), mem.step_info(self.num_envs))
+        info = self._merge(self._answers(self._local.step), mem.step_info())
         return (mem.observations(), mem.reward.copy(), mem.terminated.copy(), mem.truncated.copy(), info)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
@@ -203,6 +203,10 @@ class CupGraspVectorEnv(VectorEnv):
         out = {} if out is None else out
         for i, info in enumerate(infos):
             if info:
+                for key in _STEP_INFO_SET.intersection(info):  # a per-tick key an env gives itself: its own mask
+                    mask = out.get(f"_{key}")
+                    if mask is not None and not mask.flags.writeable:
+                        out[f"_{key}"] = mask.copy()
                 self._add_info(out, info, i)
         return out
 
@@ -240,6 +244,8 @@ class _Shared:
         self.info = {kind: self.views[f"info.{kind.__name__}"] for kind in _KINDS}  # (keys, n) per type
         self.obs = {key: self.views[f"obs.{key}"] for key in self.obs_keys}
         self.sent, self.answered = self.views["sent"], self.views["answered"]
+        self.every_env = np.ones(self.action.shape[0], dtype=np.bool_)  # the per-tick keys' mask: read-only, shared
+        self.every_env.flags.writeable = False
 
     def __getstate__(self):
         return {"fields": self.fields, "buffer": self.buffer, "obs_keys": self.obs_keys}
@@ -251,9 +257,10 @@ class _Shared:
     def observations(self) -> dict[str, np.ndarray]:
         return {key: view.copy() for key, view in self.obs.items()}
 
-    def step_info(self, n: int) -> dict[str, Any]:
-        """The step info of every env as Gymnasium's vector info (one mask for all keys: every env has them)."""
-        out: dict[str, Any] = dict.fromkeys(_MASK_KEYS, np.ones(n, dtype=np.bool_))
+    def step_info(self) -> dict[str, Any]:
+        """The step info of every env as Gymnasium's vector info (every env has every key: one read-only mask for
+        all of them)."""
+        out: dict[str, Any] = dict.fromkeys(_MASK_KEYS, self.every_env)
         for kind, block in self.info.items():
             out.update(zip(_KEYS_OF[kind], block.copy()))
         return out

@@ -25,7 +25,7 @@ Receptor model, per control tick, from the :class:`~forcelfd.types.ContactState`
 The model runs as one vectorised pass over the receptors (and, with :meth:`SoftFingertip.read_record`, over
 the ticks of a recorded contact history): each tick's loads per fingertip map linearly onto every receptor's
 terms (one matrix product, :func:`_model_factors`), the kernel, the texture and the ADC are array expressions on
-those, and the rubber's low-pass is a scan over the ticks (:func:`first_order_lag`). ``read`` gives the values
+those, and the rubber's low-pass is a scan over the ticks (:func:`low_pass_scan`). ``read`` gives the values
 of the model written as separate passes per tick (the load, static strain, stick-slip, roughness, kernel,
 low-pass and digitising), within float rounding of the analog values; the ADC's levels are the same unless an
 analog value lies within rounding of a level's edge (``tests/sensors/test_soft_fingertip.py`` keeps that model
@@ -60,7 +60,7 @@ from forcelfd.registry import register
 from forcelfd.types import ContactState, as_array
 from sensors import receptor_kernel
 
-__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP", "first_order_lag"]
+__all__ = ["SoftFingertip", "ReceptorNodes", "RECEPTORS_PER_FINGERTIP", "low_pass_scan"]
 
 N_PER_KIND_LAYER = 6
 RECEPTORS_PER_FINGERTIP = 4 * N_PER_KIND_LAYER
@@ -395,7 +395,7 @@ class SoftFingertip:
         24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None for the episode's first tick
         (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
         (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
-        longer record run as a scan over its ticks (:func:`first_order_lag`).
+        longer record run as a scan over its ticks (:func:`low_pass_scan`).
         """
         c = self._coef
         T = loads.shape[0]
@@ -432,7 +432,7 @@ class SoftFingertip:
             rows = np.empty((T, *self._state.shape[1:]))
             a = 1.0 - np.exp(-dt[:, None, None, None] / c["tau_s"])
             lp = rows[:, :, _LP:_LP + 2]
-            lp[:] = first_order_lag(inputs, a, self._state[:, :, _LP:_LP + 2])
+            lp[:] = low_pass_scan(inputs, a, self._state[:, :, _LP:_LP + 2])
             rows[:, :, _RATE:_RATE + 2] = lp - np.concatenate([self._state[:, :, _LP:_LP + 2], lp[:-1]])
             rows[:, :, _ONE] = 1.0
             rows[:, :, _NOISE] = unit_noise
@@ -497,7 +497,7 @@ class SoftFingertip:
         return factors
 
 
-def first_order_lag(x: np.ndarray, a: np.ndarray, y0: np.ndarray) -> np.ndarray:
+def low_pass_scan(x: np.ndarray, a: np.ndarray, y0: np.ndarray) -> np.ndarray:
     """The first-order low-pass ``y[k] = y[k-1] + a[k] (x[k] - y[k-1])`` over the first axis (ticks), from
     ``y[-1] = y0``, in ``ceil(log2 T)`` array passes (a parallel prefix scan of ``y[k] = b[k] y[k-1] + c[k]``).
 
@@ -548,7 +548,7 @@ def _place_receptors(cfg: SoftFingertip) -> dict[str, np.ndarray]:
     }
     # the model's constant factors, computed once (the same floats as computed each tick)
     phi, theta = layout["phi"], layout["theta"]
-    layout.update({"1-u": 1.0 - u, "cos_phi_cos_2theta": np.cos(phi) * np.cos(2 * theta), "cos_theta": np.cos(theta),
+    layout.update({"cos_phi_cos_2theta": np.cos(phi) * np.cos(2 * theta), "cos_theta": np.cos(theta),
                    "sin_theta": np.sin(theta), "y_m": cfg.radius_m * phi,
                    "h2_m2": layout["h_m"] ** 2 + cfg.contact_radius_m**2})
     return layout

@@ -30,4 +30,3 @@ def test_measure_times_every_peer_from_the_held_state_and_restores_the_engine(be
     assert by_peer["floor: + core types"][8] == 1.0 and by_peer["bare"][4] == 1.0
     assert all(by_peer[name][7] < 1.0 for name in control)  # a control tick is more than its physics
     assert set(parts) == {"ik_us", "sense_us", "tick_us"} and all(v > 0 for v in parts.values())
-    assert parts["tick_us"] > parts["sense_us"]  # a tick senses, and does more

@@ -71,6 +71,8 @@ def test_steps_equal_those_of_the_single_envs_with_the_same_seeds_and_actions(ve
             else:
                 assert "_outcome" not in info or not info["_outcome"][i]
     assert ends >= 3 and reward.dtype == np.float64 and info["phase"].dtype == np.int64
+    with pytest.raises(ValueError, match="read-only"):  # the per-tick keys share one mask: it cannot be changed
+        info["_t_s"][0] = False
 
 
 def test_same_step_autoreset_returns_the_final_observation_in_info():

@@ -324,7 +324,7 @@ def test_a_record_of_one_tick_after_the_first_reads_as_read_does():
 
 
 def test_the_scan_low_pass_equals_its_recursion():
-    from sensors.soft_fingertip import first_order_lag
+    from sensors.soft_fingertip import low_pass_scan
 
     rng = np.random.default_rng(0)
     x = rng.standard_normal((1000, 2, 5))
@@ -334,8 +334,8 @@ def test_the_scan_low_pass_equals_its_recursion():
     for k in range(x.shape[0]):
         y = y + a[k] * (x[k] - y)
         want.append(y)
-    np.testing.assert_allclose(first_order_lag(x, a, y0), np.array(want), rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(first_order_lag(x[:1], a[:1], y0), y0 + a[:1] * (x[:1] - y0))
+    np.testing.assert_allclose(low_pass_scan(x, a, y0), np.array(want), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(low_pass_scan(x[:1], a[:1], y0), y0 + a[:1] * (x[:1] - y0))
 
 
 @pytest.mark.parametrize("n_fingertips", [1, 2])
