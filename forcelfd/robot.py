@@ -24,6 +24,7 @@ from forcelfd.types import ContactState, as_array, unchecked
 __all__ = ["ObjectLoad", "NO_LOAD", "RobotCommand", "RobotObservation", "Robot", "Renderable", "TableReach"]
 
 
+_F64 = np.dtype(np.float64)  # native float64 (numpy's one instance of it)
 _NO_FORCE_AXES = np.zeros(6)
 _NO_FORCE_AXES.flags.writeable = False
 """The default ``force_selection`` and ``wrench_n`` of a command (pure motion control), shared and read-only."""
@@ -82,9 +83,8 @@ class RobotCommand:
         checked as the constructor checks it (a finite force >= 0 N, else the same error); the result equals
         ``RobotCommand(pose=pose, grip_force_n=grip_force_n)``. The backend rejects non-finite commands."""
         g = float(grip_force_n)
-        if not (0.0 <= g < math.inf) or not (isinstance(pose, np.ndarray) and pose.dtype == np.float64
-                                              and pose.shape == (6,)):
-            return cls(pose=pose, grip_force_n=grip_force_n)
+        if not (0.0 <= g < math.inf) or not (type(pose) is np.ndarray and pose.dtype is _F64 and pose.shape == (6,)):
+            return cls(pose=pose, grip_force_n=grip_force_n)  # anything else: the constructor's checks
         return unchecked(cls, pose=pose, grip_force_n=g, open_width_m=None, force_selection=_NO_FORCE_AXES,
                          wrench_n=_NO_FORCE_AXES)
 

@@ -222,6 +222,7 @@ class SoftFingertip:
         self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
         self._state[:, :, _ONE] = 1.0
         self._state_tick = self._state[0]  # (F, 6, 24): the compiled loop's view
+        self._loads_buf = np.empty((F, _N_LOADS))  # a read tick's loads, for the compiled loop
         self._draws = np.empty((0, F * (1 + RECEPTORS_PER_FINGERTIP)))  # a block of the next ticks' draws (_next_draws)
         self._draw_i = 0
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
@@ -273,7 +274,10 @@ class SoftFingertip:
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
         if dt is not None and self._compiled:
-            return self._compiled_tick(np.array(loads), draws, dt, t)
+            buf = self._loads_buf  # the loop reads the loads from here at once (a row assignment, no new array)
+            for f, row in enumerate(loads):
+                buf[f] = row
+            return self._compiled_tick(buf, draws, dt, t)
         return self._receptors(np.array([loads]), draws[F:].reshape(1, F, -1), dt, t).reshape(-1)
 
     def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
