@@ -82,6 +82,8 @@ GRIP_N = 4.0   # N, the grip command the policy raises to (bench/sim.py's grip)
 SEED = 0
 PEERS = ("env.step", "robot.step", "receptors", "receptors, numpy", "receptors, recorded", "bare")
 """The peers in one process."""
+BARE_SCALING_OK = 0.95
+"""Bare physics on N processes at least this fraction of N times one process's rate: N whole cores (else a warning)."""
 VECTOR_PEERS = ("env.step", "robot.step", "bare")
 """The peers in the processes of the make_vec env (the AsyncVectorEnv side runs env.step only)."""
 
@@ -379,6 +381,13 @@ def main() -> None:
     if others is not None:
         print(f"other processes on this machine used {others:.2f} cores on average during the bench "
               f"({'quiet' if others < 0.05 else 'NOT quiet: the ratios are not those of a quiet machine'})")
+    for name, rows, _ in results:  # what this machine's load counters cannot see: cores its host took back
+        for r in rows:
+            n = int(r["processes"].split()[0])
+            if r["peer"] == "bare" and n > 1 and r["scaling"] < BARE_SCALING_OK * n:
+                print(f"{name}: bare physics on {n} processes ran {r['scaling']:.2f}x one process's rate (below "
+                      f"{BARE_SCALING_OK:.0%} of {n}x): the machine did not give this bench {n} whole cores, so the "
+                      f"scaling column does not hold; run it again")
     print(f"wall time of the whole bench: {time.perf_counter() - _T0:.1f} s")
 
 
