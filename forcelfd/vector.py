@@ -143,8 +143,18 @@ class CupGraspVectorEnv(VectorEnv):
         mem.action[...] = actions
         for w in self._workers:
             w.send(_STEP)
-        info = self._merge(self._answers(self._local.step), mem.step_info())
-        return (mem.observations(), mem.reward.copy(), mem.terminated.copy(), mem.truncated.copy(), info)
+
+        results: list = []
+
+        def local() -> dict[str, Any]:  # this process's env, then the step's arrays while a worker may still step
+            extra = self._local.step()
+            results.append(mem.results())
+            return extra
+
+        infos = self._answers(local)
+        raw, (obs, reward, terminated, truncated, info) = results[0]
+        raw[...] = mem.result_bytes  # every env has written: the step's results into the arrays, one copy
+        return obs, reward, terminated, truncated, self._merge(infos, info)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """``getattr(env, name)(*args, **kwargs)`` in every env at once (an attribute's value if not callable)."""
@@ -246,6 +256,12 @@ class _Shared:
         self.sent, self.answered = self.views["sent"], self.views["answered"]
         self.every_env = np.ones(self.action.shape[0], dtype=np.bool_)  # the per-tick keys' mask: read-only, shared
         self.every_env.flags.writeable = False
+        # the results' fields lie side by side after the action: one range of bytes (results())
+        results = [f for f in self.fields if f[0] not in ("action", "sent", "answered")]
+        lo = min(off for *_, off in results)
+        hi = max(off + dtype.itemsize * int(np.prod(shape)) for _, dtype, shape, off in results)
+        self.result_bytes = base[lo:hi]
+        self.result_fields = [(name, dtype, shape, off - lo) for name, dtype, shape, off in results]
 
     def __getstate__(self):
         return {"fields": self.fields, "buffer": self.buffer, "obs_keys": self.obs_keys}
@@ -257,13 +273,18 @@ class _Shared:
     def observations(self) -> dict[str, np.ndarray]:
         return {key: view.copy() for key, view in self.obs.items()}
 
-    def step_info(self) -> dict[str, Any]:
-        """The step info of every env as Gymnasium's vector info (every env has every key: one read-only mask for
-        all of them)."""
-        out: dict[str, Any] = dict.fromkeys(_MASK_KEYS, self.every_env)
-        for kind, block in self.info.items():
-            out.update(zip(_KEYS_OF[kind], block.copy()))
-        return out
+    def results(self) -> tuple[np.ndarray, tuple]:
+        """A fresh buffer the size of the block's results (observations, rewards, flags, per-tick info) and the
+        step's return values as views of it: ``(obs, reward, terminated, truncated, info)`` with Gymnasium's vector
+        info of the per-tick keys. Filled by one copy of :attr:`result_bytes` once every env has written; built
+        before that, while a worker may still be stepping."""
+        raw = np.empty(self.result_bytes.shape[0], dtype=np.uint8)
+        v = {name: np.ndarray(shape, dtype, raw, off) for name, dtype, shape, off in self.result_fields}
+        info: dict[str, Any] = dict.fromkeys(_MASK_KEYS, self.every_env)
+        for kind in _KINDS:
+            info.update(zip(_KEYS_OF[kind], v[f"info.{kind.__name__}"]))
+        obs = {key: v[f"obs.{key}"] for key in self.obs_keys}
+        return raw, (obs, v["reward"], v["terminated"], v["truncated"], info)
 
 
 # --- one env's stepping, in whichever process holds it ----------------------------------------------------
