@@ -144,17 +144,10 @@ class BenchEnv(gymnasium.Wrapper):
             for c in self._cmds:
                 step(c)
             return 0
-        if peer == "receptors":
-            tactile = base.tactile
+        if peer in ("receptors", "receptors, numpy"):  # the env's sensor, or its copy with the numpy pass
+            tactile = base.tactile if peer == "receptors" else self._numpy_tactile
             tactile.reset(self._sensing_seed)
             read = tactile.read
-            for c in self._felt:
-                read(c)
-            return 0
-        if peer == "receptors, numpy":  # the same sensor with the numpy pass (sensor.kernel=numpy)
-            numpy_pass = self._numpy_tactile
-            numpy_pass.reset(self._sensing_seed)
-            read = numpy_pass.read
             for c in self._felt:
                 read(c)
             return 0

@@ -4,10 +4,11 @@
 values, each paying numpy's per-call overhead, and more of it inside a simulation loop whose physics step has
 just emptied the caches. With numba installed (``pip install ".[fast]"``, also part of ``.[rl]``), a tick of a
 period (every tick after an episode's first) runs instead as this one loop over the receptors: the same map of
-the tick's loads onto each receptor's terms, the contact kernel, the texture, the rubber's low-pass, the
-amplifier and the ADC, in the same order of float operations, so its voltages equal the numpy pass's
-(``tests/sensors/test_soft_fingertip.py`` compares them; the ADC levels match unless an analog value lies
-within float rounding of a level's edge). Without numba, or with ``sensor.kernel=numpy``, the numpy pass runs.
+the tick's loads onto each receptor's terms (its entries that are not zero: :func:`pack`), the contact kernel,
+the texture, the rubber's low-pass, the amplifier and the ADC, the numpy pass's arithmetic within float rounding,
+so its voltages equal the numpy pass's (``tests/sensors/test_soft_fingertip.py`` compares them; the ADC levels
+match unless an analog value lies within float rounding of a level's edge; the env's episodes of
+``tests/test_gym.py`` and ``bench/gym.py`` are the same to the bit). Without numba, or with ``sensor.kernel=numpy``, the numpy pass runs.
 ``python bench/gym.py`` times both (its ``receptors`` rows).
 
 :func:`tick_kernel` compiles the loop on first use (about a second; numba caches it on disk after that).

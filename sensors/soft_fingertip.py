@@ -29,7 +29,10 @@ those, and the rubber's low-pass is a scan over the ticks (:func:`low_pass_scan`
 of the model written as separate passes per tick (the load, static strain, stick-slip, roughness, kernel,
 low-pass and digitising), within float rounding of the analog values; the ADC's levels are the same unless an
 analog value lies within rounding of a level's edge (``tests/sensors/test_soft_fingertip.py`` keeps that model
-as its reference). ``python bench/gym.py`` times both against the other peers of a tick.
+as its reference). Where numba is installed (``sensor.kernel``: auto, numba or numpy), a read tick after the
+episode's first runs instead as one compiled loop over the receptors (:mod:`sensors.receptor_kernel`): the same
+arithmetic, within float rounding, and the same ADC levels. ``python bench/gym.py`` times them against the other
+peers of a tick.
 
 Receptor order within a fingertip (``receptor_names``): inner strain gauges 0-5, outer strain gauges
 6-11, inner PVDF films 12-17, outer PVDF films 18-23. As in the paper (whose A/D converter had too few
@@ -396,8 +399,8 @@ class SoftFingertip:
         """One pass of the receptor model over T ticks: voltages (T, F, 24) V (terms: :func:`_model_factors`).
 
         ``loads`` (T, F, 8): each tick's loads per fingertip as the model's map takes them; ``unit_noise`` (T, F,
-        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None for the episode's first tick
-        (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
+        24): the ADC's noise, standard normal; ``dt``: each tick's period (s), (T,) or a float for one tick, None for
+        the episode's first tick (then T = 1). Every stage writes into the buffers of :meth:`_buffers`
         (one tick's are kept), so a tick is a fixed sequence of array operations; the low-pass filters of a
         longer record run as a scan over its ticks (:func:`low_pass_scan`).
         """

@@ -22,4 +22,4 @@ rail_v: 10.0                    # V, the amplifier clips at +/- rail_v
 adc_bits: 12                    # ADC resolution over +/- rail_v
 noise_v: 0.005                  # V, white noise standard deviation at the ADC
 pvdf_threshold: 0.4             # PVDF node threshold on the normalised magnitude, in (0, 1)
-kernel: auto                    # a read tick's model: numba (compiled, pip install ".[fast]"), numpy, or auto (numba where installed)
+kernel: auto                    # a read tick's model: numba (compiled; pip install ".[fast]"), numpy, or auto
