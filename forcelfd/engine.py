@@ -40,8 +40,7 @@ from forcelfd.judge import Execution
 from forcelfd.robot import Robot, RobotCommand, RobotObservation
 from forcelfd.scene import Scene
 from forcelfd.task import TaskConfig
-from forcelfd.types import all_in_contact
-from forcelfd.types import ContactState, unchecked
+from forcelfd.types import ContactState, all_in_contact, unchecked
 
 __all__ = ["Percept", "Tick", "Controller", "Engine", "minimum_jerk", "Approach", "MoveTo", "HoldPose",
            "read_vision", "tick_row", "tick_scalars", "columns", "record", "execution_of", "execution_from"]

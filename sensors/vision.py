@@ -57,7 +57,8 @@ def slip_state(hand_velocity_m_s: np.ndarray, object_velocity_m_s: np.ndarray, h
 
 def _slip_state(hx: float, hy: float, hz: float, ox: float, oy: float, oz: float, hand_moving_m_s: float,
                 follow_ratio: float) -> int:
-    """:func:`slip_state` on floats (m/s; numpy's norm and dot of 3-vectors, the same sums in the same order)."""
+    """:func:`slip_state` on floats (m/s): the norm and the dot product of 3-vectors as sums in order (numpy's, to
+    the bit, on the machines this was measured on; within a rounding where a BLAS fuses them)."""
     speed = math.sqrt(hx * hx + hy * hy + hz * hz)
     if speed < hand_moving_m_s:
         return 0
@@ -112,7 +113,7 @@ class SlipCamera:
 
     def _capture(self, t: float, obs: RobotObservation) -> None:
         """A frame at ``t``: the hand's and cup's tracked positions (m, with noise) and its state. On floats: a few
-        3-vectors a frame, where numpy's per-call cost would dominate (the same sums as numpy's)."""
+        3-vectors a frame, where numpy's per-call cost would dominate (the same sums as numpy's adds)."""
         if not self._noise:
             self._noise = (self.position_noise_m * self._rng.standard_normal((_NOISE_BLOCK, 2, 3))).tolist()[::-1]
         (n0, n1, n2), (m0, m1, m2) = self._noise.pop()
