@@ -207,6 +207,18 @@ class CupGraspVectorEnv(VectorEnv):
             except Exception:  # the interpreter is shutting down
                 pass
 
+    def _add_info(self, vector_infos: dict[str, Any], env_info: dict[str, Any], env_num: int) -> dict[str, Any]:
+        """Gymnasium's, except that an array whose shape differs from another env's (a reset's closing record of
+        another length) makes that key an object array of each env's own array, where Gymnasium's would fail."""
+        for key, value in env_info.items():
+            batch = vector_infos.get(key)
+            if (isinstance(value, np.ndarray) and isinstance(batch, np.ndarray) and batch.dtype != object
+                    and batch.shape[1:] != value.shape):
+                ragged = np.empty(self.num_envs, dtype=object)
+                ragged[:] = [batch[i] if has else None for i, has in enumerate(vector_infos[f"_{key}"])]
+                vector_infos[key] = ragged
+        return super()._add_info(vector_infos, env_info, env_num)
+
     def _merge(self, infos: list[dict[str, Any]], out: dict[str, Any] | None = None) -> dict[str, Any]:
         """Every env's ``infos`` (empty ones skipped) added to ``out`` (a new dict by default) as Gymnasium's
         vector info."""

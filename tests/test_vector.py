@@ -109,3 +109,20 @@ def test_close_ends_the_worker_processes():
     processes = envs.worker_processes
     envs.close()
     assert len(processes) == 1 and not processes[0].is_alive() and envs.closed and envs.worker_processes == ()
+
+
+def test_a_reset_whose_envs_closed_in_different_numbers_of_ticks_batches_their_records():
+    """Gymnasium's vector info needs arrays of one shape; closing records of other lengths become one array per env."""
+    from forcelfd.vector import CupGraspVectorEnv
+
+    vec = CupGraspVectorEnv.__new__(CupGraspVectorEnv)  # the merge alone: no env, no worker
+    vec.num_envs = 3
+    infos = [{"closing": {"t_s": np.arange(n, dtype=float), "vision": np.zeros(n, dtype=np.int64)}, "seed": k}
+             for k, n in enumerate((36, 36, 40))]
+    info = vec._merge(infos)
+    t_s = info["closing"]["t_s"]
+    assert t_s.dtype == object and [len(x) for x in t_s] == [36, 36, 40]
+    np.testing.assert_array_equal(t_s[2], np.arange(40.0))
+    assert info["closing"]["_t_s"].all() and info["seed"].tolist() == [0, 1, 2]
+    same = vec._merge(infos[:2] + [infos[0]])  # equal lengths: Gymnasium's batched array, as before
+    assert same["closing"]["t_s"].shape == (3, 36) and same["closing"]["t_s"].dtype == np.float64
