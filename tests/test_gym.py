@@ -197,3 +197,17 @@ def test_the_values_each_step_reads_are_the_engine_row_s(short_env):
         row, values = tick_row(tick), fgym.tick_values(tick)
         assert values == {key: row[key] for key in values}
     assert values["both_contact"] and values["grip_n"] > 0 and values["phase"] >= 1
+
+
+def test_every_step_s_info_has_exactly_the_declared_per_tick_keys(short_env):
+    """STEP_INFO (what the vector env passes through shared memory) is what a step's and a reset's info hold, with its
+    types; only a reset's and an episode's end add more (pickled by the vector env once an episode)."""
+    _, info = short_env.reset(seed=2)
+    infos = [info]
+    for k in range(40):
+        infos.append(short_env.step(np.array([1.0 if k < 10 else -0.2], dtype=np.float32))[4])
+    declared = dict(fgym.STEP_INFO)
+    assert set(infos[0]) - set(declared) == {"task", "closing"}
+    for k, info in enumerate(infos):
+        assert k == 0 or set(info) == set(declared)
+        assert all(type(info[key]) is kind for key, kind in declared.items()), {k: type(v) for k, v in info.items()}
