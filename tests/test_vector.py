@@ -111,18 +111,30 @@ def test_close_ends_the_worker_processes():
     assert len(processes) == 1 and not processes[0].is_alive() and envs.closed and envs.worker_processes == ()
 
 
+class _ClosingOfItsSeed(gym.Wrapper):
+    """The env, its reset's closing record cut to a length that depends on the seed (as a cup that settles later
+    would give)."""
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        n = len(info["closing"]["t_s"]) - (seed or 0) % 2 * 5
+        info["closing"] = {k: v[:n] for k, v in info["closing"].items()}
+        return obs, info
+
+
+def _closing_of_its_seed():
+    return _ClosingOfItsSeed(fgym.CupGraspEnv(overrides=SHORT))
+
+
 def test_a_reset_whose_envs_closed_in_different_numbers_of_ticks_batches_their_records():
     """Gymnasium's vector info needs arrays of one shape; closing records of other lengths become one array per env."""
-    from forcelfd.vector import CupGraspVectorEnv
-
-    vec = CupGraspVectorEnv.__new__(CupGraspVectorEnv)  # the merge alone: no env, no worker
-    vec.num_envs = 3
-    infos = [{"closing": {"t_s": np.arange(n, dtype=float), "vision": np.zeros(n, dtype=np.int64)}, "seed": k}
-             for k, n in enumerate((36, 36, 40))]
-    info = vec._merge(infos)
-    t_s = info["closing"]["t_s"]
-    assert t_s.dtype == object and [len(x) for x in t_s] == [36, 36, 40]
-    np.testing.assert_array_equal(t_s[2], np.arange(40.0))
-    assert info["closing"]["_t_s"].all() and info["seed"].tolist() == [0, 1, 2]
-    same = vec._merge(infos[:2] + [infos[0]])  # equal lengths: Gymnasium's batched array, as before
-    assert same["closing"]["t_s"].shape == (3, 36) and same["closing"]["t_s"].dtype == np.float64
+    envs = CupGraspVectorEnv(2, env_fn=_closing_of_its_seed)
+    try:
+        _, info = envs.reset(seed=0)  # env 0: seed 0, its whole closing; env 1: seed 1, 5 ticks fewer
+        t_s, volts = info["closing"]["t_s"], info["closing"]["receptors_v"]
+        assert t_s.dtype == object and len(t_s[0]) == len(t_s[1]) + 5 and volts[1].shape == (len(t_s[1]), 24)
+        assert info["closing"]["_t_s"].all()
+        _, info = envs.reset(seed=[4, 6])  # the same lengths: Gymnasium's batched arrays, as always
+        assert info["closing"]["t_s"].dtype == np.float64 and info["closing"]["t_s"].shape[0] == 2
+    finally:
+        envs.close()
