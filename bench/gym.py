@@ -164,15 +164,29 @@ class BenchEnv(gymnasium.Wrapper):
         return bare_stepper(self.unwrapped.robot, 1) is not None
 
 
-def bare_stepper(robot, n_ticks: int):
-    """The backend's bare stepping of ``n_ticks`` ticks (a function), or None if the bench knows none."""
-    scene = getattr(robot, "scene", None)
-    if getattr(scene, "cid", None) is not None and hasattr(robot, "physics_hz"):  # a PyBullet backend
-        return bare_ticks(scene.cid, scene.robot, robot.physics_hz, robot.arm_hz, n_ticks)
-    if hasattr(scene, "model") and hasattr(scene, "data"):  # the MuJoCo backend: bench/mujoco_floor.py's floor
-        import mujoco_floor
+def _bullet_bare(robot, n_ticks: int):
+    scene = robot.scene
+    return bare_ticks(scene.cid, scene.robot, robot.physics_hz, robot.arm_hz, n_ticks)
 
-        return mujoco_floor.bare_ticks(robot, n_ticks)
+
+def _mujoco_bare(robot, n_ticks: int):
+    import mujoco_floor  # bench/mujoco_floor.py (needs mujoco: imported only for that backend)
+
+    return mujoco_floor.bare_ticks(robot, n_ticks)
+
+
+FLOORS = {"panda": _bullet_bare, "mujoco_panda": _mujoco_bare}
+"""The bare stepping of the backends this bench knows, by registered name (bench/bullet_floor.py,
+bench/mujoco_floor.py)."""
+
+
+def bare_stepper(robot, n_ticks: int):
+    """The backend's bare stepping of ``n_ticks`` ticks (a function), or None if the bench knows none: the floor of
+    the registered backend ``robot`` is an instance of (:data:`FLOORS`), else the robot's own ``bare_ticks``."""
+    for name, floor in FLOORS.items():
+        target = registry.get("robot", name).target if name in registry.names("robot") else None
+        if isinstance(target, type) and isinstance(robot, target):
+            return floor(robot, n_ticks)
     own = getattr(robot, "bare_ticks", None)
     return own(n_ticks) if callable(own) else None
 
