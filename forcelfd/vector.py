@@ -104,9 +104,9 @@ class CupGraspVectorEnv(VectorEnv):
         self._workers: list[_Worker] = []
         self._local: _Stepper | None = None
         self.closed = False
+        env = None
         try:
             env = make()
-            self._local = _Stepper(env, None, 0, mode)
             self.single_observation_space = env.observation_space
             self.single_action_space = env.action_space
             self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -117,6 +117,8 @@ class CupGraspVectorEnv(VectorEnv):
             spin = spin_s if num_envs <= (os.cpu_count() or 1) else 0.0  # more envs than cores: no one waits awake
             self._workers = [_Worker(ctx, make, self._mem, i, mode, spin) for i in range(1, num_envs)]
         except BaseException:
+            if self._local is None and env is not None:  # built, not yet held by a stepper that close() reaches
+                env.close()
             self.close()
             raise
 
@@ -305,12 +307,11 @@ class _Shared:
 class _Stepper:
     """One env of a vector env, writing its results into row ``i`` of the shared block."""
 
-    def __init__(self, env: gymnasium.Env, mem: _Shared | None, i: int, mode: AutoresetMode) -> None:
+    def __init__(self, env: gymnasium.Env, mem: _Shared, i: int, mode: AutoresetMode) -> None:
         self.env, self.mem, self.i, self.mode = env, mem, i, mode
         self.ended = False
-        if mem is not None:  # None: only holding the env (to close it) until the block exists
-            self._obs = [mem.obs[key][i:i + 1] for key in mem.obs_keys]  # views (1, ...) of the rows
-            self._info_cols = [(block[:, i], _KEYS_OF[kind]) for kind, block in mem.info.items()]
+        self._obs = [mem.obs[key][i:i + 1] for key in mem.obs_keys]  # views (1, ...) of the rows
+        self._info_cols = [(block[:, i], _KEYS_OF[kind]) for kind, block in mem.info.items()]
 
     def reset(self, seed: int | None, options: dict[str, Any] | None) -> dict[str, Any]:
         obs, info = self.env.reset(seed=seed, options=options)

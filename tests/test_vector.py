@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,20 @@ def test_a_reset_whose_envs_closed_in_different_numbers_of_ticks_batches_their_r
         assert info["closing"]["t_s"].dtype == np.float64 and info["closing"]["t_s"].shape[0] == 2
     finally:
         envs.close()
+
+
+_PARENT = os.getpid()
+_BUILT: list = []
+
+
+def _env_that_fails_in_a_worker():
+    if os.getpid() != _PARENT:
+        raise RuntimeError("no env in this process")
+    _BUILT.append(fgym.CupGraspEnv(overrides=SHORT))
+    return _BUILT[-1]
+
+
+def test_a_worker_that_cannot_build_its_env_fails_the_vector_env_which_closes_its_own():
+    with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: RuntimeError: no env in this process"):
+        CupGraspVectorEnv(2, env_fn=_env_that_fails_in_a_worker)
+    assert _BUILT and _BUILT[-1].robot.scene is None  # the env of this process was closed, not left open
