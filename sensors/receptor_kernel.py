@@ -4,12 +4,12 @@
 values, each paying numpy's per-call overhead, and more of it inside a simulation loop whose physics step has
 just emptied the caches. With numba installed (``pip install ".[fast]"``, also part of ``.[rl]``), a tick of a
 period (every tick after an episode's first) runs instead as this one loop over the receptors: the same map of
-the tick's loads onto each receptor's terms (its entries that are not zero: :func:`pack`), the contact kernel,
+the tick's loads onto each receptor's terms (the columns each term reads: :func:`pack`), the contact kernel,
 the texture, the rubber's low-pass, the amplifier and the ADC, the numpy pass's arithmetic within float rounding,
 so its voltages equal the numpy pass's (``tests/sensors/test_soft_fingertip.py`` compares them; the ADC levels
-match unless an analog value lies within float rounding of a level's edge; the env's episodes of
-``tests/test_gym.py`` and ``bench/gym.py`` are the same to the bit). Without numba, or with ``sensor.kernel=numpy``, the numpy pass runs.
-``python bench/gym.py`` times both (its ``receptors`` rows).
+match unless an analog value lies within float rounding of a level's edge; the Gymnasium env's episodes are the
+same to the bit). Without numba, or with ``sensor.kernel=numpy``, the numpy pass runs. ``python bench/gym.py`` times
+both (its ``receptors`` rows).
 
 :func:`tick_kernel` compiles the loop on first use (about a second; numba caches it on disk after that).
 """
@@ -52,10 +52,10 @@ def pack(m: np.ndarray, a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.nd
 
     ``m`` (F, 12 * 24, 8): the map of a tick's loads onto the receptors' terms (rows of 24); ``a`` (F, 24): the
     low-pass factors of the period; ``w`` (F, 6, 24): the output weights of the filters' state rows. Returns ``coef``
-    (F, 24, K + 7): per receptor the map's entries that are not zero for every receptor, row after row, then ``a``,
-    then the six weights; ``cols`` (K,): the load each of those entries multiplies; ``starts`` (13,): where each
-    row's entries begin (and the end). A term is the sum of its row's products alone: the same float as the whole
-    row's, whose other products are 0.
+    (F, 24, K + 7): per receptor its entries in the columns each row of terms reads (a column some receptor's row
+    holds a number other than 0 in), row after row, then ``a``, then the six weights; ``cols`` (K,): the load each of
+    those entries multiplies; ``starts`` (13,): where each row's entries begin (and the end). A term is the sum of
+    those products alone: the same float as the whole row's, whose other products are 0.
     """
     F, rows = m.shape[0], WAVES + N_WAVES
     m4 = m.reshape(F, rows, -1, m.shape[2])                       # (F, 12, 24, 8)

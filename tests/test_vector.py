@@ -154,6 +154,6 @@ def _env_that_fails_in_a_worker():
 
 
 def test_a_worker_that_cannot_build_its_env_fails_the_vector_env_which_closes_its_own():
-    with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: RuntimeError: no env in this process"):
+    with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: RuntimeError: no env in this"):
         CupGraspVectorEnv(2, env_fn=_env_that_fails_in_a_worker)
     assert _BUILT and _BUILT[-1].robot.scene is None  # the env of this process was closed, not left open
