@@ -483,12 +483,12 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
-        self._true = (t, sense)
+        contacts, self._true = _contacts(t, sense, measured)
         obj = sc.object_body
         obj_pos = d.xpos[obj].tolist()
         lifted = obj_pos[2] - sc.rest_z_m > self.liftoff_height_m
         return RobotObservation.trusted(
-            t_s=t, contacts=_contacts(t, sense, measured),
+            t_s=t, contacts=contacts,
             ee_pose=np.array([*d.site_xpos[sc.site].tolist(), *rpy_from_matrix(d.site_xmat[sc.site].reshape(3, 3))]),
             object_pose=np.array([*obj_pos, *rpy_from_matrix(d.xmat[obj].reshape(3, 3))]),
             object_velocity_m_s=d.qvel[sc.object_dof:sc.object_dof + 3].copy(), grip_force_cmd_n=self._grip_cmd,
@@ -499,10 +499,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
     @property
     def true_contacts(self) -> tuple[ContactState, ...]:
         """The last tick's contact states without sensor noise (simulation ground truth)."""
-        if self._true is None:
-            return ()
-        t, sense = self._true
-        return _contacts(t, sense, sense["force"])
+        return () if self._true is None else self._true
 
     @property
     def gripper_wrench(self) -> np.ndarray:
@@ -587,14 +584,16 @@ class MujocoPandaRobot(FrankaTable, Robot):
         return renderer.render()
 
 
-def _contacts(t: float, sense: dict, force) -> tuple[ContactState, ...]:
-    """Both fingertips' contact states at ``t`` (s) from ``force`` (2 × [normal, shear x, shear y], N)."""
-    if not math.isfinite(float(np.sum(force)) + sum(sense["slip"]) + float(sense["point"].sum())):
-        raise DataError(f"mujoco_panda: the simulation produced non-finite fingertip readings (force {force}, slip "
-                        f"{sense['slip']}); the physics diverged")
-    out = []
-    for k, name in enumerate(franka.FINGER_NAMES):
-        f = force[k]
-        out.append(ContactState.trusted(t, max(f[0], 0.0), math.hypot(f[1], f[2]), sense["slip"][k],
-                                        sense["touch"][k], name, sense["point"][k]))
-    return tuple(out)
+def _contacts(t: float, sense: dict, measured) -> tuple[tuple[ContactState, ...], tuple[ContactState, ...]]:
+    """Both fingertips' contact states at ``t`` (s) as their sensors measure them (``measured``: 2 × [normal, shear
+    x, shear y], N, with noise) and as they are (``sense``'s forces, without), in one pass; checked finite here (the
+    measured forces are the true ones plus finite noise), so built unchecked."""
+    slip, point = sense["slip"], sense["point"]
+    total = sum(measured[0]) + sum(measured[1]) + sum(slip) + sum(point.ravel().tolist())
+    if not math.isfinite(total):
+        raise DataError(f"mujoco_panda: the simulation produced non-finite fingertip readings (force {measured}, "
+                        f"slip {slip}); the physics diverged")
+    trusted, touch = ContactState.trusted, sense["touch"]
+    return tuple(tuple(trusted(t, max(f[0], 0.0), math.hypot(f[1], f[2]), slip[k], touch[k], name, point[k])
+                       for k, (f, name) in enumerate(zip(forces, franka.FINGER_NAMES)))
+                 for forces in (measured, sense["force"]))
