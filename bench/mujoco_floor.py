@@ -74,7 +74,7 @@ def measure(seconds: float, repeats: int) -> list[tuple]:
     hold_cmds = [RobotCommand(pose=top, grip_force_n=4.0)] * n_ticks
     wave = 0.03 * np.sin(2 * np.pi * np.arange(n_ticks) / n_ticks)
     move_cmds = [RobotCommand(pose=top + np.array([0, w, 0, 0, 0, 0]), grip_force_n=4.0) for w in wave]
-    per_tick = int(round(robot.physics_hz / robot.arm_hz))
+    steps = substep_schedule(robot.physics_hz, robot.arm_hz, n_ticks).tolist()  # bare_ticks's substeps
     sample = robot.step(hold_cmds[0])  # a real observation to copy the fields of
     obs_fields = {f.name: getattr(sample, f.name) for f in dataclasses.fields(sample)}
     contact_fields = [f.name for f in dataclasses.fields(sample.contacts[0])]
@@ -85,7 +85,8 @@ def measure(seconds: float, repeats: int) -> list[tuple]:
                 robot.step(c)
         return run
 
-    def floor(reads: bool, observe: bool):
+    def floor(observe: bool):
+        """The physics with the engine reads a tick's sensing needs, and with ``observe`` the core types built."""
         def run():
             sc = robot.scene
             m, d = sc.model, sc.data
@@ -93,22 +94,21 @@ def measure(seconds: float, repeats: int) -> list[tuple]:
             v = np.zeros(6)
             bodies, site, obj, dof = (sc.object_body, *sc.finger_body), sc.site, sc.object_body, sc.object_dof
             t0, c0 = time.perf_counter(), time.process_time()
-            for _ in range(n_ticks):
-                step(m, d, nstep=per_tick)
-                if reads:
-                    con = d.contact
-                    con.geom.tolist()
-                    con.efc_address.tolist()
-                    con.frame.tolist()
-                    con.pos.tolist()
-                    d.efc_force[:12].tolist()
-                    for b in bodies:
-                        objvel(m, d, body, b, v, 0)
-                    d.site_xpos[site].tolist()
-                    d.site_xmat[site].tolist()
-                    d.xpos[obj].tolist()
-                    d.xmat[obj].tolist()
-                    d.qvel[dof:dof + 3].copy()
+            for n in steps:
+                step(m, d, nstep=n)
+                con = d.contact
+                con.geom.tolist()
+                con.efc_address.tolist()
+                con.frame.tolist()
+                con.pos.tolist()
+                d.efc_force[:12].tolist()
+                for b in bodies:
+                    objvel(m, d, body, b, v, 0)
+                d.site_xpos[site].tolist()
+                d.site_xmat[site].tolist()
+                d.xpos[obj].tolist()
+                d.xmat[obj].tolist()
+                d.qvel[dof:dof + 3].copy()
                 if observe:
                     cs = tuple(ContactState.trusted(*(getattr(c, k) for k in contact_fields)) for c in sample.contacts)
                     RobotObservation.trusted(**{**obs_fields, "contacts": cs, "ee_pose": np.array(sample.ee_pose),
@@ -122,8 +122,8 @@ def measure(seconds: float, repeats: int) -> list[tuple]:
         bare.elapsed = bare_run()
 
     peers = {"mujoco: control, hold": control(hold_cmds), "mujoco: control, move": control(move_cmds),
-             "mujoco: bare": bare, "mujoco: floor: engine reads": floor(True, False),
-             "mujoco: floor: + core types": floor(True, True)}
+             "mujoco: bare": bare, "mujoco: floor: engine reads": floor(False),
+             "mujoco: floor: + core types": floor(True)}
     best = {name: np.array([np.inf, np.inf]) for name in peers}
     for _ in range(repeats):
         for name, fn in peers.items():

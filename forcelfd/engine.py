@@ -294,16 +294,15 @@ def tick_scalars(tick: Tick) -> dict[str, Any]:
     ``grip_cmd_n``, ``grip_n``, ``slip_m_s``, ``lifted``, ``both_contact``, ``mass_kg``, ``vision``; for a consumer
     that reads them every tick (the Gymnasium environment)."""
     obs, felt, cmd, vision = tick.obs, tick.felt, tick.command, tick.percept.vision
-    total_n, slip, both = 0, None, bool(felt)  # one pass over the fingertips (the sums and max of tick_row's lists)
+    total_n, slip = 0, None  # one pass over the fingertips (the sum and max of tick_row's lists)
     for c in felt:
         total_n += c.normal_force_n
         v = c.slip_velocity_m_s
         if slip is None or v > slip:
             slip = v
-        both = both and c.in_contact
     return {"t_s": obs.t_s, "grip_cmd_n": cmd.grip_force_n if cmd is not None and cmd.open_width_m is None else 0.0,
             "grip_n": total_n / len(felt) if felt else 0.0, "slip_m_s": 0.0 if slip is None else slip,
-            "lifted": bool(obs.object_lifted), "both_contact": bool(both), "mass_kg": float(obs.object_mass_kg),
+            "lifted": bool(obs.object_lifted), "both_contact": tick.held, "mass_kg": float(obs.object_mass_kg),
             "vision": float(vision) if vision is not None else 0.0}
 
 

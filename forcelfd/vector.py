@@ -210,14 +210,18 @@ class CupGraspVectorEnv(VectorEnv):
                 pass
 
     def _add_info(self, vector_infos: dict[str, Any], env_info: dict[str, Any], env_num: int) -> dict[str, Any]:
-        """Gymnasium's, except that an array whose shape differs from another env's (a reset's closing record of
-        another length) makes that key an object array of each env's own array, where Gymnasium's would fail."""
+        """Gymnasium's, except that a key's read-only mask (the per-tick keys' shared one) is copied before it is
+        marked, and an array whose shape differs from another env's (a reset's closing record of another length)
+        makes that key an object array of each env's own array, where Gymnasium's would fail."""
         for key, value in env_info.items():
+            mask = vector_infos.get(f"_{key}")
+            if mask is not None and not mask.flags.writeable:
+                vector_infos[f"_{key}"] = mask = mask.copy()
             batch = vector_infos.get(key)
             if (isinstance(value, np.ndarray) and isinstance(batch, np.ndarray) and batch.dtype != object
                     and batch.shape[1:] != value.shape):
                 ragged = np.empty(self.num_envs, dtype=object)
-                ragged[:] = [batch[i] if has else None for i, has in enumerate(vector_infos[f"_{key}"])]
+                ragged[:] = [batch[i] if has else None for i, has in enumerate(mask)]
                 vector_infos[key] = ragged
         return super()._add_info(vector_infos, env_info, env_num)
 
@@ -227,10 +231,6 @@ class CupGraspVectorEnv(VectorEnv):
         out = {} if out is None else out
         for i, info in enumerate(infos):
             if info:
-                for key in _STEP_INFO_SET.intersection(info):  # a per-tick key an env gives itself: its own mask
-                    mask = out.get(f"_{key}")
-                    if mask is not None and not mask.flags.writeable:
-                        out[f"_{key}"] = mask.copy()
                 self._add_info(out, info, i)
         return out
 

@@ -22,12 +22,13 @@ from forcelfd.errors import ConfigError, DataError
 from forcelfd.params import param
 from forcelfd.robot import ObjectLoad, RobotCommand
 from forcelfd.task import TaskConfig
+from forcelfd.types import ContactState
 from robots.control import FirstOrderLag, GripForceLoop
 
 __all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", "FINGER_MAX_M",
            "FINGERTIP_BELOW_EE_M", "DOWN_RPY", "TABLE_HALF_M", "TABLE_CENTRE_X_M", "REACH_RADIUS_M",
            "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable", "checked_seed", "check_command",
-           "object_inertia_per_kg"]
+           "fingertip_contacts", "object_inertia_per_kg"]
 
 URDF_RELPATH = "franka_panda/panda.urdf"
 """The Panda's URDF inside ``pybullet_data``."""
@@ -85,6 +86,22 @@ def checked_seed(task: TaskConfig, seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise DataError(f"reset: expected an int seed, got {seed!r}")
     return int(seed)
+
+
+def fingertip_contacts(t_s: float, measured, true, slip_m_s, touch, points_m, backend: str
+                       ) -> tuple[tuple[ContactState, ...], tuple[ContactState, ...]]:
+    """Both fingertips' contact states at ``t_s`` (s) as their sensors measure them and as they are: ``measured`` and
+    ``true`` the forces (2 x [normal, shear x, shear y], N, with noise and without), ``slip_m_s`` (2,), ``touch`` (2,)
+    bools, ``points_m`` (2, 3) array (the contact points in the fingertip frames, m). Checked finite here (the measured
+    forces are the true ones plus finite noise), so built unchecked; a non-finite reading fails naming ``backend``."""
+    (l0, l1, l2), (r0, r1, r2) = measured
+    if not math.isfinite(l0 + l1 + l2 + r0 + r1 + r2 + slip_m_s[0] + slip_m_s[1] + sum(points_m.ravel().tolist())):
+        raise DataError(f"{backend}: the simulation produced non-finite fingertip readings (force {measured}, slip "
+                        f"{slip_m_s}); the physics diverged")
+    trusted = ContactState.trusted
+    return tuple(tuple(trusted(t_s, max(f[0], 0.0), math.hypot(f[1], f[2]), slip_m_s[k], touch[k], name, points_m[k])
+                       for k, (f, name) in enumerate(zip(forces, FINGER_NAMES)))
+                 for forces in (measured, true))
 
 
 def check_command(command: RobotCommand) -> None:

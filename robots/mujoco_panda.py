@@ -483,7 +483,8 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
-        contacts, self._true = _contacts(t, sense, measured)
+        contacts, self._true = franka.fingertip_contacts(t, measured, sense["force"], sense["slip"], sense["touch"],
+                                                         sense["point"], "mujoco_panda")
         obj = sc.object_body
         obj_pos = d.xpos[obj].tolist()
         lifted = obj_pos[2] - sc.rest_z_m > self.liftoff_height_m
@@ -583,17 +584,3 @@ class MujocoPandaRobot(FrankaTable, Robot):
         renderer.update_scene(sc.data, camera=cam)
         return renderer.render()
 
-
-def _contacts(t: float, sense: dict, measured) -> tuple[tuple[ContactState, ...], tuple[ContactState, ...]]:
-    """Both fingertips' contact states at ``t`` (s) as their sensors measure them (``measured``: 2 × [normal, shear
-    x, shear y], N, with noise) and as they are (``sense``'s forces, without), in one pass; checked finite here (the
-    measured forces are the true ones plus finite noise), so built unchecked."""
-    slip, point = sense["slip"], sense["point"]
-    total = sum(measured[0]) + sum(measured[1]) + sum(slip) + sum(point.ravel().tolist())
-    if not math.isfinite(total):
-        raise DataError(f"mujoco_panda: the simulation produced non-finite fingertip readings (force {measured}, "
-                        f"slip {slip}); the physics diverged")
-    trusted, touch = ContactState.trusted, sense["touch"]
-    return tuple(tuple(trusted(t, max(f[0], 0.0), math.hypot(f[1], f[2]), slip[k], touch[k], name, point[k])
-                       for k, (f, name) in enumerate(zip(forces, franka.FINGER_NAMES)))
-                 for forces in (measured, sense["force"]))

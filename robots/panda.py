@@ -107,7 +107,8 @@ from forcelfd.robot import NO_LOAD, ObjectLoad, Robot, RobotCommand, RobotObserv
 from forcelfd.task import TaskConfig
 from forcelfd.types import ContactState
 from robots import bullet_scene as bs
-from robots.franka import REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable, check_command, checked_seed
+from robots.franka import (REACH_BEARING_RAD, REACH_RADIUS_M, REACH_YAW_RAD, FrankaTable, check_command, checked_seed,
+                           fingertip_contacts)
 from robots.control import admittance_step, hybrid_target
 from robots._bullet_render import SceneCamera
 from robots._bullet_script import LiftLog, run_grasp_and_lift
@@ -620,7 +621,9 @@ class PandaRobot(FrankaTable, Robot):
             self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1
-        contacts, self._true = self._contacts(t, sense, measured)
+        n = sense.n_points
+        contacts, self._true = fingertip_contacts(t, measured, sense.force_n, sense.slip_m_s, (n[0] > 0, n[1] > 0),
+                                                  sense.point_m, "panda")
         return RobotObservation.trusted(
             t_s=t, contacts=contacts,
             ee_pose=np.array([*ls[4], *p.getEulerFromQuaternion(ls[5])]),
@@ -628,27 +631,6 @@ class PandaRobot(FrankaTable, Robot):
             object_velocity_m_s=np.array(cup_v), grip_force_cmd_n=self._grip_cmd, force_limited=self._limited,
             finger_width_m=sense.width_m, object_mass_kg=self._mass_kg, object_lifted=bool(lifted),
             force_limit_hits=self._force_limit_hits, force_samples_t_s=t_samples, force_samples_n=s_meas)
-
-    @staticmethod
-    def _contacts(t: float, sense: bs.FingerSense, measured: list[list[float]]
-                  ) -> tuple[tuple[ContactState, ...], tuple[ContactState, ...]]:
-        """Both fingertips' contact states at ``t`` (s) as their sensors measure them (``measured``: 2 × [normal,
-        shear x, shear y], N, with noise) and as they are (``sense``'s forces, without), with ``sense``'s slip and
-        contact points; checked finite here (the measured forces are the true ones plus finite noise), so built
-        unchecked."""
-        slip, points, n = sense.slip_m_s, sense.point_m, sense.n_points
-        (l0, l1, l2), (r0, r1, r2) = measured
-        check = l0 + l1 + l2 + r0 + r1 + r2 + slip[0] + slip[1]
-        if not math.isfinite(check + sum(points.ravel().tolist())):
-            raise DataError(f"panda: the simulation produced non-finite fingertip readings (force {measured}, slip "
-                            f"{slip}); the physics diverged")
-        left, right = bs.FINGER_NAMES
-        trusted = ContactState.trusted
-        (tl0, tl1, tl2), (tr0, tr1, tr2) = sense.force_n
-        return ((trusted(t, max(l0, 0.0), math.hypot(l1, l2), slip[0], n[0] > 0, left, points[0]),
-                 trusted(t, max(r0, 0.0), math.hypot(r1, r2), slip[1], n[1] > 0, right, points[1])),
-                (trusted(t, max(tl0, 0.0), math.hypot(tl1, tl2), slip[0], n[0] > 0, left, points[0]),
-                 trusted(t, max(tr0, 0.0), math.hypot(tr1, tr2), slip[1], n[1] > 0, right, points[1])))
 
     @property
     def scene(self) -> bs.Scene | None:

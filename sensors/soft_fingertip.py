@@ -160,8 +160,7 @@ class SoftFingertip:
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
         self._tick_buffers: dict[str, np.ndarray] | None = None
-        self._by_period: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # period (s) -> low-pass, output weights
-        self._packed: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # period (s) -> compiled loop's
+        self._by_period: dict[float, tuple] = {}  # period (s) -> low-pass, output weights, the compiled loop's model
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -253,11 +252,7 @@ class SoftFingertip:
             raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
                             f"reset() for a new episode)")
         dt = None if prev is None else t - prev
-        i = self._draw_i
-        if i < self._draws.shape[0]:  # _next_draws(1)'s common case, inline: a tick's draws from the block
-            self._draw_i, draws = i + 1, self._draws[i]
-        else:
-            draws = self._next_draws(1)[0]
+        draws = self._next_draws(1)[0]
         bursts = draws[:F].tolist()
         self._phase = phase = -self._phase
         loads = []
@@ -429,7 +424,7 @@ class SoftFingertip:
                 state[:, :, _RATE:_RATE + 2] = 0.0
                 weights = c["w_first"]
             else:
-                a, weights = self._period(dt)
+                a, weights, _ = self._period(dt)
                 change = state[:, :, _RATE:_RATE + 2]
                 np.subtract(inputs, state[:, :, _LP:_LP + 2], out=change)
                 np.multiply(change, a, out=change)
@@ -462,12 +457,7 @@ class SoftFingertip:
         """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same state and
         voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads`` (F, 8); ``draws`` (F * 25,): the
         tick's bursts, then its ADC noise."""
-        packed = self._packed.get(dt)
-        if packed is None:  # the period's model as the loop reads it, once per period (as _period's factors)
-            a, weights = self._period(dt)
-            if len(self._packed) >= _PERIODS_KEPT:
-                self._packed.clear()
-            packed = self._packed[dt] = receptor_kernel.pack(self._coef["map"], a[0, :, 0], weights[0])
+        packed = self._period(dt)[2]
         c = self._coef
         out = np.empty(self.n_fingertips * RECEPTORS_PER_FINGERTIP)
         receptor_kernel.tick_kernel()(*packed, loads, draws, self._state_tick, c["top_steps"], c["lsb_v"], self.rail_v,
@@ -489,9 +479,10 @@ class SoftFingertip:
             self._tick_buffers = b
         return b
 
-    def _period(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24) and the output weights of the state's rows
-        (1, F, 6, 24; the PVDF's rate over ``dt``) of a tick of ``dt`` (s), computed once per period: a
+    def _period(self, dt: float) -> tuple:
+        """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24), the output weights of the state's rows
+        (1, F, 6, 24; the PVDF's rate over ``dt``) and, where the compiled loop runs, the same as it reads them
+        (:func:`sensors.receptor_kernel.pack`; else None) of a tick of ``dt`` (s), computed once per period: a
         simulation's ticks have a few periods, equal to the last bit."""
         factors = self._by_period.get(dt)
         if factors is None:
@@ -500,7 +491,9 @@ class SoftFingertip:
             c = self._coef
             weights = c["w_first"].copy()
             weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt
-            factors = self._by_period[dt] = (1.0 - np.exp(-dt / c["tau_s"]), weights)
+            a = 1.0 - np.exp(-dt / c["tau_s"])
+            packed = receptor_kernel.pack(c["map"], a[0, :, 0], weights[0]) if self._compiled else None
+            factors = self._by_period[dt] = (a, weights, packed)
         return factors
 
 

@@ -396,13 +396,14 @@ class CupWaterExperiment:
                        slip_reaction_max_ms=None, **crush, success=False)
             out.setdefault("message", "the cup was not lifted")
             return out
+        t_lift = float(t[i_lift])  # the lift-off (s since the trial's start)
         t_hold = t - t[i_lift]
-        hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s, float(t[i_lift]))
+        hold_n, after_n = hold_forces(t_hold, grip, task, self.force_window_s, t_lift)
         slide = slide_m(hold["ee_z_m"], hold["cup_z_m"], i_lift)
-        verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], float(t[i_lift]),
+        verdict = drop_verdict(t, hold["ee_pose"], hold["cup_pose"], hold["both_contact"], t_lift,
                                float(hold["cup_z_m"][0]), task, self.drop_rule)
         dropped = bool(verdict["dropped"])
-        react = self.slip_reactions(hold, t_hold, task, float(t[i_lift]))
+        react = self.slip_reactions(hold, t_hold, task, t_lift)
         out.update(
             lifted=True,
             hold_force_n=hold_n,
