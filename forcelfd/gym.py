@@ -74,8 +74,11 @@ Reward, per tick
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -117,26 +120,55 @@ def register_envs() -> None:
 
 
 def compose_config(overrides: Sequence[str] = ()) -> Any:
-    """The project's config with ``+experiment=cup_water`` and ``overrides`` (Hydra's compose API).
+    """The project's config with ``+experiment=cup_water`` and ``overrides`` (Hydra's compose API); a copy of
+    its own for each call.
 
-    Works inside a running Hydra application too: its global state is restored afterwards.
+    Hydra composes each list of overrides once per process while the YAML files of the project's ``conf/`` are
+    unchanged (their modification times are checked at each call; a composition costs about 0.25 s, a copy
+    a few ms): building many envs (a vector env's workers, a sweep of env parameters) composes once.
+    ``compose_config.cache_clear()`` forgets the compositions (e.g. after installing a plugin package whose
+    config groups the same overrides should now find). Works inside a running Hydra application too: its
+    global state is restored afterwards.
     """
+    overrides = [str(o) for o in overrides]
+    if not any(o.lstrip("+").startswith("experiment=") for o in overrides):
+        overrides.insert(0, f"+experiment={EXPERIMENT}")
+    return copy.deepcopy(_composed(tuple(overrides), _config_stamp()))
+
+
+def _config_stamp() -> tuple[tuple[str, int], ...]:
+    """Every YAML file of the project's ``conf/`` and its modification time (ns): a composition's cache key."""
+    from forcelfd.app import config_dir
+
+    stamp, folders = [], [str(config_dir())]
+    while folders:
+        for entry in os.scandir(folders.pop()):
+            if entry.is_dir():
+                folders.append(entry.path)
+            elif entry.name.endswith((".yaml", ".yml")):
+                stamp.append((entry.path, entry.stat().st_mtime_ns))
+    return tuple(sorted(stamp))
+
+
+@functools.lru_cache(maxsize=32)
+def _composed(overrides: tuple[str, ...], stamp: tuple) -> Any:
+    """Hydra's composition of ``overrides`` (the cache of :func:`compose_config`; ``stamp`` only keys it)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.initialize import get_gh_backup, restore_gh_from_backup
 
     from forcelfd.app import config_dir
 
-    overrides = [str(o) for o in overrides]
-    if not any(o.lstrip("+").startswith("experiment=") for o in overrides):
-        overrides.insert(0, f"+experiment={EXPERIMENT}")
     backup = get_gh_backup()
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            return compose("config", overrides=overrides)
+            return compose("config", overrides=list(overrides))
     finally:
         restore_gh_from_backup(backup)
+
+
+compose_config.cache_clear = _composed.cache_clear  # type: ignore[attr-defined]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -211,3 +211,26 @@ def test_every_step_s_info_has_exactly_the_declared_per_tick_keys(short_env):
     for k, info in enumerate(infos):
         assert k == 0 or set(info) == set(declared)
         assert all(type(info[key]) is kind for key, kind in declared.items()), {k: type(v) for k, v in info.items()}
+
+
+def test_configs_are_composed_once_per_overrides_until_a_yaml_file_changes(tmp_path, monkeypatch):
+    """compose_config hands out copies of one composition per list of overrides, and composes again once a YAML
+    file of the config folder has changed."""
+    import os
+    import shutil
+
+    import forcelfd.app
+
+    conf = tmp_path / "conf"
+    shutil.copytree(forcelfd.app.config_dir(), conf)
+    monkeypatch.setattr(forcelfd.app, "config_dir", lambda: conf)
+    first = fgym.compose_config(["seed=3"])
+    first.task.water.duration_s = 99.0  # a copy: the next call's is untouched
+    assert fgym.compose_config(["seed=3"]).task.water.duration_s == 2.0
+    yaml = conf / "experiment" / "cup_water.yaml"
+    text = yaml.read_text()
+    assert "    duration_s: 2.0       # s" in text
+    yaml.write_text(text.replace("    duration_s: 2.0       # s", "    duration_s: 2.5       # s", 1))
+    stat = yaml.stat()  # a later modification time, whatever the file system's resolution
+    os.utime(yaml, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert fgym.compose_config(["seed=3"]).task.water.duration_s == 2.5
