@@ -56,6 +56,8 @@ _STEP_KEYS = tuple(k for k, _ in STEP_INFO)
 _KINDS = {float: np.float64, int: np.int64, bool: np.bool_}
 _KEYS_OF = {kind: tuple(k for k, t in STEP_INFO if t is kind) for kind in _KINDS}   # the per-tick keys by type
 _MASK_KEYS = tuple(f"_{k}" for k in _STEP_KEYS)
+_STEP_KEYS_BY_KIND = tuple(k for kind in _KINDS for k in _KEYS_OF[kind])  # the info rows' keys, as results() lays them
+_RESULT_ROWS = 64  # steps whose result arrays are made at once (_Shared.results)
 
 
 class CupGraspVectorEnv(VectorEnv):
@@ -276,6 +278,7 @@ class _Shared:
         hi = max(off + dtype.itemsize * int(np.prod(shape)) for _, dtype, shape, off in results)
         self.result_bytes = base[lo:hi]
         self.result_fields = [(name, dtype, shape, off - lo) for name, dtype, shape, off in results]
+        self._rows: list = []  # results() rows made ahead, the next one last
 
     def __getstate__(self):
         return {"fields": self.fields, "buffer": self.buffer, "obs_keys": self.obs_keys}
@@ -291,14 +294,34 @@ class _Shared:
         """A fresh buffer the size of the block's results (observations, rewards, flags, per-tick info) and the
         step's return values as views of it: ``(obs, reward, terminated, truncated, info)`` with Gymnasium's vector
         info of the per-tick keys. Filled by one copy of :attr:`result_bytes` once every env has written; built
-        before that, while a worker may still be stepping."""
-        raw = np.empty(self.result_bytes.shape[0], dtype=np.uint8)
-        v = {name: np.ndarray(shape, dtype, raw, off) for name, dtype, shape, off in self.result_fields}
+        before that, while a worker may still be stepping. The buffers and their views are made
+        :data:`_RESULT_ROWS` steps at a time (rows of one array: a view each costs ~0.1 us that way, against
+        ~0.5 us made one by one), so the arrays of one step keep those of its batch alive (a few kB)."""
+        if not self._rows:
+            self._rows = self._make_rows(_RESULT_ROWS)
+        raw, views = self._rows.pop()
+        k = len(self.obs_keys)
         info: dict[str, Any] = dict.fromkeys(_MASK_KEYS, self.every_env)
-        for kind in _KINDS:
-            info.update(zip(_KEYS_OF[kind], v[f"info.{kind.__name__}"]))
-        obs = {key: v[f"obs.{key}"] for key in self.obs_keys}
-        return raw, (obs, v["reward"], v["terminated"], v["truncated"], info)
+        info.update(zip(_STEP_KEYS_BY_KIND, views[k + 3:]))
+        return raw, (dict(zip(self.obs_keys, views[:k])), views[k], views[k + 1], views[k + 2], info)
+
+    def _make_rows(self, n: int) -> list[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
+        """``n`` rows of fresh result arrays, the last first: each ``(raw, views)``, ``raw`` the row's bytes and
+        ``views`` its observations (in :attr:`obs_keys` order), reward, terminated, truncated and per-tick info
+        rows (in ``_STEP_KEYS_BY_KIND`` order)."""
+        size = self.result_bytes.shape[0]
+        width = -(-size // 8) * 8  # rows 8-byte aligned, as the fields are within them
+        block = np.empty((n, width), dtype=np.uint8)
+        f = {name: np.ndarray((n, *shape), dtype, block, off, (width, *np.empty(shape, dtype).strides))
+             for name, dtype, shape, off in self.result_fields}
+        columns = [list(f[f"obs.{key}"]) for key in self.obs_keys]
+        columns += [list(f[name]) for name in ("reward", "terminated", "truncated")]
+        for kind in _KINDS:  # (n, keys, n_envs): one column of (n_envs,) rows per key
+            per_key = f[f"info.{kind.__name__}"]
+            columns += [list(per_key[:, j]) for j in range(per_key.shape[1])]
+        rows = list(zip(list(block[:, :size]), zip(*columns)))  # row b: (its bytes, (column[b] for each column))
+        rows.reverse()
+        return rows
 
 
 # --- one env's stepping, in whichever process holds it ----------------------------------------------------

@@ -77,6 +77,28 @@ def test_steps_equal_those_of_the_single_envs_with_the_same_seeds_and_actions(ve
         info["_t_s"][0] = False
 
 
+
+def test_each_step_s_arrays_are_its_own_and_later_steps_leave_them_alone(vec):
+    """A step's observations, rewards, flags and per-tick info are fresh arrays: kept across 150 steps (the result
+    arrays are made in batches) they hold what they held when returned, and writing into one changes no other."""
+    vec.reset(seed=5)
+    per_tick = [key for key, _ in fgym.STEP_INFO]
+
+    def arrays(out):
+        obs, reward, terminated, truncated, info = out
+        return [*obs.values(), reward, terminated, truncated, *(info[k] for k in per_tick)]
+
+    kept, copies = [], []
+    for k in range(150):
+        out = vec.step(np.full((2, 1), 0.5 if k % 2 else -0.5, np.float32))
+        kept.append(arrays(out))
+        copies.append([a.copy() for a in kept[-1]])
+    for now, then in zip(kept, copies):
+        for a, b in zip(now, then):
+            np.testing.assert_array_equal(a, b)
+    kept[0][0][...] = 7  # the first step's first observation array
+    assert all(not np.any(step[0] == 7) for step in kept[1:]) and np.all(kept[0][0] == 7)
+
 def test_same_step_autoreset_returns_the_final_observation_in_info():
     envs = CupGraspVectorEnv(1, autoreset_mode="SameStep", overrides=SHORT)
     try:
