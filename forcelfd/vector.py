@@ -296,7 +296,7 @@ class _Shared:
         info of the per-tick keys. Filled by one copy of :attr:`result_bytes` once every env has written; built
         before that, while a worker may still be stepping. The buffers and their views are made
         :data:`_RESULT_ROWS` steps at a time (rows of one array: a view each costs ~0.1 us that way, against
-        ~0.5 us made one by one), so the arrays of one step keep those of its batch alive (a few kB)."""
+        ~0.5 us made one by one), so the arrays of one step keep those of its batch alive (about 28 kB for two envs)."""
         if not self._rows:
             self._rows = self._make_rows(_RESULT_ROWS)
         raw, views = self._rows.pop()

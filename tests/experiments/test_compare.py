@@ -107,26 +107,27 @@ def test_summary_has_one_row_per_job_and_names_failed_ones(tmp_path):
 
 
 @pytest.mark.slow
-def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, compose):
+def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, compose, app):
     """A reduced run of bench/force_limit_sweep.py (which runs 100 conditions) through the compare sweep: the
     demonstration's grip and the combined policy (the networks on top of it; the fixed grip and the networks
     alone are the other two policies of the sweep) on seeded random cups and pours with the
     robot's limit lowered to 8 N, so that the networks' squeeze meets the command cap; the summary, and the cached
     products changing nothing.
 
-    One seed (2 jobs on the two joblib workers: they start together and share the seed's products
-    under the cache's lock): its cup is one every policy can hold within the cap, so combined's no-drop and
+    One seed, two jobs, in this process (Hydra's basic launcher: the second job loads the seed's products the
+    first made; jobs that start together wait on the cache's lock, test_products_are_computed_once_by_jobs_that_
+    start_together): its cup is one every policy can hold within the cap, so combined's no-drop and
     lfd's drop are judged on it. Seed 101 of the old range(100, 102) drew a second such cup and added nothing
     else (the same drops and no breach), and range(100, 103) a third."""
     sweep = tmp_path / "sweep"
     # the demonstrations from the thin-film sensor (no nail camera to calibrate or image: the force source is not what
     # this judges; the sweep over sources is test_a_sweep_compares_force_sources_of_the_demonstrations)
     limits = ["robot.grip_force_limit_n=8", "task.duration_s=3", "experiment.pickplace.n_demos=2", "sensor=flexiforce"]
-    r = run_cli(["-m", "forcelfd", "+experiment=compare", "experiment.condition=random", "seed=100",
-                 "experiment.policy=lfd,combined", *limits, f"hydra.sweep.dir={sweep}"], cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
+    code, out, err = app("-m", "+experiment=compare", "experiment.condition=random", "seed=100",
+                         "experiment.policy=lfd,combined", *limits, "hydra/launcher=basic", f"hydra.sweep.dir={sweep}")
+    assert code == 0, err[-2000:]
     # the Hydra callback's summary: one row per job, the table printed
-    assert "compare: 2 jobs" in r.stdout and "success_rate" in r.stdout
+    assert "compare: 2 jobs" in out and "success_rate" in out
     rows = json.loads((sweep / "summary.json").read_text())
     assert [(r_["policy"], r_["seed"]) for r_ in rows] == [("lfd", 100), ("combined", 100)]
     assert (sweep / "compare.png").is_file() and (sweep / "summary.csv").is_file()
@@ -138,6 +139,7 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
     assert c["lfd"]["drops_holdable"] == 1  # the demonstrated force alone lets the cup slip out
     # the products were made once for the seed and shared; a job that loaded them equals one that made its own
     assert len(list((sweep / ".products").glob("demonstration-*.npz"))) == 1
+    assert "demonstration from the cache" in out + err
     jobs = [json.loads(p.read_text()) for p in sweep.glob("*/metrics.json")]
     cached = next(m for m in jobs if m["policy"] == "combined" and m["seed"] == 100)
     fresh = run_experiment(compose([*NO_CACHE, "experiment.condition=random", "seed=100", "experiment.policy=combined",
@@ -147,6 +149,23 @@ def test_sweep_of_random_conditions_summary_force_limit_and_drops(tmp_path, comp
         return {k: v for k, v in m.items() if not k.endswith("wall_s") and k != "config_sha256"}
 
     assert timeless(cached) == timeless(fresh)
+
+
+def test_products_are_computed_once_by_jobs_that_start_together(tmp_path):
+    """Two processes asking for one product at once: the first computes it under the cache's lock, the other waits
+    for it and loads it (a sweep's jobs on the joblib or Slurm launcher)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    start = ctx.Barrier(2)
+    jobs = [ctx.Process(target=_product_job, args=(tmp_path, start, i)) for i in range(2)]
+    for j in jobs:
+        j.start()
+    for j in jobs:
+        j.join(30)
+    assert [j.exitcode for j in jobs] == [0, 0]
+    assert (tmp_path / "computed").read_text() == "x"  # one computation
+    assert sorted((tmp_path / f"got{i}").read_text() for i in range(2)) == ["computed", "loaded"]
 
 
 def test_summary_rows_name_the_other_swept_axes(tmp_path):
@@ -201,3 +220,25 @@ def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(shared_
     m, _ = shared_run(COMPARE_HEBBIAN)  # NO_CACHE, policy hebbian, condition nominal, seed 0, two demonstrations
     assert 1.0 <= m["hold_force_ratio"] <= 1.3 and not m["dropped"] and m["placed"], m
     assert "Hebbian networks" in m["configuration"] and "hand still" in m["configuration"]
+
+
+def _product_job(folder, start, i):
+    """One job of test_products_are_computed_once_by_jobs_that_start_together: waits for the other, then asks for the
+    product (a computation of 0.3 s that marks the file ``computed``); writes how it got it."""
+    import time
+
+    from forcelfd.experiments.products import cached
+
+    def compute(path):
+        with open(folder / "computed", "a") as f:
+            f.write("x")
+        time.sleep(0.3)
+        np.savez(path, value=np.arange(3))
+        return "computed"
+
+    def load(path):
+        assert np.load(path)["value"].tolist() == [0, 1, 2]
+        return "loaded"
+
+    start.wait()
+    (folder / f"got{i}").write_text(cached(folder / "cache", "product-0123", compute, load))
