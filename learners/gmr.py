@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 from scipy import linalg as sla
-from scipy.special import logsumexp
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -731,6 +730,8 @@ class GMMRegressor(MultiOutputMixin, RegressorMixin, BaseEstimator):
         z = solve_lower(L, Y.T[None] - mean)  # (K, d_out, n)
         log_det = np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
         ll_y = -0.5 * np.einsum("kon,kon->kn", z, z) - (log_det + 0.5 * d_out * math.log(2 * math.pi))[:, None]
+        from scipy.special import logsumexp  # here: scipy.special takes a third of a second to import
+
         return logsumexp(ll_x + ll_y, axis=0) - logsumexp(ll_x, axis=0)
 
     def _check_X(self, X) -> np.ndarray:

@@ -71,7 +71,6 @@ from collections.abc import Mapping
 from typing import ClassVar, Literal
 
 import numpy as np
-from scipy.special import logsumexp
 
 from forcelfd.errors import ConfigError, DataError, FileFormatError
 from forcelfd.io import load_arrays, save_arrays
@@ -222,6 +221,8 @@ def _e_step(Z: np.ndarray, weights: np.ndarray, means: np.ndarray, covs: np.ndar
     log_det = np.log(np.diagonal(L, axis1=-2, axis2=-1)).sum(-1)  # (P, K)
     ll = -0.5 * (z * z).sum(axis=2) - (log_det + 0.5 * D * math.log(2 * math.pi))[:, :, None]
     log_prob = power * ll.sum(axis=0).T + np.log(weights)  # (N, K)
+    from scipy.special import logsumexp  # here: scipy.special takes a third of a second to import
+
     norm = logsumexp(log_prob, axis=1)
     return log_prob - norm[:, None], float(norm.mean())
 

@@ -44,6 +44,7 @@ import copy
 import dataclasses
 import logging
 import math
+import os
 from typing import Literal
 
 import numpy as np
@@ -58,16 +59,29 @@ from robots import franka
 from robots.control import admittance_step, hybrid_target, matrix_from_rpy, rpy_from_matrix
 from robots.franka import FrankaTable, check_command, checked_seed
 
-try:
-    from robots import mujoco_scene as ms  # first: it chooses MuJoCo's headless GL before MuJoCo loads
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless pictures, as robots.mujoco_scene chooses them, here too: a
+# process may import MuJoCo itself before it builds this robot, and MuJoCo reads the choice once, at its import
+mujoco = ms = None  # MuJoCo and robots.mujoco_scene, loaded by the first robot built (_load_mujoco)
+_DIVERGED: tuple = ()
 
-    import mujoco
-except ImportError as exc:  # the optional extra
-    mujoco = None
-    _IMPORT_ERROR = exc
-else:  # MuJoCo's warnings go to the log, not to a MUJOCO_LOG.TXT in the user's folder
-    _DIVERGED = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
-    mujoco.set_mju_user_warning(lambda message: logging.getLogger("forcelfd").warning("mujoco: %s", message))
+
+def _load_mujoco() -> None:
+    """Import MuJoCo (the optional extra) and the scene module into this module's globals, once: registering the
+    plugin costs no MuJoCo import (0.15 s), a process that never builds this robot none at all. A ConfigError
+    naming the extra if MuJoCo is missing. MuJoCo's warnings go to the log, not to a MUJOCO_LOG.TXT in the user's
+    folder."""
+    global mujoco, ms, _DIVERGED
+    if mujoco is not None:
+        return
+    try:
+        from robots import mujoco_scene  # first: it chooses MuJoCo's headless GL before MuJoCo loads
+
+        import mujoco as mj
+    except ImportError as exc:
+        raise ConfigError(f"robot=mujoco_panda needs MuJoCo: pip install \".[mujoco]\" ({exc})") from exc
+    mj.set_mju_user_warning(lambda message: logging.getLogger("forcelfd").warning("mujoco: %s", message))
+    _DIVERGED = (mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)
+    mujoco, ms = mj, mujoco_scene
 
 __all__ = ["MujocoPandaRobot", "MujocoSnapshot"]
 
@@ -123,8 +137,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
                                    "(0: MuJoCo's default, a held object creeps)")
 
     def __post_init__(self) -> None:
-        if mujoco is None:
-            raise ConfigError(f"robot=mujoco_panda needs MuJoCo: pip install \".[mujoco]\" ({_IMPORT_ERROR})")
+        _load_mujoco()
         self.control_dt_s = 1.0 / self.arm_hz
         self._hand_every = self.hand_every_ticks()
         self._scene = None

@@ -311,10 +311,11 @@ def test_bad_predict_input_fails_clearly():
 
 
 def test_importing_learners_imports_neither_torch_nor_scikit_learn_until_a_mixture_is_used():
-    """Registering the learners stays fast (scikit-learn alone takes about a second to import); the
-    mixture regressor brings scikit-learn in on first use."""
+    """Registering the learners stays fast (scikit-learn alone takes about a second to import, scipy.special a
+    third of one); the mixture regressor brings scikit-learn in on first use."""
     code = ("import sys, learners\n"
-            "assert 'torch' not in sys.modules and 'sklearn' not in sys.modules, 'imported too early'\n"
+            "early = {'torch', 'sklearn', 'scipy.special'} & set(sys.modules)\n"
+            "assert not early, f'imported too early: {early}'\n"
             "from learners import GMMRegressor\n"
             "assert 'sklearn' in sys.modules and 'torch' not in sys.modules\n"
             "print('ok', GMMRegressor.__module__)")

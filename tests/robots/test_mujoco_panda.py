@@ -6,6 +6,8 @@ Coulomb friction says, slip read from the simulation's relative motion, the scen
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,23 @@ pytestmark = pytest.mark.xdist_group("mujoco_panda")
 
 TASK = task_from_config({"duration_s": 3.0})
 
+
+
+def test_registering_the_backend_imports_no_mujoco_until_one_is_built():
+    """``import robots`` (every command line run registers the backends) stays 0.15 s faster: MuJoCo loads when the
+    first mujoco_panda robot is built, with the headless GL chosen even where the process imported MuJoCo first."""
+    import subprocess
+    import sys
+
+    code = ("import os, sys, robots\n"
+            "assert 'mujoco' not in sys.modules, 'imported too early'\n"
+            "assert os.environ['MUJOCO_GL'] == 'egl'\n"
+            "from forcelfd import registry\n"
+            "registry.build('robot', {'name': 'mujoco_panda'}, path='robot')\n"
+            "print('ok', 'mujoco' in sys.modules)")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0 and "ok True" in out.stdout, out.stderr
 
 def _robot(**settings):
     return registry.build("robot", {"name": "mujoco_panda", **settings}, path="robot")
