@@ -105,12 +105,16 @@ class BenchEnv(gymnasium.Wrapper):
         the tactile sensor read, for their peers."""
         self._acts = [a for a in np.asarray(actions, dtype=np.float32)]
         base = self.unwrapped
-        for k, a in enumerate(self._acts):
-            _, _, terminated, truncated, info = self.env.step(a)
-            if terminated or truncated:
-                raise RuntimeError(f"bench/gym.py: the episode ended at tick {k + 1} ({info['outcome']!r}) "
-                                   f"before the {len(self._acts)} ticks to measure; ask for fewer --ticks")
-        ticks = base.engine.ticks[-len(self._acts):]  # the engine's record: each tick's command and what was felt
+        ticks: list = []  # each tick's command and what was felt, as the engine hands its ticks to its hooks
+        base.engine.hooks.append(ticks.append)
+        try:
+            for k, a in enumerate(self._acts):
+                _, _, terminated, truncated, info = self.env.step(a)
+                if terminated or truncated:
+                    raise RuntimeError(f"bench/gym.py: the episode ended at tick {k + 1} ({info['outcome']!r}) "
+                                       f"before the {len(self._acts)} ticks to measure; ask for fewer --ticks")
+        finally:
+            base.engine.hooks.remove(ticks.append)
         self._cmds = [t.command for t in ticks]
         self._felt = [t.felt for t in ticks]
         self._sensing_seed = base.engine.seed

@@ -151,13 +151,17 @@ class Engine:
     ``robot``: a :class:`forcelfd.robot.Robot`; ``tactile``: a receptor array (``reset``, ``read`` of the true
     contact states), read each tick once sensing starts; ``camera``: a vision sensor (``reset``, ``read`` of the
     observation), likewise. ``on_tick``: hooks called with every tick (e.g. a video recorder); they must not
-    touch the robot.
+    touch the robot. ``record``: keep every tick since the reset in :attr:`ticks` (what :meth:`execution` and the
+    experiments' records read); False keeps only the last one (:attr:`last`), for a consumer that reads each tick
+    as it comes (the Gymnasium environment: kept ticks would be objects the garbage collector walks again and
+    again over a long training run, a quarter of a millisecond a tick on average).
     """
 
     def __init__(self, robot: Robot, *, tactile: Any = None, camera: Any = None,
-                 on_tick: Iterable[Callable[[Tick], None]] = ()) -> None:
+                 on_tick: Iterable[Callable[[Tick], None]] = (), record: bool = True) -> None:
         self.robot, self.tactile, self.camera = robot, tactile, camera
         self.hooks: list[Callable[[Tick], None]] = list(on_tick)
+        self.record = bool(record)
         self.scene: Scene | None = None
         self.ticks: list[Tick] = []
         self._sensing = False
@@ -209,7 +213,8 @@ class Engine:
         felt = self.robot.felt_contacts(obs)
         scene.observe(obs, felt)
         tick = self._make(obs, felt, command, phase)
-        self.ticks.append(tick)
+        if self.record:
+            self.ticks.append(tick)
         self._tick = tick
         for hook in self.hooks:
             hook(tick)
@@ -271,7 +276,8 @@ class Engine:
         (``meta``: more for a later judge, e.g. the place target)."""
         ticks = self.ticks if ticks is None else list(ticks)
         if not ticks:
-            raise RuntimeError("Engine.execution: no ticks recorded since the reset")
+            raise RuntimeError("Engine.execution: no ticks recorded since the reset" + (
+                "" if self.record else " (this engine keeps none: Engine(record=False))"))
         return execution_of(ticks, self.task, rest_z_m=self.rest_z_m, **meta)
 
 

@@ -214,7 +214,8 @@ class CupGraspEnv(gymnasium.Env):
         check_robot(self.robot)
         require(self.tactile, ReceptorArray, key="sensor", needed_by=ENV_ID, example="sensor=soft_fingertip")
         require(self.camera, VisionSensor, key="experiment.vision", needed_by=ENV_ID, example="name: vision")
-        self.engine = Engine(self.robot, tactile=self.tactile, camera=self.camera)
+        # the env reads each tick as it comes (engine.last): the engine keeps no record of them
+        self.engine = Engine(self.robot, tactile=self.tactile, camera=self.camera, record=False)
         self.max_grip_n = float(self.params.max_grip_n or self.experiment.force_cap_n)
         if self.experiment.start_force_n > self.max_grip_n:
             raise ConfigError(f"{ENV_ID}.max_grip_n: got {self.max_grip_n:g} N, below experiment.start_force_n = "

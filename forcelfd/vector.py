@@ -28,6 +28,7 @@ expects).
 from __future__ import annotations
 
 import functools
+import gc
 import multiprocessing as mp
 import os
 import pickle
@@ -480,6 +481,9 @@ def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends
 
     try:
         stepper = _Stepper(make(), mem, i, AutoresetMode(mode))
+        # what the worker holds now (its env, the modules, a forked worker's copy of the parent's objects) lives as
+        # long as it does: out of the garbage collector's full passes, which would walk it every few thousand ticks
+        gc.freeze()
         answer(_VALUE, pickle.dumps(None))
         while True:
             if not _wait(mem.sent, i, seen, spin_s):

@@ -199,6 +199,25 @@ def test_the_values_each_step_reads_are_the_engine_row_s(short_env):
     assert values["both_contact"] and values["grip_n"] > 0 and values["phase"] >= 1
 
 
+
+def test_the_env_keeps_no_record_of_its_ticks_and_leaves_no_garbage_behind(short_env):
+    """The env reads each tick as it comes: its engine keeps none (Engine(record=False)), so a long run leaves the
+    garbage collector nothing of its ticks to walk again; an engine of the experiments keeps them all."""
+    import gc
+
+    from forcelfd.engine import Engine
+
+    short_env.reset(seed=2)
+    gc.collect()
+    before = len(gc.get_objects())
+    for k in range(300):
+        short_env.step(np.array([1.0 if k < 20 else 0.0], dtype=np.float32))
+    assert short_env.engine.ticks == [] and short_env.engine.last.t_s > 0
+    assert len(gc.get_objects()) - before < 300  # no tick, percept or contact state left per step
+    with pytest.raises(RuntimeError, match=r"keeps none: Engine\(record=False\)"):
+        short_env.engine.execution()
+    assert Engine(short_env.robot).record
+
 def test_every_step_s_info_has_exactly_the_declared_per_tick_keys(short_env):
     """STEP_INFO (what the vector env passes through shared memory) is what a step's and a reset's info hold, with its
     types; only a reset's and an episode's end add more (pickled by the vector env once an episode)."""

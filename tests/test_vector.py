@@ -179,3 +179,25 @@ def test_a_worker_that_cannot_build_its_env_fails_the_vector_env_which_closes_it
     with pytest.raises(RuntimeError, match=r"env 1 \(its worker process\) failed: RuntimeError: no env in this"):
         CupGraspVectorEnv(2, env_fn=_env_that_fails_in_a_worker)
     assert _BUILT and _BUILT[-1].robot.scene is None  # the env of this process was closed, not left open
+
+
+class _FreezeProbe(gym.Wrapper):
+    def objects_out_of_full_collections(self) -> int:
+        import gc
+
+        return gc.get_freeze_count()
+
+
+def _probed_env():
+    return _FreezeProbe(fgym.CupGraspEnv(overrides=SHORT))
+
+
+def test_a_worker_keeps_what_it_holds_out_of_the_garbage_collector_s_full_passes():
+    """A worker's env, modules and forked copy of the parent live as long as it does: frozen out of the full
+    collections (which walked them every few thousand ticks, about 70 ms each)."""
+    envs = CupGraspVectorEnv(2, env_fn=_probed_env)
+    try:
+        _, in_worker = envs.call("objects_out_of_full_collections")
+        assert in_worker > 10_000
+    finally:
+        envs.close()
