@@ -474,16 +474,18 @@ class MujocoPandaRobot(FrankaTable, Robot):
         return out
 
     def _noise_block(self) -> None:
-        """The next seeded block of sensor noise (N), as lists for the per-tick sums."""
-        self._noise = (self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n).tolist()
+        """The next seeded block of sensor noise (N), as one flat list for the per-tick sums (its floats are no
+        objects the garbage collector tracks, where a list per row would be 1,536 of them)."""
+        self._noise = (self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n).reshape(-1).tolist()
         self._noise_i = 0
 
     def _next_noise(self) -> list:
-        """Sensor noise (2 × 3, N) of the next tick."""
+        """Sensor noise of the next tick (N): both fingertips' (normal, shear x, shear y), six floats."""
         if self._noise_i == _NOISE_BLOCK:
             self._noise_block()
+        i = 6 * self._noise_i
         self._noise_i += 1
-        return self._noise[self._noise_i - 1]
+        return self._noise[i:i + 6]
 
     def _observe(self) -> RobotObservation:
         sc = self._scene
@@ -491,7 +493,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         sense = self._last_sense = self._sense()
         t = self._steps / self.physics_hz
         (l0, l1, l2), (r0, r1, r2) = sense["force"]
-        (n0, n1, n2), (m0, m1, m2) = self._next_noise()
+        n0, n1, n2, m0, m1, m2 = self._next_noise()
         measured = [[l0 + n0, l1 + n1, l2 + n2], [r0 + m0, r1 + m1, r2 + m2]]
         self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:

@@ -575,9 +575,10 @@ class PandaRobot(FrankaTable, Robot):
         return sense, ls, cup, cup_v
 
     def _noise_block(self) -> None:
-        """The next seeded block of sensor noise (N), as an array and as lists (for the per-tick sum)."""
+        """The next seeded block of sensor noise (N), as an array and as one flat list (for the per-tick sum: its
+        floats are no objects the garbage collector tracks, where a list per row would be 1,536 of them)."""
         self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
-        self._noise_lists = self._noise.tolist()
+        self._noise_flat = self._noise.reshape(-1).tolist()
         self._noise_i = 0
 
     def _next_noise(self) -> int:
@@ -594,8 +595,8 @@ class PandaRobot(FrankaTable, Robot):
 
     def _noisy(self, force_n) -> list[list[float]]:
         """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
-        i = self._next_noise()  # first: it may draw a new block
-        (nl0, nl1, nl2), (nr0, nr1, nr2) = self._noise_lists[i]
+        i = 6 * self._next_noise()  # first: it may draw a new block
+        nl0, nl1, nl2, nr0, nr1, nr2 = self._noise_flat[i:i + 6]
         (l0, l1, l2), (r0, r1, r2) = force_n
         return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 
