@@ -244,11 +244,13 @@ class _Vector:
     def run(self, peer: str) -> int:
         if peer != "env.step":
             return sum(self.vec.call("bench_run", peer))
-        step, ends = self.vec.step, 0
+        step, flags = self.vec.step, []
+        keep = flags.append  # the flags counted after the loop: no numpy call per step beside the step's own
         for a in self.batch:
             _, _, terminated, truncated, _ = step(a)
-            ends += int(np.sum(terminated | truncated))
-        return ends
+            keep(terminated)
+            keep(truncated)
+        return int(np.sum(flags))
 
 
 def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str] = (),
