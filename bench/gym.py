@@ -46,7 +46,7 @@ is reported on its own line. The last line says how much CPU other processes too
 
 Usage::
 
-    python bench/gym.py [--quick] [--ticks 400] [--repeats 5] [--workers N] [--robots panda ...] [overrides ...]
+    python bench/gym.py [--quick] [--ticks 400] [--repeats 9] [--workers N] [--robots panda ...] [overrides ...]
 """
 
 from __future__ import annotations
@@ -351,7 +351,7 @@ class _MachineLoad:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=None, help="control ticks per measurement (default 400, quick 100)")
-    ap.add_argument("--repeats", type=int, default=None, help="best of this many runs (default 5, quick 2)")
+    ap.add_argument("--repeats", type=int, default=None, help="best of this many runs (default 9, quick 2)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                     help="envs (one process each) of the vector envs; 0: one process only (default: one per core)")
     ap.add_argument("--robots", nargs="+", default=None, metavar="NAME",
@@ -360,7 +360,7 @@ def main() -> None:
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of the env's config, e.g. robot.physics_hz=600")
     args = ap.parse_args()
     ticks = args.ticks or (100 if args.quick else 400)
-    repeats = args.repeats or (2 if args.quick else 5)
+    repeats = args.repeats or (2 if args.quick else 9)  # a shared host's quiet spells: 9 catch them better than 5
     if ticks < 1 or repeats < 1 or args.workers < 0:
         ap.error("--ticks and --repeats must be >= 1, --workers >= 0")
     registry.discover()
