@@ -154,7 +154,7 @@ class Engine:
     touch the robot. ``record``: keep every tick since the reset in :attr:`ticks` (what :meth:`execution` and the
     experiments' records read); False keeps only the last one (:attr:`last`), for a consumer that reads each tick
     as it comes (the Gymnasium environment: kept ticks would be objects the garbage collector walks again and
-    again over a long training run, a quarter of a millisecond a tick on average).
+    again over a long training run, with the backends' noise blocks about 35 µs a tick on average).
     """
 
     def __init__(self, robot: Robot, *, tactile: Any = None, camera: Any = None,
