@@ -29,7 +29,8 @@ TASK = task_from_config({"duration_s": 3.0})
 
 def test_registering_the_backend_imports_no_mujoco_until_one_is_built():
     """``import robots`` (every command line run registers the backends) stays 0.15 s faster: MuJoCo loads when the
-    first mujoco_panda robot is built, with the headless GL chosen even where the process imported MuJoCo first."""
+    first mujoco_panda robot is built, with the headless GL chosen even where the process imported MuJoCo first;
+    without MuJoCo the build fails naming the extra to install."""
     import subprocess
     import sys
 
@@ -37,11 +38,18 @@ def test_registering_the_backend_imports_no_mujoco_until_one_is_built():
             "assert 'mujoco' not in sys.modules, 'imported too early'\n"
             "assert os.environ['MUJOCO_GL'] == 'egl'\n"
             "from forcelfd import registry\n"
+            "sys.modules['mujoco'] = None  # as without the extra: the build fails naming it\n"
+            "try:\n"
+            "    registry.build('robot', {'name': 'mujoco_panda'}, path='robot')\n"
+            "except Exception as exc:\n"
+            "    print('without:', type(exc).__name__, exc)\n"
+            "del sys.modules['mujoco']\n"
             "registry.build('robot', {'name': 'mujoco_panda'}, path='robot')\n"
             "print('ok', 'mujoco' in sys.modules)")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0 and "ok True" in out.stdout, out.stderr
+    assert 'without: ConfigError robot=mujoco_panda needs MuJoCo: pip install ".[mujoco]"' in out.stdout, out.stdout
 
 def _robot(**settings):
     return registry.build("robot", {"name": "mujoco_panda", **settings}, path="robot")
