@@ -98,10 +98,16 @@ def fingertip_contacts(t_s: float, measured, true, slip_m_s, touch, points_m, ba
     if not math.isfinite(l0 + l1 + l2 + r0 + r1 + r2 + slip_m_s[0] + slip_m_s[1] + sum(points_m.ravel().tolist())):
         raise DataError(f"{backend}: the simulation produced non-finite fingertip readings (force {measured}, slip "
                         f"{slip_m_s}); the physics diverged")
-    trusted = ContactState.trusted
-    return tuple(tuple(trusted(t_s, max(f[0], 0.0), math.hypot(f[1], f[2]), slip_m_s[k], touch[k], name, points_m[k])
-                       for k, (f, name) in enumerate(zip(forces, FINGER_NAMES)))
-                 for forces in (measured, true))
+    trusted, (left, right) = ContactState.trusted, FINGER_NAMES
+    (t0, t1, t2), (u0, u1, u2) = true
+    s_left, s_right = slip_m_s
+    on_left, on_right = touch
+    p_left, p_right = points_m[0], points_m[1]
+    # written out (four contact states a tick): generators over the fingertips cost more than the states themselves
+    return ((trusted(t_s, max(l0, 0.0), math.hypot(l1, l2), s_left, on_left, left, p_left),
+             trusted(t_s, max(r0, 0.0), math.hypot(r1, r2), s_right, on_right, right, p_right)),
+            (trusted(t_s, max(t0, 0.0), math.hypot(t1, t2), s_left, on_left, left, p_left),
+             trusted(t_s, max(u0, 0.0), math.hypot(u1, u2), s_right, on_right, right, p_right)))
 
 
 def check_command(command: RobotCommand) -> None:
