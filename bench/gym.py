@@ -256,10 +256,9 @@ class _Vector:
 def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str] = (),
             robot: str | None = None) -> tuple[list[dict], dict]:
     """The bench's rows of one robot backend (``robot``: its registered name, default the env's own) in one
-    process and, with ``workers`` >= 1, in ``workers`` processes: dicts of ``peer``, ``processes``,
-    ``steps_per_s``, ``us_per_step``, ``vs_bare`` (None without a bare peer) and ``scaling``; and
-    ``{"reset_s": {side: best reset wall s}, "last_tick": the recorded run's last info}``. ``processes`` is a
-    label: the number of processes."""
+    process and, with ``workers`` >= 1, in ``workers`` processes: dicts of ``peer``, ``processes`` (a label),
+    ``n_processes``, ``steps_per_s``, ``us_per_step``, ``vs_bare`` (None without a bare peer) and ``scaling``; and
+    ``{"reset_s": {side: best reset wall s}, "last_tick": the recorded run's last info}``."""
     overrides = robot_overrides(robot, overrides) if robot is not None else list(overrides)
     make = functools.partial(make_env, tuple(overrides))
     vecs: list[_Vector] = []
@@ -312,7 +311,8 @@ def measure(ticks: int, repeats: int, workers: int = 0, overrides: Sequence[str]
         if peer == "robot.step":
             name = f"robot.step ({backend})"
         base_bare = bare.get(side, vec_bare if isinstance(side, _Vector) else None)
-        rows.append({"robot": backend, "peer": name, "processes": side.label, "steps_per_s": rate,
+        rows.append({"robot": backend, "peer": name, "processes": side.label, "n_processes": side.processes,
+                     "steps_per_s": rate,
                      "us_per_step": 1e6 / rate, "vs_bare": None if base_bare is None else base_bare / wall,
                      "scaling": rate / one[peer]})
     return rows, {"reset_s": {s.label if not isinstance(s, _Vector) else f"{s.processes} ({s.name})": v
@@ -396,7 +396,7 @@ def main() -> None:
               f"({'quiet' if others < 0.05 else 'NOT quiet: the ratios are not those of a quiet machine'})")
     for name, rows, _ in results:  # what this machine's load counters cannot see: cores its host took back
         for r in rows:
-            n = int(r["processes"].split()[0])
+            n = r["n_processes"]
             if r["peer"] == "bare" and n > 1 and r["scaling"] < BARE_SCALING_OK * n:
                 print(f"{name}: bare physics on {n} processes ran {r['scaling']:.2f}x one process's rate (below "
                       f"{BARE_SCALING_OK:.0%} of {n}x): the machine did not give this bench {n} whole cores, so the "

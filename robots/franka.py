@@ -30,6 +30,8 @@ __all__ = ["URDF_RELPATH", "urdf_dir", "urdf_text", "ARM_EFFORT_NM", "READY_Q", 
            "REACH_BEARING_RAD", "REACH_YAW_RAD", "FINGER_NAMES", "FrankaTable", "checked_seed", "check_command",
            "fingertip_contacts", "object_inertia_per_kg"]
 
+_NOISE_BLOCK = 512  # fingertip force noise samples drawn at once (FrankaTable.start_noise)
+
 URDF_RELPATH = "franka_panda/panda.urdf"
 """The Panda's URDF inside ``pybullet_data``."""
 ARM_EFFORT_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
@@ -127,8 +129,8 @@ def check_command(command: RobotCommand) -> None:
 class FrankaTable:
     """The settings both Panda backends share (the arm and hand rates, the grip loop, the reset pose, the table),
     and the poses, reach, grip loops and object load they build from them. A backend sets ``_task`` (the last
-    reset's TaskConfig) and ``object_pose0`` (where its object stands, (6,)) at each reset, and applies ``_load``
-    each tick."""
+    reset's TaskConfig) and ``object_pose0`` (where its object stands, (6,)) and calls :meth:`start_noise` at each
+    reset, and applies ``_load`` each tick."""
 
     arm_hz: float = param(100.0, ge=10.0, le=1000.0, unit="Hz", doc="arm control rate = one step() call")
     hand_hz: float = param(50.0, gt=0.0, le=1000.0, unit="Hz", doc="grip force loop rate; arm_hz/hand_hz integer")
@@ -172,6 +174,33 @@ class FrankaTable:
         loop = GripForceLoop(self.grip_force_limit_n, self.force_kp, self.force_ki, hand_dt,
                              model_tau_s=self.actuator_lag_s - comp + hand_dt / 2, actuator_tau_s=comp)
         return loop, FirstOrderLag(self.actuator_lag_s, dt)
+
+    def start_noise(self, seed: int) -> None:
+        """A reset's fingertip force noise stream (seeded by ``seed``), drawn in blocks of ``_NOISE_BLOCK`` samples."""
+        self._noise_rng = np.random.default_rng([seed, 1])
+        self._noise_block()
+
+    def _noise_block(self) -> None:
+        """The next seeded block of sensor noise (N), as an array (``_noise``) and as one flat list (``_noise_flat``,
+        for the per-tick sum: its floats are no objects the garbage collector tracks, where a list per row would be
+        1,536 of them)."""
+        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
+        self._noise_flat = self._noise.reshape(-1).tolist()
+        self._noise_i = 0
+
+    def _next_noise(self) -> int:
+        """The index of the next sample's noise in the current block (a new block when it is used up)."""
+        if self._noise_i == _NOISE_BLOCK:
+            self._noise_block()
+        self._noise_i += 1
+        return self._noise_i - 1
+
+    def _noisy(self, force_n) -> list[list[float]]:
+        """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
+        i = 6 * self._next_noise()  # first: it may draw a new block
+        nl0, nl1, nl2, nr0, nr1, nr2 = self._noise_flat[i:i + 6]
+        (l0, l1, l2), (r0, r1, r2) = force_n
+        return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 
     def grip_loop_period(self, cmd: RobotCommand, both_touch: bool) -> None:
         """One period of the grip-force loop (:meth:`grip_loops`'s ``_grip``): the desired force against the mean of

@@ -85,7 +85,6 @@ def _load_mujoco() -> None:
 
 __all__ = ["MujocoPandaRobot", "MujocoSnapshot"]
 
-_NOISE_BLOCK = 512
 _MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
 """How far the force loop's reference pose may lead the arm (m, rad)."""
 _WIDTH_KP, _WIDTH_KV = 2000.0, 40.0
@@ -178,8 +177,7 @@ class MujocoPandaRobot(FrankaTable, Robot):
         self._ik = {"jacp": jac[:3], "jacr": jac[3:], "J": jac[:, sc.arm_dof_slice], "err": np.zeros(6),
                     "quat": np.zeros(4), "quat_des": np.zeros(4), "rot": np.zeros(3),
                     "ready": np.asarray(franka.READY_Q), "damping": self.ik_damping ** 2 * np.eye(6), "lo": lo, "hi": hi}
-        self._noise_rng = np.random.default_rng([seed, 1])
-        self._noise_block()
+        self.start_noise(seed)
         if self.start == "around":
             start, width = self.grasp_pose(), 2 * (task.object.radius_m + clearance)
         else:
@@ -473,28 +471,12 @@ class MujocoPandaRobot(FrankaTable, Robot):
             out[row] = self._force6[:3]
         return out
 
-    def _noise_block(self) -> None:
-        """The next seeded block of sensor noise (N), as one flat list for the per-tick sums (its floats are no
-        objects the garbage collector tracks, where a list per row would be 1,536 of them)."""
-        self._noise = (self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n).reshape(-1).tolist()
-        self._noise_i = 0
-
-    def _next_noise(self) -> list:
-        """Sensor noise of the next tick (N): both fingertips' (normal, shear x, shear y), six floats."""
-        if self._noise_i == _NOISE_BLOCK:
-            self._noise_block()
-        i = 6 * self._noise_i
-        self._noise_i += 1
-        return self._noise[i:i + 6]
-
     def _observe(self) -> RobotObservation:
         sc = self._scene
         d = sc.data
         sense = self._last_sense = self._sense()
         t = self._steps / self.physics_hz
-        (l0, l1, l2), (r0, r1, r2) = sense["force"]
-        n0, n1, n2, m0, m1, m2 = self._next_noise()
-        measured = [[l0 + n0, l1 + n1, l2 + n2], [r0 + m0, r1 + m1, r2 + m2]]
+        measured = self._noisy(sense["force"])
         self._hand_meas.append(0.5 * (max(measured[0][0], 0.0) + max(measured[1][0], 0.0)))
         if self._limited:
             self._force_limit_hits += 1

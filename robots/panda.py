@@ -118,7 +118,6 @@ __all__ = ["PandaRobot", "PandaSnapshot", "LiftLog", "REACH_RADIUS_M", "REACH_BE
            "ik_damping_kwargs"]
 
 
-_NOISE_BLOCK = 512
 _ZERO7 = (0.0,) * 7
 _MAX_LEAD_M, _MAX_LEAD_RAD = 0.005, 0.05
 """How far the force loop's reference pose may lead the arm (m, rad)."""
@@ -251,8 +250,7 @@ class PandaRobot(FrankaTable, Robot):
         cup_xy = np.asarray(task.object.xy_m, float) + rng_cup.uniform(-1, 1, 2) * self.cup_xy_jitter_m
         cup_yaw = float(task.object.yaw_rad)
         self._task = task
-        self._noise_rng = np.random.default_rng([seed, 1])
-        self._noise_block()
+        self.start_noise(seed)
         sc = self._scene = bs.build_scene(self._client, physics_hz=self.physics_hz,
                                           solver_iterations=self.solver_iterations, task=task, cup_xy_m=cup_xy,
                                           cup_yaw_rad=cup_yaw,
@@ -574,31 +572,10 @@ class PandaRobot(FrankaTable, Robot):
         sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps, links)
         return sense, ls, cup, cup_v
 
-    def _noise_block(self) -> None:
-        """The next seeded block of sensor noise (N), as an array and as one flat list (for the per-tick sum: its
-        floats are no objects the garbage collector tracks, where a list per row would be 1,536 of them)."""
-        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
-        self._noise_flat = self._noise.reshape(-1).tolist()
-        self._noise_i = 0
-
-    def _next_noise(self) -> int:
-        """The index of the next sample's noise in the current block (a new block when it is used up)."""
-        if self._noise_i == _NOISE_BLOCK:
-            self._noise_block()
-        self._noise_i += 1
-        return self._noise_i - 1
-
     def _noise_draw(self) -> np.ndarray:
-        """Sensor noise (2, 3) for one sample (N), drawn in seeded blocks."""
+        """Sensor noise (2, 3) for one sample (N), from the seeded blocks of :meth:`FrankaTable.start_noise`."""
         i = self._next_noise()  # first: it may draw a new block
         return self._noise[i]
-
-    def _noisy(self, force_n) -> list[list[float]]:
-        """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
-        i = 6 * self._next_noise()  # first: it may draw a new block
-        nl0, nl1, nl2, nr0, nr1, nr2 = self._noise_flat[i:i + 6]
-        (l0, l1, l2), (r0, r1, r2) = force_n
-        return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 
     def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
         sense, ls, (cup_pos, cup_orn), cup_v = self._sense()

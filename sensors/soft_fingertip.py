@@ -272,9 +272,8 @@ class SoftFingertip:
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
         if dt is not None and self._compiled:
-            buf = self._loads_buf  # the loop reads the loads from here at once (a row assignment, no new array)
-            for f, row in enumerate(loads):
-                buf[f] = row
+            buf = self._loads_buf  # the loop reads the loads from here (one assignment, no new array)
+            buf[:] = loads
             return self._compiled_tick(buf, draws, dt, t)
         return self._receptors(np.array([loads]), draws[F:].reshape(1, F, -1), dt, t).reshape(-1)
 

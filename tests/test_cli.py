@@ -128,7 +128,8 @@ def test_a_run_completed_with_another_config_is_not_skipped(compose, tmp_path):
 
 def test_tiny_multirun_joblib_launcher(tmp_path):
     """The joblib launcher's worker process, from the command in a fresh interpreter: one worker runs both jobs
-    (two workers sharing a sweep's products: tests/experiments/test_compare.py's random-conditions sweep)."""
+    (jobs that share a sweep's products at once: tests/experiments/test_compare.py's
+    test_products_are_computed_once_by_jobs_that_start_together)."""
     sweep = tmp_path / "sweep"
     r = run_cli(["-m", "forcelfd", *TINY_MULTIRUN, "hydra/launcher=joblib", "hydra.launcher.n_jobs=1",
                  f"hydra.sweep.dir={sweep}"], cwd=tmp_path)

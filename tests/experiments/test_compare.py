@@ -1,4 +1,4 @@
-"""The compare experiment: conditions, the sweep's summary (Hydra callback), a tiny joblib sweep, and the
+"""The compare experiment: conditions, the sweep's summary (Hydra callback), the cache its jobs share, and the
 force-limit and drop sweep over seeded random conditions."""
 
 import csv
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import COMPARE_HEBBIAN, run_cli
+from helpers import COMPARE_HEBBIAN
 from forcelfd import registry
 from forcelfd.errors import ConfigError
 from forcelfd.experiments.compare import SUMMARY_COLUMNS, limit_and_drop_counts, summarize, write_summary
@@ -168,6 +168,28 @@ def test_products_are_computed_once_by_jobs_that_start_together(tmp_path):
     assert sorted((tmp_path / f"got{i}").read_text() for i in range(2)) == ["computed", "loaded"]
 
 
+def _product_job(folder, start, i):
+    """One job of test_products_are_computed_once_by_jobs_that_start_together: waits for the other, then asks for the
+    product (a computation of 0.3 s that marks the file ``computed``); writes how it got it."""
+    import time
+
+    from forcelfd.experiments.products import cached
+
+    def compute(path):
+        with open(folder / "computed", "a") as f:
+            f.write("x")
+        time.sleep(0.3)
+        np.savez(path, value=np.arange(3))
+        return "computed"
+
+    def load(path):
+        assert np.load(path)["value"].tolist() == [0, 1, 2]
+        return "loaded"
+
+    start.wait()
+    (folder / f"got{i}").write_text(cached(folder / "cache", "product-0123", compute, load))
+
+
 def test_summary_rows_name_the_other_swept_axes(tmp_path):
     """A sweep over learners or force sources as well as policies: one row per (axis value, condition, seed)."""
     ok = dict(success=True, hold_force_ratio=1.2, hold_force_after_water_ratio=1.1, slip_mm=0.5, dropped=False,
@@ -197,7 +219,7 @@ def test_a_sweep_compares_force_sources_of_the_demonstrations(app, tmp_path):
 
     On Hydra's basic launcher (the two jobs one after the other in the sweep's process, here the test's own):
     the variant rows are the summary callback's, whatever the launcher; the overlay's joblib launcher, in a
-    fresh interpreter, is test_sweep_of_random_conditions_summary_force_limit_and_drops's."""
+    fresh interpreter, is tests/test_cli.py's test_tiny_multirun_joblib_launcher's."""
     sweep = tmp_path / "sweep"
     code, out, err = app("+experiment=compare", "experiment.policy=lfd", "experiment.condition=dry", "seed=0",
                          "sensor=nail_gls_quick,flexiforce", "task.duration_s=3", "experiment.pickplace.n_demos=2",
@@ -220,25 +242,3 @@ def test_the_hebbian_baseline_holds_near_the_least_force_as_in_cup_water(shared_
     m, _ = shared_run(COMPARE_HEBBIAN)  # NO_CACHE, policy hebbian, condition nominal, seed 0, two demonstrations
     assert 1.0 <= m["hold_force_ratio"] <= 1.3 and not m["dropped"] and m["placed"], m
     assert "Hebbian networks" in m["configuration"] and "hand still" in m["configuration"]
-
-
-def _product_job(folder, start, i):
-    """One job of test_products_are_computed_once_by_jobs_that_start_together: waits for the other, then asks for the
-    product (a computation of 0.3 s that marks the file ``computed``); writes how it got it."""
-    import time
-
-    from forcelfd.experiments.products import cached
-
-    def compute(path):
-        with open(folder / "computed", "a") as f:
-            f.write("x")
-        time.sleep(0.3)
-        np.savez(path, value=np.arange(3))
-        return "computed"
-
-    def load(path):
-        assert np.load(path)["value"].tolist() == [0, 1, 2]
-        return "loaded"
-
-    start.wait()
-    (folder / f"got{i}").write_text(cached(folder / "cache", "product-0123", compute, load))
