@@ -10,8 +10,9 @@ Each env runs in a process of its own, the first in the calling process, so ``nu
 ``num_envs`` processes at once (one per core: two envs on a two-core machine). A step moves no Python objects
 between the processes: the actions, observations, rewards, flags and the numeric per-tick ``info`` (the keys
 of :data:`forcelfd.gym.STEP_INFO`) live in one block of shared memory, and each worker is told to step and
-says it has stepped with one small message on a pipe of its own. Only what an episode's end or a reset adds
-to ``info`` (``outcome``, ``episode``, ``task``, ``closing``) is pickled, once per episode.
+says it has stepped through a semaphore each way (a count in shared memory: no system call unless the other
+side sleeps on it), which the other side watches a while before it sleeps. Only what an episode's end or a reset
+adds to ``info`` (``outcome``, ``episode``, ``task``, ``closing``) is pickled, once per episode, through a pipe.
 
 Gymnasium's own :class:`gymnasium.vector.AsyncVectorEnv` (``make_vec(..., vectorization_mode="async")``) works
 too, but pays for every step with pickled commands and results through ``multiprocessing`` pipes, the
@@ -30,9 +31,9 @@ from __future__ import annotations
 import functools
 import gc
 import multiprocessing as mp
+import operator
 import os
 import pickle
-import select
 import struct
 import sys
 import time
@@ -53,6 +54,9 @@ _HEADER = struct.Struct("<cI")  # a message: its kind (1 byte) and the length of
 _STEP, _RESET, _CALL, _CLOSE = b"s", b"r", b"c", b"q"
 _DONE, _EXTRA, _VALUE, _ERROR = b"d", b"x", b"v", b"!"
 _BARE = {kind: _HEADER.pack(kind, 0) for kind in (_STEP, _RESET, _CALL, _CLOSE, _DONE, _EXTRA, _VALUE, _ERROR)}
+_IN_BLOCK = {_STEP: 1, _DONE: 2}  # the messages without a payload that the block carries alone (0: in the pipe)
+_OF_CODE = {code: kind for kind, code in _IN_BLOCK.items()}
+_NAP_S = 0.5  # a side asleep on a semaphore looks this often whether the other process still lives
 _STEP_KEYS = tuple(k for k, _ in STEP_INFO)
 _KINDS = {float: np.float64, int: np.int64, bool: np.bool_}
 _KEYS_OF = {kind: tuple(k for k, t in STEP_INFO if t is kind) for kind in _KINDS}   # the per-tick keys by type
@@ -76,7 +80,7 @@ class CupGraspVectorEnv(VectorEnv):
     context : str, optional
         The ``multiprocessing`` start method of the workers (default: the platform's).
     spin_s : float
-        How long (s) each side of a step waits awake for the other's message before it sleeps on the pipe
+        How long (s) each side of a step waits awake for the other's semaphore before it sleeps on it
         (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
         ticks differ by more than 0.2 ms now and then (an IK solve, a camera frame); two processes' steps per
         second over one's, three interleaved pairs of best-of-9 runs: 1.72-1.76x with 1 ms, 1.69-1.73x with
@@ -148,16 +152,20 @@ class CupGraspVectorEnv(VectorEnv):
         mem.action[...] = actions
         for w in self._workers:
             w.send(_STEP)
-
-        results: list = []
-
-        def local() -> dict[str, Any]:  # this process's env, then the step's arrays while a worker may still step
-            extra = self._local.step()
-            results.append(mem.results())
-            return extra
-
-        infos = self._answers(local)
-        raw, (obs, reward, terminated, truncated, info) = results[0]
+        infos: list[Any] = [None] * self.num_envs
+        error: BaseException | None = None
+        try:  # this process's env, then the step's arrays while a worker may still step
+            infos[0] = self._local.step()
+        except Exception as exc:
+            error = exc
+        raw, (obs, reward, terminated, truncated, info) = mem.results()
+        for i, w in enumerate(self._workers, start=1):  # every answer, so the next command starts in step
+            try:
+                infos[i] = w.result()
+            except Exception as exc:
+                error = error or exc
+        if error is not None:
+            raise error
         raw[...] = mem.result_bytes  # every env has written: the step's results into the arrays, one copy
         return obs, reward, terminated, truncated, self._merge(infos, info)
 
@@ -240,6 +248,8 @@ class CupGraspVectorEnv(VectorEnv):
 
 # --- the shared block ------------------------------------------------------------------------------------
 
+_NOT_RESULTS = frozenset({"action", "sent_code", "answer_code"})
+
 
 class _Shared:
     """The shared memory of a vector env: per env its action, observation, reward, flags and step info."""
@@ -252,7 +262,8 @@ class _Shared:
             fields.append((f"obs.{key}", sub.dtype, (n, *sub.shape)))
         fields += [("reward", np.float64, (n,)), ("terminated", np.bool_, (n,)), ("truncated", np.bool_, (n,)),
                    *((f"info.{kind.__name__}", dtype, (len(_KEYS_OF[kind]), n)) for kind, dtype in _KINDS.items()),
-                   ("sent", np.int64, (n,)), ("answered", np.int64, (n,))]  # messages per worker, each way
+                   ("sent_code", np.int64, (n,)), ("answer_code", np.int64, (n,))]  # per worker, the _IN_BLOCK code
+                   # of the last command and answer (0: it is in the pipe)
         self.fields, size = [], 0
         for name, dtype, shape in fields:
             dtype = np.dtype(dtype)
@@ -270,11 +281,11 @@ class _Shared:
         self.terminated, self.truncated = self.views["terminated"], self.views["truncated"]
         self.info = {kind: self.views[f"info.{kind.__name__}"] for kind in _KINDS}  # (keys, n) per type
         self.obs = {key: self.views[f"obs.{key}"] for key in self.obs_keys}
-        self.sent, self.answered = self.views["sent"], self.views["answered"]
+        self.sent_code, self.answer_code = self.views["sent_code"], self.views["answer_code"]
         self.every_env = np.ones(self.action.shape[0], dtype=np.bool_)  # the per-tick keys' mask: read-only, shared
         self.every_env.flags.writeable = False
         # the results' fields lie side by side after the action: one range of bytes (results())
-        results = [f for f in self.fields if f[0] not in ("action", "sent", "answered")]
+        results = [f for f in self.fields if f[0] not in _NOT_RESULTS]
         lo = min(off for *_, off in results)
         hi = max(off + dtype.itemsize * int(np.prod(shape)) for _, dtype, shape, off in results)
         self.result_bytes = base[lo:hi]
@@ -335,7 +346,8 @@ class _Stepper:
         self.env, self.mem, self.i, self.mode = env, mem, i, mode
         self.ended = False
         self._obs = [mem.obs[key][i:i + 1] for key in mem.obs_keys]  # views (1, ...) of the rows
-        self._info_cols = [(block[:, i], _KEYS_OF[kind]) for kind, block in mem.info.items()]
+        # per type, the column of this env's per-tick info and the function that takes its keys' values from an info
+        self._info_cols = [(block[:, i], operator.itemgetter(*_KEYS_OF[kind])) for kind, block in mem.info.items()]
 
     def reset(self, seed: int | None, options: dict[str, Any] | None) -> dict[str, Any]:
         obs, info = self.env.reset(seed=seed, options=options)
@@ -372,8 +384,8 @@ class _Stepper:
         """Writes the per-tick info into the shared block; returns the other keys (an env without all the per-tick
         keys: its whole info, with zeros in the block)."""
         try:
-            for column, keys in self._info_cols:
-                column[:] = [info[key] for key in keys]
+            for column, values_of in self._info_cols:
+                column[:] = values_of(info)
         except KeyError:
             for column, _ in self._info_cols:
                 column[:] = 0
@@ -395,39 +407,47 @@ def _call(env: gymnasium.Env, name: str, args: tuple, kwargs: dict) -> Any:
 
 
 class _Worker:
-    """A worker process of one env and the two pipes to it: commands in, results out.
+    """A worker process of one env: a semaphore each way (``go``: a command was sent; ``done``: it was answered), and
+    a pipe each way for what has a payload.
 
-    A step is one small message each way. Each side, once its own work is done, watches a counter in the shared
-    block for a while (``spin_s``) before it sleeps on the pipe, so a step that answers within that time
-    wakes no one: the other side writes its message first and bumps the counter after."""
+    A step moves through the shared block alone: the parent writes the command's code (``sent_code``) and releases
+    ``go``; the worker steps, writes ``answer_code`` and releases ``done``. A release orders the writes before it for
+    the process that acquires it (the actions, the results), on any processor, and makes no system call unless the
+    other side sleeps on it. Each side, once its own work is done, tries the other's semaphore for a while
+    (``spin_s``) before it sleeps on it. A command or answer with a payload (a reset, a call, an episode's extra info,
+    an error) goes through the pipe, written before the release."""
 
     def __init__(self, ctx, make: Callable[[], gymnasium.Env], mem: _Shared, i: int, mode: AutoresetMode,
                  spin_s: float) -> None:
         self.i, self.mem, self.spin_s = i, mem, spin_s
         cmd_r, cmd_w = ctx.Pipe(duplex=False)
         res_r, res_w = ctx.Pipe(duplex=False)
+        self.go, self.done = ctx.Semaphore(0), ctx.Semaphore(0)
         self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, cmd_r, res_w, (cmd_w, res_r),
-                                                       spin_s, os.getpid()),
+                                                       self.go, self.done, spin_s, os.getpid()),
                                    daemon=True, name=f"CupGraspVectorEnv-{i}")
         self.process.start()
         cmd_r.close()
         res_w.close()
         self._cmd, self._res = cmd_w, res_r  # kept open: their file descriptors are the pipes' ends
         self.cmd_w, self.res_r = cmd_w.fileno(), res_r.fileno()
-        self.sent = self.answered = 0
         self.result()  # the env is built
 
     def send(self, kind: bytes, payload: bytes = b"") -> None:
-        _write(self.cmd_w, kind, payload)
-        self.sent += 1
-        self.mem.sent[self.i] = self.sent  # after the message: a worker that sees the count finds it there
+        code = 0 if payload else _IN_BLOCK.get(kind, 0)
+        if not code:
+            _write(self.cmd_w, kind, payload)  # before the release: a worker that acquires it finds it there
+        self.mem.sent_code[self.i] = code
+        self.go.release()
 
     def result(self) -> Any:
         """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
         raised here)."""
-        _wait(self.mem.answered, self.i, self.answered, self.spin_s)  # not yet: watch a while, then sleep on the pipe
-        kind, payload = _read(self.res_r)
-        self.answered += 1
+        if not _acquire(self.done, self.spin_s, self.process.is_alive):
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+                               f"{self.process.exitcode})")
+        code = int(self.mem.answer_code[self.i])
+        kind, payload = (_OF_CODE[code], b"") if code else _read(self.res_r)
         if kind == _ERROR:
             name, text = pickle.loads(payload)
             raise RuntimeError(f"CupGraspVectorEnv: env {self.i} (its worker process) failed: {name}\n{text}")
@@ -440,8 +460,8 @@ class _Worker:
 
     def stop(self) -> None:
         try:
-            _write(self.cmd_w, _CLOSE)
-        except OSError:
+            self.send(_CLOSE)
+        except (OSError, ValueError):
             pass
         self.process.join(timeout=10)
         if self.process.is_alive():
@@ -450,34 +470,41 @@ class _Worker:
         self._res.close()
 
 
-def _wait(counter: np.ndarray, i: int, seen: int, spin_s: float) -> bool:
-    """Watch ``counter[i]`` for up to ``spin_s`` until it passes ``seen``; whether it did (then the next message
-    is in its pipe, written before the count)."""
-    if counter[i] != seen:
+def _acquire(sem, spin_s: float, alive: Callable[[], bool]) -> bool:
+    """Acquire ``sem``: try it for up to ``spin_s`` awake, then sleep on it, looking every :data:`_NAP_S` whether
+    ``alive()`` still holds; False once it does not (the other process is gone)."""
+    try_it = sem.acquire
+    if try_it(False):
         return True
     if spin_s > 0:
         clock = time.perf_counter
         deadline = clock() + spin_s
-        while counter[i] == seen:
-            if clock() > deadline:
-                return False
-        return True
-    return False
+        while clock() < deadline:
+            if try_it(False):
+                return True
+    while not try_it(True, _NAP_S):
+        if not alive():
+            return try_it(False)  # a release just before the end still counts
+    return True
 
 
-def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends, spin_s: float,
+def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends, go, done, spin_s: float,
           parent_pid: int) -> None:
     """A worker's loop: build the env, then answer commands until told to stop (or the parent is gone)."""
-    for conn in parent_ends:  # a forked worker holds the parent's ends too: close them (EOF when the parent goes)
+    for conn in parent_ends:  # a forked worker holds the parent's ends too: close them
         conn.close()
     cmd_r, res_w = cmd_conn.fileno(), res_conn.fileno()
-    stepper, seen, answered = None, 0, 0
+    stepper = None
 
     def answer(kind: bytes, payload: bytes = b"") -> None:
-        nonlocal answered
-        _write(res_w, kind, payload)
-        answered += 1
-        mem.answered[i] = answered
+        code = 0 if payload else _IN_BLOCK.get(kind, 0)
+        if not code:
+            _write(res_w, kind, payload)  # before the release
+        mem.answer_code[i] = code
+        done.release()
+
+    def parent_alive() -> bool:
+        return os.getppid() == parent_pid  # else orphaned: the parent died without closing us
 
     try:
         stepper = _Stepper(make(), mem, i, AutoresetMode(mode))
@@ -485,13 +512,9 @@ def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends
         # long as it does: out of the garbage collector's full passes, which would walk it every few thousand ticks
         gc.freeze()
         answer(_VALUE, pickle.dumps(None))
-        while True:
-            if not _wait(mem.sent, i, seen, spin_s):
-                while not select.select([cmd_r], [], [], 1.0)[0]:
-                    if os.getppid() != parent_pid:  # orphaned: the parent died without closing us
-                        return
-            kind, payload = _read(cmd_r)
-            seen += 1
+        while _acquire(go, spin_s, parent_alive):
+            code = int(mem.sent_code[i])
+            kind, payload = (_OF_CODE[code], b"") if code else _read(cmd_r)
             try:
                 if kind == _STEP:
                     extra = stepper.step()

@@ -37,7 +37,7 @@ def available() -> bool:
 
 
 def tick_kernel() -> Callable:
-    """The compiled one-tick receptor loop ``kernel(coef, cols, starts, loads, draws, state, top_steps, lsb_v, rail_v,
+    """The compiled one-tick receptor loop ``kernel(coef, cols, starts, loads, state, top_steps, lsb_v, rail_v, draws,
     out)`` (see :func:`receptor_tick`); raises ImportError without numba."""
     global _compiled
     if _compiled is None:
@@ -67,15 +67,16 @@ def pack(m: np.ndarray, a: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.nd
     return np.ascontiguousarray(coef), pairs[:, 1].astype(np.int64), starts
 
 
-def receptor_tick(coef: np.ndarray, cols: np.ndarray, starts: np.ndarray, loads: np.ndarray, draws: np.ndarray,
-                  state: np.ndarray, top_steps: float, lsb_v: float, rail_v: float, out: np.ndarray) -> None:
+def receptor_tick(coef: np.ndarray, cols: np.ndarray, starts: np.ndarray, loads: np.ndarray, state: np.ndarray,
+                  top_steps: float, lsb_v: float, rail_v: float, draws: np.ndarray, out: np.ndarray) -> None:
     """One tick of a period for every receptor, in place (plain Python here; numba compiles it).
 
-    ``coef``, ``cols``, ``starts``: the period's model (:func:`pack`); ``loads`` (F, 8): the tick's loads; ``draws``
-    (F * 25,): the tick's noise draws, the stick-slip bursts (F, read already) then the ADC noise (F * 24);
-    ``state`` (F, 6, 24): the filters' state (low-passed strain N and stick-slip V, their change, ones, the ADC
-    noise), moved on here; ``top_steps``: the ADC's top level; ``lsb_v``, ``rail_v``: its step and rail (V). Writes
-    the voltages (V) into ``out`` (F * 24,).
+    ``coef``, ``cols``, ``starts``: the period's model (:func:`pack`); ``loads`` (F, 8): the tick's loads; ``state``
+    (F, 6, 24): the filters' state (low-passed strain N and stick-slip V, their change, ones, the ADC noise), moved
+    on here; ``top_steps``: the ADC's top level; ``lsb_v``, ``rail_v``: its step and rail (V); ``draws`` (F * 25,):
+    the tick's noise draws, the stick-slip bursts (F, read already) then the ADC noise (F * 24). Writes the voltages
+    (V) into ``out`` (F * 24,). The arguments before ``draws`` stay the same over a period (the caller keeps them as
+    one tuple).
     """
     F, R = state.shape[0], state.shape[2]
     n_terms = starts.shape[0] - 1

@@ -225,6 +225,7 @@ class SoftFingertip:
         self._state[:, :, _ONE] = 1.0
         self._state_tick = self._state[0]  # (F, 6, 24): the compiled loop's view
         self._loads_buf = np.empty((F, _N_LOADS))  # a read tick's loads, for the compiled loop
+        self._kernel_inputs: dict[float, tuple] = {}  # period (s) -> the compiled loop and its inputs (_compiled_tick)
         self._draws = np.empty((0, F * (1 + RECEPTORS_PER_FINGERTIP)))  # a block of the next ticks' draws (_next_draws)
         self._draw_i = 0
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
@@ -252,7 +253,12 @@ class SoftFingertip:
             raise DataError(f"soft_fingertip.read: time must increase between ticks; got t_s={t} after {prev} (call "
                             f"reset() for a new episode)")
         dt = None if prev is None else t - prev
-        draws = self._next_draws(1)[0]
+        i = self._draw_i  # the next tick's draws (_next_draws's common case, written out: a call a tick less)
+        if i < self._draws.shape[0]:
+            self._draw_i = i + 1
+            draws = self._draws[i]
+        else:
+            draws = self._next_draws(1)[0]
         bursts = draws[:F].tolist()
         self._phase = phase = -self._phase
         loads = []
@@ -272,9 +278,7 @@ class SoftFingertip:
             loads.append((1.0, y, zz, y * y + zz * zz, fn, ft, ft * slip / (slip + self.slip_ref_m_s) * burst,
                           self._slip_x_m[f]))
         if dt is not None and self._compiled:
-            buf = self._loads_buf  # the loop reads the loads from here (one assignment, no new array)
-            buf[:] = loads
-            return self._compiled_tick(buf, draws, dt, t)
+            return self._compiled_tick(loads, draws, dt, t)
         return self._receptors(np.array([loads]), draws[F:].reshape(1, F, -1), dt, t).reshape(-1)
 
     def read_record(self, t_s, normal_n, tangential_n, slip_m_s, in_contact, contact_point_m) -> np.ndarray:
@@ -452,16 +456,22 @@ class SoftFingertip:
         out -= self.rail_v
         return out
 
-    def _compiled_tick(self, loads: np.ndarray, draws: np.ndarray, dt: float, t_last: float) -> np.ndarray:
+    def _compiled_tick(self, loads: list[tuple[float, ...]], draws: np.ndarray, dt: float, t_last: float) -> np.ndarray:
         """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same state and
-        voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads`` (F, 8); ``draws`` (F * 25,): the
-        tick's bursts, then its ADC noise."""
-        packed = self._period(dt)[2]
-        c = self._coef
+        voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads``: the tick's loads per fingertip (F
+        tuples of 8); ``draws`` (F * 25,): the tick's bursts, then its ADC noise."""
+        fixed = self._kernel_inputs.get(dt)
+        if fixed is None:  # the period's first tick this episode: its model as the loop reads it, the other inputs
+            if len(self._kernel_inputs) >= _PERIODS_KEPT:
+                self._kernel_inputs.clear()
+            c = self._coef
+            fixed = self._kernel_inputs[dt] = (receptor_kernel.tick_kernel(), (
+                *self._period(dt)[2], self._loads_buf, self._state_tick, c["top_steps"], c["lsb_v"], self.rail_v))
+        kernel, head = fixed
+        self._loads_buf[:] = loads  # the loop reads the loads from there (one assignment, no new array)
         out = np.empty(self.n_fingertips * RECEPTORS_PER_FINGERTIP)
-        receptor_kernel.tick_kernel()(*packed, loads, draws, self._state_tick, c["top_steps"], c["lsb_v"], self.rail_v,
-                                      out)
-        self._t_prev = float(t_last)
+        kernel(*head, draws, out)
+        self._t_prev = t_last
         return out
 
     def _buffers(self, T: int) -> dict[str, np.ndarray]:

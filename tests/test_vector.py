@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -133,6 +134,41 @@ def test_close_ends_the_worker_processes():
     processes = envs.worker_processes
     envs.close()
     assert len(processes) == 1 and not processes[0].is_alive() and envs.closed and envs.worker_processes == ()
+
+
+def test_a_side_that_sleeps_between_steps_is_woken_and_steps_the_same():
+    """With ``spin_s=0`` every wait sleeps on its semaphore, and a pause longer than the spin puts the default env's
+    worker to sleep: both step as a spinning env does, to the bit."""
+    actions = [np.full((2, 1), 0.3 if k % 3 else -0.2, np.float32) for k in range(40)]
+    outs = []
+    for spin_s, pause_s in ((1e-3, 0.0), (0.0, 0.0), (1e-3, 0.004)):
+        envs = CupGraspVectorEnv(2, overrides=SHORT, spin_s=spin_s)
+        try:
+            envs.reset(seed=3)
+            steps = []
+            for a in actions:
+                steps.append(envs.step(a)[:4])
+                time.sleep(pause_s)
+            outs.append(steps)
+        finally:
+            envs.close()
+    for other in outs[1:]:
+        for (o1, r1, te1, tr1), (o2, r2, te2, tr2) in zip(outs[0], other):
+            np.testing.assert_array_equal(o1["receptors_v"], o2["receptors_v"])
+            np.testing.assert_array_equal(np.stack([r1, te1, tr1]), np.stack([r2, te2, tr2]))
+
+
+def test_a_worker_that_dies_fails_the_next_step_naming_its_env():
+    envs = CupGraspVectorEnv(2, overrides=SHORT)
+    try:
+        envs.reset(seed=0)
+        (worker,) = envs.worker_processes
+        worker.kill()
+        worker.join(5)
+        with pytest.raises(RuntimeError, match=r"env 1's worker process ended \(exit code -9\)"):
+            envs.step(np.zeros((2, 1), np.float32))
+    finally:
+        envs.close()
 
 
 class _ClosingOfItsSeed(gym.Wrapper):
