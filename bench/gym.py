@@ -11,7 +11,7 @@ the same state each time, and runs ``--ticks`` control ticks (10 ms each); no ep
 (checked, so a vector env's autoreset never runs inside a timed loop). Peers:
 
 - ``env.step``: the environment's tick (the experiment's plan, the robot's step, the tactile sensor,
-  the camera, the reward, the observation and info, the Gymnasium wrappers of ``make``);
+  the camera, the reward, the observation and info; ``make`` adds no wrappers to it: see :mod:`forcelfd.gym`);
 - ``robot.step``: the backend's ``step`` alone, replaying the commands ``env.step`` sent it (recorded on an
   untimed run from the same reset): arm control, the grip loop, the physics and the robot's observation,
   without the env's planning, sensing and reward;

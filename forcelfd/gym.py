@@ -7,6 +7,11 @@ Importing this module registers the environment with Gymnasium (``pip install fo
     env = gym.make("forcelfd/CupGrasp-v0")
     env = gym.make("forcelfd.gym:forcelfd/CupGrasp-v0")  # the same, without the import
 
+``gym.make`` wraps it in no checker: the environment checks its actions and that ``reset`` comes before ``step``
+itself, and passes Gymnasium's ``check_env`` and Stable-Baselines3's (``tests/test_gym.py``, ``tests/test_rl.py``), so
+the registration turns off ``make``'s ``PassiveEnvChecker`` and ``OrderEnforcing`` wrappers, which cost every step a
+few microseconds; ``gym.make(..., disable_env_checker=False)`` puts the passive checker back.
+
 Gymnasium 1.x does not load third-party environments from package entry points any more (0.x
 releases such as 0.29 did, from the entry-point group ``gymnasium.envs``; :func:`register_envs` is
 such an entry point's function), so the module has to be imported or named in the id; the
@@ -116,7 +121,8 @@ STEP_INFO: tuple[tuple[str, type], ...] = (
 def register_envs() -> None:
     """Register ``forcelfd/CupGrasp-v0`` with Gymnasium (done on import; safe to call again)."""
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv", vector_entry_point="forcelfd.vector:CupGraspVectorEnv")
+        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv", vector_entry_point="forcelfd.vector:CupGraspVectorEnv",
+                 disable_env_checker=True, order_enforce=False)  # the env checks itself (the module doc)
 
 
 def compose_config(overrides: Sequence[str] = ()) -> Any:

@@ -52,12 +52,19 @@ def test_gymnasium_make_by_id_after_import():
     e = gym.make(fgym.ENV_ID, mass_kg=0.3)
     try:
         assert e.unwrapped.spec.id == "forcelfd/CupGrasp-v0"
-        assert isinstance(e.unwrapped, fgym.CupGraspEnv)
+        assert e is e.unwrapped and isinstance(e, fgym.CupGraspEnv)  # no checker wrappers: it checks itself
+        with pytest.raises(gym.error.ResetNeeded):  # what OrderEnforcing would have said
+            e.step(np.zeros(1, dtype=np.float32))
         assert e.observation_space["receptors_v"].shape == (24,)  # the soft fingertip's 24 receptors
         _, info = e.reset(seed=0)
         assert info["task"]["mass_kg"] == 0.3
     finally:
         e.close()
+    checked = gym.make(fgym.ENV_ID, disable_env_checker=False, overrides=SHORT)  # the passive checker on request
+    try:
+        assert isinstance(checked, gym.wrappers.PassiveEnvChecker)
+    finally:
+        checked.close()
 
 
 def test_module_form_of_the_id_registers_in_a_fresh_interpreter(tmp_path):
