@@ -505,8 +505,9 @@ def tick_values(tick: Tick) -> dict[str, Any]:
     """The columns of :func:`forcelfd.engine.tick_row` that the environment's reward, termination and info read
     (:func:`forcelfd.engine.tick_scalars` and the trial controller's ``phase`` and ``motor``; ``tests/test_gym.py``
     checks them against the row), without building the whole row each tick."""
-    extras = tick.extras
-    return {**tick_scalars(tick), "phase": extras["phase"], "motor": extras["motor"]}
+    extras, row = tick.extras, tick_scalars(tick)  # a fresh dict: the two columns added to it
+    row["phase"], row["motor"] = extras["phase"], extras["motor"]
+    return row
 
 
 def _parse_options(options: Mapping[str, Any] | None) -> tuple[str, dict[str, float]]:
