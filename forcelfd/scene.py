@@ -106,7 +106,7 @@ class Scene:
         self.task = task
         self.disturbances = list(build_disturbances(task) if disturbances is None else disturbances)
         self.liftoff_t_s: float | None = None
-        self._world: WorldState | None = None
+        self._seen: tuple | None = None  # the last tick's time (s), observation and hold, for load()
 
     def reset(self, seed: int, obs: RobotObservation, felt: Sequence[ContactState]) -> None:
         """Start a run: the disturbances reset with ``seed``; ``obs`` and ``felt`` are the robot's first tick."""
@@ -121,15 +121,19 @@ class Scene:
         t = float(obs.t_s)
         if self.liftoff_t_s is None and obs.object_lifted and held:
             self.liftoff_t_s = t
-        hold_t = None if self.liftoff_t_s is None else t - self.liftoff_t_s
-        self._world = unchecked(WorldState, t_s=t, hold_t_s=hold_t, object_pose=obs.object_pose,  # every tick
-                                object_velocity_m_s=obs.object_velocity_m_s, ee_pose=obs.ee_pose, held=held)
+        self._seen = (t, obs, held)  # the world the next load sees, made there (none without disturbances)
 
     def load(self) -> ObjectLoad:
         """The disturbances' load on the object over the next tick."""
+        if not self.disturbances:
+            return NO_LOAD
+        t, obs, held = self._seen
+        world = unchecked(WorldState, t_s=t, hold_t_s=None if self.liftoff_t_s is None else t - self.liftoff_t_s,
+                          object_pose=obs.object_pose, object_velocity_m_s=obs.object_velocity_m_s,
+                          ee_pose=obs.ee_pose, held=held)
         out = NO_LOAD
         for d in self.disturbances:
-            out = out + d.load(self._world)
+            out = out + d.load(world)
         return out
 
     def contacts(self, t_s: float, contacts: tuple[ContactState, ...]) -> tuple[ContactState, ...]:

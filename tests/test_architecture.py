@@ -15,6 +15,7 @@ Rules, one test each:
 from __future__ import annotations
 
 import ast
+import functools
 import dataclasses
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -82,6 +83,12 @@ def _family(module: str) -> str:
     return module.partition(".")[0]
 
 
+@functools.lru_cache(maxsize=None)
+def _parse(path: Path) -> ast.Module:
+    """The syntax tree of one file, parsed once per test process (the checks only read the trees)."""
+    return ast.parse(path.read_text(encoding="utf-8"), str(path))
+
+
 def load_project(root: Path, packages: Sequence[str] = PACKAGES) -> Project:
     """Parse every ``.py`` under ``root/<package>`` and resolve its imports of project modules."""
     modules = {}
@@ -92,7 +99,7 @@ def load_project(root: Path, packages: Sequence[str] = PACKAGES) -> Project:
             if is_package:
                 parts.pop()
             name = ".".join(parts)
-            modules[name] = Module(name, path, is_package, ast.parse(path.read_text(encoding="utf-8"), str(path)))
+            modules[name] = Module(name, path, is_package, _parse(path))
     project = Project(root, modules, [])
     for module in modules.values():
         project.imports += _ImportCollector(module, modules).collect()

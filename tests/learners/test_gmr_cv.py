@@ -51,8 +51,11 @@ def test_cv_picks_the_true_k_where_bic_over_picks(seed):
     X, Y, groups = smooth_demos(seed)
     bic = GMMRegressor("bic", bic_range=(1, 7)).fit(X, Y)
     assert bic.n_components_ > K_TRUE  # 600 correlated samples look like far more evidence than they are
-    for score in ("error", "likelihood"):
-        assert_cv_picks_the_true_k(GMMRegressor("cv", bic_range=(1, 7), cv_score=score).fit(X, Y, groups=groups))
+    cv = GMMRegressor("cv", bic_range=(1, 7)).fit(X, Y, groups=groups)
+    assert_cv_picks_the_true_k(cv)
+    # cv_score="likelihood" picks the K of the best held-out likelihood of the same folds (the folds and the rule:
+    # test_cv_attributes_and_file_round_trip), the true one too
+    assert cv.cv_candidates_[np.argmax(cv.cv_log_likelihood_)] == K_TRUE
 
 
 def assert_cv_picks_the_true_k(cv):
