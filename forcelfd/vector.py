@@ -305,33 +305,32 @@ class _Shared:
     def results(self) -> tuple[np.ndarray, tuple]:
         """A fresh buffer the size of the block's results (observations, rewards, flags, per-tick info) and the
         step's return values as views of it: ``(obs, reward, terminated, truncated, info)`` with Gymnasium's vector
-        info of the per-tick keys. Filled by one copy of :attr:`result_bytes` once every env has written; built
-        before that, while a worker may still be stepping. The buffers and their views are made
-        :data:`_RESULT_ROWS` steps at a time (rows of one array: a view each costs ~0.1 us that way, against
-        ~0.5 us made one by one), so the arrays of one step keep those of its batch alive (about 28 kB for two envs)."""
+        info of the per-tick keys. Filled by one copy of :attr:`result_bytes` once every env has written; taken
+        before that, while a worker may still be stepping. The buffers, their views and the dicts of them are made
+        :data:`_RESULT_ROWS` steps at a time (rows of one array: a view each costs ~0.1 us that way, against ~0.5 us
+        made one by one, and the dicts are built in one loop), so the arrays of one step keep those of its batch
+        alive (about 28 kB for two envs)."""
         if not self._rows:
             self._rows = self._make_rows(_RESULT_ROWS)
-        raw, views = self._rows.pop()
-        k = len(self.obs_keys)
-        info: dict[str, Any] = dict.fromkeys(_MASK_KEYS, self.every_env)
-        info.update(zip(_STEP_KEYS_BY_KIND, views[k + 3:]))
-        return raw, (dict(zip(self.obs_keys, views[:k])), views[k], views[k + 1], views[k + 2], info)
+        return self._rows.pop()
 
-    def _make_rows(self, n: int) -> list[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
-        """``n`` rows of fresh result arrays, the last first: each ``(raw, views)``, ``raw`` the row's bytes and
-        ``views`` its observations (in :attr:`obs_keys` order), reward, terminated, truncated and per-tick info
-        rows (in ``_STEP_KEYS_BY_KIND`` order)."""
+    def _make_rows(self, n: int) -> list[tuple[np.ndarray, tuple]]:
+        """``n`` steps' fresh results, the last first: each ``(raw, (obs, reward, terminated, truncated, info))``,
+        ``raw`` the row's bytes and the rest :meth:`results`' return values as views of it."""
         size = self.result_bytes.shape[0]
         width = -(-size // 8) * 8  # rows 8-byte aligned, as the fields are within them
         block = np.empty((n, width), dtype=np.uint8)
         f = {name: np.ndarray((n, *shape), dtype, block, off, (width, *np.empty(shape, dtype).strides))
              for name, dtype, shape, off in self.result_fields}
-        columns = [list(f[f"obs.{key}"]) for key in self.obs_keys]
-        columns += [list(f[name]) for name in ("reward", "terminated", "truncated")]
+        obs = [dict(zip(self.obs_keys, views)) for views in zip(*(list(f[f"obs.{key}"]) for key in self.obs_keys))]
+        info_columns = []
         for kind in _KINDS:  # (n, keys, n_envs): one column of (n_envs,) rows per key
             per_key = f[f"info.{kind.__name__}"]
-            columns += [list(per_key[:, j]) for j in range(per_key.shape[1])]
-        rows = list(zip(list(block[:, :size]), zip(*columns)))  # row b: (its bytes, (column[b] for each column))
+            info_columns += [list(per_key[:, j]) for j in range(per_key.shape[1])]
+        masks = dict.fromkeys(_MASK_KEYS, self.every_env)
+        infos = [{**masks, **dict(zip(_STEP_KEYS_BY_KIND, views))} for views in zip(*info_columns)]
+        rows = list(zip(list(block[:, :size]), zip(obs, list(f["reward"]), list(f["terminated"]), list(f["truncated"]),
+                                                   infos)))
         rows.reverse()
         return rows
 
