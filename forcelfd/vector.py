@@ -10,9 +10,9 @@ Each env runs in a process of its own, the first in the calling process, so ``nu
 ``num_envs`` processes at once (one per core: two envs on a two-core machine). A step moves no Python objects
 between the processes: the actions, observations, rewards, flags and the numeric per-tick ``info`` (the keys
 of :data:`forcelfd.gym.STEP_INFO`) live in one block of shared memory, and each worker is told to step and
-says it has stepped through a semaphore each way (a count in shared memory: no system call unless the other
-side sleeps on it), which the other side watches a while before it sleeps. Only what an episode's end or a reset
-adds to ``info`` (``outcome``, ``episode``, ``task``, ``closing``) is pickled, once per episode, through a pipe.
+says it has stepped through a semaphore each way (a count in shared memory: no system call), which the other side
+tries a while before it sleeps on a pipe of its own that wakes it. Only what an episode's end or a reset adds to
+``info`` (``outcome``, ``episode``, ``task``, ``closing``) is pickled, once per episode, through a pipe.
 
 Gymnasium's own :class:`gymnasium.vector.AsyncVectorEnv` (``make_vec(..., vectorization_mode="async")``) works
 too, but pays for every step with pickled commands and results through ``multiprocessing`` pipes, the
@@ -34,6 +34,7 @@ import multiprocessing as mp
 import operator
 import os
 import pickle
+import select
 import struct
 import sys
 import time
@@ -56,7 +57,7 @@ _DONE, _EXTRA, _VALUE, _ERROR = b"d", b"x", b"v", b"!"
 _BARE = {kind: _HEADER.pack(kind, 0) for kind in (_STEP, _RESET, _CALL, _CLOSE, _DONE, _EXTRA, _VALUE, _ERROR)}
 _IN_BLOCK = {_STEP: 1, _DONE: 2}  # the messages without a payload that the block carries alone (0: in the pipe)
 _OF_CODE = {code: kind for kind, code in _IN_BLOCK.items()}
-_NAP_S = 0.5  # a side asleep on a semaphore looks this often whether the other process still lives
+_NAP_S = 0.05  # a sleeping side looks this often at its semaphore and whether the other process still lives
 _STEP_KEYS = tuple(k for k, _ in STEP_INFO)
 _KINDS = {float: np.float64, int: np.int64, bool: np.bool_}
 _KEYS_OF = {kind: tuple(k for k, t in STEP_INFO if t is kind) for kind in _KINDS}   # the per-tick keys by type
@@ -80,8 +81,8 @@ class CupGraspVectorEnv(VectorEnv):
     context : str, optional
         The ``multiprocessing`` start method of the workers (default: the platform's).
     spin_s : float
-        How long (s) each side of a step waits awake for the other's semaphore before it sleeps on it
-        (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
+        How long (s) each side of a step waits awake for the other's semaphore before it sleeps on its
+        wake-up pipe (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
         ticks differ by more than 0.2 ms now and then (an IK solve, a camera frame); two processes' steps per
         second over one's, three interleaved pairs of best-of-9 runs: 1.72-1.76x with 1 ms, 1.69-1.73x with
         0.2 ms (``bench/gym.py``'s best-of-5 row varies more than that between runs, 1.53-1.68x either way).
@@ -154,18 +155,12 @@ class CupGraspVectorEnv(VectorEnv):
             w.send(_STEP)
         infos: list[Any] = [None] * self.num_envs
         error: BaseException | None = None
-        try:  # this process's env, then the step's arrays while a worker may still step
+        try:  # this process's env, then the step's arrays while a worker may still step (_answers, written out)
             infos[0] = self._local.step()
         except Exception as exc:
             error = exc
         raw, (obs, reward, terminated, truncated, info) = mem.results()
-        for i, w in enumerate(self._workers, start=1):  # every answer, so the next command starts in step
-            try:
-                infos[i] = w.result()
-            except Exception as exc:
-                error = error or exc
-        if error is not None:
-            raise error
+        self._collect(infos, error)
         raw[...] = mem.result_bytes  # every env has written: the step's results into the arrays, one copy
         return obs, reward, terminated, truncated, self._merge(infos, info)
 
@@ -185,6 +180,11 @@ class CupGraspVectorEnv(VectorEnv):
             out[0] = local()
         except Exception as exc:
             error = exc
+        return self._collect(out, error)
+
+    def _collect(self, out: list[Any], error: BaseException | None) -> list[Any]:
+        """The workers' answers into ``out[1:]`` after this process's part (``error``: its exception, or None); every
+        answer is read before the first error is raised, so the next command starts in step."""
         for i, w in enumerate(self._workers, start=1):
             try:
                 out[i] = w.result()
@@ -248,7 +248,7 @@ class CupGraspVectorEnv(VectorEnv):
 
 # --- the shared block ------------------------------------------------------------------------------------
 
-_NOT_RESULTS = frozenset({"action", "sent_code", "answer_code"})
+_NOT_RESULTS = frozenset({"action", "sent_code", "answer_code", "asleep"})
 
 
 class _Shared:
@@ -262,8 +262,10 @@ class _Shared:
             fields.append((f"obs.{key}", sub.dtype, (n, *sub.shape)))
         fields += [("reward", np.float64, (n,)), ("terminated", np.bool_, (n,)), ("truncated", np.bool_, (n,)),
                    *((f"info.{kind.__name__}", dtype, (len(_KEYS_OF[kind]), n)) for kind, dtype in _KINDS.items()),
-                   ("sent_code", np.int64, (n,)), ("answer_code", np.int64, (n,))]  # per worker, the _IN_BLOCK code
-                   # of the last command and answer (0: it is in the pipe)
+                   ("sent_code", np.int64, (n,)), ("answer_code", np.int64, (n,)),  # per worker, the _IN_BLOCK
+                   # code of the last command and answer (0: it is in the pipe), and whether the worker (column 0)
+                   # or the parent (column 1) sleeps on its wake-up pipe
+                   ("asleep", np.int64, (n, 2))]
         self.fields, size = [], 0
         for name, dtype, shape in fields:
             dtype = np.dtype(dtype)
@@ -282,6 +284,7 @@ class _Shared:
         self.info = {kind: self.views[f"info.{kind.__name__}"] for kind in _KINDS}  # (keys, n) per type
         self.obs = {key: self.views[f"obs.{key}"] for key in self.obs_keys}
         self.sent_code, self.answer_code = self.views["sent_code"], self.views["answer_code"]
+        self.worker_asleep, self.parent_asleep = self.views["asleep"][:, 0], self.views["asleep"][:, 1]
         self.every_env = np.ones(self.action.shape[0], dtype=np.bool_)  # the per-tick keys' mask: read-only, shared
         self.every_env.flags.writeable = False
         # the results' fields lie side by side after the action: one range of bytes (results())
@@ -406,72 +409,95 @@ def _call(env: gymnasium.Env, name: str, args: tuple, kwargs: dict) -> Any:
 
 
 class _Worker:
-    """A worker process of one env: a semaphore each way (``go``: a command was sent; ``done``: it was answered), and
-    a pipe each way for what has a payload.
+    """A worker process of one env: a semaphore each way (``go``: a command was sent; ``done``: it was answered), a
+    pipe each way for what has a payload, and a wake-up pipe each way.
 
     A step moves through the shared block alone: the parent writes the command's code (``sent_code``) and releases
     ``go``; the worker steps, writes ``answer_code`` and releases ``done``. A release orders the writes before it for
-    the process that acquires it (the actions, the results), on any processor, and makes no system call unless the
-    other side sleeps on it. Each side, once its own work is done, tries the other's semaphore for a while
-    (``spin_s``) before it sleeps on it. A command or answer with a payload (a reset, a call, an episode's extra info,
-    an error) goes through the pipe, written before the release."""
+    the process that acquires it (the actions, the results), on any processor, and makes no system call. Each side,
+    once its own work is done, tries the other's semaphore for a while (``spin_s``); then it says it sleeps (its flag
+    in the block's ``asleep``) and sleeps on its wake-up pipe, which the other side writes a byte to after a release
+    that finds it asleep (a sleeping side also tries the semaphore every :data:`_NAP_S`, so a wake-up lost between
+    the two processes' views of the block costs at most that). A command or answer with a payload (a reset, a call,
+    an episode's extra info, an error) goes through its pipe, written before the release."""
 
     def __init__(self, ctx, make: Callable[[], gymnasium.Env], mem: _Shared, i: int, mode: AutoresetMode,
                  spin_s: float) -> None:
         self.i, self.mem, self.spin_s = i, mem, spin_s
         cmd_r, cmd_w = ctx.Pipe(duplex=False)
         res_r, res_w = ctx.Pipe(duplex=False)
+        wake_worker_r, wake_worker_w = ctx.Pipe(duplex=False)
+        wake_parent_r, wake_parent_w = ctx.Pipe(duplex=False)
         self.go, self.done = ctx.Semaphore(0), ctx.Semaphore(0)
-        self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, cmd_r, res_w, (cmd_w, res_r),
-                                                       self.go, self.done, spin_s, os.getpid()),
+        worker_ends, parent_ends = (cmd_r, res_w, wake_worker_r, wake_parent_w), (cmd_w, res_r, wake_worker_w,
+                                                                                  wake_parent_r)
+        self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, worker_ends, parent_ends, self.go,
+                                                       self.done, spin_s, os.getpid()),
                                    daemon=True, name=f"CupGraspVectorEnv-{i}")
         self.process.start()
-        cmd_r.close()
-        res_w.close()
-        self._cmd, self._res = cmd_w, res_r  # kept open: their file descriptors are the pipes' ends
-        self.cmd_w, self.res_r = cmd_w.fileno(), res_r.fileno()
+        for conn in worker_ends:
+            conn.close()
+        self._conns = parent_ends  # kept open: their file descriptors are the pipes' ends
+        self.cmd_w, self.res_r, self.wake_w, self.woken_r = (c.fileno() for c in parent_ends)
+        os.set_blocking(self.woken_r, False)
         self.result()  # the env is built
 
     def send(self, kind: bytes, payload: bytes = b"") -> None:
         code = 0 if payload else _IN_BLOCK.get(kind, 0)
         if not code:
-            _write(self.cmd_w, kind, payload)  # before the release: a worker that acquires it finds it there
+            try:
+                _write(self.cmd_w, kind, payload)  # before the release: a worker that acquires it finds it there
+            except BrokenPipeError:
+                raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+                                   f"{self.process.exitcode})") from None
         self.mem.sent_code[self.i] = code
-        self.go.release()
+        _release(self.go, self.mem.worker_asleep, self.i, self.wake_w)
 
     def result(self) -> Any:
         """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
         raised here)."""
-        if not _acquire(self.done, self.spin_s, self.process.is_alive):
-            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+        mem, i = self.mem, self.i
+        if not _acquire(self.done, self.spin_s, self.process.is_alive, mem.parent_asleep, i, self.woken_r):
+            raise RuntimeError(f"CupGraspVectorEnv: env {i}'s worker process ended (exit code "
                                f"{self.process.exitcode})")
-        code = int(self.mem.answer_code[self.i])
+        code = int(mem.answer_code[i])
         kind, payload = (_OF_CODE[code], b"") if code else _read(self.res_r)
         if kind == _ERROR:
             name, text = pickle.loads(payload)
-            raise RuntimeError(f"CupGraspVectorEnv: env {self.i} (its worker process) failed: {name}\n{text}")
+            raise RuntimeError(f"CupGraspVectorEnv: env {i} (its worker process) failed: {name}\n{text}")
         if kind == _DONE:
             return None
         if not kind:
-            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+            raise RuntimeError(f"CupGraspVectorEnv: env {i}'s worker process ended (exit code "
                                f"{self.process.exitcode})")
         return pickle.loads(payload)
 
     def stop(self) -> None:
         try:
             self.send(_CLOSE)
-        except (OSError, ValueError):
+        except (OSError, ValueError, RuntimeError):  # a worker already gone
             pass
         self.process.join(timeout=10)
         if self.process.is_alive():
             self.process.terminate()
-        self._cmd.close()
-        self._res.close()
+        for conn in self._conns:
+            conn.close()
 
 
-def _acquire(sem, spin_s: float, alive: Callable[[], bool]) -> bool:
-    """Acquire ``sem``: try it for up to ``spin_s`` awake, then sleep on it, looking every :data:`_NAP_S` whether
-    ``alive()`` still holds; False once it does not (the other process is gone)."""
+def _release(sem, asleep: np.ndarray, i: int, wake_fd: int) -> None:
+    """Release ``sem`` for the other side, then wake that side through its pipe if it says it sleeps."""
+    sem.release()
+    if asleep[i]:
+        try:
+            os.write(wake_fd, b"w")
+        except BrokenPipeError:  # the other process is gone: whoever waits on it finds that out
+            pass
+
+
+def _acquire(sem, spin_s: float, alive: Callable[[], bool], asleep: np.ndarray, i: int, woken_fd: int) -> bool:
+    """Acquire ``sem``: try it for up to ``spin_s`` awake, then say so in ``asleep[i]`` and sleep on the wake-up pipe
+    ``woken_fd`` (non-blocking), trying it after each wake-up and every :data:`_NAP_S`; False once ``alive()`` no
+    longer holds (the other process is gone)."""
     try_it = sem.acquire
     if try_it(False):
         return True
@@ -481,18 +507,36 @@ def _acquire(sem, spin_s: float, alive: Callable[[], bool]) -> bool:
         while clock() < deadline:
             if try_it(False):
                 return True
-    while not try_it(True, _NAP_S):
-        if not alive():
-            return try_it(False)  # a release just before the end still counts
-    return True
+    asleep[i] = 1
+    try:
+        while not try_it(False):
+            if select.select([woken_fd], [], [], _NAP_S)[0]:
+                if not _drain(woken_fd):  # the end of the pipe: the other process closed it, it is gone
+                    return try_it(False)
+            elif not alive():
+                return try_it(False)  # a release just before the end still counts
+        return True
+    finally:
+        asleep[i] = 0
 
 
-def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends, go, done, spin_s: float,
-          parent_pid: int) -> None:
+def _drain(fd: int) -> bool:
+    """Read what a non-blocking wake-up pipe holds (its bytes only say "try the semaphore"); False at its end (no
+    process holds its other end any more)."""
+    try:
+        while True:
+            if not os.read(fd, 4096):
+                return False
+    except BlockingIOError:
+        return True
+
+
+def _work(make, mem: _Shared, i: int, mode: str, ends, parent_ends, go, done, spin_s: float, parent_pid: int) -> None:
     """A worker's loop: build the env, then answer commands until told to stop (or the parent is gone)."""
     for conn in parent_ends:  # a forked worker holds the parent's ends too: close them
         conn.close()
-    cmd_r, res_w = cmd_conn.fileno(), res_conn.fileno()
+    cmd_r, res_w, woken_r, wake_w = (c.fileno() for c in ends)
+    os.set_blocking(woken_r, False)
     stepper = None
 
     def answer(kind: bytes, payload: bytes = b"") -> None:
@@ -500,7 +544,7 @@ def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends
         if not code:
             _write(res_w, kind, payload)  # before the release
         mem.answer_code[i] = code
-        done.release()
+        _release(done, mem.parent_asleep, i, wake_w)
 
     def parent_alive() -> bool:
         return os.getppid() == parent_pid  # else orphaned: the parent died without closing us
@@ -511,7 +555,7 @@ def _work(make, mem: _Shared, i: int, mode: str, cmd_conn, res_conn, parent_ends
         # long as it does: out of the garbage collector's full passes, which would walk it every few thousand ticks
         gc.freeze()
         answer(_VALUE, pickle.dumps(None))
-        while _acquire(go, spin_s, parent_alive):
+        while _acquire(go, spin_s, parent_alive, mem.worker_asleep, i, woken_r):
             code = int(mem.sent_code[i])
             kind, payload = (_OF_CODE[code], b"") if code else _read(cmd_r)
             try:
