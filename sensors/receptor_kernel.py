@@ -11,7 +11,9 @@ match unless an analog value lies within float rounding of a level's edge; the G
 same to the bit). Without numba, or with ``sensor.kernel=numpy``, the numpy pass runs. ``python bench/gym.py`` times
 both (its ``receptors`` rows).
 
-:func:`tick_kernel` compiles the loop on first use (about a second; numba caches it on disk after that).
+:func:`tick_kernel` compiles the loop on first use (about a second; numba caches it on disk after that), which a
+sensor that will run it does when it is built: a vector env's workers, forked after their parent built its env,
+inherit it.
 """
 
 from __future__ import annotations
@@ -43,7 +45,13 @@ def tick_kernel() -> Callable:
     if _compiled is None:
         import numba
 
-        _compiled = numba.njit(cache=True, nogil=True, error_model="numpy")(receptor_tick)
+        kernel = numba.njit(cache=True, nogil=True, error_model="numpy")(receptor_tick)
+        # compiled (or loaded from numba's cache) now, for the argument types a read passes: a process forked from
+        # this one (a vector env's worker) inherits it instead of compiling it again
+        rows = WAVES + N_WAVES
+        kernel(np.zeros((1, 1, N_STATE + 1)), np.zeros(0, np.int64), np.zeros(rows + 1, np.int64), np.zeros((1, 8)),
+               np.zeros((1, N_STATE, 1)), 1.0, 1.0, 1.0, np.zeros(2), np.zeros(1))
+        _compiled = kernel
     return _compiled
 
 

@@ -155,8 +155,9 @@ class SoftFingertip:
         if self.kernel == "numba" and not receptor_kernel.available():
             raise ConfigError("sensor.kernel=numba: numba is not installed (pip install '.[fast]'); use kernel=auto "
                               "or numpy")
-        # compiled on the first read tick of a period (tick_kernel caches it for the process)
         self._compiled = self.kernel == "numba" or (self.kernel == "auto" and receptor_kernel.available())
+        if self._compiled:  # compiled now, once per process (tick_kernel): a process forked from this one inherits it
+            receptor_kernel.tick_kernel()
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
         self._tick_buffers: dict[str, np.ndarray] | None = None
