@@ -355,6 +355,11 @@ def test_the_compiled_tick_reads_as_the_numpy_pass(n_fingertips):
     lsb = 2 * sensors[0].rail_v / (2**sensors[0].adc_bits - 1)
     assert np.ptp(ref[:, ~sensors[1].is_strain]) > 1.0  # the grasp moves the PVDF films
     assert np.abs(fast - ref).max() <= lsb * 1.000001 and (fast != ref).mean() < 1e-3
+    # compiled when the first sensor was built, for the argument types its reads pass: none compiled another (a
+    # vector env's worker forked after its parent built its env inherits that one)
+    from sensors import receptor_kernel
+
+    assert len(receptor_kernel.tick_kernel().signatures) == 1
 
 
 def test_the_kernel_option_is_checked(monkeypatch):
