@@ -366,7 +366,8 @@ class _Stepper:
             self.ended = False
             self._write(obs, 0.0, False, False)
             return self._rest(info)
-        obs, reward, terminated, truncated, info = self.env.step(mem.action[i])
+        # a copy: the block's row changes at the next step, and a wrapper may keep the action it was given
+        obs, reward, terminated, truncated, info = self.env.step(mem.action[i].copy())
         if (terminated or truncated) and self.mode == AutoresetMode.SAME_STEP:
             final = {"final_obs": obs, "final_info": info}
             obs, info = self.env.reset()

@@ -217,6 +217,39 @@ def test_a_worker_that_cannot_build_its_env_fails_the_vector_env_which_closes_it
     assert _BUILT and _BUILT[-1].robot.scene is None  # the env of this process was closed, not left open
 
 
+class _KeepsActions(gym.Wrapper):
+    """The env, keeping every action it was given (as a recording wrapper would)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.kept = []
+
+    def step(self, action):
+        self.kept.append(action)
+        return self.env.step(action)
+
+    def kept_actions(self):
+        return np.array([a.tolist() for a in self.kept])
+
+
+def _keeping_env():
+    return _KeepsActions(fgym.CupGraspEnv(overrides=SHORT))
+
+
+def test_an_env_that_keeps_its_actions_keeps_what_it_was_given():
+    envs = CupGraspVectorEnv(2, env_fn=_keeping_env)
+    try:
+        envs.reset(seed=0)
+        sent = [np.array([[0.1 * k], [-0.1 * k]], np.float32) for k in range(5)]
+        for a in sent:
+            envs.step(a)
+        local, worker = envs.call("kept_actions")
+        np.testing.assert_array_equal(local, np.array([a[0] for a in sent]))
+        np.testing.assert_array_equal(worker, np.array([a[1] for a in sent]))
+    finally:
+        envs.close()
+
+
 class _FreezeProbe(gym.Wrapper):
     def objects_out_of_full_collections(self) -> int:
         import gc
