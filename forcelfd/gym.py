@@ -121,7 +121,8 @@ STEP_INFO: tuple[tuple[str, type], ...] = (
 def register_envs() -> None:
     """Register ``forcelfd/CupGrasp-v0`` with Gymnasium (done on import; safe to call again)."""
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv", vector_entry_point="forcelfd.vector:CupGraspVectorEnv",
+        register(id=ENV_ID, entry_point="forcelfd.gym:CupGraspEnv",
+                 vector_entry_point="forcelfd.vector:CupGraspVectorEnv",
                  disable_env_checker=True, order_enforce=False)  # the env checks itself (the module doc)
 
 

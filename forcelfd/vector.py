@@ -81,8 +81,8 @@ class CupGraspVectorEnv(VectorEnv):
     context : str, optional
         The ``multiprocessing`` start method of the workers (default: the platform's).
     spin_s : float
-        How long (s) each side of a step waits awake for the other's semaphore before it sleeps on its
-        wake-up pipe (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
+        How long (s) each side of a step waits awake for the other's semaphore before it sleeps on its wake-up
+        pipe (a wake-up costs tens of microseconds); 0 when there are more envs than cores. Default 1 ms: the envs'
         ticks differ by more than 0.2 ms now and then (an IK solve, a camera frame); two processes' steps per
         second over one's, three interleaved pairs of best-of-9 runs: 1.72-1.76x with 1 ms, 1.69-1.73x with
         0.2 ms (``bench/gym.py``'s best-of-5 row varies more than that between runs, 1.53-1.68x either way).
@@ -155,7 +155,7 @@ class CupGraspVectorEnv(VectorEnv):
             w.send(_STEP)
         infos: list[Any] = [None] * self.num_envs
         error: BaseException | None = None
-        try:  # this process's env, then the step's arrays while a worker may still step (_answers, written out)
+        try:  # this process's env, then the step's arrays while a worker may still step
             infos[0] = self._local.step()
         except Exception as exc:
             error = exc
