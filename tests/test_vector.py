@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import time
 
@@ -19,6 +20,15 @@ SHORT = ["task.duration_s=0.3", "task.water.start_s=0.1", "task.water.duration_s
 """Episodes of about 1.2 s (120 ticks), each from the fingers open around the cup: a few end within a test."""
 
 pytestmark = pytest.mark.xdist_group("vector_env")
+
+
+@pytest.fixture(autouse=True)
+def no_hang():
+    """A test whose processes stop answering each other ends its test process after 120 s with every thread's
+    traceback (faulthandler), instead of stalling the suite."""
+    faulthandler.dump_traceback_later(120, exit=True)
+    yield
+    faulthandler.cancel_dump_traceback_later()
 
 
 @pytest.fixture(scope="module")
