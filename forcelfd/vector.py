@@ -409,67 +409,120 @@ def _call(env: gymnasium.Env, name: str, args: tuple, kwargs: dict) -> Any:
 # --- a worker process ------------------------------------------------------------------------------------
 
 
-class _Worker:
-    """A worker process of one env: a semaphore each way (``go``: a command was sent; ``done``: it was answered), a
-    pipe each way for what has a payload, and a wake-up pipe each way.
+class _Channel:
+    """One direction of the messages between the parent and a worker (commands to it, answers from it).
 
-    A step moves through the shared block alone: the parent writes the command's code (``sent_code``) and releases
-    ``go``; the worker steps, writes ``answer_code`` and releases ``done``. A release orders the writes before it for
-    the process that acquires it (the actions, the results), on any processor, and makes no system call. Each side,
-    once its own work is done, tries the other's semaphore for a while (``spin_s``); then it says it sleeps (its flag
-    in the block's ``asleep``) and sleeps on its wake-up pipe, which the other side writes a byte to after a release
-    that finds it asleep (a sleeping side also tries the semaphore every :data:`_NAP_S`, so a wake-up lost between
-    the two processes' views of the block costs at most that). A command or answer with a payload (a reset, a call,
-    an episode's extra info, an error) goes through its pipe, written before the release."""
+    A message without a payload (a step, a step's answer) moves through the shared block alone: the sender writes its
+    code (``codes[i]``, :data:`_IN_BLOCK`) and releases the semaphore. A release orders the writes before it for the
+    process that acquires it (the actions, the results), on any processor, and makes no system call. A message with a
+    payload (a reset, a call, an episode's extra info, an error) goes through the channel's pipe, written before the
+    release. The receiver tries the semaphore for ``spin_s`` awake; then it says it sleeps (``asleep[i]``) and sleeps
+    on the channel's wake-up pipe, which the sender writes a byte to after a release that finds it asleep (a sleeping
+    receiver also tries the semaphore every :data:`_NAP_S`, so a wake-up lost between the two processes' views of the
+    block costs at most that)."""
+
+    def __init__(self, ctx, mem: _Shared, i: int, codes: str, asleep: str) -> None:
+        self.mem, self.i, self.codes, self.asleep = mem, i, codes, asleep  # the block's fields, by name (picklable)
+        self.sem = ctx.Semaphore(0)
+        self.data_r, self.data_w = ctx.Pipe(duplex=False)
+        self.wake_r, self.wake_w = ctx.Pipe(duplex=False)
+
+    def sender(self) -> _Channel:
+        """This process sends on it: the receiving ends closed (a forked process holds them too)."""
+        self.data_r.close()
+        self.wake_r.close()
+        return self
+
+    def receiver(self) -> _Channel:
+        """This process receives on it: the sending ends closed, the wake-up pipe read without blocking."""
+        self.data_w.close()
+        self.wake_w.close()
+        os.set_blocking(self.wake_r.fileno(), False)
+        return self
+
+    def close(self) -> None:
+        for conn in (self.data_r, self.data_w, self.wake_r, self.wake_w):
+            conn.close()
+
+    def send(self, kind: bytes, payload: bytes = b"") -> None:
+        """The message ``kind`` (with ``payload``); BrokenPipeError if the receiving process is gone."""
+        mem, i = self.mem, self.i
+        code = 0 if payload else _IN_BLOCK.get(kind, 0)
+        if not code:
+            _write(self.data_w.fileno(), kind, payload)  # before the release: a receiver that acquires it finds it
+        getattr(mem, self.codes)[i] = code
+        self.sem.release()
+        if getattr(mem, self.asleep)[i]:
+            try:
+                os.write(self.wake_w.fileno(), b"w")
+            except BrokenPipeError:  # the receiver is gone: its sender finds that out when it waits on it
+                pass
+
+    def receive(self, spin_s: float, alive: Callable[[], bool]) -> tuple[bytes, bytes] | None:
+        """The next message ``(kind, payload)``; None once ``alive()`` no longer holds (the sending process is gone)
+        or its pipe ended."""
+        if not self._acquire(spin_s, alive):
+            return None
+        code = int(getattr(self.mem, self.codes)[self.i])
+        return (_OF_CODE[code], b"") if code else _read(self.data_r.fileno())
+
+    def _acquire(self, spin_s: float, alive: Callable[[], bool]) -> bool:
+        try_it = self.sem.acquire
+        if try_it(False):
+            return True
+        if spin_s > 0:
+            clock = time.perf_counter
+            deadline = clock() + spin_s
+            while clock() < deadline:
+                if try_it(False):
+                    return True
+        asleep, woken = getattr(self.mem, self.asleep), self.wake_r.fileno()
+        asleep[self.i] = 1
+        try:
+            while not try_it(False):
+                if select.select([woken], [], [], _NAP_S)[0]:
+                    if not _drain(woken):  # the end of the pipe: the sending process closed it, it is gone
+                        return try_it(False)
+                elif not alive():
+                    return try_it(False)  # a release just before the end still counts
+            return True
+        finally:
+            asleep[self.i] = 0
+
+
+class _Worker:
+    """A worker process of one env and its two channels (:class:`_Channel`): commands to it, answers from it."""
 
     def __init__(self, ctx, make: Callable[[], gymnasium.Env], mem: _Shared, i: int, mode: AutoresetMode,
                  spin_s: float) -> None:
-        self.i, self.mem, self.spin_s = i, mem, spin_s
-        cmd_r, cmd_w = ctx.Pipe(duplex=False)
-        res_r, res_w = ctx.Pipe(duplex=False)
-        wake_worker_r, wake_worker_w = ctx.Pipe(duplex=False)
-        wake_parent_r, wake_parent_w = ctx.Pipe(duplex=False)
-        self.go, self.done = ctx.Semaphore(0), ctx.Semaphore(0)
-        worker_ends, parent_ends = (cmd_r, res_w, wake_worker_r, wake_parent_w), (cmd_w, res_r, wake_worker_w,
-                                                                                  wake_parent_r)
-        self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, worker_ends, parent_ends, self.go,
-                                                       self.done, spin_s, os.getpid()),
+        self.i, self.spin_s = i, spin_s
+        commands = _Channel(ctx, mem, i, "sent_code", "worker_asleep")
+        answers = _Channel(ctx, mem, i, "answer_code", "parent_asleep")
+        self.process = ctx.Process(target=_work, args=(make, mem, i, mode.value, commands, answers, spin_s,
+                                                       os.getpid()),
                                    daemon=True, name=f"CupGraspVectorEnv-{i}")
         self.process.start()
-        for conn in worker_ends:
-            conn.close()
-        self._conns = parent_ends  # kept open: their file descriptors are the pipes' ends
-        self.cmd_w, self.res_r, self.wake_w, self.woken_r = (c.fileno() for c in parent_ends)
-        os.set_blocking(self.woken_r, False)
+        self.commands, self.answers = commands.sender(), answers.receiver()
         self.result()  # the env is built
 
     def send(self, kind: bytes, payload: bytes = b"") -> None:
-        code = 0 if payload else _IN_BLOCK.get(kind, 0)
-        if not code:
-            try:
-                _write(self.cmd_w, kind, payload)  # before the release: a worker that acquires it finds it there
-            except BrokenPipeError:
-                raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
-                                   f"{self.process.exitcode})") from None
-        self.mem.sent_code[self.i] = code
-        _release(self.go, self.mem.worker_asleep, self.i, self.wake_w)
+        try:
+            self.commands.send(kind, payload)
+        except BrokenPipeError:
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
+                               f"{self.process.exitcode})") from None
 
     def result(self) -> Any:
         """The worker's answer: None for a step with nothing more to say, else the unpickled value (its error
         raised here)."""
-        mem, i = self.mem, self.i
-        if not _acquire(self.done, self.spin_s, self.process.is_alive, mem.parent_asleep, i, self.woken_r):
-            raise RuntimeError(f"CupGraspVectorEnv: env {i}'s worker process ended (exit code "
-                               f"{self.process.exitcode})")
-        code = int(mem.answer_code[i])
-        kind, payload = (_OF_CODE[code], b"") if code else _read(self.res_r)
+        kind, payload = self.answers.receive(self.spin_s, self.process.is_alive) or (b"", b"")
         if kind == _ERROR:
             name, text = pickle.loads(payload)
-            raise RuntimeError(f"CupGraspVectorEnv: env {i} (its worker process) failed: {name}\n{text}")
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i} (its worker process) failed: {name}\n{text}")
         if kind == _DONE:
             return None
         if not kind:
-            raise RuntimeError(f"CupGraspVectorEnv: env {i}'s worker process ended (exit code "
+            raise RuntimeError(f"CupGraspVectorEnv: env {self.i}'s worker process ended (exit code "
                                f"{self.process.exitcode})")
         return pickle.loads(payload)
 
@@ -481,44 +534,8 @@ class _Worker:
         self.process.join(timeout=10)
         if self.process.is_alive():
             self.process.terminate()
-        for conn in self._conns:
-            conn.close()
-
-
-def _release(sem, asleep: np.ndarray, i: int, wake_fd: int) -> None:
-    """Release ``sem`` for the other side, then wake that side through its pipe if it says it sleeps."""
-    sem.release()
-    if asleep[i]:
-        try:
-            os.write(wake_fd, b"w")
-        except BrokenPipeError:  # the other process is gone: whoever waits on it finds that out
-            pass
-
-
-def _acquire(sem, spin_s: float, alive: Callable[[], bool], asleep: np.ndarray, i: int, woken_fd: int) -> bool:
-    """Acquire ``sem``: try it for up to ``spin_s`` awake, then say so in ``asleep[i]`` and sleep on the wake-up pipe
-    ``woken_fd`` (non-blocking), trying it after each wake-up and every :data:`_NAP_S`; False once ``alive()`` no
-    longer holds (the other process is gone)."""
-    try_it = sem.acquire
-    if try_it(False):
-        return True
-    if spin_s > 0:
-        clock = time.perf_counter
-        deadline = clock() + spin_s
-        while clock() < deadline:
-            if try_it(False):
-                return True
-    asleep[i] = 1
-    try:
-        while not try_it(False):
-            if select.select([woken_fd], [], [], _NAP_S)[0]:
-                if not _drain(woken_fd):  # the end of the pipe: the other process closed it, it is gone
-                    return try_it(False)
-            elif not alive():
-                return try_it(False)  # a release just before the end still counts
-        return True
-    finally:
-        asleep[i] = 0
+        self.commands.close()
+        self.answers.close()
 
 
 def _drain(fd: int) -> bool:
@@ -532,20 +549,11 @@ def _drain(fd: int) -> bool:
         return True
 
 
-def _work(make, mem: _Shared, i: int, mode: str, ends, parent_ends, go, done, spin_s: float, parent_pid: int) -> None:
+def _work(make, mem: _Shared, i: int, mode: str, commands: _Channel, answers: _Channel, spin_s: float,
+          parent_pid: int) -> None:
     """A worker's loop: build the env, then answer commands until told to stop (or the parent is gone)."""
-    for conn in parent_ends:  # a forked worker holds the parent's ends too: close them
-        conn.close()
-    cmd_r, res_w, woken_r, wake_w = (c.fileno() for c in ends)
-    os.set_blocking(woken_r, False)
+    commands, answers = commands.receiver(), answers.sender()
     stepper = None
-
-    def answer(kind: bytes, payload: bytes = b"") -> None:
-        code = 0 if payload else _IN_BLOCK.get(kind, 0)
-        if not code:
-            _write(res_w, kind, payload)  # before the release
-        mem.answer_code[i] = code
-        _release(done, mem.parent_asleep, i, wake_w)
 
     def parent_alive() -> bool:
         return os.getppid() == parent_pid  # else orphaned: the parent died without closing us
@@ -555,31 +563,30 @@ def _work(make, mem: _Shared, i: int, mode: str, ends, parent_ends, go, done, sp
         # what the worker holds now (its env, the modules, a forked worker's copy of the parent's objects) lives as
         # long as it does: out of the garbage collector's full passes, which would walk it every few thousand ticks
         gc.freeze()
-        answer(_VALUE, pickle.dumps(None))
-        while _acquire(go, spin_s, parent_alive, mem.worker_asleep, i, woken_r):
-            code = int(mem.sent_code[i])
-            kind, payload = (_OF_CODE[code], b"") if code else _read(cmd_r)
+        answers.send(_VALUE, pickle.dumps(None))
+        while (message := commands.receive(spin_s, parent_alive)) is not None:
+            kind, payload = message
             try:
                 if kind == _STEP:
                     extra = stepper.step()
                     if extra:
-                        answer(_EXTRA, pickle.dumps(extra))
+                        answers.send(_EXTRA, pickle.dumps(extra))
                     else:
-                        answer(_DONE)
+                        answers.send(_DONE)
                 elif kind == _RESET:
-                    answer(_VALUE, pickle.dumps(stepper.reset(*pickle.loads(payload))))
+                    answers.send(_VALUE, pickle.dumps(stepper.reset(*pickle.loads(payload))))
                 elif kind == _CALL:
                     name, args, kwargs = pickle.loads(payload)
-                    answer(_VALUE, pickle.dumps(_call(stepper.env, name, args, kwargs)))
+                    answers.send(_VALUE, pickle.dumps(_call(stepper.env, name, args, kwargs)))
                 elif kind in (_CLOSE, b""):
                     break
             except Exception as exc:  # the main process raises it, naming this env
-                answer(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+                answers.send(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
     except (KeyboardInterrupt, BrokenPipeError):
         pass
     except Exception as exc:  # building the env failed
         try:
-            answer(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+            answers.send(_ERROR, pickle.dumps((f"{type(exc).__name__}: {exc}", traceback.format_exc())))
         except OSError:
             pass
     finally:
