@@ -161,7 +161,14 @@ class SoftFingertip:
         self._layout = _place_receptors(self)
         self._coef = _model_factors(self, self._layout)
         self._tick_buffers: dict[str, np.ndarray] | None = None
-        self._by_period: dict[float, tuple] = {}  # period (s) -> low-pass, output weights, the compiled loop's model
+        self._by_period: dict[float, tuple] = {}  # period (s) -> low-pass, output weights, the compiled loop's inputs
+        F = self.n_fingertips
+        # the filters' state per fingertip and receptor: the low-passed strain (N) and stick-slip (V), this tick's
+        # change of each, a row of ones (the amplifier's offset) and the tick's ADC noise; rows of one buffer,
+        # (1, F, 6, 24), set again in place at each reset (the compiled loop's inputs hold its view)
+        self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
+        self._state_tick = self._state[0]  # (F, 6, 24): the compiled loop's view
+        self._loads_buf = np.empty((F, _N_LOADS))  # a read tick's loads, for the compiled loop
         self.reset(0)
 
     # --- receptor description -------------------------------------------------------------------
@@ -219,14 +226,8 @@ class SoftFingertip:
         F = self.n_fingertips
         self._rng = np.random.default_rng([int(seed), self.placement_seed, 0x50F7])
         self._t_prev: float | None = None
-        # the filters' state per fingertip and receptor: the low-passed strain (N) and stick-slip (V), this tick's
-        # change of each, a row of ones (the amplifier's offset) and the tick's ADC noise; rows of one buffer,
-        # (1, F, 6, 24)
-        self._state = np.zeros((1, F, _STATE_ROWS, RECEPTORS_PER_FINGERTIP))
+        self._state[...] = 0.0  # the filters at rest
         self._state[:, :, _ONE] = 1.0
-        self._state_tick = self._state[0]  # (F, 6, 24): the compiled loop's view
-        self._loads_buf = np.empty((F, _N_LOADS))  # a read tick's loads, for the compiled loop
-        self._kernel_inputs: dict[float, tuple] = {}  # period (s) -> the compiled loop and its inputs (_compiled_tick)
         self._draws = np.empty((0, F * (1 + RECEPTORS_PER_FINGERTIP)))  # a block of the next ticks' draws (_next_draws)
         self._draw_i = 0
         self._slip_x_m = [0.0] * F                                     # distance slid per fingertip (m)
@@ -461,17 +462,10 @@ class SoftFingertip:
         """A read tick of a period through the compiled loop (:mod:`sensors.receptor_kernel`): the same state and
         voltages (F * 24,) V as the numpy pass of :meth:`_receptors`. ``loads``: the tick's loads per fingertip (F
         tuples of 8); ``draws`` (F * 25,): the tick's bursts, then its ADC noise."""
-        fixed = self._kernel_inputs.get(dt)
-        if fixed is None:  # the period's first tick this episode: its model as the loop reads it, the other inputs
-            if len(self._kernel_inputs) >= _PERIODS_KEPT:
-                self._kernel_inputs.clear()
-            c = self._coef
-            fixed = self._kernel_inputs[dt] = (receptor_kernel.tick_kernel(), (
-                *self._period(dt)[2], self._loads_buf, self._state_tick, c["top_steps"], c["lsb_v"], self.rail_v))
-        kernel, head = fixed
+        kernel, inputs = self._period(dt)[2]
         self._loads_buf[:] = loads  # the loop reads the loads from there (one assignment, no new array)
         out = np.empty(self.n_fingertips * RECEPTORS_PER_FINGERTIP)
-        kernel(*head, draws, out)
+        kernel(*inputs, draws, out)
         self._t_prev = t_last
         return out
 
@@ -491,9 +485,10 @@ class SoftFingertip:
 
     def _period(self, dt: float) -> tuple:
         """The low-pass factors ``a = 1 - exp(-dt / tau)`` (1, F, 1, 24), the output weights of the state's rows
-        (1, F, 6, 24; the PVDF's rate over ``dt``) and, where the compiled loop runs, the same as it reads them
-        (:func:`sensors.receptor_kernel.pack`; else None) of a tick of ``dt`` (s), computed once per period: a
-        simulation's ticks have a few periods, equal to the last bit."""
+        (1, F, 6, 24; the PVDF's rate over ``dt``) and, where the compiled loop runs, the loop and its inputs before
+        a tick's draws (the period's model as :func:`sensors.receptor_kernel.pack` lays it out, the loads buffer, the
+        state, the ADC's constants; else None) of a tick of ``dt`` (s), computed once per period: a simulation's
+        ticks have a few periods, equal to the last bit."""
         factors = self._by_period.get(dt)
         if factors is None:
             if len(self._by_period) >= _PERIODS_KEPT:
@@ -502,8 +497,12 @@ class SoftFingertip:
             weights = c["w_first"].copy()
             weights[:, :, _RATE] = c["w_rate"][:, :, 0] / dt
             a = 1.0 - np.exp(-dt / c["tau_s"])
-            packed = receptor_kernel.pack(c["map"], a[0, :, 0], weights[0]) if self._compiled else None
-            factors = self._by_period[dt] = (a, weights, packed)
+            compiled = None
+            if self._compiled:
+                compiled = (receptor_kernel.tick_kernel(), (*receptor_kernel.pack(c["map"], a[0, :, 0], weights[0]),
+                                                            self._loads_buf, self._state_tick, c["top_steps"],
+                                                            c["lsb_v"], self.rail_v))
+            factors = self._by_period[dt] = (a, weights, compiled)
         return factors
 
 
