@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.noise import NoiseBlocks
 from forcelfd.params import param
 from forcelfd.robot import ObjectLoad, RobotCommand
 from forcelfd.task import TaskConfig
@@ -176,29 +177,13 @@ class FrankaTable:
         return loop, FirstOrderLag(self.actuator_lag_s, dt)
 
     def start_noise(self, seed: int) -> None:
-        """A reset's fingertip force noise stream (seeded by ``seed``), drawn in blocks of ``_NOISE_BLOCK`` samples."""
-        self._noise_rng = np.random.default_rng([seed, 1])
-        self._noise_block()
-
-    def _noise_block(self) -> None:
-        """The next seeded block of sensor noise (N), as an array (``_noise``) and as one flat list (``_noise_flat``,
-        for the per-tick sum: its floats are no objects the garbage collector tracks, where a list per row would be
-        1,536 of them)."""
-        self._noise = self._noise_rng.standard_normal((_NOISE_BLOCK, 2, 3)) * self.force_noise_n
-        self._noise_flat = self._noise.reshape(-1).tolist()
-        self._noise_i = 0
-
-    def _next_noise(self) -> int:
-        """The index of the next sample's noise in the current block (a new block when it is used up)."""
-        if self._noise_i == _NOISE_BLOCK:
-            self._noise_block()
-        self._noise_i += 1
-        return self._noise_i - 1
+        """A reset's fingertip force noise stream (seeded by ``seed``; N, both fingertips' three axes a sample), drawn
+        in blocks of ``_NOISE_BLOCK`` samples."""
+        self._force_noise = NoiseBlocks(np.random.default_rng([seed, 1]), (2, 3), self.force_noise_n, _NOISE_BLOCK)
 
     def _noisy(self, force_n) -> list[list[float]]:
         """``force_n`` (2 × 3, N) plus the next sample's sensor noise, as lists: the same sums as numpy's."""
-        i = 6 * self._next_noise()  # first: it may draw a new block
-        nl0, nl1, nl2, nr0, nr1, nr2 = self._noise_flat[i:i + 6]
+        nl0, nl1, nl2, nr0, nr1, nr2 = self._force_noise.take()
         (l0, l1, l2), (r0, r1, r2) = force_n
         return [[l0 + nl0, l1 + nl1, l2 + nl2], [r0 + nr0, r1 + nr1, r2 + nr2]]
 

@@ -572,11 +572,6 @@ class PandaRobot(FrankaTable, Robot):
         sense = bs.sense_fingers(sc, p.getMatrixFromQuaternion(ls[5]), cup[0], cup_v, cup_w, self._substeps, links)
         return sense, ls, cup, cup_v
 
-    def _noise_draw(self) -> np.ndarray:
-        """Sensor noise (2, 3) for one sample (N), from the seeded blocks of :meth:`FrankaTable.start_noise`."""
-        i = self._next_noise()  # first: it may draw a new block
-        return self._noise[i]
-
     def _observe(self, samples: list[np.ndarray] | None) -> RobotObservation:
         sense, ls, (cup_pos, cup_orn), cup_v = self._sense()
         if self.force_reading == "tick_mean":  # the hand's axes for the next tick's per-step force reads
@@ -591,7 +586,7 @@ class PandaRobot(FrankaTable, Robot):
         lifted = cup_pos[2] - self._scene.cup_rest_z_m > self.liftoff_height_m
         measured = self._noisy(sense.force_n)
         if samples:
-            s_meas = np.asarray(samples) + np.stack([self._noise_draw() for _ in samples])
+            s_meas = np.asarray(samples) + np.stack([self._force_noise.take_array() for _ in samples])
             self._hand_meas.extend(np.clip(s_meas[:, :, 0], 0, None).mean(axis=1).tolist())
             t_samples = t - (len(samples) - 1 - np.arange(len(samples))) * 1e-3
         else:

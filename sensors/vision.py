@@ -35,6 +35,7 @@ from collections import deque
 import numpy as np
 
 from forcelfd.errors import ConfigError, DataError
+from forcelfd.noise import NoiseBlocks
 from forcelfd.params import param
 from forcelfd.registry import register
 from forcelfd.robot import RobotObservation
@@ -88,11 +89,9 @@ class SlipCamera:
 
     def reset(self, seed: int) -> None:
         """Start an episode: new noise stream, frames forgotten."""
-        self._rng = np.random.default_rng([int(seed), 0x7151])
-        # the next frames' tracking noise (m), drawn in blocks from the stream in order: one flat list (its floats are
-        # no objects the garbage collector tracks) and the index of the next frame's six
-        self._noise: list = []
-        self._noise_i = 0
+        # each frame's tracking noise (m): the hand's and the cup's xyz, drawn in blocks from the stream in order
+        self._noise = NoiseBlocks(np.random.default_rng([int(seed), 0x7151]), (2, 3), self.position_noise_m,
+                                  _NOISE_BLOCK)
         self._frames: deque[tuple[float, tuple, tuple, int]] = deque()  # (t, hand xyz, cup xyz, state reported)
         self._failing = 0  # consecutive frames, up to the newest, whose own state is a failure (-1)
         self._t0: float | None = None
@@ -117,12 +116,7 @@ class SlipCamera:
     def _capture(self, t: float, obs: RobotObservation) -> None:
         """A frame at ``t``: the hand's and cup's tracked positions (m, with noise) and its state. On floats: a few
         3-vectors a frame, where numpy's per-call cost would dominate (the same sums as numpy's adds)."""
-        if self._noise_i == len(self._noise):
-            self._noise = (self.position_noise_m * self._rng.standard_normal((_NOISE_BLOCK, 2, 3))).reshape(-1).tolist()
-            self._noise_i = 0
-        i = self._noise_i
-        self._noise_i += 6
-        n0, n1, n2, m0, m1, m2 = self._noise[i:i + 6]
+        n0, n1, n2, m0, m1, m2 = self._noise.take()
         e0, e1, e2 = np.asarray(obs.ee_pose, dtype=np.float64)[:3].tolist()
         c0, c1, c2 = np.asarray(obs.object_pose, dtype=np.float64)[:3].tolist()
         hand, cup = (e0 + n0, e1 + n1, e2 + n2), (c0 + m0, c1 + m1, c2 + m2)
